@@ -1,0 +1,380 @@
+"""The ``lipgl`` command: a thin layer over the public API.
+
+Every command maps onto library calls a Python user can make directly (named in
+each command's help). Exit codes: 0 on success, 2 on a usage error (argparse),
+1 on any other error, reported as one line without a traceback unless
+``--debug`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+from .errors import InputError, LipglError
+from .progress import Progress
+
+EXAMPLES = {
+    "demo": "lipgl demo -o demo.mp4",
+    "render": "lipgl render face/ talk.track.json -o talk.mp4 --audio talk.wav",
+    "pca": "lipgl pca assets/demo/face_a",
+    "track": "lipgl track clip.mpg -o clip.track.json",
+    "bases": "lipgl bases clip.mpg -o bases/ --at A=1.04s,I=1.6s,U=2.2s,E=0.4s,O=0.8s,N=0.1s",
+    "eval": "lipgl eval bases/ other_clip.mpg --json eval.json --sheet eval.png",
+}
+
+
+def _k_value(text: str) -> int | float:
+    """``--k``: an int (number of components) or a variance fraction in (0, 1)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--k must be a number, not {text!r}") from None
+    if value.is_integer() and value >= 1:
+        return int(value)
+    if 0 < value < 1:
+        return value
+    raise argparse.ArgumentTypeError(
+        f"--k must be a whole number of components >= 1 or a variance fraction in (0, 1), "
+        f"not {text!r}"
+    )
+
+
+def _size_value(text: str) -> tuple[int, int]:
+    """``--size``: ``WxH`` in pixels."""
+    parts = text.lower().split("x")
+    if len(parts) == 2 and all(p.isdigit() and int(p) > 0 for p in parts):
+        return int(parts[0]), int(parts[1])
+    raise argparse.ArgumentTypeError(f"--size must look like 640x480, not {text!r}")
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, not {text!r}")
+    return value
+
+
+def _writable_output(path: str | Path) -> Path:
+    """Refuse an output whose folder is missing or not writable, before any work."""
+    import os
+
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{path}: the folder {folder} is not writable")
+    if path.is_dir():
+        raise InputError(f"{path}: is a folder, expected a file name")
+    return path
+
+
+def _progress(args: argparse.Namespace, total: int, label: str = "rendering") -> Progress:
+    return Progress(total, label=label, enabled=not args.quiet)
+
+
+def _say(args: argparse.Namespace, text: str) -> None:
+    if not args.quiet:
+        print(text)
+
+
+# --- commands --------------------------------------------------------------
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    from .demo import demo_dir, run_demo
+    from .track import Track
+
+    output = _writable_output(args.output)
+    total = Track.load(demo_dir() / "konnichiwa.track.json").T
+    bar = _progress(args, total)
+    try:
+        result = run_demo(output, crf=args.crf, preset=args.preset, progress=bar)
+    finally:
+        bar.close()
+    print(f"wrote {result.path} ({result.frames} frames: ground truth | experiment A | B)")
+    print(f"experiment A landmark RMS error: {result.landmark_rmse:.3f} px (all points)")
+    print(f"experiment A mean PSNR vs ground truth: {result.mean_psnr:.2f} dB")
+
+
+def cmd_render(args: argparse.Namespace) -> None:
+    from .baseset import BaseSet
+    from .synth import Synthesizer
+    from .track import Track
+    from .video import write_video
+
+    output = _writable_output(args.output)
+    baseset = BaseSet.load(args.baseset)
+    source = BaseSet.load(args.transfer_from) if args.transfer_from else None
+    track = Track.load(args.track)
+    track.check_against(source if source is not None else baseset, name=args.track)
+    fps = args.fps if args.fps else track.fps
+    with Synthesizer(
+        baseset,
+        k=args.k,
+        method=args.method,
+        size=args.size,
+        power=args.power,
+        smooth=args.smooth,
+        align=args.align,
+        transfer_from=source,
+        backend=args.backend,
+    ) as synth:
+        bar = _progress(args, track.T)
+        try:
+            path = write_video(
+                output,
+                synth.frames(track),
+                fps=fps,
+                crf=args.crf,
+                preset=args.preset,
+                audio=args.audio,
+                progress=bar,
+            )
+        finally:
+            bar.close()
+    _say(args, f"wrote {path} ({track.T} frames at {fps:g} fps)")
+
+
+def cmd_pca(args: argparse.Namespace) -> None:
+    from .baseset import BaseSet
+    from .shape import ShapeModel, format_variance_table
+
+    baseset = BaseSet.load(args.baseset)
+    model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method)
+    print(format_variance_table(model.variance_table()))
+
+
+def cmd_track(args: argparse.Namespace) -> None:
+    from .landmarks import track_video
+
+    output = _writable_output(args.output)
+    bar = _progress(args, 0, label="tracking")
+    try:
+        result = track_video(args.video, max_gap=args.max_gap, step=args.step, progress=bar)
+    finally:
+        bar.close()
+    result.track.save(output)
+    if result.missing:
+        frames = ", ".join(str(i) for i in result.missing)
+        print(f"no face found in {len(result.missing)} frame(s), interpolated: {frames}")
+    _say(args, f"wrote {output} ({result.track.T} frames, {result.track.p} points)")
+
+
+def cmd_bases(args: argparse.Namespace) -> None:
+    from .evaluate import bases_from_video, parse_at
+
+    at = parse_at(args.at) if args.at else None
+    labels = args.labels.split(",") if args.labels else None
+    baseset = bases_from_video(args.video, m=args.m, at=at, labels=labels)
+    path = baseset.save(args.output, overwrite=args.overwrite)
+    _say(args, f"wrote {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
+
+
+def cmd_eval(args: argparse.Namespace) -> None:
+    from .baseset import BaseSet
+    from .evaluate import evaluate, format_table
+
+    json_out = _writable_output(args.json) if args.json else None
+    sheet_out = _writable_output(args.sheet) if args.sheet else None
+    baseset = BaseSet.load(args.baseset)
+    result = evaluate(
+        baseset,
+        args.video,
+        k=args.k,
+        method=args.method,
+        align=args.align,
+        max_frames=args.max_frames,
+    )
+    print(format_table(result))
+    if json_out:
+        result.save_json(json_out)
+        _say(args, f"wrote {json_out}")
+    if sheet_out:
+        result.save_sheet(sheet_out)
+        _say(args, f"wrote {sheet_out}")
+
+
+# --- parser ----------------------------------------------------------------
+
+
+def _add_model_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--k",
+        type=_k_value,
+        default=None,
+        help="principal components: a count, or a variance fraction such as 0.95 "
+        "(default: as many as the tracked points can determine)",
+    )
+    parser.add_argument(
+        "--method",
+        choices=("paper", "joint"),
+        default="paper",
+        help="'paper': Eq. 3 as written (pooled x/y PCA, separate coefficients); "
+        "'joint': centred PCA of the stacked 2n-vectors (default: paper)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lipgl",
+        description="Talking-face synthesis from several real views "
+        "(Gao, Mukaigawa, Ohta), rendered in one headless OpenGL pass.",
+        epilog="example:\n  " + "\n  ".join(EXAMPLES.values()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"lipgl {__version__}")
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--quiet", "-q", action="store_true", help="no progress bar or notes")
+    common.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    def command(name: str, summary: str, api: str) -> argparse.ArgumentParser:
+        return sub.add_parser(
+            name,
+            parents=[common],
+            help=summary,
+            description=f"{summary}\n\nPython: {api}",
+            epilog=f"example:\n  {EXAMPLES[name]}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+
+    p = command(
+        "demo",
+        "render experiments A and B on the embedded demo faces to an MP4",
+        "lipgl.demo.run_demo(output)",
+    )
+    p.add_argument("-o", "--output", default="demo.mp4", help="MP4 to write (default demo.mp4)")
+    p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
+    p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
+    p.set_defaults(func=cmd_demo)
+
+    p = command(
+        "render",
+        "render a track on a base set to an MP4",
+        "lipgl.Synthesizer(baseset).frames(track) and lipgl.write_video(path, frames, fps)",
+    )
+    p.add_argument("baseset", help="base-set folder (with baseset.json)")
+    p.add_argument("track", help="track JSON (sample points per frame)")
+    p.add_argument("-o", "--output", required=True, help="MP4 to write")
+    _add_model_options(p)
+    p.add_argument("--fps", type=_positive_float, help="frame rate (default: the track's)")
+    p.add_argument("--size", type=_size_value, help="output size WxH (default: the bases')")
+    p.add_argument("--audio", help="sound file to mux in, trimmed or padded to the video")
+    p.add_argument(
+        "--transfer-from",
+        metavar="BASESET",
+        help="the track is of this base set's person: carry the motion onto BASESET by label "
+        "(experiment B)",
+    )
+    p.add_argument("--power", type=_positive_float, default=1.0, help="texture weight 1/d^power")
+    p.add_argument(
+        "--smooth",
+        type=float,
+        default=1.0,
+        help="temporal Gaussian smoothing of the coefficients, sigma in frames (0 = off)",
+    )
+    p.add_argument(
+        "--align",
+        action="store_true",
+        help="fit a similarity transform of the track's frame onto the bases' frame",
+    )
+    p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
+    p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
+    p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
+    p.set_defaults(func=cmd_render)
+
+    p = command(
+        "pca",
+        "print the variance table of a base set's shape model (the paper's Table 1)",
+        "lipgl.ShapeModel.from_baseset(baseset).variance_table()",
+    )
+    p.add_argument("baseset", help="base-set folder (with baseset.json)")
+    _add_model_options(p)
+    p.set_defaults(func=cmd_pca)
+
+    p = command(
+        "track",
+        "find landmarks in every frame of a video (needs lipgl[track])",
+        "lipgl.landmarks.track_video(path)",
+    )
+    p.add_argument("video", help="video file")
+    p.add_argument("-o", "--output", required=True, help="track JSON to write")
+    p.add_argument(
+        "--max-gap",
+        type=int,
+        default=5,
+        help="longest run of frames without a face to interpolate (default 5)",
+    )
+    p.add_argument("--step", type=int, default=1, help="track every STEP-th frame (default 1)")
+    p.set_defaults(func=cmd_track)
+
+    p = command(
+        "bases",
+        "pick base frames from a video and write a base set (needs lipgl[track])",
+        "lipgl.evaluate.bases_from_video(path, m, at)",
+    )
+    p.add_argument("video", help="video file")
+    p.add_argument("-o", "--output", required=True, help="base-set folder to write")
+    p.add_argument("--m", type=int, default=6, help="number of bases chosen by PCA (default 6)")
+    p.add_argument("--at", help="frames named by label and time instead: A=1.04s,I=2.0s,...")
+    p.add_argument("--labels", help="labels for the PCA-chosen bases, comma separated")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing base set")
+    p.set_defaults(func=cmd_bases)
+
+    p = command(
+        "eval",
+        "re-synthesise a real clip from a base set and score it against the real frames "
+        "and three baselines (needs lipgl[track])",
+        "lipgl.evaluate.evaluate(baseset, video)",
+    )
+    p.add_argument("baseset", help="base-set folder of the same person")
+    p.add_argument("video", help="driving clip")
+    _add_model_options(p)
+    p.add_argument(
+        "--align",
+        choices=("similarity", "none"),
+        default="similarity",
+        help="align the clip's face onto the bases' frame (default similarity)",
+    )
+    p.add_argument("--max-frames", type=int, help="evaluate only the first N frames")
+    p.add_argument("--json", help="write the numbers as JSON")
+    p.add_argument("--sheet", help="write a contact sheet PNG (real | lipgl | baselines)")
+    p.set_defaults(func=cmd_eval)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``lipgl`` command; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except KeyboardInterrupt:
+        print("lipgl: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # one line for every failure; --debug for the traceback
+        if args.debug:
+            raise
+        print(f"lipgl {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    if not isinstance(exc, (LipglError, OSError)):
+        text = f"{type(exc).__name__}: {text} (an internal error; rerun with --debug)"
+    return textwrap.shorten(text, width=400, placeholder=" ...")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

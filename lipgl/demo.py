@@ -1,0 +1,136 @@
+"""The embedded demo: the paper's experiments A and B on drawn faces.
+
+The data in ``assets/demo`` (shipped in the wheel as ``lipgl/demo_data``) is
+made by ``assets/make_demo.py``: two drawn faces with six bases each (A I U E O
+N; 32 and 52 feature points) and a "konnichiwa" track that gives only 10 lip
+points per frame, with the full ground-truth shapes and frames beside it.
+
+:func:`run_demo` re-synthesises the track on face A from its six bases
+(experiment A), carries the same motion onto face B by label (experiment B),
+and writes ground truth | A | B side by side to an MP4, scoring A against the
+ground truth on the way.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from .baseset import BaseSet
+from .errors import InputError
+from .metrics import landmark_rmse, psnr
+from .synth import Synthesizer
+from .track import Track
+from .video import write_video
+
+CAPTION_HEIGHT = 32
+CAPTIONS = ("ground truth", "A: re-synthesis (6 bases, 10 points)", "B: motion carried to face B")
+
+
+def demo_dir() -> Path:
+    """Folder of the demo data: installed beside the package, or the checkout's."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here / "demo_data", here.parent / "assets" / "demo"):
+        if (candidate / "konnichiwa.track.json").is_file():
+            return candidate
+    raise InputError(
+        f"the demo data is missing (looked in {here / 'demo_data'} and "
+        f"{here.parent / 'assets' / 'demo'}); reinstall lipgl or run "
+        "'python assets/make_demo.py' in a checkout"
+    )
+
+
+def load_truth(folder: Path) -> tuple[np.ndarray, list[Path]]:
+    """Ground truth of the demo track.
+
+    Returns
+    -------
+    shapes : (T, n, 2) float64
+        The true 32-point shape of face A in every frame.
+    frames : list of T paths
+        The true frames, drawn by the same script.
+    """
+    data = json.loads((folder / "konnichiwa.truth.json").read_text())
+    shapes = np.asarray(data["shapes"], dtype=np.float64)
+    frames = sorted((folder / "konnichiwa_truth").glob("*.png"))
+    if len(frames) != len(shapes):
+        raise InputError(
+            f"{folder / 'konnichiwa_truth'}: {len(frames)} frames for {len(shapes)} "
+            "ground-truth shapes; regenerate with 'python assets/make_demo.py'"
+        )
+    return shapes, frames
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What :func:`run_demo` measured and wrote."""
+
+    path: Path
+    frames: int
+    landmark_rmse: float  # px over all n points of face A, fitted shape vs truth
+    mean_psnr: float  # dB, experiment-A frames against the ground-truth frames
+
+
+def _caption_strip(width: int) -> np.ndarray:
+    strip = Image.new("RGB", (3 * width, CAPTION_HEIGHT), (24, 24, 24))
+    draw = ImageDraw.Draw(strip)
+    for i, text in enumerate(CAPTIONS):
+        draw.text((i * width + 8, 10), text, fill=(235, 235, 235))
+    return np.asarray(strip)
+
+
+def run_demo(
+    output: str | Path = "demo.mp4",
+    crf: int = 18,
+    preset: str = "medium",
+    progress: Callable[[int], None] | None = None,
+) -> DemoResult:
+    """Render the demo to ``output`` (MP4) and score experiment A.
+
+    Parameters
+    ----------
+    output : path
+        MP4 to write; written under a temporary name and renamed when complete.
+    crf, preset : x264 quality and speed settings.
+    progress : callable(frames_done), optional
+        Called as frames are encoded (the CLI's progress bar).
+    """
+    folder = demo_dir()
+    face_a = BaseSet.load(folder / "face_a")
+    face_b = BaseSet.load(folder / "face_b")
+    track = Track.load(folder / "konnichiwa.track.json")
+    truth_shapes, truth_paths = load_truth(folder)
+    if len(truth_shapes) != track.T:
+        raise InputError(f"{folder}: the truth has {len(truth_shapes)} frames, the track {track.T}")
+
+    scores: list[float] = []
+    with (
+        Synthesizer(face_a) as synth_a,
+        Synthesizer(face_b, transfer_from=face_a) as synth_b,
+    ):
+        shapes_a = synth_a.shapes(track)
+        rmse = landmark_rmse(shapes_a, truth_shapes)
+        caption = _caption_strip(face_a.width)
+
+        def frames() -> Iterator[np.ndarray]:
+            for truth_path, frame_a, frame_b in zip(
+                truth_paths, synth_a.frames(track), synth_b.frames(track), strict=True
+            ):
+                truth = np.asarray(Image.open(truth_path).convert("RGB"))
+                scores.append(psnr(frame_a, truth))
+                yield np.vstack([caption, np.hstack([truth, frame_a, frame_b])])
+
+        path = write_video(
+            output, frames(), fps=track.fps, crf=crf, preset=preset, progress=progress
+        )
+    return DemoResult(
+        path=Path(path),
+        frames=len(scores),
+        landmark_rmse=float(rmse),
+        mean_psnr=float(np.mean(scores)),
+    )
