@@ -1,0 +1,464 @@
+"""Automatic facial landmarks with mediapipe FaceMesh (optional extra ``lipgl[track]``).
+
+The paper tracks hand-drawn marks and names automatic lip tracking as the open
+problem; this module replaces the marks by mediapipe's FaceMesh, reduced to a
+documented lipgl landmark scheme of 48 points (:data:`SCHEME`).
+
+Why ``mediapipe==0.10.14`` is pinned (``pip install 'lipgl[track]'``):
+its wheel still ships the FaceMesh model, so tracking works offline and nothing
+is downloaded at run time; releases >= 0.10.30 ship no model, and 0.10.15 to
+0.10.21 force ``numpy < 2``.
+
+FaceMesh runs in static-image mode (``static_image_mode=True``,
+``refine_landmarks=True``, ``max_num_faces=1``): every frame is detected on its
+own, so the result for a frame does not depend on the frames before it and a
+run is repeatable.
+
+Coordinates: mediapipe returns coordinates normalised to the image, (x, y) in
+[0, 1]; they are converted at the edge to lipgl pixels, ``x_px = x * W``,
+``y_px = y * H`` (x right, y down, origin at the top-left corner of the image,
+so the centre of pixel (r, c) is (c + 0.5, r + 0.5)).
+
+Missing faces: in :func:`track_video`, a frame where no face is found is
+*reported* in :attr:`TrackResult.missing`. Runs of at most ``max_gap``
+consecutive missing frames are filled by linear interpolation between the
+detected frames on either side (held at the clip's ends); a longer run raises
+:class:`~lipgl.errors.LandmarkError` listing the frames, and a clip with no face
+at all raises one naming the file.
+"""
+
+from __future__ import annotations
+
+import functools
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lipgl.errors import LandmarkError, LipglError, VideoError
+
+# ---------------------------------------------------------------------------
+# The lipgl landmark scheme: (name, mediapipe FaceMesh index), in scheme order.
+# Left/right are the *subject's* (mediapipe's convention): the subject's right
+# eye appears on the left of a frontal image.
+# ---------------------------------------------------------------------------
+_OUTER_LIP = [  # 12 points, clockwise on the image from the right mouth corner
+    ("mouth_corner_right", 61),
+    ("lip_outer_upper_1", 40),
+    ("lip_outer_upper_2", 37),
+    ("lip_outer_upper_mid", 0),
+    ("lip_outer_upper_4", 267),
+    ("lip_outer_upper_5", 270),
+    ("mouth_corner_left", 291),
+    ("lip_outer_lower_5", 321),
+    ("lip_outer_lower_4", 314),
+    ("lip_outer_lower_mid", 17),
+    ("lip_outer_lower_2", 84),
+    ("lip_outer_lower_1", 91),
+]
+_INNER_LIP = [  # 8 points, same order
+    ("lip_inner_right", 78),
+    ("lip_inner_upper_1", 81),
+    ("lip_inner_upper_mid", 13),
+    ("lip_inner_upper_3", 311),
+    ("lip_inner_left", 308),
+    ("lip_inner_lower_3", 402),
+    ("lip_inner_lower_mid", 14),
+    ("lip_inner_lower_1", 178),
+]
+_JAW = [  # 11 points along the lower face oval, from the right cheek to the left
+    ("jaw_0", 234),
+    ("jaw_1", 132),
+    ("jaw_2", 172),
+    ("jaw_3", 150),
+    ("jaw_4", 176),
+    ("chin", 152),
+    ("jaw_6", 400),
+    ("jaw_7", 379),
+    ("jaw_8", 397),
+    ("jaw_9", 361),
+    ("jaw_10", 454),
+]
+_NOSE = [
+    ("nose_bridge_top", 168),
+    ("nose_bridge", 6),
+    ("nose_dorsum", 195),
+    ("nose_tip", 4),
+    ("nose_ala_right", 98),
+    ("nose_ala_left", 327),
+    ("subnasale", 2),
+]
+_EYES = [
+    ("eye_right_outer", 33),
+    ("eye_right_inner", 133),
+    ("eye_left_inner", 362),
+    ("eye_left_outer", 263),
+]
+_BROWS_CHEEKS = [
+    ("brow_right_mid", 105),
+    ("brow_right_inner", 107),
+    ("brow_left_inner", 336),
+    ("brow_left_mid", 334),
+    ("cheek_right", 205),
+    ("cheek_left", 425),
+]
+
+_ALL = _OUTER_LIP + _INNER_LIP + _JAW + _NOSE + _EYES + _BROWS_CHEEKS
+
+
+@dataclass(frozen=True)
+class LandmarkScheme:
+    """The lipgl landmark scheme: which FaceMesh points, their names and groups.
+
+    Attributes
+    ----------
+    names : tuple of str, (N,)
+        Point names in scheme order (scheme index = position).
+    mesh_indices : (N,) int64
+        The FaceMesh (478-point, refined) index of each scheme point.
+    groups : dict of str to tuple of int
+        Named groups of scheme indices: ``OUTER_LIP``, ``INNER_LIP``, ``MOUTH``
+        (both lip contours: the points fitted by default, like the paper's 10
+        tracked points), ``JAW``, ``NOSE``, ``EYES``, ``STABLE`` (points that do
+        not move with speech, used for similarity alignment: eye corners and
+        nose bridge) and ``EYE_OUTER`` (the two outer eye corners whose distance
+        is the inter-ocular distance).
+    """
+
+    names: tuple[str, ...]
+    mesh_indices: np.ndarray
+    groups: dict[str, tuple[int, ...]]
+
+    @property
+    def n(self) -> int:
+        """Number of scheme points."""
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Scheme index of a named point; raises LandmarkError when unknown."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise LandmarkError(
+                f"unknown landmark name {name!r}; known names: {', '.join(self.names)}"
+            ) from None
+
+
+def _build_scheme() -> LandmarkScheme:
+    names = tuple(name for name, _ in _ALL)
+    mesh = np.array([idx for _, idx in _ALL], dtype=np.int64)
+    mesh.setflags(write=False)
+
+    def span(part: list) -> tuple[int, ...]:
+        first = _ALL.index(part[0])
+        return tuple(range(first, first + len(part)))
+
+    outer = span(_OUTER_LIP)
+    inner = span(_INNER_LIP)
+    eyes = span(_EYES)
+    bridge = tuple(names.index(n) for n in ("nose_bridge_top", "nose_bridge", "nose_dorsum"))
+    groups = {
+        "OUTER_LIP": outer,
+        "INNER_LIP": inner,
+        "MOUTH": outer + inner,
+        "JAW": span(_JAW),
+        "NOSE": span(_NOSE),
+        "EYES": eyes,
+        "STABLE": eyes + bridge,
+        "EYE_OUTER": (names.index("eye_right_outer"), names.index("eye_left_outer")),
+    }
+    return LandmarkScheme(names=names, mesh_indices=mesh, groups=groups)
+
+
+SCHEME = _build_scheme()
+"""The lipgl landmark scheme (48 points; see :class:`LandmarkScheme`)."""
+
+MOUTH = SCHEME.groups["MOUTH"]
+OUTER_LIP = SCHEME.groups["OUTER_LIP"]
+INNER_LIP = SCHEME.groups["INNER_LIP"]
+STABLE = SCHEME.groups["STABLE"]
+EYE_OUTER = SCHEME.groups["EYE_OUTER"]
+
+
+# ---------------------------------------------------------------------------
+# Detection
+# ---------------------------------------------------------------------------
+_INSTALL_HINT = "install the tracking extra: pip install 'lipgl[track]'"
+
+
+@functools.lru_cache(maxsize=1)
+def _face_mesh():
+    """One FaceMesh in static-image mode, shared (each image is processed alone)."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # protobuf deprecation noise from mediapipe's import
+            import mediapipe as mp
+    except ImportError as exc:
+        raise LandmarkError(
+            f"automatic landmarks need mediapipe, which is not installed ({exc}); {_INSTALL_HINT}"
+        ) from exc
+    try:
+        return mp.solutions.face_mesh.FaceMesh(
+            static_image_mode=True, refine_landmarks=True, max_num_faces=1
+        )
+    except Exception as exc:  # mediapipe raises plain RuntimeErrors about its graph/model
+        raise LandmarkError(
+            f"mediapipe FaceMesh could not start ({exc}); lipgl needs mediapipe==0.10.14, "
+            f"whose wheel ships the model: {_INSTALL_HINT}"
+        ) from exc
+
+
+def detect_landmarks(image: np.ndarray) -> np.ndarray | None:
+    """Detect the scheme's landmarks on one image.
+
+    Parameters
+    ----------
+    image : (H, W, 3) uint8
+        RGB image.
+
+    Returns
+    -------
+    (N, 2) float64 or None
+        The :data:`SCHEME` points in lipgl pixel coordinates (x, y), or None when
+        no face is found.
+
+    Raises
+    ------
+    LandmarkError
+        mediapipe is missing, or ``image`` is not an (H, W, 3) uint8 array.
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise LandmarkError(
+            f"detect_landmarks needs an (H, W, 3) uint8 RGB image, got shape {image.shape} "
+            f"dtype {image.dtype}"
+        )
+    height, width = image.shape[:2]
+    mesh = _face_mesh()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # protobuf's GetPrototype deprecation, once per process
+        result = mesh.process(np.ascontiguousarray(image))
+    if not result.multi_face_landmarks:
+        return None
+    marks = result.multi_face_landmarks[0].landmark
+    xy = np.array([[marks[i].x, marks[i].y] for i in SCHEME.mesh_indices], dtype=np.float64)
+    # mediapipe is normalised to the image: convert to pixels at the edge
+    return xy * np.array([width, height], dtype=np.float64)
+
+
+# ---------------------------------------------------------------------------
+# Tracking a clip
+# ---------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrackResult:
+    """Landmarks of every frame of a clip.
+
+    Attributes
+    ----------
+    track : lipgl.track.Track
+        All scheme points (``indices`` = 0..N-1), ``T`` frames, ``fps`` of the
+        clip (divided by ``step`` when frames were skipped).
+    image_size : (int, int)
+        (W, H) of the frames.
+    missing : tuple of int
+        Indices (in the returned track) of frames where no face was found and
+        whose points were interpolated or held.
+    source : str
+        The clip the points came from.
+    frame_numbers : tuple of int
+        For each track frame, its frame number in the clip (``i * step``).
+    """
+
+    track: object
+    image_size: tuple[int, int]
+    missing: tuple[int, ...]
+    source: str = ""
+    frame_numbers: tuple[int, ...] = ()
+
+    @property
+    def points(self) -> np.ndarray:
+        """(T, N, 2) float64 scheme points per frame."""
+        return self.track.points
+
+
+def fill_gaps(
+    points: list[np.ndarray | None], max_gap: int = 5, source: str = "the clip"
+) -> tuple[np.ndarray, tuple[int, ...]]:
+    """Fill frames without a face by interpolation (the documented policy).
+
+    Parameters
+    ----------
+    points : list of (N, 2) float arrays or None, length T
+        Per-frame detections; None where no face was found.
+    max_gap : int
+        Longest run of consecutive missing frames that is filled. Inner runs are
+        interpolated linearly between their neighbours; runs at the start or end
+        hold the nearest detected frame.
+    source : str
+        Named in error messages.
+
+    Returns
+    -------
+    filled : (T, N, 2) float64
+    missing : tuple of int
+        The frames that were filled.
+
+    Raises
+    ------
+    LandmarkError
+        No frame has a face, or a run of missing frames is longer than max_gap.
+    """
+    found = [i for i, p in enumerate(points) if p is not None]
+    if not found:
+        raise LandmarkError(
+            f"no face found in any of the {len(points)} frames of {source}; lipgl's tracker "
+            "needs a frontal face in view"
+        )
+    missing = tuple(i for i, p in enumerate(points) if p is None)
+    runs: list[list[int]] = []
+    for i in missing:
+        if runs and runs[-1][-1] == i - 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    too_long = [r for r in runs if len(r) > max_gap]
+    if too_long:
+        spans = ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 1 else str(r[0]) for r in too_long)
+        raise LandmarkError(
+            f"no face found in {source} for more than {max_gap} consecutive frames "
+            f"(frames {spans}); cut the clip or raise max_gap"
+        )
+    out = np.empty((len(points), *points[found[0]].shape), dtype=np.float64)
+    for i in found:
+        out[i] = points[i]
+    for run in runs:
+        before, after = run[0] - 1, run[-1] + 1
+        for i in run:
+            if before < 0:
+                out[i] = out[after]
+            elif after >= len(points):
+                out[i] = out[before]
+            else:
+                t = (i - before) / (after - before)
+                out[i] = (1.0 - t) * out[before] + t * out[after]
+    return out, missing
+
+
+def track_video(
+    path: str | Path,
+    max_gap: int = 5,
+    progress: Callable[[int, int], None] | None = None,
+    step: int = 1,
+    max_frames: int | None = None,
+) -> TrackResult:
+    """Track the scheme's landmarks on every frame of a video.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any video PyAV/FFmpeg can read (MP4, MPEG-1, FLV, ...).
+    max_gap : int
+        Longest run of frames without a face that is interpolated (see
+        :func:`fill_gaps`); longer runs raise LandmarkError.
+    progress : callable(done, total) or None
+        Called after each tracked frame (total is the clip's frame count as
+        probed, or 0 when unknown).
+    step : int
+        Track every ``step``-th frame only (the track's fps is divided by it).
+    max_frames : int or None
+        Stop after this many tracked frames.
+
+    Returns
+    -------
+    TrackResult
+
+    Raises
+    ------
+    VideoError
+        The file is missing or is not a readable video.
+    LandmarkError
+        No face in the clip, a too-long gap, or mediapipe is missing.
+    """
+    from lipgl import video
+    from lipgl.track import Track
+
+    path = Path(path)
+    if step < 1:
+        raise LandmarkError(f"step must be >= 1, got {step}")
+    if not path.is_file():
+        raise VideoError(f"video {path} does not exist (or is not a file)")
+    _face_mesh()  # fail on a missing mediapipe before decoding anything
+    try:
+        info = video.probe(path)
+        fps = float(info["fps"])
+        total = int(info.get("frames") or 0)
+        detections: list[np.ndarray | None] = []
+        numbers: list[int] = []
+        size: tuple[int, int] | None = None
+        for i, frame in enumerate(video.read_frames(path)):
+            if i % step:
+                continue
+            if size is None:
+                size = (int(frame.shape[1]), int(frame.shape[0]))
+            detections.append(detect_landmarks(frame))
+            numbers.append(i)
+            if progress is not None:
+                progress(i + 1, total)
+            if max_frames is not None and len(detections) >= max_frames:
+                break
+    except LipglError:
+        raise
+    except Exception as exc:  # a decoder error that video.py did not wrap
+        raise VideoError(f"could not read {path} as a video: {exc}") from exc
+    if not detections:
+        raise VideoError(f"{path} has no video frames")
+    points, missing = fill_gaps(detections, max_gap=max_gap, source=str(path))
+    track = Track(
+        points=points,
+        indices=np.arange(SCHEME.n, dtype=np.int64),
+        fps=fps / step if fps > 0 else 25.0 / step,
+    )
+    return TrackResult(
+        track=track,
+        image_size=size,
+        missing=missing,
+        source=str(path),
+        frame_numbers=tuple(numbers),
+    )
+
+
+def inter_ocular(points: np.ndarray) -> np.ndarray:
+    """Distance between the outer eye corners.
+
+    Parameters
+    ----------
+    points : (..., N, 2) float
+        Scheme points.
+
+    Returns
+    -------
+    float array of shape (...)
+    """
+    points = np.asarray(points, dtype=np.float64)
+    a, b = EYE_OUTER
+    return np.linalg.norm(points[..., a, :] - points[..., b, :], axis=-1)
+
+
+def mouth_opening(points: np.ndarray) -> np.ndarray:
+    """Vertical mouth opening, inner upper-lip to inner lower-lip midpoint, in px.
+
+    Parameters
+    ----------
+    points : (..., N, 2) float
+        Scheme points.
+
+    Returns
+    -------
+    float array of shape (...)
+    """
+    points = np.asarray(points, dtype=np.float64)
+    up = SCHEME.index("lip_inner_upper_mid")
+    low = SCHEME.index("lip_inner_lower_mid")
+    return np.linalg.norm(points[..., low, :] - points[..., up, :], axis=-1)
