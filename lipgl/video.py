@@ -1,0 +1,617 @@
+"""Video I/O: the only lipgl module that touches FFmpeg (through PyAV).
+
+Writing
+-------
+:class:`VideoWriter` and :func:`write_video` write H.264 (libx264) in yuv420p to an
+MP4 (or MOV / MKV, picked by the file's suffix; anything else is written as MP4).
+
+* **Atomic output.** The file is written under a temporary name in the same folder
+  (``.NAME.partial-XXXXXXXX.SUFFIX``) and renamed onto ``path`` only once it is
+  complete. On any error, including ``KeyboardInterrupt``, the temporary file is
+  removed and a file already at ``path`` is left untouched.
+* **Odd frame sizes.** yuv420p stores colour at half resolution, so x264 needs an
+  even width and height. A frame with an odd width or height is padded by one
+  column / row that repeats the last one (no black line, no resampling of the
+  picture); :attr:`VideoWriter.padded` then says so and
+  :attr:`VideoWriter.encoded_size` gives the size in the file.
+* **Frame size.** Every frame must have the size of the first one (or of ``size``
+  when given); a different one raises :class:`~lipgl.errors.VideoError` naming the
+  frame index.
+* **Audio.** ``audio=FILE`` muxes the first audio stream of any file FFmpeg decodes
+  (wav, mp3, m4a, flv, ...), re-encoded as AAC. **The video sets the length**: the
+  sound is cut at the video's duration (frames / fps), and a shorter sound is
+  followed by silence up to that duration. The file is checked when the writer is
+  made, before any output exists.
+
+Reading
+-------
+:func:`read_frames` yields ``(H, W, 3)`` uint8 RGB frames of any video FFmpeg
+decodes (MPEG-1, VP6, H.264, ...); :func:`probe` describes a video file.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import queue
+import secrets
+import threading
+from collections.abc import Callable, Iterable, Iterator
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import av
+import numpy as np
+
+from lipgl.errors import VideoError
+
+__all__ = ["VideoWriter", "write_video", "read_frames", "probe", "X264_PRESETS"]
+
+X264_PRESETS = (
+    "ultrafast",
+    "superfast",
+    "veryfast",
+    "faster",
+    "fast",
+    "medium",
+    "slow",
+    "slower",
+    "veryslow",
+    "placebo",
+)
+
+# Containers chosen by the output's suffix; anything else is written as MP4.
+_MUXERS = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".mkv": "matroska"}
+
+# AAC frames hold 1024 samples per channel.
+_AAC_FRAME = 1024
+
+
+def _check_output_path(path: Path) -> None:
+    """Refuse an output path that cannot be written, before any work is done."""
+    folder = path.parent
+    if not folder.exists():
+        raise VideoError(
+            f"cannot write video {str(path)!r}: the folder {str(folder)!r} does not exist; "
+            "create it first or choose another output path"
+        )
+    if not folder.is_dir():
+        raise VideoError(
+            f"cannot write video {str(path)!r}: {str(folder)!r} is not a folder; "
+            "choose another output path"
+        )
+    if path.is_dir():
+        raise VideoError(
+            f"cannot write video {str(path)!r}: it is a folder; give a file name such as "
+            f"{str(path / 'out.mp4')!r}"
+        )
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise VideoError(
+            f"cannot write video {str(path)!r}: the folder {str(folder)!r} is not writable; "
+            "choose another output path"
+        )
+
+
+def _make_temp_file(path: Path) -> Path:
+    """Create an empty, unique temporary file next to ``path`` and return its name.
+
+    ``O_EXCL`` makes the name ours alone; mode 0o666 lets the umask decide the final
+    permissions, as for any ordinary new file.
+    """
+    suffix = path.suffix or ".mp4"
+    for _ in range(100):
+        temp = path.with_name(f".{path.name}.partial-{secrets.token_hex(4)}{suffix}")
+        try:
+            fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise VideoError(
+                f"cannot write video {str(path)!r}: {exc.strerror or exc}; "
+                "choose another output path"
+            ) from exc
+        os.close(fd)
+        return temp
+    raise VideoError(f"cannot create a temporary file next to {str(path)!r}")  # pragma: no cover
+
+
+def _remove_quietly(path: Path) -> None:
+    try:
+        path.unlink()
+    except FileNotFoundError:
+        pass
+
+
+def _fps_fraction(fps: float) -> Fraction:
+    """``fps`` as an exact fraction (29.97 -> 2997/100) for the stream's time base."""
+    try:
+        value = float(fps)
+    except (TypeError, ValueError):
+        raise VideoError(f"fps must be a positive number, got {fps!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise VideoError(f"fps must be a positive number, got {fps!r}")
+    return Fraction(value).limit_denominator(100_000)
+
+
+def _check_frame(frame: Any, index: int) -> np.ndarray:
+    """Return ``frame`` as a contiguous (H, W, 3) uint8 array or raise VideoError."""
+    arr = np.asarray(frame)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise VideoError(
+            f"frame {index}: expected an (H, W, 3) RGB image, got an array of shape {arr.shape}"
+        )
+    if arr.dtype != np.uint8:
+        raise VideoError(
+            f"frame {index}: expected dtype uint8, got {arr.dtype}; "
+            "convert with np.clip(frame, 0, 255).astype(np.uint8)"
+        )
+    if arr.shape[0] < 2 or arr.shape[1] < 2:
+        raise VideoError(f"frame {index}: size {arr.shape[1]}x{arr.shape[0]} is too small")
+    return np.ascontiguousarray(arr)
+
+
+class _AudioSource:
+    """The first audio stream of a sound file, decoded to float planar samples.
+
+    Opened (and so checked) when made; :meth:`take` returns exactly the number of
+    samples asked for, with silence after the sound's end.
+    """
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise VideoError(f"audio file {str(self.path)!r} does not exist")
+        try:
+            self._container = av.open(str(self.path), mode="r")
+        except (av.FFmpegError, OSError, UnicodeDecodeError) as exc:
+            raise VideoError(
+                f"audio file {str(self.path)!r} could not be read as sound ({exc}); "
+                "give a wav, mp3, m4a or other file with an audio track"
+            ) from exc
+        streams = self._container.streams.audio
+        if not streams:
+            self._container.close()
+            raise VideoError(
+                f"audio file {str(self.path)!r} has no audio stream; "
+                "give a wav, mp3, m4a or other file with an audio track"
+            )
+        stream = streams[0]
+        source_rate = stream.codec_context.sample_rate or 48_000
+        aac_rates = av.Codec("aac", "w").audio_rates or (48_000,)
+        self.rate = source_rate if source_rate in aac_rates else 48_000
+        channels = stream.codec_context.channels or 1
+        self.layout = "mono" if channels == 1 else "stereo"
+        self.channels = 1 if channels == 1 else 2
+        self._resampler = av.AudioResampler(format="fltp", layout=self.layout, rate=self.rate)
+        self._frames = self._decode(stream)
+        self._buffer = np.zeros((self.channels, 0), dtype=np.float32)
+        self._ended = False
+
+    def _decode(self, stream: Any) -> Iterator[np.ndarray]:
+        try:
+            for frame in self._container.decode(stream):
+                for out in self._resampler.resample(frame):
+                    yield out.to_ndarray().astype(np.float32, copy=False)
+            for out in self._resampler.resample(None):
+                yield out.to_ndarray().astype(np.float32, copy=False)
+        except av.FFmpegError as exc:
+            raise VideoError(f"audio file {str(self.path)!r} could not be decoded: {exc}") from exc
+
+    def take(self, count: int) -> np.ndarray:
+        """Return the next ``count`` samples, (channels, count) float32, silence-padded."""
+        while self._buffer.shape[1] < count and not self._ended:
+            chunk = next(self._frames, None)
+            if chunk is None:
+                self._ended = True
+            else:
+                self._buffer = np.concatenate([self._buffer, chunk.reshape(self.channels, -1)], 1)
+        out = self._buffer[:, :count]
+        self._buffer = self._buffer[:, count:]
+        if out.shape[1] < count:
+            pad = np.zeros((self.channels, count - out.shape[1]), dtype=np.float32)
+            out = np.concatenate([out, pad], axis=1)
+        return np.ascontiguousarray(out)
+
+    def close(self) -> None:
+        self._container.close()
+
+
+class VideoWriter:
+    """Write RGB frames to an H.264 / yuv420p video, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file. Its folder must exist and be writable (checked at once).
+    fps : float
+        Frames per second, e.g. 25 or 29.97.
+    crf : float
+        x264 constant rate factor, 0 (lossless) to 51; 18 is visually lossless.
+    preset : str
+        x264 preset, one of :data:`X264_PRESETS`.
+    audio : str or Path, optional
+        Sound file to mux as AAC, cut or padded with silence to the video's length.
+    size : (W, H), optional
+        Expected frame size; by default the first frame's size.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "grey.mp4"
+    >>> with VideoWriter(out, fps=25, preset="ultrafast") as writer:
+    ...     for _ in range(3):
+    ...         writer.write(np.full((64, 64, 3), 128, np.uint8))
+    >>> probe(out)["frames"]
+    3
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        fps: float,
+        crf: float = 18,
+        preset: str = "medium",
+        audio: str | os.PathLike[str] | None = None,
+        size: tuple[int, int] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self._rate = _fps_fraction(fps)
+        self.fps = float(fps)
+        if not isinstance(crf, (int, float)) or not 0 <= crf <= 51:
+            raise VideoError(f"crf must be a number from 0 to 51, got {crf!r}")
+        if preset not in X264_PRESETS:
+            raise VideoError(
+                f"unknown x264 preset {preset!r}; use one of {', '.join(X264_PRESETS)}"
+            )
+        if size is not None:
+            width, height = (int(v) for v in size)
+            if width < 2 or height < 2:
+                raise VideoError(f"video size must be at least 2x2, got {size!r}")
+            size = (width, height)
+        self.crf = crf
+        self.preset = preset
+        self.size: tuple[int, int] | None = size
+        self.frames_written = 0
+        self.padded = False
+        self.encoded_size: tuple[int, int] | None = None
+
+        _check_output_path(self.path)
+        # The sound is checked before any file exists, so a bad one leaves nothing.
+        self._audio = _AudioSource(audio) if audio is not None else None
+        self._temp: Path | None = None
+        self._container: Any = None
+        self._vstream: Any = None
+        self._astream: Any = None
+        self._audio_done = 0  # samples of sound muxed so far
+        try:
+            self._temp = _make_temp_file(self.path)
+            muxer = _MUXERS.get(self.path.suffix.lower(), "mp4")
+            self._container = av.open(str(self._temp), mode="w", format=muxer)
+        except BaseException:
+            self._abort()
+            raise
+        self._closed = False
+
+    # -- context manager -------------------------------------------------------------
+
+    def __enter__(self) -> VideoWriter:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    # -- writing ---------------------------------------------------------------------
+
+    def _open_streams(self, width: int, height: int) -> None:
+        # yuv420p needs even sizes: pad by repeating the last row / column.
+        enc_w, enc_h = width + width % 2, height + height % 2
+        self.padded = (enc_w, enc_h) != (width, height)
+        self.encoded_size = (enc_w, enc_h)
+        stream = self._container.add_stream("libx264", rate=self._rate)
+        stream.width = enc_w
+        stream.height = enc_h
+        stream.pix_fmt = "yuv420p"
+        stream.options = {"crf": str(self.crf), "preset": self.preset}
+        self._vstream = stream
+        if self._audio is not None:
+            astream = self._container.add_stream("aac", rate=self._audio.rate)
+            astream.layout = self._audio.layout
+            self._astream = astream
+
+    def write(self, frame: np.ndarray) -> None:
+        """Encode one frame.
+
+        Parameters
+        ----------
+        frame : (H, W, 3) uint8
+            RGB image, the same size as every other frame of this video.
+        """
+        if self._closed:
+            raise VideoError(f"video {str(self.path)!r} is already closed")
+        index = self.frames_written
+        arr = _check_frame(frame, index)
+        height, width = arr.shape[:2]
+        if self.size is None:
+            self.size = (width, height)
+        if (width, height) != self.size:
+            raise VideoError(
+                f"frame {index}: size {width}x{height} differs from the video's "
+                f"{self.size[0]}x{self.size[1]}; every frame must have the same size"
+            )
+        try:
+            if self._vstream is None:
+                self._open_streams(*self.size)
+            if self.padded:
+                pad_h, pad_w = height % 2, width % 2
+                arr = np.pad(arr, ((0, pad_h), (0, pad_w), (0, 0)), mode="edge")
+            vframe = av.VideoFrame.from_ndarray(arr, format="rgb24")
+            vframe.pts = index
+            for packet in self._vstream.encode(vframe):
+                self._container.mux(packet)
+            self.frames_written += 1
+            # Keep the sound interleaved with the pictures as we go.
+            self._mux_audio_until(self.frames_written, final=False)
+        except av.FFmpegError as exc:
+            raise VideoError(f"writing frame {index} of {str(self.path)!r} failed: {exc}") from exc
+
+    def _mux_audio_until(self, frames: int, final: bool) -> None:
+        """Mux sound up to the end of frame ``frames`` (whole AAC frames unless final)."""
+        if self._audio is None:
+            return
+        target = round(frames / self._rate * self._audio.rate)
+        while target - self._audio_done >= _AAC_FRAME or (final and target > self._audio_done):
+            count = min(_AAC_FRAME, target - self._audio_done)
+            samples = self._audio.take(count)
+            aframe = av.AudioFrame.from_ndarray(samples, format="fltp", layout=self._audio.layout)
+            aframe.sample_rate = self._audio.rate
+            aframe.pts = self._audio_done
+            aframe.time_base = Fraction(1, self._audio.rate)
+            for packet in self._astream.encode(aframe):
+                self._container.mux(packet)
+            self._audio_done += count
+
+    def close(self) -> Path:
+        """Finish the file and rename it onto :attr:`path`; return that path."""
+        if self._closed:
+            return self.path
+        try:
+            if self.frames_written == 0:
+                raise VideoError(f"no frames were written to {str(self.path)!r}; nothing to save")
+            try:
+                for packet in self._vstream.encode(None):
+                    self._container.mux(packet)
+                if self._astream is not None:
+                    self._mux_audio_until(self.frames_written, final=True)
+                    for packet in self._astream.encode(None):
+                        self._container.mux(packet)
+                self._container.close()
+            except av.FFmpegError as exc:
+                raise VideoError(f"finishing {str(self.path)!r} failed: {exc}") from exc
+            self._container = None
+            os.replace(self._temp, self.path)
+            self._temp = None
+        except BaseException:
+            self._abort()
+            raise
+        self._abort()  # releases the sound file; the temporary name is gone already
+        return self.path
+
+    def abort(self) -> None:
+        """Stop writing and delete the temporary file; ``path`` is left as it was."""
+        self._abort()
+
+    def _abort(self) -> None:
+        self._closed = True
+        if self._container is not None:
+            try:
+                self._container.close()
+            except Exception:  # the file is discarded anyway
+                pass
+            self._container = None
+        if self._audio is not None:
+            self._audio.close()
+            self._audio = None
+        if self._temp is not None:
+            _remove_quietly(self._temp)
+            self._temp = None
+
+
+_END = object()
+
+
+def write_video(
+    path: str | os.PathLike[str],
+    frames: Iterable[np.ndarray],
+    fps: float,
+    crf: float = 18,
+    preset: str = "medium",
+    audio: str | os.PathLike[str] | None = None,
+    progress: Callable[[int], None] | None = None,
+    queue_size: int = 8,
+) -> Path:
+    """Stream ``frames`` into an H.264 video, rendering and encoding side by side.
+
+    The frames iterator is consumed in the calling thread (so GL rendering stays
+    there) and handed through a bounded queue to an encoder thread; at most about
+    ``queue_size + 2`` frames exist at once, whatever the video's length. An error on
+    either side stops both, is raised here, and leaves no output file.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (see :class:`VideoWriter`).
+    frames : iterable of (H, W, 3) uint8
+        The frames, produced lazily. Each is copied when taken, so a producer may
+        reuse its buffer.
+    fps, crf, preset, audio
+        As for :class:`VideoWriter`.
+    progress : callable(int), optional
+        Called from the encoder thread with the number of frames encoded so far.
+    queue_size : int
+        Frames that may wait between the producer and the encoder.
+
+    Returns
+    -------
+    Path
+        ``path``, complete.
+    """
+    if queue_size < 1:
+        raise VideoError(f"queue_size must be at least 1, got {queue_size!r}")
+    writer = VideoWriter(path, fps, crf=crf, preset=preset, audio=audio)
+    handoff: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
+    stop = threading.Event()  # set by the producer on failure
+    failure: list[BaseException] = []  # the encoder thread's exception, if any
+
+    def encode() -> None:
+        try:
+            while True:
+                try:
+                    item = handoff.get(timeout=0.05)
+                except queue.Empty:
+                    if stop.is_set():
+                        return
+                    continue
+                if item is _END or stop.is_set():
+                    return
+                writer.write(item)
+                if progress is not None:
+                    progress(writer.frames_written)
+        except BaseException as exc:  # handed to the calling thread
+            failure.append(exc)
+
+    encoder = threading.Thread(target=encode, name="lipgl-video-encoder", daemon=True)
+
+    def hand_over(item: Any) -> None:
+        # Block while the queue is full, but notice an encoder that died.
+        while True:
+            if failure:
+                raise failure[0]
+            try:
+                handoff.put(item, timeout=0.05)
+                return
+            except queue.Full:
+                if not encoder.is_alive():
+                    if failure:
+                        raise failure[0] from None
+                    raise VideoError("the video encoder stopped unexpectedly") from None
+
+    try:
+        encoder.start()
+        for index, frame in enumerate(frames):
+            hand_over(np.array(_check_frame(frame, index), copy=True))
+        hand_over(_END)
+        encoder.join()
+        if failure:
+            raise failure[0]
+        writer.close()
+    except BaseException:
+        stop.set()
+        encoder.join()
+        writer.abort()
+        raise
+    return writer.path
+
+
+def _open_video(path: str | os.PathLike[str]) -> tuple[Any, Any]:
+    """Open ``path`` and return (container, first video stream) or raise VideoError."""
+    name = str(path)
+    if not Path(name).is_file():
+        raise VideoError(f"video file {name!r} does not exist")
+    try:
+        container = av.open(name, mode="r")
+    except (av.FFmpegError, OSError, UnicodeDecodeError) as exc:
+        raise VideoError(f"{name!r} could not be read as a video ({exc})") from exc
+    if not container.streams.video:
+        container.close()
+        raise VideoError(f"{name!r} has no video stream")
+    return container, container.streams.video[0]
+
+
+def read_frames(path: str | os.PathLike[str]) -> Iterator[np.ndarray]:
+    """Yield the frames of a video file, in order.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any video FFmpeg decodes (MP4/H.264, MPEG-1, FLV/VP6, ...).
+
+    Yields
+    ------
+    frame : (H, W, 3) uint8
+        RGB image at the video's stored size.
+    """
+    container, stream = _open_video(path)
+    stream.thread_type = "AUTO"
+    index = 0
+    try:
+        for frame in container.decode(stream):
+            yield frame.to_ndarray(format="rgb24")
+            index += 1
+    except av.FFmpegError as exc:
+        raise VideoError(f"{str(path)!r}: decoding failed at frame {index}: {exc}") from exc
+    finally:
+        container.close()
+
+
+def probe(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Describe a video file.
+
+    Returns
+    -------
+    dict
+        ``codec`` (e.g. ``"h264"``), ``pix_fmt``, ``width``, ``height``, ``frames``
+        (the stream's frame count, counted by demuxing when the header lacks it),
+        ``fps`` (float), ``duration`` (seconds of video, frames / fps), ``has_audio``,
+        ``audio_codec`` and ``audio_duration`` (seconds, or None without audio).
+    """
+    container, stream = _open_video(path)
+    try:
+        ctx = stream.codec_context
+        rate = stream.average_rate or stream.guessed_rate or stream.base_rate
+        fps = float(rate) if rate else 0.0
+        frames = int(stream.frames or 0)
+        audio = container.streams.audio[0] if container.streams.audio else None
+        audio_duration = None
+        if audio is not None and audio.duration is not None and audio.time_base is not None:
+            audio_duration = float(audio.duration * audio.time_base)
+        if frames == 0 or (audio is not None and audio_duration is None):
+            frames, counted_audio = _count_packets(container, stream, audio)
+            if audio is not None and audio_duration is None:
+                audio_duration = counted_audio
+        return {
+            "codec": ctx.name,
+            "pix_fmt": ctx.pix_fmt,
+            "width": ctx.width,
+            "height": ctx.height,
+            "frames": frames,
+            "fps": fps,
+            "duration": frames / fps if fps else None,
+            "has_audio": audio is not None,
+            "audio_codec": audio.codec_context.name if audio is not None else None,
+            "audio_duration": audio_duration,
+        }
+    except av.FFmpegError as exc:
+        raise VideoError(f"{str(path)!r} could not be probed: {exc}") from exc
+    finally:
+        container.close()
+
+
+def _count_packets(container: Any, video: Any, audio: Any) -> tuple[int, float | None]:
+    """Count the video packets (one per frame) and sum the audio packets' durations."""
+    streams = [video] if audio is None else [video, audio]
+    frames = 0
+    audio_ticks = 0
+    for packet in container.demux(streams):
+        if packet.size == 0:
+            continue  # the demuxer's end-of-stream marker
+        if packet.stream.index == video.index:
+            frames += 1
+        elif packet.duration:
+            audio_ticks += packet.duration
+    if audio is None or audio.time_base is None:
+        return frames, None
+    return frames, float(audio_ticks * audio.time_base)
