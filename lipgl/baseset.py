@@ -1,0 +1,711 @@
+"""Base images with corresponding feature points (the paper's B_1 .. B_m).
+
+A :class:`BaseSet` holds m images of one face, all the same size, the n feature
+points marked on each (pixel coordinates, x right, y down, origin at the top-left
+corner of the image, pixel (r, c) centred at (c + 0.5, r + 0.5)), one unique label
+per base (``"A" "I" "U" "E" "O" "N"`` in the paper) and optionally a list of
+triangles over the n points.
+
+Folder format (``BaseSet.save`` / ``BaseSet.load``): a ``baseset.json`` beside the
+image files::
+
+    {
+      "format": "lipgl-baseset",
+      "version": 1,
+      "image_size": [W, H],
+      "bases": [{"label": "A", "image": "A.png", "points": [[x, y], ...]}, ...],
+      "triangles": [[0, 1, 2], ...],      # optional; null or absent = automatic
+      "point_names": ["lip_outer_0", ...] # optional, n names
+    }
+
+Image paths are relative to the folder; absolute paths and paths that leave the
+folder (through ``..`` or a symbolic link) are refused. Images are PNG or JPEG
+(anything Pillow reads), converted to RGB.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import re
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath, PureWindowsPath
+
+import numpy as np
+
+from lipgl.errors import BaseSetError
+
+FORMAT = "lipgl-baseset"
+VERSION = 1
+JSON_NAME = "baseset.json"
+
+
+def _readonly(array: np.ndarray) -> np.ndarray:
+    array = np.array(array, copy=True)
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class BaseSet:
+    """m base images of one face with n corresponding feature points.
+
+    Parameters
+    ----------
+    images : (m, H, W, 3) uint8 array, or a sequence of m (H, W, 3) uint8 arrays
+        RGB base images, all the same size.
+    points : (m, n, 2) float array, or a sequence of m (n, 2) arrays
+        Feature points (x, y) in pixels of each image; every point must lie in
+        the image, ``0 <= x <= W`` and ``0 <= y <= H``.
+    labels : sequence of m str
+        Unique, non-empty base labels (e.g. ``"A" "I" "U" "E" "O" "N"``).
+    triangles : (t, 3) int array or None
+        Triangles over the n points; None lets :func:`lipgl.mesh.build_mesh`
+        triangulate the mean shape.
+    point_names : sequence of n str or None
+        Optional names of the points (kept through save/load).
+
+    Raises
+    ------
+    BaseSetError
+        When any of the above does not hold; the message names the base label,
+        the point or triangle index and the offending value.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> imgs = np.zeros((2, 8, 8, 3), np.uint8)
+    >>> pts = [[[1, 1], [6, 1], [4, 6]], [[1, 1], [6, 2], [4, 7]]]
+    >>> bs = BaseSet(imgs, pts, ["A", "N"])
+    >>> bs.m, bs.n, bs.size
+    (2, 3, (8, 8))
+    """
+
+    images: np.ndarray
+    points: np.ndarray
+    labels: tuple[str, ...]
+    triangles: np.ndarray | None = None
+    point_names: tuple[str, ...] | None = None
+
+    def __post_init__(self) -> None:
+        labels = _check_labels(self.labels)
+        images = _check_images(self.images, labels)
+        points = _check_points(self.points, labels, images.shape[2], images.shape[1])
+        triangles = _check_triangles(self.triangles, points.shape[1])
+        names = self.point_names
+        if names is not None:
+            names = tuple(names)
+            if len(names) != points.shape[1] or not all(isinstance(s, str) for s in names):
+                raise BaseSetError(
+                    f"point_names must be {points.shape[1]} strings (one per point), "
+                    f"got {len(names)} entries"
+                )
+        object.__setattr__(self, "labels", labels)
+        object.__setattr__(self, "images", _readonly(images))
+        object.__setattr__(self, "points", _readonly(points))
+        object.__setattr__(self, "triangles", None if triangles is None else _readonly(triangles))
+        object.__setattr__(self, "point_names", names)
+
+    # ----------------------------------------------------------------- shape
+    @property
+    def m(self) -> int:
+        """Number of bases."""
+        return self.images.shape[0]
+
+    @property
+    def n(self) -> int:
+        """Number of feature points per base."""
+        return self.points.shape[1]
+
+    @property
+    def width(self) -> int:
+        """Image width W in pixels."""
+        return self.images.shape[2]
+
+    @property
+    def height(self) -> int:
+        """Image height H in pixels."""
+        return self.images.shape[1]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """Image size (W, H) in pixels."""
+        return (self.width, self.height)
+
+    def index(self, label: str) -> int:
+        """Position of the base called ``label``.
+
+        Raises
+        ------
+        BaseSetError
+            When no base has that label.
+        """
+        try:
+            return self.labels.index(label)
+        except ValueError:
+            raise BaseSetError(
+                f"no base labelled {label!r}; the labels are {', '.join(self.labels)}"
+            ) from None
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, BaseSet):
+            return NotImplemented
+        same_tri = (self.triangles is None and other.triangles is None) or (
+            self.triangles is not None
+            and other.triangles is not None
+            and np.array_equal(self.triangles, other.triangles)
+        )
+        return (
+            self.labels == other.labels
+            and self.point_names == other.point_names
+            and same_tri
+            and np.array_equal(self.images, other.images)
+            and np.array_equal(self.points, other.points)
+        )
+
+    __hash__ = None  # type: ignore[assignment]  # arrays inside: not hashable
+
+    def __repr__(self) -> str:
+        tri = "auto" if self.triangles is None else str(len(self.triangles))
+        return (
+            f"BaseSet(m={self.m}, n={self.n}, size={self.size}, "
+            f"labels={self.labels}, triangles={tri})"
+        )
+
+    # ------------------------------------------------------------- load/save
+    @classmethod
+    def load(cls, folder: str | os.PathLike) -> BaseSet:
+        """Read a base set folder (see the module docstring for the format).
+
+        Parameters
+        ----------
+        folder : path
+            The folder holding ``baseset.json``, or the path of that json file.
+
+        Raises
+        ------
+        BaseSetError
+            Missing or malformed json, an image path that is absolute or leaves
+            the folder, a missing or unreadable image, or invalid data; the
+            message starts with the json file's path.
+        """
+        path = Path(folder)
+        json_path = (
+            path if path.suffix.lower() == ".json" and not path.is_dir() else path / JSON_NAME
+        )
+        root = json_path.parent
+        if not json_path.is_file():
+            raise BaseSetError(
+                f"{json_path}: no such file; a base set folder holds a {JSON_NAME} "
+                "(write one with BaseSet.save)"
+            )
+        try:
+            with open(json_path, encoding="utf-8") as f:
+                doc = json.load(f)
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+            raise BaseSetError(f"{json_path}: cannot read it as JSON ({e})") from e
+        where = str(json_path)
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            raise BaseSetError(f'{where}: not a lipgl base set (expected "format": "{FORMAT}")')
+        if doc.get("version") != VERSION:
+            raise BaseSetError(
+                f"{where}: unsupported version {doc.get('version')!r}; this lipgl reads "
+                f"version {VERSION}"
+            )
+        bases = doc.get("bases")
+        if not isinstance(bases, list) or not bases:
+            raise BaseSetError(f'{where}: "bases" must be a non-empty list')
+        images, points, labels = [], [], []
+        for j, entry in enumerate(bases):
+            if not isinstance(entry, dict) or not {"label", "image", "points"} <= set(entry):
+                raise BaseSetError(
+                    f'{where}: bases[{j}] must be an object with "label", "image" and "points"'
+                )
+            label = entry["label"]
+            labels.append(label)
+            image_path = _safe_path(root, entry["image"], f"{where}: base {label!r}")
+            images.append(_read_image(image_path, f"base {label!r}"))
+            points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
+        size = doc.get("image_size")
+        if size is not None:
+            for label, image, entry in zip(labels, images, bases, strict=True):
+                if list(image.shape[1::-1]) != list(size):
+                    raise BaseSetError(
+                        f"{where}: image {entry['image']!r} of base {label!r} is "
+                        f"{image.shape[1]}x{image.shape[0]} but image_size says "
+                        f"{size[0]}x{size[1]}"
+                    )
+        try:
+            return cls(
+                _stack_images(images, labels, bases),
+                points,
+                labels,
+                doc.get("triangles"),
+                doc.get("point_names"),
+            )
+        except BaseSetError as e:
+            raise BaseSetError(f"{where}: {e}") from None
+
+    def save(self, folder: str | os.PathLike, overwrite: bool = False) -> Path:
+        """Write the base set as a folder: PNG images and ``baseset.json``.
+
+        Each file is written under a temporary name in the folder and renamed
+        when complete, the json last, so an interrupted save never leaves a
+        half-written file behind.
+
+        Parameters
+        ----------
+        folder : path
+            Created if missing.
+        overwrite : bool
+            Replace a different base set already saved there. Saving the same
+            base set again is always allowed.
+
+        Returns
+        -------
+        Path
+            The path of the written ``baseset.json``.
+
+        Raises
+        ------
+        BaseSetError
+            When the folder holds another base set and ``overwrite`` is False.
+        """
+        root = Path(folder)
+        json_path = root / JSON_NAME
+        if json_path.exists() and not overwrite:
+            try:
+                same = BaseSet.load(root) == self
+            except BaseSetError:
+                same = False
+            if not same:
+                raise BaseSetError(
+                    f"{json_path}: a different base set is already saved there; choose "
+                    "another folder or pass overwrite=True"
+                )
+        root.mkdir(parents=True, exist_ok=True)
+        names = _image_names(self.labels)
+        from PIL import Image
+
+        for name, image in zip(names, self.images, strict=True):
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=root)
+            os.close(fd)
+            try:
+                Image.fromarray(np.ascontiguousarray(image)).save(tmp, format="PNG")
+                os.replace(tmp, root / name)
+            except BaseException:
+                Path(tmp).unlink(missing_ok=True)
+                raise
+        doc = {
+            "format": FORMAT,
+            "version": VERSION,
+            "image_size": [self.width, self.height],
+            "bases": [
+                {"label": label, "image": name, "points": pts.tolist()}
+                for label, name, pts in zip(self.labels, names, self.points, strict=True)
+            ],
+            "triangles": None if self.triangles is None else self.triangles.tolist(),
+        }
+        if self.point_names is not None:
+            doc["point_names"] = list(self.point_names)
+        _write_text_atomic(json_path, json.dumps(doc, indent=1) + "\n")
+        return json_path
+
+    # -------------------------------------------------------------- importers
+    @classmethod
+    def from_pts(
+        cls,
+        images: Sequence[np.ndarray | str | os.PathLike],
+        pts_paths: Sequence[str | os.PathLike],
+        labels: Sequence[str],
+        triangles=None,
+    ) -> BaseSet:
+        """Build a base set from iBUG ``.pts`` landmark files, one per image.
+
+        iBUG files (300-W, menpo) count pixels from 1, as Matlab does: the
+        top-left pixel is at (1, 1). In lipgl's convention that pixel's centre is
+        (0.5, 0.5), so every coordinate is converted as ``x = x_pts - 0.5``,
+        ``y = y_pts - 0.5``.
+
+        Parameters
+        ----------
+        images : sequence of m (H, W, 3) uint8 arrays or image paths
+        pts_paths : sequence of m paths to ``.pts`` files
+        labels : sequence of m str
+        triangles : (t, 3) int or None
+
+        Raises
+        ------
+        BaseSetError
+            A missing or malformed ``.pts`` file (file and line named), a
+            missing or unreadable image, or invalid data.
+        """
+        labels = list(labels)
+        if len(pts_paths) != len(labels):
+            raise BaseSetError(f"got {len(pts_paths)} .pts files for {len(labels)} labels")
+        points = [_read_pts(Path(p)) - 0.5 for p in pts_paths]
+        return cls(_images_from(images, labels), points, labels, triangles)
+
+    @classmethod
+    def from_csv(
+        cls,
+        images: Sequence[np.ndarray | str | os.PathLike],
+        csv_path: str | os.PathLike,
+        labels: Sequence[str],
+        triangles=None,
+    ) -> BaseSet:
+        """Build a base set from one CSV file of points.
+
+        The CSV has a header row ``label,point,x,y`` (columns in any order,
+        further columns ignored) and one row per base and point: ``label`` is
+        the base label, ``point`` the 0-based point index, ``x, y`` the position
+        in lipgl's pixel convention (pixel (r, c) centred at (c + 0.5, r + 0.5)).
+        Every label must list points ``0 .. n-1`` exactly once, rows in any order.
+
+        Parameters
+        ----------
+        images : sequence of m (H, W, 3) uint8 arrays or image paths, in the order of ``labels``
+        csv_path : path
+        labels : sequence of m str
+        triangles : (t, 3) int or None
+
+        Raises
+        ------
+        BaseSetError
+            A missing column, a bad number (line named), a label in the CSV that
+            is not in ``labels`` or the other way round, a missing or repeated
+            point index.
+        """
+        labels = list(labels)
+        points = _read_points_csv(Path(csv_path), labels)
+        return cls(_images_from(images, labels), points, labels, triangles)
+
+
+# --------------------------------------------------------------- validation
+def _check_labels(labels) -> tuple[str, ...]:
+    if isinstance(labels, str):
+        raise BaseSetError(
+            f"labels must be a sequence of strings, got the single string {labels!r}; "
+            "write e.g. ['A', 'I', 'U', 'E', 'O', 'N']"
+        )
+    labels = tuple(labels)
+    for j, label in enumerate(labels):
+        if not isinstance(label, str) or not label:
+            raise BaseSetError(f"label {j} must be a non-empty string, got {label!r}")
+    seen: dict[str, int] = {}
+    for j, label in enumerate(labels):
+        if label in seen:
+            raise BaseSetError(
+                f"duplicate label {label!r} (bases {seen[label]} and {j}); labels must be unique"
+            )
+        seen[label] = j
+    if len(labels) < 2:
+        raise BaseSetError(
+            f"a base set needs at least 2 bases, got {len(labels)}; the paper uses 6 (A I U E O N)"
+        )
+    return labels
+
+
+def _check_images(images, labels: tuple[str, ...]) -> np.ndarray:
+    if isinstance(images, np.ndarray) and images.ndim == 4:
+        items = list(images)
+    elif isinstance(images, np.ndarray):
+        raise BaseSetError(
+            f"images must be (m, H, W, 3) uint8, got an array of shape {images.shape}"
+        )
+    else:
+        items = list(images)
+    if len(items) != len(labels):
+        raise BaseSetError(f"got {len(items)} images for {len(labels)} labels")
+    first = None
+    for label, image in zip(labels, items, strict=True):
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise BaseSetError(
+                f"image of base {label!r} has shape {image.shape}; expected (H, W, 3) RGB"
+            )
+        if image.dtype != np.uint8:
+            raise BaseSetError(
+                f"image of base {label!r} has dtype {image.dtype}; expected uint8 (0-255)"
+            )
+        if image.shape[0] == 0 or image.shape[1] == 0:
+            raise BaseSetError(f"image of base {label!r} is empty ({image.shape})")
+        if first is None:
+            first = (labels[0], image.shape)
+        elif image.shape != first[1]:
+            raise BaseSetError(
+                f"images differ in size: base {label!r} is {image.shape[1]}x{image.shape[0]}, "
+                f"base {first[0]!r} is {first[1][1]}x{first[1][0]} (W x H); all base images "
+                "must have the same size"
+            )
+    return np.stack([np.asarray(i) for i in items])
+
+
+def _check_points(points, labels: tuple[str, ...], width: int, height: int) -> np.ndarray:
+    if isinstance(points, np.ndarray) and points.ndim == 3:
+        items = list(points)
+    else:
+        items = list(points)
+    if len(items) != len(labels):
+        raise BaseSetError(f"got {len(items)} point arrays for {len(labels)} labels")
+    arrays = []
+    for label, pts in zip(labels, items, strict=True):
+        try:
+            pts = np.asarray(pts, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise BaseSetError(f"points of base {label!r} are not numbers ({e})") from None
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise BaseSetError(
+                f"points of base {label!r} have shape {pts.shape}; expected (n, 2) as (x, y)"
+            )
+        arrays.append(pts)
+    n0 = arrays[0].shape[0]
+    if n0 < 3:
+        raise BaseSetError(f"base {labels[0]!r} has {n0} points; at least 3 are needed")
+    for label, pts in zip(labels, arrays, strict=True):
+        if pts.shape[0] != n0:
+            raise BaseSetError(
+                f"base {label!r} has {pts.shape[0]} points but base {labels[0]!r} has {n0}; "
+                "every base needs the same points in the same order"
+            )
+        bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+        if bad.size:
+            i = int(bad[0])
+            raise BaseSetError(
+                f"base {label!r}, point {i}: coordinates {tuple(pts[i])} are not finite "
+                f"(NaN or inf; {bad.size} such point(s))"
+            )
+        outside = np.flatnonzero(
+            (pts[:, 0] < 0) | (pts[:, 0] > width) | (pts[:, 1] < 0) | (pts[:, 1] > height)
+        )
+        if outside.size:
+            i = int(outside[0])
+            raise BaseSetError(
+                f"base {label!r}, point {i}: ({pts[i, 0]:g}, {pts[i, 1]:g}) is outside the "
+                f"{width}x{height} image (0 <= x <= {width}, 0 <= y <= {height}; "
+                f"{outside.size} such point(s))"
+            )
+    return np.stack(arrays)
+
+
+def _check_triangles(triangles, n: int) -> np.ndarray | None:
+    if triangles is None:
+        return None
+    try:
+        tri = np.asarray(triangles)
+    except (TypeError, ValueError) as e:
+        raise BaseSetError(f"triangles are not an integer array ({e})") from None
+    if tri.size == 0:
+        raise BaseSetError("triangles is empty; pass None for automatic triangulation")
+    if tri.ndim != 2 or tri.shape[1] != 3:
+        raise BaseSetError(f"triangles have shape {tri.shape}; expected (t, 3) point indices")
+    if not np.issubdtype(tri.dtype, np.integer):
+        if not np.issubdtype(tri.dtype, np.floating) or not np.all(tri == np.round(tri)):
+            raise BaseSetError(f"triangles must be integer point indices, got dtype {tri.dtype}")
+    tri = tri.astype(np.int64)
+    bad = np.argwhere((tri < 0) | (tri >= n))
+    if bad.size:
+        t, c = (int(v) for v in bad[0])
+        raise BaseSetError(
+            f"triangle {t} uses point index {tri[t, c]}, out of range 0..{n - 1} "
+            f"({len(np.unique(bad[:, 0]))} such triangle(s))"
+        )
+    for t, (a, b, c) in enumerate(tri):
+        if a == b or b == c or a == c:
+            raise BaseSetError(f"triangle {t} repeats a point: {[int(a), int(b), int(c)]}")
+    return tri
+
+
+# ---------------------------------------------------------------- file I/O
+def _safe_path(root: Path, name, where: str) -> Path:
+    """``root / name`` if ``name`` is relative and stays inside ``root``."""
+    if not isinstance(name, str) or not name:
+        raise BaseSetError(f"{where}: image must be a file name, got {name!r}")
+    if (
+        PurePosixPath(name).is_absolute()
+        or PureWindowsPath(name).is_absolute()
+        or (PureWindowsPath(name).drive)
+    ):
+        raise BaseSetError(
+            f"{where}: image path {name!r} is absolute; paths must be relative to the folder"
+        )
+    if ".." in PurePosixPath(name.replace("\\", "/")).parts:
+        raise BaseSetError(f"{where}: image path {name!r} leaves the folder ('..' is refused)")
+    path = root / name
+    real_root = root.resolve()
+    real = path.resolve()
+    if not real.is_relative_to(real_root):
+        raise BaseSetError(
+            f"{where}: image path {name!r} leads outside the folder (through a link to "
+            f"{real}); keep the images inside {real_root}"
+        )
+    return path
+
+
+def _read_image(path: Path, what: str) -> np.ndarray:
+    from PIL import Image, UnidentifiedImageError
+
+    if not path.is_file():
+        raise BaseSetError(f"{path}: image of {what} is missing")
+    try:
+        with Image.open(path) as img:
+            return np.asarray(img.convert("RGB"), dtype=np.uint8).copy()
+    except (UnidentifiedImageError, OSError, ValueError) as e:
+        raise BaseSetError(f"{path}: image of {what} is unreadable ({e})") from e
+
+
+def _points_array(value, where: str) -> np.ndarray:
+    try:
+        pts = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise BaseSetError(f'{where}: "points" must be a list of [x, y] numbers') from None
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise BaseSetError(f'{where}: "points" has shape {pts.shape}; expected a list of [x, y]')
+    return pts
+
+
+def _stack_images(images: list[np.ndarray], labels: list, bases: list) -> list[np.ndarray]:
+    # Name the files when sizes differ: the constructor only knows labels.
+    first = images[0].shape
+    for image, label, entry in zip(images, labels, bases, strict=True):
+        if image.shape != first:
+            raise BaseSetError(
+                f"image {entry['image']!r} of base {label!r} is {image.shape[1]}x{image.shape[0]}"
+                f" but {bases[0]['image']!r} is {first[1]}x{first[0]}; all base images must "
+                "have the same size"
+            )
+    return images
+
+
+def _images_from(images, labels: list) -> list[np.ndarray]:
+    if isinstance(images, np.ndarray):
+        return list(images) if images.ndim == 4 else [images]
+    images = list(images)
+    if len(images) != len(labels):
+        raise BaseSetError(f"got {len(images)} images for {len(labels)} labels")
+    out = []
+    for label, image in zip(labels, images, strict=True):
+        if isinstance(image, str | os.PathLike):
+            out.append(_read_image(Path(image), f"base {label!r}"))
+        else:
+            out.append(np.asarray(image))
+    return out
+
+
+def _image_names(labels: tuple[str, ...]) -> list[str]:
+    """PNG file names from labels: safe characters, unique even on case-insensitive disks."""
+    names, seen = [], set()
+    for j, label in enumerate(labels):
+        stem = re.sub(r"[^A-Za-z0-9_-]", "_", label)[:64] or "base"
+        if stem.casefold() in seen or stem.casefold() == JSON_NAME.casefold():
+            stem = f"{stem}_{j}"
+        seen.add(stem.casefold())
+        names.append(f"{stem}.png")
+    return names
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _read_pts(path: Path) -> np.ndarray:
+    """Points of an iBUG ``.pts`` file as (n, 2), still in the file's 1-based pixels."""
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as e:
+        raise BaseSetError(f"{path}: cannot read the .pts file ({e})") from e
+    count = None
+    body = None
+    for number, line in enumerate(lines, start=1):
+        text = line.strip()
+        if text.startswith("n_points:"):
+            try:
+                count = int(text.split(":", 1)[1])
+            except ValueError:
+                raise BaseSetError(f"{path}, line {number}: bad n_points {text!r}") from None
+        elif text == "{":
+            body = number
+            break
+    if count is None or body is None:
+        raise BaseSetError(f"{path}: not an iBUG .pts file (needs 'n_points: N' and '{{')")
+    points = []
+    for number in range(body + 1, len(lines) + 1):
+        text = lines[number - 1].strip()
+        if text == "}":
+            break
+        parts = text.split()
+        try:
+            if len(parts) != 2:
+                raise ValueError
+            points.append((float(parts[0]), float(parts[1])))
+        except ValueError:
+            raise BaseSetError(f"{path}, line {number}: expected 'x y', got {text!r}") from None
+    else:
+        raise BaseSetError(f"{path}: missing the closing '}}'")
+    if len(points) != count:
+        raise BaseSetError(f"{path}: n_points says {count} but {len(points)} points are listed")
+    return np.array(points, dtype=np.float64).reshape(-1, 2)
+
+
+def _read_points_csv(path: Path, labels: list) -> list[np.ndarray]:
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+            header = rows and list(rows[0].keys())
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise BaseSetError(f"{path}: cannot read the CSV file ({e})") from e
+    if not rows:
+        raise BaseSetError(f"{path}: no data rows (expected a header label,point,x,y)")
+    missing = {"label", "point", "x", "y"} - set(header)
+    if missing:
+        raise BaseSetError(
+            f"{path}: missing column(s) {', '.join(sorted(missing))}; the header must "
+            "include label,point,x,y"
+        )
+    table: dict[str, dict[int, tuple[float, float]]] = {label: {} for label in labels}
+    for line, row in enumerate(rows, start=2):
+        label = row["label"]
+        if label not in table:
+            raise BaseSetError(
+                f"{path}, line {line}: label {label!r} is not one of {', '.join(labels)}"
+            )
+        try:
+            i = int(row["point"])
+            x, y = float(row["x"]), float(row["y"])
+        except (TypeError, ValueError):
+            raise BaseSetError(
+                f"{path}, line {line}: point must be an integer and x, y numbers, got "
+                f"{row['point']!r}, {row['x']!r}, {row['y']!r}"
+            ) from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise BaseSetError(f"{path}, line {line}: base {label!r}, point {i} is not finite")
+        if i in table[label]:
+            raise BaseSetError(f"{path}, line {line}: base {label!r}, point {i} is listed twice")
+        if i < 0:
+            raise BaseSetError(f"{path}, line {line}: point index {i} is negative")
+        table[label][i] = (x, y)
+    points = []
+    for label in labels:
+        entries = table[label]
+        if not entries:
+            raise BaseSetError(f"{path}: no rows for base {label!r}")
+        n = max(entries) + 1
+        gaps = sorted(set(range(n)) - set(entries))
+        if gaps:
+            raise BaseSetError(
+                f"{path}: base {label!r} lacks point {gaps[0]} (points 0..{n - 1} must all "
+                "be listed)"
+            )
+        points.append(np.array([entries[i] for i in range(n)], dtype=np.float64))
+    return points

@@ -1,0 +1,388 @@
+"""BaseSet: construction, validation messages, folder format, importers."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+from faces import base_labels, face_shapes, smooth_images, tiny_baseset
+from PIL import Image
+
+from lipgl.baseset import BaseSet
+from lipgl.errors import BaseSetError, InputError
+
+
+def _parts(m=3, size=(32, 24), n=24):
+    images = smooth_images(m, size)
+    points = face_shapes(m, n) * np.array([size[0] / 256, size[1] / 256])
+    return list(images), points.copy(), list(base_labels(m))
+
+
+# ------------------------------------------------------------ construction
+def test_construct_from_lists_and_properties():
+    images, points, labels = _parts()
+    bs = BaseSet(images, [p.tolist() for p in points], labels)
+    assert (bs.m, bs.n, bs.width, bs.height, bs.size) == (3, 24, 32, 24, (32, 24))
+    assert bs.images.shape == (3, 24, 32, 3) and bs.images.dtype == np.uint8
+    assert bs.points.dtype == np.float64
+    assert bs.labels == ("A", "I", "U")
+    assert bs.index("U") == 2
+    with pytest.raises(ValueError):
+        bs.points[0, 0, 0] = 1.0  # read-only
+    with pytest.raises(ValueError):
+        bs.images[0, 0, 0, 0] = 1
+
+
+def test_constructor_copies_its_inputs():
+    images, points, labels = _parts()
+    bs = BaseSet(np.stack(images), points, labels)
+    points[0, 0, 0] = 5.0
+    assert bs.points[0, 0, 0] != 5.0
+
+
+def test_index_of_unknown_label_names_the_labels():
+    bs = tiny_baseset(3)
+    with pytest.raises(BaseSetError, match=r"'Z'.*A, I, U"):
+        bs.index("Z")
+
+
+def test_errors_are_value_errors():
+    assert issubclass(BaseSetError, InputError) and issubclass(BaseSetError, ValueError)
+
+
+# ------------------------------------------------------- validation cases
+def test_images_of_different_sizes_named():
+    images, points, labels = _parts()
+    images[2] = np.zeros((24, 30, 3), np.uint8)
+    with pytest.raises(BaseSetError, match=r"base 'U' is 30x24.*base 'A' is 32x24"):
+        BaseSet(images, points, labels)
+
+
+def test_image_not_rgb_uint8_named():
+    images, points, labels = _parts()
+    images[1] = images[1].astype(np.float32)
+    with pytest.raises(BaseSetError, match=r"base 'I'.*uint8"):
+        BaseSet(images, points, labels)
+    images[1] = np.zeros((24, 32), np.uint8)
+    with pytest.raises(BaseSetError, match=r"base 'I'.*\(H, W, 3\)"):
+        BaseSet(images, points, labels)
+
+
+def test_different_point_counts_named():
+    images, points, labels = _parts()
+    pts = list(points)
+    pts[1] = pts[1][:-1]
+    with pytest.raises(BaseSetError, match=r"base 'I' has 23 points but base 'A' has 24"):
+        BaseSet(images, pts, labels)
+
+
+def test_point_outside_image_named():
+    images, points, labels = _parts()
+    points[2, 7] = (32.5, 3.0)
+    with pytest.raises(BaseSetError, match=r"base 'U', point 7: \(32.5, 3\) is outside"):
+        BaseSet(images, points, labels)
+    points[2, 7] = (3.0, -0.1)
+    with pytest.raises(BaseSetError, match=r"base 'U', point 7"):
+        BaseSet(images, points, labels)
+
+
+def test_points_on_the_border_are_allowed():
+    images, points, labels = _parts()
+    points[0, 0] = (32.0, 24.0)
+    points[0, 1] = (0.0, 0.0)
+    assert BaseSet(images, points, labels).points[0, 0, 0] == 32.0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_nan_or_inf_named(bad):
+    images, points, labels = _parts()
+    points[1, 5, 1] = bad
+    with pytest.raises(BaseSetError, match=r"base 'I', point 5: .* not finite"):
+        BaseSet(images, points, labels)
+
+
+def test_duplicate_labels_named():
+    images, points, labels = _parts()
+    with pytest.raises(BaseSetError, match=r"duplicate label 'A' \(bases 0 and 2\)"):
+        BaseSet(images, points, ["A", "I", "A"])
+
+
+def test_fewer_than_two_bases():
+    images, points, labels = _parts()
+    with pytest.raises(BaseSetError, match=r"at least 2 bases, got 1"):
+        BaseSet(images[:1], points[:1], labels[:1])
+
+
+def test_label_count_mismatch():
+    images, points, labels = _parts()
+    with pytest.raises(BaseSetError, match=r"3 images for 2 labels"):
+        BaseSet(images, points, labels[:2])
+
+
+def test_single_string_labels_refused():
+    images, points, _ = _parts()
+    with pytest.raises(BaseSetError, match=r"single string 'AIU'"):
+        BaseSet(images, points, "AIU")
+
+
+def test_triangle_index_out_of_range_named():
+    images, points, labels = _parts()
+    with pytest.raises(BaseSetError, match=r"triangle 1 uses point index 24, out of range 0..23"):
+        BaseSet(images, points, labels, triangles=[[0, 1, 2], [3, 4, 24]])
+    with pytest.raises(BaseSetError, match=r"triangle 0 uses point index -1"):
+        BaseSet(images, points, labels, triangles=[[-1, 1, 2]])
+
+
+def test_triangle_shape_and_repeats():
+    images, points, labels = _parts()
+    with pytest.raises(BaseSetError, match=r"\(t, 3\)"):
+        BaseSet(images, points, labels, triangles=[[0, 1]])
+    with pytest.raises(BaseSetError, match=r"triangle 0 repeats a point"):
+        BaseSet(images, points, labels, triangles=[[0, 1, 1]])
+    with pytest.raises(BaseSetError, match=r"integer"):
+        BaseSet(images, points, labels, triangles=[[0, 1, 2.5]])
+
+
+def test_point_names_count_checked():
+    images, points, labels = _parts()
+    with pytest.raises(BaseSetError, match=r"24 strings"):
+        BaseSet(images, points, labels, point_names=["a", "b"])
+
+
+# --------------------------------------------------------------- folders
+def test_save_load_round_trip(tmp_path):
+    images, points, labels = _parts()
+    tri = [[0, 1, 2], [2, 3, 4]]
+    names = [f"p{i}" for i in range(24)]
+    bs = BaseSet(images, points, labels, triangles=tri, point_names=names)
+    path = bs.save(tmp_path / "set")
+    assert path == tmp_path / "set" / "baseset.json"
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "lipgl-baseset" and doc["version"] == 1
+    assert doc["image_size"] == [32, 24]
+    assert [b["image"] for b in doc["bases"]] == ["A.png", "I.png", "U.png"]
+    back = BaseSet.load(tmp_path / "set")
+    assert back == bs
+    assert np.array_equal(back.points, bs.points)  # floats survive JSON exactly
+    assert BaseSet.load(path) == bs  # the json path works too
+    leftovers = [p.name for p in (tmp_path / "set").iterdir() if p.name.startswith(".")]
+    assert leftovers == []
+
+
+def test_save_without_triangles_writes_null(tmp_path):
+    bs = tiny_baseset(2, (16, 16))
+    doc = json.loads(bs.save(tmp_path).read_text())
+    assert doc["triangles"] is None
+    assert BaseSet.load(tmp_path).triangles is None
+
+
+def test_save_refuses_to_overwrite_a_different_set(tmp_path):
+    a = tiny_baseset(3, (16, 16), seed=0)
+    b = tiny_baseset(3, (16, 16), seed=1)
+    a.save(tmp_path)
+    a.save(tmp_path)  # the same set again is fine
+    with pytest.raises(BaseSetError, match=r"different base set.*overwrite=True"):
+        b.save(tmp_path)
+    assert BaseSet.load(tmp_path) == a
+    b.save(tmp_path, overwrite=True)
+    assert BaseSet.load(tmp_path) == b
+
+
+def test_labels_become_safe_unique_file_names(tmp_path):
+    images, points, _ = _parts()
+    bs = BaseSet(images, points, ["a/b", "A/B", "../x"])
+    doc = json.loads(bs.save(tmp_path).read_text())
+    names = [b["image"] for b in doc["bases"]]
+    assert len({n.casefold() for n in names}) == 3
+    assert all("/" not in n and ".." not in n for n in names)
+    assert BaseSet.load(tmp_path) == bs
+
+
+def _saved(tmp_path):
+    bs = tiny_baseset(3, (16, 16))
+    path = bs.save(tmp_path / "set")
+    return bs, path, json.loads(path.read_text())
+
+
+def _rewrite(path, doc):
+    path.write_text(json.dumps(doc))
+
+
+def test_load_missing_folder_or_json(tmp_path):
+    with pytest.raises(BaseSetError, match=r"baseset.json: no such file"):
+        BaseSet.load(tmp_path)
+
+
+def test_load_bad_json_named(tmp_path):
+    (tmp_path / "baseset.json").write_text("{not json")
+    with pytest.raises(BaseSetError, match=r"baseset.json: cannot read it as JSON"):
+        BaseSet.load(tmp_path)
+
+
+def test_load_wrong_format_or_version(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    _rewrite(path, {**doc, "format": "other"})
+    with pytest.raises(BaseSetError, match=r"not a lipgl base set"):
+        BaseSet.load(path)
+    _rewrite(path, {**doc, "version": 99})
+    with pytest.raises(BaseSetError, match=r"unsupported version 99"):
+        BaseSet.load(path)
+
+
+def test_load_missing_image_named(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    (path.parent / "I.png").unlink()
+    with pytest.raises(BaseSetError, match=r"I\.png: image of base 'I' is missing"):
+        BaseSet.load(path)
+
+
+def test_load_unreadable_image_named(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    (path.parent / "U.png").write_bytes(b"this is not a png")
+    with pytest.raises(BaseSetError, match=r"U\.png: image of base 'U' is unreadable"):
+        BaseSet.load(path)
+
+
+def test_load_images_of_different_sizes_names_files(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    Image.fromarray(np.zeros((16, 20, 3), np.uint8)).save(path.parent / "I.png")
+    del doc["image_size"]
+    _rewrite(path, doc)
+    with pytest.raises(BaseSetError, match=r"'I.png' of base 'I' is 20x16 but 'A.png' is 16x16"):
+        BaseSet.load(path)
+
+
+def test_load_image_size_mismatch_named(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    _rewrite(path, {**doc, "image_size": [17, 16]})
+    with pytest.raises(
+        BaseSetError, match=r"'A.png' of base 'A' is 16x16 but image_size says 17x16"
+    ):
+        BaseSet.load(path)
+
+
+def test_load_jpeg_and_grey_images_become_rgb(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    Image.fromarray(np.full((16, 16), 77, np.uint8)).save(path.parent / "I.jpg", quality=95)
+    doc["bases"][1]["image"] = "I.jpg"
+    _rewrite(path, doc)
+    bs = BaseSet.load(path)
+    assert bs.images.shape == (3, 16, 16, 3)
+    assert abs(int(bs.images[1, 8, 8, 0]) - 77) <= 2
+
+
+@pytest.mark.parametrize("name", ["/etc/passwd", "C:\\x.png", "../A.png", "sub/../../A.png"])
+def test_load_refuses_paths_leaving_the_folder(tmp_path, name):
+    _, path, doc = _saved(tmp_path)
+    doc["bases"][0]["image"] = name
+    _rewrite(path, doc)
+    with pytest.raises(BaseSetError, match=r"base 'A': image path .*(absolute|leaves the folder)"):
+        BaseSet.load(path)
+
+
+def test_load_refuses_symlink_out_of_the_folder(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    outside = tmp_path / "outside.png"
+    Image.fromarray(np.zeros((16, 16, 3), np.uint8)).save(outside)
+    os.symlink(outside, path.parent / "link.png")
+    doc["bases"][0]["image"] = "link.png"
+    _rewrite(path, doc)
+    with pytest.raises(BaseSetError, match=r"'link.png' leads outside the folder"):
+        BaseSet.load(path)
+
+
+def test_load_invalid_points_names_file_and_base(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    doc["bases"][2]["points"][4] = [100.0, 1.0]
+    _rewrite(path, doc)
+    with pytest.raises(BaseSetError, match=r"baseset.json: base 'U', point 4: .* outside"):
+        BaseSet.load(path)
+
+
+def test_load_malformed_base_entry(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    del doc["bases"][1]["points"]
+    _rewrite(path, doc)
+    with pytest.raises(BaseSetError, match=r"bases\[1\] must be an object"):
+        BaseSet.load(path)
+
+
+# -------------------------------------------------------------- importers
+def _write_pts(path, pts):
+    lines = ["version: 1", f"n_points:  {len(pts)}", "{"]
+    lines += [f"{x:.6f} {y:.6f}" for x, y in pts]
+    lines.append("}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_from_pts_converts_one_based_pixels(tmp_path):
+    images, points, labels = _parts()
+    paths = []
+    for label, pts in zip(labels, points, strict=True):
+        p = tmp_path / f"{label}.pts"
+        _write_pts(p, pts + 0.5)  # 1-based: our (0.5, 0.5) is the file's (1, 1)
+        paths.append(p)
+    bs = BaseSet.from_pts(images, paths, labels)
+    np.testing.assert_allclose(bs.points, points, atol=1e-6)
+
+
+def test_from_pts_reads_image_paths(tmp_path):
+    images, points, labels = _parts()
+    img_paths, pts_paths = [], []
+    for label, img, pts in zip(labels, images, points, strict=True):
+        Image.fromarray(img).save(tmp_path / f"{label}.png")
+        _write_pts(tmp_path / f"{label}.pts", pts + 0.5)
+        img_paths.append(tmp_path / f"{label}.png")
+        pts_paths.append(tmp_path / f"{label}.pts")
+    bs = BaseSet.from_pts(img_paths, pts_paths, labels)
+    assert np.array_equal(bs.images, np.stack(images))
+
+
+def test_from_pts_bad_file_names_line(tmp_path):
+    images, points, labels = _parts()
+    p = tmp_path / "A.pts"
+    p.write_text("version: 1\nn_points: 2\n{\n1 2\n3 x\n}\n")
+    with pytest.raises(BaseSetError, match=r"A\.pts, line 5: expected 'x y'"):
+        BaseSet.from_pts(images, [p, p, p], labels)
+    p.write_text("version: 1\nn_points: 3\n{\n1 2\n3 4\n}\n")
+    with pytest.raises(BaseSetError, match=r"n_points says 3 but 2"):
+        BaseSet.from_pts(images, [p, p, p], labels)
+    with pytest.raises(BaseSetError, match=r"cannot read the .pts file"):
+        BaseSet.from_pts(images, [tmp_path / "nope.pts"] * 3, labels)
+
+
+def test_from_csv_round_trip_any_row_order(tmp_path):
+    images, points, labels = _parts()
+    rows = [
+        f"{label},{i},{float(x)!r},{float(y)!r}"
+        for label, pts in zip(labels, points, strict=True)
+        for i, (x, y) in enumerate(pts)
+    ]
+    rows.reverse()
+    path = tmp_path / "points.csv"
+    path.write_text("label,point,x,y\n" + "\n".join(rows) + "\n")
+    bs = BaseSet.from_csv(images, path, labels)
+    assert np.array_equal(bs.points, points)
+
+
+def test_from_csv_errors_name_line_and_base(tmp_path):
+    images, points, labels = _parts(m=2, n=24)
+    path = tmp_path / "p.csv"
+    good = [f"{lab},{i},1.0,2.0" for lab in labels for i in range(24)]
+    path.write_text("label,point,x\n" + "\n".join(good))
+    with pytest.raises(BaseSetError, match=r"missing column\(s\) y"):
+        BaseSet.from_csv(images, path, labels)
+    path.write_text("label,point,x,y\n" + "\n".join(good[:3] + ["Q,0,1,2"]))
+    with pytest.raises(BaseSetError, match=r"line 5: label 'Q' is not one of A, I"):
+        BaseSet.from_csv(images, path, labels)
+    path.write_text("label,point,x,y\n" + "\n".join(good[:3] + ["A,3,one,2"]))
+    with pytest.raises(BaseSetError, match=r"line 5: point must be an integer"):
+        BaseSet.from_csv(images, path, labels)
+    path.write_text("label,point,x,y\n" + "\n".join(good + ["A,3,1,2"]))
+    with pytest.raises(BaseSetError, match=r"base 'A', point 3 is listed twice"):
+        BaseSet.from_csv(images, path, labels)
+    path.write_text("label,point,x,y\n" + "\n".join(g for g in good if g != "I,7,1.0,2.0"))
+    with pytest.raises(BaseSetError, match=r"base 'I' lacks point 7"):
+        BaseSet.from_csv(images, path, labels)
