@@ -1,0 +1,202 @@
+"""The lipgl command: success paths, and every bad input exits non-zero with one line."""
+
+import json
+import math
+import shutil
+import subprocess
+import sys
+import wave
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipgl.cli import main
+from lipgl.demo import demo_dir
+
+DEMO = demo_dir()
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "lipgl.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def assert_one_line_error(result: subprocess.CompletedProcess, *needles: str) -> None:
+    assert result.returncode == 1, result
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+
+
+def short_track(tmp_path: Path, frames: int = 6) -> Path:
+    data = json.loads((DEMO / "konnichiwa.track.json").read_text())
+    data["frames"] = data["frames"][:frames]
+    path = tmp_path / "short.track.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_version_and_help(capsys):
+    import lipgl
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert lipgl.__version__ in capsys.readouterr().out
+    for command in ("demo", "render", "pca", "track", "bases", "eval"):
+        with pytest.raises(SystemExit) as exc:
+            main([command, "--help"])
+        assert exc.value.code == 0
+        assert "example:" in capsys.readouterr().out
+
+
+def test_usage_error_exits_2():
+    result = run_cli("render")
+    assert result.returncode == 2
+    result = run_cli("render", str(DEMO / "face_a"), "t.json", "-o", "x.mp4", "--k", "zero")
+    assert result.returncode == 2
+
+
+def test_pca_prints_table_one(capsys):
+    assert main(["pca", str(DEMO / "face_a"), "--method", "joint"]) == 0
+    out = capsys.readouterr().out
+    assert "EIGEN VALUE" in out and "CUMULATE" in out
+    assert "100.00%" in out
+
+
+def test_render_writes_mp4(tmp_path):
+    from lipgl.video import probe
+
+    out = tmp_path / "out.mp4"
+    track = short_track(tmp_path)
+    result = run_cli(
+        "render", str(DEMO / "face_a"), str(track), "-o", str(out), "--size", "256x256", "-q"
+    )
+    assert result.returncode == 0, result.stderr
+    info = probe(out)
+    assert (info["width"], info["height"], info["frames"]) == (256, 256, 6)
+
+
+def test_render_transfer_and_audio(tmp_path):
+    from lipgl.video import probe
+
+    sound = tmp_path / "tone.wav"
+    with wave.open(str(sound), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        t = np.arange(16000) / 16000
+        w.writeframes((8000 * np.sin(2 * math.pi * 440 * t)).astype("<i2").tobytes())
+    out = tmp_path / "b.mp4"
+    track = short_track(tmp_path)
+    args = ["render", str(DEMO / "face_b"), str(track), "-o", str(out)]
+    result = run_cli(*args, "--transfer-from", str(DEMO / "face_a"), "--audio", str(sound))
+    assert result.returncode == 0, result.stderr
+    assert probe(out)["has_audio"]
+
+
+# --- bad input: a test per case, no output left behind -------------------------
+
+
+def test_render_missing_baseset(tmp_path):
+    out = tmp_path / "out.mp4"
+    result = run_cli("render", str(tmp_path / "nope"), str(short_track(tmp_path)), "-o", str(out))
+    assert_one_line_error(result, "nope")
+    assert not out.exists()
+
+
+def test_render_missing_track(tmp_path):
+    out = tmp_path / "out.mp4"
+    result = run_cli("render", str(DEMO / "face_a"), str(tmp_path / "gone.json"), "-o", str(out))
+    assert_one_line_error(result, "gone.json")
+    assert not out.exists()
+
+
+def test_render_track_wrong_format(tmp_path):
+    bad = tmp_path / "bad.track.json"
+    bad.write_text("this is not json")
+    out = tmp_path / "out.mp4"
+    result = run_cli("render", str(DEMO / "face_a"), str(bad), "-o", str(out))
+    assert_one_line_error(result, "bad.track.json")
+    assert not out.exists()
+
+
+def test_render_track_indices_beyond_baseset(tmp_path):
+    data = json.loads(short_track(tmp_path).read_text())
+    data["indices"][0] = 40  # face A has 32 points
+    bad = tmp_path / "far.track.json"
+    bad.write_text(json.dumps(data))
+    out = tmp_path / "out.mp4"
+    result = run_cli("render", str(DEMO / "face_a"), str(bad), "-o", str(out))
+    assert_one_line_error(result, "40")
+    assert not out.exists()
+
+
+def test_render_audio_not_audio(tmp_path):
+    fake = tmp_path / "fake.wav"
+    fake.write_text("definitely not a sound file")
+    out = tmp_path / "out.mp4"
+    track = short_track(tmp_path)
+    result = run_cli(
+        "render", str(DEMO / "face_a"), str(track), "-o", str(out), "--audio", str(fake)
+    )
+    assert_one_line_error(result, "fake.wav")
+    assert not out.exists()
+    assert list(tmp_path.glob("*.mp4")) == []
+
+
+def test_render_unwritable_output(tmp_path):
+    out = tmp_path / "no" / "such" / "folder" / "out.mp4"
+    result = run_cli("render", str(DEMO / "face_a"), str(short_track(tmp_path)), "-o", str(out))
+    assert_one_line_error(result, "folder")
+    assert not out.exists()
+
+
+def test_render_existing_output_kept_on_failure(tmp_path):
+    out = tmp_path / "out.mp4"
+    out.write_bytes(b"precious")
+    data = json.loads(short_track(tmp_path).read_text())
+    data["frames"][3][0] = [float("nan"), 1.0]
+    bad = tmp_path / "nan.track.json"
+    bad.write_text(json.dumps(data).replace("NaN", "NaN"))
+    result = run_cli("render", str(DEMO / "face_a"), str(bad), "-o", str(out))
+    assert result.returncode == 1
+    assert out.read_bytes() == b"precious"
+
+
+def test_pca_missing_baseset(tmp_path):
+    result = run_cli("pca", str(tmp_path / "missing"))
+    assert_one_line_error(result, "missing")
+
+
+def test_pca_wrong_format(tmp_path):
+    folder = tmp_path / "bs"
+    folder.mkdir()
+    (folder / "baseset.json").write_text('{"format": "something-else"}')
+    result = run_cli("pca", str(folder))
+    assert_one_line_error(result, "baseset.json")
+
+
+def test_demo_unwritable_output(tmp_path):
+    out = tmp_path / "missing" / "demo.mp4"
+    result = run_cli("demo", "-o", str(out))
+    assert_one_line_error(result, "missing")
+    assert not out.exists()
+
+
+def test_demo_broken_assets(tmp_path, monkeypatch):
+    """A damaged demo folder is reported by file, not as a traceback."""
+    broken = tmp_path / "demo"
+    shutil.copytree(DEMO, broken)
+    (broken / "face_a" / "A.png").write_bytes(b"not a png")
+    monkeypatch.setattr("lipgl.demo.demo_dir", lambda: broken)
+    out = tmp_path / "demo.mp4"
+    import lipgl.demo
+
+    with pytest.raises(lipgl.LipglError, match="A.png"):
+        lipgl.demo.run_demo(out)
+    assert not out.exists()
