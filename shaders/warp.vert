@@ -1,0 +1,23 @@
+#version 330
+// lipgl warp pass, vertex stage.
+// render.py inserts "#define M <number of base images>" right after the #version line.
+
+// Two bases share one vec4: base 2i in .xy, base 2i+1 in .zw (keeps the attribute count low).
+#define PAIRS ((M + 1) / 2)
+
+uniform vec2 u_to_ndc;  // (2 / W, 2 / H) of the base images
+
+in vec2 a_pos;          // target vertex position in base-image pixels, x right, y down
+in vec4 a_uv[PAIRS];    // where this vertex sits in each base image, in [0, 1] texture space
+
+out vec4 v_uv[PAIRS];
+
+void main() {
+    for (int i = 0; i < PAIRS; ++i) {
+        v_uv[i] = a_uv[i];
+    }
+    // y is deliberately not flipped: image row 0 (the top) lands in framebuffer row 0,
+    // which glReadPixels returns first, so the read-back array is already top-left origin.
+    // The viewport is the output size, so other output sizes need no change here.
+    gl_Position = vec4(a_pos * u_to_ndc - 1.0, 0.0, 1.0);
+}

@@ -1,0 +1,603 @@
+"""Tests of lipgl.render.Renderer on Mesa llvmpipe through EGL (no GPU needed).
+
+Scenes are synthetic: jittered grid meshes with finely textured images (smooth
+waves plus a 1-pixel checker, values kept in [16, 239] so the magenta clear
+colour can never be produced by a blend), the hand-made mouth scenes of
+make_golden.py, and, where lipgl.baseset has landed, tests/faces.py.
+"""
+
+from __future__ import annotations
+
+import os
+import tracemalloc
+
+import numpy as np
+import pytest
+from make_golden import (
+    GOLDEN_DIR,
+    SimpleBaseSet,
+    SimpleMesh,
+    golden_baseset,
+    golden_scenes,
+    radial_mesh,
+    render_scene,
+)
+from PIL import Image
+from reference_raster import psnr, reference_render
+
+from lipgl import render as render_mod
+from lipgl.errors import GLUnavailableError, InputError, LipglError, RenderError
+from lipgl.render import Renderer
+
+MAGENTA = (255, 0, 255)
+
+
+# --------------------------------------------------------------------------- scenes
+
+
+def textured_images(m: int, size: tuple[int, int], seed: int = 0) -> np.ndarray:
+    """Smooth random waves plus a 1-pixel checker, (m, H, W, 3) uint8 in [16, 239]."""
+    w, h = size
+    rng = np.random.default_rng(seed)
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float64)
+    checker = ((rows + cols) % 2) * 2.0 - 1.0
+    out = np.empty((m, h, w, 3), dtype=np.uint8)
+    for j in range(m):
+        img = np.full((h, w, 3), 128.0)
+        for _ in range(3):
+            f = rng.uniform(0.5, 4.0, size=2) * 2 * np.pi / np.array([w, h])
+            phase = rng.uniform(0, 2 * np.pi, size=3)
+            img += 30.0 * np.sin((f[0] * cols + f[1] * rows)[..., None] + phase)
+        img += rng.uniform(8, 20, size=3) * checker[..., None]
+        out[j] = np.clip(np.rint(img), 16, 239)
+    return out
+
+
+def grid(w: int, h: int, nx: int, ny: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A regular nx x ny cell grid over [0, w] x [0, h].
+
+    Returns (interior points (n, 2), border anchors (a, 2), triangles (t, 3) over
+    the points first, then the anchors).
+    """
+    xs, ys = np.linspace(0, w, nx + 1), np.linspace(0, h, ny + 1)
+    idx = -np.ones((ny + 1, nx + 1), dtype=np.int64)
+    interior, border = [], []
+    for i in range(ny + 1):
+        for k in range(nx + 1):
+            (border if i in (0, ny) or k in (0, nx) else interior).append((i, k))
+    for number, (i, k) in enumerate(interior + border):
+        idx[i, k] = number
+    pts = np.array([[xs[k], ys[i]] for i, k in interior], dtype=np.float64)
+    anchors = np.array([[xs[k], ys[i]] for i, k in border], dtype=np.float64)
+    tris = []
+    for i in range(ny):
+        for k in range(nx):
+            a, b, c, d = idx[i, k], idx[i, k + 1], idx[i + 1, k + 1], idx[i + 1, k]
+            tris += [(a, b, c), (a, c, d)] if (i + k) % 2 else [(a, b, d), (b, c, d)]
+    return pts, anchors, np.array(tris, dtype=np.int32)
+
+
+def signed_areas(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    a, b, c = (vertices[triangles[:, i]] for i in range(3))
+    return 0.5 * (
+        (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    )
+
+
+def jitter(points, anchors, triangles, amount, rng):
+    """Random interior displacement that keeps every triangle's orientation."""
+    ref = np.sign(signed_areas(np.concatenate([points, anchors]), triangles))
+    for _ in range(100):
+        moved = points + rng.uniform(-amount, amount, size=points.shape)
+        area = signed_areas(np.concatenate([moved, anchors]), triangles)
+        if (np.sign(area) == ref).all() and (np.abs(area) > 1.0).all():
+            return moved
+    raise AssertionError("could not find a valid jitter")
+
+
+def grid_scene(m=4, size=(48, 40), cells=(6, 5), amount=2.5, seed=0):
+    """(baseset, mesh, rng) with m jittered bases on a grid."""
+    rng = np.random.default_rng(seed)
+    pts, anchors, tris = grid(size[0], size[1], *cells)
+    bases = np.stack([jitter(pts, anchors, tris, amount, rng) for _ in range(m)])
+    labels = tuple(f"B{j}" for j in range(m))
+    bs = SimpleBaseSet(textured_images(m, size, seed), bases, labels)
+    return bs, SimpleMesh(tris, anchors, pts.shape[0]), rng
+
+
+def random_weights(m, rng, zeros=True):
+    w = rng.uniform(0.0, 1.0, size=m)
+    if zeros and m > 2:
+        w[rng.choice(m, size=m // 3, replace=False)] = 0.0  # exercise the skipped layers
+    return w / w.sum()
+
+
+@pytest.fixture(scope="module")
+def scene():
+    bs, mesh, _ = grid_scene()
+    with Renderer(bs, mesh=mesh, clear_color=MAGENTA) as r:
+        yield bs, mesh, r
+
+
+# --------------------------------------------------------------------------- identity
+
+
+def test_identity_every_base_grid(scene):
+    bs, _, r = scene
+    for j in range(bs.images.shape[0]):
+        out = r.render(bs.points[j], np.eye(len(bs.labels))[j])
+        assert out.shape == bs.images[j].shape and out.dtype == np.uint8
+        diff = np.abs(out.astype(int) - bs.images[j].astype(int))
+        assert diff.max() <= 1, f"base {j}: max diff {diff.max()}"
+
+
+def test_identity_every_base_golden_mouth():
+    bs = golden_baseset()
+    with Renderer(bs, mesh=radial_mesh()) as r:
+        for j in range(len(bs.labels)):
+            out = r.render(bs.points[j], np.eye(4)[j])
+            assert np.abs(out.astype(int) - bs.images[j].astype(int)).max() <= 1, bs.labels[j]
+
+
+def test_identity_faces_with_default_mesh():
+    """The real BaseSet and lipgl.mesh.build_mesh (default mesh=None) on tests/faces.py."""
+    faces = pytest.importorskip("faces", reason="tests/faces.py needs lipgl.baseset")
+    pytest.importorskip("lipgl.mesh", reason="lipgl.mesh has not landed yet")
+    bs = faces.tiny_baseset(m=6, size=(64, 64))
+    with Renderer(bs) as r:
+        for j in range(bs.m):
+            out = r.render(bs.points[j], np.eye(bs.m)[j])
+            assert np.abs(out.astype(int) - bs.images[j].astype(int)).max() <= 1, bs.labels[j]
+
+
+# --------------------------------------------------------------------------- conventions
+
+
+def coded_baseset(w=40, h=30):
+    """One base whose red channel is the column index and green the row index."""
+    rows, cols = np.mgrid[0:h, 0:w]
+    img = np.stack([cols, rows, np.full_like(cols, 100)], axis=-1).astype(np.uint8)
+    pts, anchors, tris = grid(w, h, 4, 3)
+    return SimpleBaseSet(img[None], pts[None], ("X",)), SimpleMesh(tris, anchors, len(pts))
+
+
+def test_pixel_centre_convention_y_down():
+    """Pixel (r, c) samples the base at (c + 0.5, r + 0.5): it gets red c, green r."""
+    bs, mesh = coded_baseset()
+    with Renderer(bs, mesh=mesh) as r:
+        out = r.render(bs.points[0], [1.0])
+    rows, cols = np.mgrid[0:30, 0:40]
+    np.testing.assert_array_equal(out[..., 0], cols)
+    np.testing.assert_array_equal(out[..., 1], rows)  # row 0 is the top: no flip
+
+
+def test_translation_moves_content_right_and_down():
+    """Moving every point by (+2, +1) px (mesh interior only) shifts the texture there."""
+    bs, mesh = coded_baseset(60, 60)
+    pts, anchors, tris = grid(60, 60, 3, 3)  # interior points at 20 and 40
+    bs = SimpleBaseSet(bs.images, pts[None], ("X",))
+    with Renderer(bs, mesh=SimpleMesh(tris, anchors, len(pts))) as r:
+        out = r.render(pts + [2.0, 1.0], [1.0])
+    # pixel centre (x, y) = (22.5, 21.5) now shows base position (20.5, 20.5): texel (20, 20)
+    assert tuple(out[21, 22, :2]) == (20, 20)
+
+
+def test_output_size_scales_points():
+    """At twice the size, output pixel (r, c) samples base point ((c+.5)/2, (r+.5)/2)."""
+    bs, mesh = coded_baseset()
+    with Renderer(bs, size=(80, 60), mesh=mesh) as r:
+        out = r.render(bs.points[0], [1.0])
+    assert out.shape == (60, 80, 3)
+    rows, cols = np.mgrid[0:60, 0:80]
+    # bilinear on a linear ramp is exact: texel-space u = x - 0.5, clamped at the edges
+    want_r = np.clip((cols + 0.5) / 2 - 0.5, 0, 39)
+    want_g = np.clip((rows + 0.5) / 2 - 0.5, 0, 29)
+    assert np.abs(out[..., 0] - want_r).max() <= 0.51
+    assert np.abs(out[..., 1] - want_g).max() <= 0.51
+
+
+# --------------------------------------------------------------------------- reference
+
+
+@pytest.mark.parametrize(
+    "seed, m, size, out_size",
+    [
+        (1, 4, (48, 40), None),
+        (2, 7, (40, 40), None),
+        (3, 3, (48, 40), (72, 50)),
+        (4, 5, (40, 48), (30, 36)),
+    ],
+)
+def test_matches_reference_rasteriser(seed, m, size, out_size):
+    bs, mesh, rng = grid_scene(m=m, size=size, seed=seed)
+    with Renderer(bs, size=out_size, mesh=mesh, clear_color=MAGENTA) as r:
+        for _ in range(3):
+            target = jitter(bs.points[0], mesh.anchors, mesh.triangles, 2.5, rng)
+            w = random_weights(m, rng)
+            gpu = r.render(target, w)
+            base_vertices = np.stack([mesh.vertices(p) for p in bs.points])
+            ref = reference_render(
+                bs.images, base_vertices, mesh.vertices(target), mesh.triangles, w, out_size
+            )
+            assert psnr(gpu, ref) >= 50.0, f"seed {seed}: PSNR {psnr(gpu, ref):.1f} dB"
+
+
+def test_reference_agrees_with_identity():
+    """Sanity check of the reference itself: identity reproduces the base exactly."""
+    bs, mesh, _ = grid_scene(m=2, seed=5)
+    verts = np.stack([mesh.vertices(p) for p in bs.points])
+    ref = reference_render(bs.images, verts, verts[1], mesh.triangles, np.array([0.0, 1.0]))
+    np.testing.assert_array_equal(ref, bs.images[1])
+
+
+# --------------------------------------------------------------------------- coverage
+
+
+def test_no_pixel_left_uncovered(scene):
+    bs, mesh, r = scene
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        target = jitter(bs.points[0], mesh.anchors, mesh.triangles, 3.0, rng)
+        out = r.render(target, random_weights(len(bs.labels), rng))
+        magenta = (out == np.array(MAGENTA, dtype=np.uint8)).all(axis=-1)
+        assert not magenta.any(), f"{magenta.sum()} pixels uncovered"
+
+
+def test_clear_colour_shows_where_mesh_does_not_cover():
+    """The coverage test above could fail: a mesh with a hole leaves magenta."""
+    bs, mesh, _ = grid_scene(m=1)
+    holed = SimpleMesh(mesh.triangles[1:], mesh.anchors, mesh.n_points)
+    with Renderer(bs, mesh=holed, clear_color=MAGENTA) as r:
+        out = r.render(bs.points[0], [1.0])
+    assert (out == np.array(MAGENTA, dtype=np.uint8)).all(axis=-1).sum() > 10
+
+
+# --------------------------------------------------------------------------- goldens
+
+# Tolerance for the goldens, chosen to hold across Mesa versions and GPU vendors:
+# implementations differ in (1) the fill rule and subpixel precision, which can give
+# a pixel on a triangle edge to the neighbouring triangle (whose affine map agrees on
+# the edge, so the colour moves by less than a pixel's worth of texture gradient),
+# (2) the precision of bilinear weights (8 bits on many GPUs: at most 1 grey level
+# per 256 of contrast between neighbour texels) and (3) float-to-UNORM8 rounding
+# (+-1). That is at most a few grey levels almost everywhere; a handful of edge
+# pixels on high-contrast texture (the 2-pixel checker, lip borders) may differ more.
+GOLDEN_MAX_DIFF = 3  # grey levels ...
+GOLDEN_MAX_DIFF_SHARE = 0.999  # ... on at least 99.9 % of the channel values
+GOLDEN_MEAN_DIFF = 0.5  # and a mean absolute difference below half a grey level
+
+
+def compare_to_golden(frame: np.ndarray, golden: np.ndarray, name: str) -> None:
+    assert frame.shape == golden.shape, f"{name}: shape {frame.shape} != golden {golden.shape}"
+    diff = np.abs(frame.astype(int) - golden.astype(int))
+    share = float((diff <= GOLDEN_MAX_DIFF).mean())
+    assert share >= GOLDEN_MAX_DIFF_SHARE, f"{name}: only {share:.4%} within {GOLDEN_MAX_DIFF}"
+    assert diff.mean() < GOLDEN_MEAN_DIFF, f"{name}: mean abs diff {diff.mean():.3f}"
+
+
+@pytest.mark.parametrize("name", sorted(golden_scenes()))
+def test_golden(name):
+    path = GOLDEN_DIR / f"{name}.png"
+    assert path.is_file(), f"{path} missing: run `python tests/make_golden.py` (see its docstring)"
+    golden = np.asarray(Image.open(path).convert("RGB"))
+    compare_to_golden(render_scene(golden_scenes()[name]), golden, name)
+
+
+def test_golden_identity_is_the_base_image():
+    golden = np.asarray(Image.open(GOLDEN_DIR / "identity_A.png").convert("RGB"))
+    assert np.abs(golden.astype(int) - golden_baseset().images[0].astype(int)).max() <= 1
+
+
+def test_golden_tolerance_catches_a_wrong_frame():
+    """The comparison is not vacuous: a 1-pixel shift of the deformed mouth fails it."""
+    golden = np.asarray(Image.open(GOLDEN_DIR / "deformed_mouth.png").convert("RGB"))
+    with pytest.raises(AssertionError):
+        compare_to_golden(np.roll(golden, 1, axis=1), golden, "shifted")
+
+
+# --------------------------------------------------------------------------- contexts
+
+
+def test_two_renderers_interleaved():
+    bs1, mesh1, _ = grid_scene(m=3, seed=21)
+    bs2 = golden_baseset()
+    with (
+        Renderer(bs1, mesh=mesh1) as r1,
+        Renderer(bs2, mesh=radial_mesh(), size=(48, 48)) as r2,
+    ):
+        for step in range(6):
+            j = step % 3
+            out1 = r1.render(bs1.points[j], np.eye(3)[j])
+            assert np.abs(out1.astype(int) - bs1.images[j].astype(int)).max() <= 1
+            out2 = r2.render(bs2.points[j], np.eye(4)[j])
+            assert out2.shape == (48, 48, 3)
+            first = r2.render(bs2.points[j], np.eye(4)[j])
+            np.testing.assert_array_equal(out2, first)
+        r1.close()
+        out2 = r2.render(bs2.points[0], np.eye(4)[0])  # still works after the other closed
+        assert out2.shape == (48, 48, 3)
+
+
+def test_renderer_beside_a_foreign_current_context():
+    import moderngl
+
+    bs, mesh, _ = grid_scene(m=2, seed=22)
+    other = moderngl.create_standalone_context(backend="egl", require=330)
+    try:
+        with Renderer(bs, mesh=mesh) as r:
+            with other:  # another library's context is current when we render
+                fbo = other.simple_framebuffer((8, 8))
+                fbo.use()
+                fbo.clear(0.0, 1.0, 0.0, 1.0)
+                out = r.render(bs.points[1], [0.0, 1.0])
+                # our render neither drew into their framebuffer nor failed
+                theirs = np.frombuffer(fbo.read(components=3), dtype=np.uint8).reshape(8, 8, 3)
+                assert (theirs == [0, 255, 0]).all()
+            assert np.abs(out.astype(int) - bs.images[1].astype(int)).max() <= 1
+    finally:
+        other.release()
+
+
+# --------------------------------------------------------------------------- lifecycle
+
+
+def test_close_is_idempotent_and_closed_renderer_refuses():
+    bs, mesh, _ = grid_scene(m=2)
+    r = Renderer(bs, mesh=mesh)
+    assert not r.closed
+    r.close()
+    r.close()
+    assert r.closed and r.ctx is None
+    with pytest.raises(RenderError, match="closed"):
+        r.render(bs.points[0], [1.0, 0.0])
+
+
+def test_context_manager_closes_even_on_error():
+    bs, mesh, _ = grid_scene(m=2)
+    with pytest.raises(KeyError):
+        with Renderer(bs, mesh=mesh) as r:
+            raise KeyError("boom")
+    assert r.closed
+
+
+def test_thousands_of_frames_do_not_grow_memory(monkeypatch):
+    bs, mesh, rng = grid_scene(m=3, size=(32, 32), cells=(4, 4), seed=30)
+    targets = [jitter(bs.points[0], mesh.anchors, mesh.triangles, 1.5, rng) for _ in range(8)]
+    weights = [random_weights(3, rng, zeros=False) for _ in range(8)]
+    with Renderer(bs, mesh=mesh) as r:
+        created = []
+        for name in (
+            "buffer",
+            "texture",
+            "texture_array",
+            "renderbuffer",
+            "framebuffer",
+            "vertex_array",
+            "program",
+            "simple_framebuffer",
+        ):
+            original = getattr(r.ctx, name)
+
+            def counting(*a, _orig=original, _name=name, **k):
+                created.append(_name)
+                return _orig(*a, **k)
+
+            monkeypatch.setattr(r.ctx, name, counting)
+        for i in range(100):  # warm up caches and allocator pools
+            r.render(targets[i % 8], weights[i % 8])
+        rss_before = _rss_bytes()
+        tracemalloc.start()
+        snap = tracemalloc.take_snapshot()
+        for i in range(2000):
+            frame = r.render(targets[i % 8], weights[i % 8])
+        growth = sum(s.size_diff for s in tracemalloc.take_snapshot().compare_to(snap, "filename"))
+        tracemalloc.stop()
+        rss_after = _rss_bytes()
+    assert frame.shape == (32, 32, 3)
+    assert created == [], f"GL objects created per frame: {created[:5]}"
+    # a leaked (32, 32, 3) frame per call alone would be 2000 * 3 KiB = 6 MiB
+    assert growth < 256 * 1024, f"Python allocations grew by {growth} bytes over 2000 frames"
+    assert rss_after - rss_before < 32 * 1024 * 1024, "resident memory grew by > 32 MiB"
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+# --------------------------------------------------------------------------- limits
+
+
+def test_limits_reported(scene):
+    _, _, r = scene
+    lim = r.limits
+    assert r.max_bases >= 16
+    assert r.max_bases == min(
+        2 * (lim["GL_MAX_VERTEX_ATTRIBS"] - 1),
+        2 * lim["GL_MAX_VARYING_VECTORS"],
+        lim["GL_MAX_ARRAY_TEXTURE_LAYERS"],
+        lim["GL_MAX_FRAGMENT_UNIFORM_COMPONENTS"] - 16,
+    )
+    assert min(lim["max_output_size"]) >= 1024
+
+
+def test_max_bases_renders_and_one_more_is_refused(scene):
+    limit = scene[2].max_bases
+    bs, mesh, _ = grid_scene(m=limit, size=(16, 16), cells=(2, 2), amount=0.5, seed=40)
+    with Renderer(bs, mesh=mesh) as r:
+        last = limit - 1
+        out = r.render(bs.points[last], np.eye(limit)[last])  # the last layer is reachable
+        assert np.abs(out.astype(int) - bs.images[last].astype(int)).max() <= 1
+    bs, mesh, _ = grid_scene(m=limit + 1, size=(16, 16), cells=(2, 2), amount=0.5, seed=41)
+    with pytest.raises(RenderError, match=f"at most {limit}"):
+        Renderer(bs, mesh=mesh)
+
+
+def test_output_size_past_limit_is_refused(scene):
+    bs, mesh, r = scene
+    max_w, max_h = r.limits["max_output_size"]
+    with pytest.raises(RenderError, match="exceeds"):
+        Renderer(bs, size=(max_w + 1, 8), mesh=mesh)
+    with pytest.raises(RenderError, match="exceeds"):
+        Renderer(bs, size=(8, max_h + 1), mesh=mesh)
+
+
+def test_base_images_past_texture_limit_are_refused(scene, monkeypatch):
+    bs, mesh, r = scene
+    real = render_mod.gl_limits
+
+    def small(ctx):
+        lim = real(ctx)
+        lim["max_texture_size"] = 32  # the scene's images are 48 x 40
+        return lim
+
+    monkeypatch.setattr(render_mod, "gl_limits", small)
+    with pytest.raises(RenderError, match="largest texture 32x32"):
+        Renderer(bs, mesh=mesh)
+
+
+@pytest.mark.parametrize("size", [(0, 10), (10, -1), (10.5, 10), ("a", 3), (1, 2, 3), 7, (True, 4)])
+def test_bad_size_is_refused(scene, size):
+    bs, mesh, _ = scene
+    with pytest.raises(InputError, match="size"):
+        Renderer(bs, size=size, mesh=mesh)
+
+
+# --------------------------------------------------------------------------- context errors
+
+
+def test_bogus_backend_names_cause_and_fix(scene):
+    bs, mesh, _ = scene
+    with pytest.raises(GLUnavailableError) as info:
+        Renderer(bs, backend="no-such-backend", mesh=mesh)
+    msg = str(info.value)
+    assert "no-such-backend" in msg and "apt-get install libegl1 libgl1-mesa-dri" in msg
+    assert isinstance(info.value, RenderError) and isinstance(info.value, LipglError)
+
+
+def test_env_var_selects_backend(scene, monkeypatch):
+    bs, mesh, _ = scene
+    monkeypatch.setenv("LIPGL_GL_BACKEND", "bogus-from-env")
+    with pytest.raises(GLUnavailableError, match="bogus-from-env"):
+        Renderer(bs, mesh=mesh)
+    # an explicit argument wins over the variable
+    with Renderer(bs, backend="egl", mesh=mesh) as r:
+        assert r.render(bs.points[0], np.eye(4)[0]).shape == (40, 48, 3)
+
+
+def test_failing_context_creator_is_wrapped(scene, monkeypatch):
+    import moderngl
+
+    def broken(**kwargs):
+        raise Exception("eglInitialize failed: EGL_NOT_INITIALIZED")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", broken)
+    bs, mesh, _ = scene
+    with pytest.raises(GLUnavailableError, match="EGL_NOT_INITIALIZED.*apt-get install"):
+        Renderer(bs, mesh=mesh)
+
+
+def test_old_gl_version_is_refused(monkeypatch):
+    import moderngl
+
+    class Old:
+        version_code = 310
+        info = {"GL_VERSION": "3.1 Mesa"}
+        released = False
+
+        def release(self):
+            Old.released = True
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", lambda **k: Old())
+    with pytest.raises(GLUnavailableError, match="3.1 Mesa.*needs 3.3"):
+        render_mod.create_context("egl")
+    assert Old.released
+
+
+def test_missing_shader_file_is_a_clear_error(scene, monkeypatch, tmp_path):
+    bs, mesh, _ = scene
+    monkeypatch.setattr(render_mod, "shader_dirs", lambda: [tmp_path / "a", tmp_path / "b"])
+    with pytest.raises(RenderError, match="warp.vert.*not found"):
+        Renderer(bs, mesh=mesh)
+
+
+def test_shader_loader_finds_source_checkout_shaders():
+    src = render_mod.load_shader("blend.frag")
+    assert "u_weights[M]" in src
+    out = render_mod.with_defines(src, {"M": 5})
+    lines = out.splitlines()
+    assert lines[0].startswith("#version 330") and lines[1] == "#define M 5"
+
+
+# --------------------------------------------------------------------------- input errors
+
+
+def test_points_of_other_real_dtypes_are_accepted(scene):
+    bs, _, r = scene
+    want = r.render(bs.points[0], np.eye(4)[0])
+    for pts in (bs.points[0].astype(np.float32), bs.points[0].tolist()):
+        np.testing.assert_array_equal(r.render(pts, np.eye(4)[0]), want)
+    ints = np.rint(bs.points[0]).astype(np.int16)
+    assert r.render(ints, np.eye(4)[0]).shape == want.shape
+    assert r.render(bs.points[0], np.array([0, 1, 0, 0])).shape == want.shape  # int weights
+
+
+@pytest.mark.parametrize(
+    "points, match",
+    [
+        (np.zeros((3, 2)), r"shape \(3, 2\), expected \(20, 2\)"),
+        (np.zeros((20, 3)), r"expected \(20, 2\)"),
+        (np.zeros(40), r"expected \(20, 2\)"),
+        (np.zeros((20, 2), dtype=bool), "dtype bool"),
+        (np.zeros((20, 2), dtype=complex), "dtype complex"),
+        (np.full((20, 2), None, dtype=object), "dtype object"),
+        (np.full((20, 2), "1"), "dtype <U1"),
+        ([[1, 2], [3]], "numeric array"),
+    ],
+)
+def test_bad_points_are_refused(scene, points, match):
+    _, _, r = scene
+    with pytest.raises(InputError, match=match):
+        r.render(points, np.eye(4)[0])
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_points_name_the_index(scene, bad):
+    bs, _, r = scene
+    pts = bs.points[0].copy()
+    pts[7, 1] = bad
+    with pytest.raises(InputError, match="point 7 is not finite"):
+        r.render(pts, np.eye(4)[0])
+
+
+@pytest.mark.parametrize(
+    "weights, match",
+    [
+        (np.ones(3) / 3, r"shape \(3,\), expected \(4,\)"),
+        (np.ones((4, 1)) / 4, r"shape \(4, 1\)"),
+        (np.array([0.5, np.nan, 0.25, 0.25]), "weight 1 .*'B1'.* finite"),
+        (np.array([0.5, 0.5, np.inf, 0.0]), "weight 2 .*'B2'.* finite"),
+        (np.array([1.2, -0.2, 0.0, 0.0]), "weight 1 .*'B1'.* negative"),
+        (np.array([0.5, 0.5, 0.5, 0.0]), "sum to 1.5"),
+        (np.array([0.25, 0.25, 0.25, 0.25 - 1e-5]), "sum to 0.99999"),
+        (np.zeros(4), "sum to 0"),
+        (np.array([True, False, False, False]), "dtype bool"),
+        (np.array([1 + 0j, 0, 0, 0]), "dtype complex"),
+    ],
+)
+def test_bad_weights_are_refused(scene, weights, match):
+    bs, _, r = scene
+    with pytest.raises(InputError, match=match):
+        r.render(bs.points[0], weights)
+
+
+def test_weights_within_tolerance_are_accepted_unchanged(scene):
+    bs, _, r = scene
+    w = np.array([0.25, 0.25, 0.25, 0.25 + 5e-7])  # sum 1 + 5e-7: inside 1e-6
+    assert r.render(bs.points[0], w).shape == (40, 48, 3)
+
+
+def test_input_errors_are_value_errors(scene):
+    bs, _, r = scene
+    with pytest.raises(ValueError):
+        r.render(bs.points[0][:5], np.eye(4)[0])
