@@ -25,16 +25,22 @@ the mouth region and the whole frame.
 
 from __future__ import annotations
 
+import json
+import math
+import os
 import re
-from collections.abc import Sequence
-from dataclasses import dataclass
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
 from lipgl import landmarks as lm
-from lipgl.errors import InputError, LandmarkError
+from lipgl import metrics
+from lipgl.baselines import BASELINES, cross_dissolve, nearest_unwarped, nearest_warped
+from lipgl.errors import FitError, InputError, LandmarkError
 
 # ---------------------------------------------------------------------------
 # Similarity alignment (Procrustes)
@@ -378,3 +384,450 @@ def bases_from_video(
     lipgl.baseset.BaseSet
     """
     return select_bases(path, m=m, at=at, labels=labels).baseset
+
+
+# ---------------------------------------------------------------------------
+# Evaluation against the real frames
+# ---------------------------------------------------------------------------
+
+#: Methods in table order: lipgl, then the baselines of :mod:`lipgl.baselines`.
+METHODS = ("lipgl", *BASELINES)
+
+_SCORES = (
+    "mouth_px",
+    "mouth_iod",
+    "face_px",
+    "face_iod",
+    "psnr_mouth",
+    "psnr_frame",
+    "ssim_mouth",
+    "ssim_frame",
+)
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Scores of lipgl and the baselines on one driving clip.
+
+    Attributes
+    ----------
+    video : str
+        The driving clip.
+    frames : tuple of int
+        The clip frames that were evaluated.
+    skipped : dict of str -> tuple of int
+        Frames left out and why: ``"excluded"`` (asked, e.g. the base frames) and
+        ``"no_face"`` (no face in the driver: interpolated by the tracker, no ground
+        truth).
+    scores : dict of method -> dict of score -> float
+        Means over the evaluated frames. ``mouth_px``/``face_px``: mean point
+        error (px) between the landmarks re-detected on the output and those
+        detected on the real frame, on the lip points / all scheme points;
+        ``*_iod``: the same divided by the real frame's inter-ocular distance;
+        ``psnr_*`` (dB) and ``ssim_*`` on the mouth box (around the real lip
+        landmarks, padded) and the whole frame; ``no_face``: frames where the
+        tracker found no face on the output (left out of the landmark means).
+    fitted : dict of score -> float
+        lipgl's fitted shape against the real landmarks, without re-detection:
+        ``mouth_px``, ``mouth_iod``, ``face_px``, ``face_iod``.
+    per_frame : dict of method -> dict of score -> list of float
+        The per-frame values behind ``scores`` (NaN where undefined).
+    opening : dict of str -> list of float
+        Mouth opening (px) per evaluated frame: ``"real"`` and each method (re-detected).
+    settings : dict
+        k, method, power, align, fit indices, base labels.
+    sheet : tuple of (int, dict of str -> (H, W, 3) uint8)
+        A few frames' images (``"real"`` and each method) for the contact sheet.
+    """
+
+    video: str
+    frames: tuple[int, ...]
+    skipped: dict
+    scores: dict
+    fitted: dict
+    per_frame: dict
+    opening: dict
+    settings: dict
+    sheet: tuple = field(default=(), repr=False)
+
+
+def _load_baseset(baseset):
+    from lipgl.baseset import BaseSet
+
+    if isinstance(baseset, (str, Path)):
+        return BaseSet.load(baseset)
+    return baseset
+
+
+def _check_scheme_baseset(baseset, what: str) -> None:
+    if baseset.n != lm.SCHEME.n:
+        raise InputError(
+            f"{what} has {baseset.n} points per base, but the evaluation needs the "
+            f"{lm.SCHEME.n}-point lipgl landmark scheme: build it with `lipgl bases VIDEO`"
+        )
+
+
+def _frame_transform(driver_points, reference, align: str) -> np.ndarray:
+    if align == "similarity":
+        stable = list(lm.STABLE)
+        return similarity_fit(driver_points[stable], reference[stable])
+    return np.eye(2, 3)
+
+
+def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
+    mouth = list(lm.MOUTH)
+    row = {}
+    if out_pts is None:
+        for key in ("mouth_px", "mouth_iod", "face_px", "face_iod"):
+            row[key] = math.nan
+    else:
+        row["mouth_px"] = metrics.mean_point_error(out_pts, real_pts, indices=mouth)
+        row["mouth_iod"] = row["mouth_px"] / iod
+        row["face_px"] = metrics.mean_point_error(out_pts, real_pts)
+        row["face_iod"] = row["face_px"] / iod
+    row["psnr_mouth"] = metrics.psnr(out_img, real_img, box=box)
+    row["psnr_frame"] = metrics.psnr(out_img, real_img)
+    row["ssim_mouth"] = metrics.ssim(out_img, real_img, box=box)
+    row["ssim_frame"] = metrics.ssim(out_img, real_img)
+    return row
+
+
+def _sheet_picks(count: int, wanted: int) -> set[int]:
+    if wanted <= 0 or count == 0:
+        return set()
+    return {int(round(x)) for x in np.linspace(0, count - 1, min(wanted, count))}
+
+
+def evaluate(
+    baseset,
+    video: str | Path,
+    fit_indices: Sequence[int] | None = None,
+    exclude_frames: Sequence[int] = (),
+    align: str = "similarity",
+    k: int | float | None = None,
+    method: str = "paper",
+    power: float = 1.0,
+    max_frames: int | None = None,
+    sheet_frames: int = 4,
+    mouth_pad: float = 0.25,
+    progress: Callable[[int, int], None] | None = None,
+) -> EvalResult:
+    """Re-synthesise a clip of the base set's person and score it against the real frames.
+
+    Parameters
+    ----------
+    baseset : BaseSet or path of a base-set folder
+        Bases with the lipgl landmark scheme's points (from :func:`bases_from_video`).
+    video : str or Path
+        Driving clip of the same person.
+    fit_indices : sequence of int or None
+        Scheme points the coefficients are fitted to; default the lip points
+        (``landmarks.MOUTH``).
+    exclude_frames : sequence of int
+        Driver frames not to evaluate (the base frames, for a within-clip drive).
+    align : {"similarity", "none"}
+        ``"similarity"``: per frame, map the driver's points and image into the
+        base frame by the similarity transform that takes the driver's STABLE
+        points onto the base set's mean STABLE points; ``"none"``: use them as
+        they are (the clip must have the bases' frame size).
+    k, method : passed to ``ShapeModel.from_baseset``.
+    power : float
+        Exponent of the inverse-distance texture weights.
+    max_frames : int or None
+        Evaluate only the first frames of the clip.
+    sheet_frames : int
+        How many frames to keep for the contact sheet.
+    mouth_pad : float
+        Padding of the mouth box, as a fraction of the lips' extent.
+    progress : callable(done, total) or None
+
+    Returns
+    -------
+    EvalResult
+    """
+    from lipgl import video as vid
+    from lipgl.render import Renderer
+    from lipgl.shape import ShapeModel
+
+    if align not in ("similarity", "none"):
+        raise InputError(f"align must be 'similarity' or 'none', got {align!r}")
+    bases = _load_baseset(baseset)
+    _check_scheme_baseset(bases, "the base set")
+    fit_idx = np.array(lm.MOUTH if fit_indices is None else fit_indices, dtype=np.int64)
+    if fit_idx.size == 0 or fit_idx.min() < 0 or fit_idx.max() >= bases.n:
+        raise InputError(f"fit indices {fit_idx.tolist()} out of range for {bases.n} points")
+    tracked = lm.track_video(video, max_frames=max_frames)
+    width, height = bases.size
+    if align == "none" and tuple(tracked.image_size) != (width, height):
+        raise InputError(
+            f"{video} is {tracked.image_size[0]}x{tracked.image_size[1]} but the bases are "
+            f"{width}x{height}: use align='similarity'"
+        )
+    reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
+    model = ShapeModel.from_baseset(bases, k=k, method=method)
+    excluded = set(int(f) for f in exclude_frames)
+    no_face = set(tracked.missing)
+    skipped = {
+        "excluded": tuple(sorted(excluded & set(range(tracked.track.T)))),
+        "no_face": tuple(sorted(no_face - excluded)),
+    }
+    todo = [t for t in range(tracked.track.T) if t not in excluded and t not in no_face]
+    if not todo:
+        raise InputError(f"no frame of {video} is left to evaluate (all excluded or without face)")
+    picks = {todo[i] for i in _sheet_picks(len(todo), sheet_frames)}
+    per_frame = {name: {key: [] for key in _SCORES} for name in METHODS}
+    fitted_rows = {key: [] for key in ("mouth_px", "mouth_iod", "face_px", "face_iod")}
+    opening = {name: [] for name in ("real", *METHODS)}
+    sheet = []
+    mouth = list(lm.MOUTH)
+    wanted = set(todo)
+    with Renderer(bases) as renderer:
+        for t, frame in enumerate(vid.read_frames(video)):
+            if max_frames is not None and t >= max_frames:
+                break
+            if t not in wanted:
+                continue
+            matrix = _frame_transform(tracked.points[t], reference, align)
+            driver = apply_similarity(matrix, tracked.points[t])
+            real = warp_image(frame, matrix, (width, height))
+            try:
+                coeffs = model.fit(driver[fit_idx], fit_idx)
+            except FitError as exc:
+                raise FitError(f"{video}, frame {t}: {exc}") from exc
+            shape = model.reconstruct(coeffs)
+            weights = model.texture_weights(coeffs, power=power)
+            outputs = {
+                "lipgl": renderer.render(shape, weights),
+                "nearest": nearest_unwarped(bases, weights),
+                "nearest_warped": nearest_warped(renderer, shape, weights),
+                "dissolve": cross_dissolve(bases, weights),
+            }
+            real_pts = lm.detect_landmarks(real)
+            if real_pts is None:  # the warp lost the face: fall back on the mapped track
+                real_pts = driver
+            iod = float(lm.inter_ocular(real_pts))
+            box = metrics.points_box(real_pts[mouth], (width, height), pad=mouth_pad)
+            opening["real"].append(float(lm.mouth_opening(real_pts)))
+            for name, image in outputs.items():
+                out_pts = lm.detect_landmarks(image)
+                row = _scores(out_pts, real_pts, image, real, box, iod)
+                for key, value in row.items():
+                    per_frame[name][key].append(value)
+                opening[name].append(
+                    math.nan if out_pts is None else float(lm.mouth_opening(out_pts))
+                )
+            fitted_rows["mouth_px"].append(metrics.mean_point_error(shape, real_pts, indices=mouth))
+            fitted_rows["face_px"].append(metrics.mean_point_error(shape, real_pts))
+            fitted_rows["mouth_iod"].append(fitted_rows["mouth_px"][-1] / iod)
+            fitted_rows["face_iod"].append(fitted_rows["face_px"][-1] / iod)
+            if t in picks:
+                sheet.append((t, {"real": real, **outputs}))
+            if progress is not None:
+                progress(len(opening["real"]), len(todo))
+    scores = {}
+    for name in METHODS:
+        rows = per_frame[name]
+        scores[name] = {key: _nanmean(rows[key]) for key in _SCORES}
+        scores[name]["no_face"] = int(np.sum(np.isnan(rows["mouth_px"])))
+    fitted = {key: _nanmean(vals) for key, vals in fitted_rows.items()}
+    settings = {
+        "k": k,
+        "method": method,
+        "power": power,
+        "align": align,
+        "fit_indices": fit_idx.tolist(),
+        "labels": list(bases.labels),
+        "n_coeffs": int(model.n_coeffs),
+        "mouth_pad": mouth_pad,
+    }
+    return EvalResult(
+        video=str(video),
+        frames=tuple(todo),
+        skipped=skipped,
+        scores=scores,
+        fitted=fitted,
+        per_frame=per_frame,
+        opening=opening,
+        settings=settings,
+        sheet=tuple(sheet),
+    )
+
+
+def _nanmean(values) -> float:
+    arr = np.asarray(values, dtype=np.float64)
+    arr = arr[~np.isnan(arr)]
+    return float(arr.mean()) if arr.size else math.nan
+
+
+# ---------------------------------------------------------------------------
+# Output: table, JSON, contact sheet
+# ---------------------------------------------------------------------------
+
+_COLUMNS = (
+    ("mouth_px", "mouth px", "{:.2f}"),
+    ("mouth_iod", "mouth/IOD", "{:.4f}"),
+    ("face_px", "face px", "{:.2f}"),
+    ("face_iod", "face/IOD", "{:.4f}"),
+    ("psnr_mouth", "PSNR mouth", "{:.2f}"),
+    ("psnr_frame", "PSNR frame", "{:.2f}"),
+    ("ssim_mouth", "SSIM mouth", "{:.4f}"),
+    ("ssim_frame", "SSIM frame", "{:.4f}"),
+    ("no_face", "no face", "{:d}"),
+)
+
+
+def format_table(result: EvalResult, markdown: bool = False) -> str:
+    """The scores as a plain-text (or Markdown) table, one row per method.
+
+    Landmark errors: lower is better; PSNR (dB) and SSIM: higher is better.
+    """
+    head = ["method"] + [title for _, title, _ in _COLUMNS]
+    rows = []
+    for name in METHODS:
+        s = result.scores[name]
+        rows.append([name] + [fmt.format(s[key]) for key, _, fmt in _COLUMNS])
+    fit = result.fitted
+    rows.append(
+        ["lipgl fitted shape", f"{fit['mouth_px']:.2f}", f"{fit['mouth_iod']:.4f}"]
+        + [f"{fit['face_px']:.2f}", f"{fit['face_iod']:.4f}"]
+        + ["-"] * (len(_COLUMNS) - 4)
+    )
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    lines = []
+    for r in [head, *rows]:
+        cells = [r[0].ljust(widths[0])] + [
+            c.rjust(w) for c, w in zip(r[1:], widths[1:], strict=True)
+        ]
+        lines.append("  ".join(cells))
+    lines.insert(1, "-" * len(lines[0]))
+    skipped = ", ".join(f"{why}: {len(frames)}" for why, frames in result.skipped.items())
+    lines.append(
+        f"{len(result.frames)} frames of {result.video} evaluated ({skipped} left out); "
+        "landmark errors re-detected on each output, lower is better; PSNR/SSIM higher is better"
+    )
+    return "\n".join(lines)
+
+
+def _jsonable(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    return value
+
+
+def to_json(result: EvalResult) -> dict:
+    """The result as plain JSON data (NaN -> null, inf -> "inf"; no images)."""
+    return _jsonable(
+        {
+            "format": "lipgl-eval",
+            "version": 1,
+            "video": result.video,
+            "frames": list(result.frames),
+            "skipped": result.skipped,
+            "scores": result.scores,
+            "fitted": result.fitted,
+            "settings": result.settings,
+            "per_frame": result.per_frame,
+            "opening": result.opening,
+        }
+    )
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".partial-", dir=path.parent, suffix=path.suffix)
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_json(result: EvalResult, path: str | Path) -> Path:
+    """Write :func:`to_json` to a file (atomically)."""
+    text = json.dumps(to_json(result), indent=1)
+    return _atomic_write(Path(path), lambda p: p.write_text(text + "\n", encoding="utf-8"))
+
+
+def contact_sheet(
+    rows: Sequence[tuple[str, dict[str, np.ndarray]]],
+    columns: Sequence[str] = ("real", *METHODS),
+    crop: tuple[int, int, int, int] | None = None,
+    cell_height: int = 150,
+) -> np.ndarray:
+    """Grid of images: one row per frame, one column per method, titled.
+
+    Parameters
+    ----------
+    rows : sequence of (row title, {column name: (H, W, 3) uint8})
+    columns : column names, in order
+    crop : (x0, y0, x1, y1) or None
+        Region of each image to show (e.g. the face).
+    cell_height : int
+        Height of each cell in pixels (aspect kept).
+
+    Returns
+    -------
+    (H_sheet, W_sheet, 3) uint8
+    """
+    from PIL import Image, ImageDraw
+
+    if not rows:
+        raise InputError("contact sheet needs at least one row")
+    title_h, label_w = 16, 70
+    first = next(iter(rows[0][1].values()))
+    x0, y0, x1, y1 = crop if crop is not None else (0, 0, first.shape[1], first.shape[0])
+    cell_w = max(1, int(round(cell_height * (x1 - x0) / (y1 - y0))))
+    sheet = Image.new("RGB", (label_w + cell_w * len(columns), title_h + cell_height * len(rows)))
+    draw = ImageDraw.Draw(sheet)
+    for c, name in enumerate(columns):
+        draw.text((label_w + c * cell_w + 3, 2), name, fill=(255, 255, 255))
+    for r, (title, images) in enumerate(rows):
+        top = title_h + r * cell_height
+        draw.text((3, top + cell_height // 2 - 6), title, fill=(255, 255, 255))
+        for c, name in enumerate(columns):
+            tile = Image.fromarray(np.ascontiguousarray(images[name][y0:y1, x0:x1]))
+            tile = tile.resize((cell_w, cell_height), Image.Resampling.LANCZOS)
+            sheet.paste(tile, (label_w + c * cell_w, top))
+    return np.asarray(sheet)
+
+
+def face_crop(result: EvalResult, size: tuple[int, int], pad: float = 0.1):
+    """A box around the face in the sheet's real frames (for :func:`contact_sheet`)."""
+    boxes = []
+    for _, images in result.sheet:
+        pts = lm.detect_landmarks(images["real"])
+        if pts is not None:
+            boxes.append(metrics.points_box(pts, size, pad=pad))
+    if not boxes:
+        return None
+    arr = np.array(boxes)
+    return (int(arr[:, 0].min()), int(arr[:, 1].min()), int(arr[:, 2].max()), int(arr[:, 3].max()))
+
+
+def write_sheet(result: EvalResult, path: str | Path, cell_height: int = 150) -> Path:
+    """Write the contact sheet of an EvalResult (real | lipgl | baselines) as PNG, atomically."""
+    from PIL import Image
+
+    if not result.sheet:
+        raise InputError("the result holds no frames for a contact sheet (sheet_frames=0)")
+    first = result.sheet[0][1]["real"]
+    crop = face_crop(result, (first.shape[1], first.shape[0]))
+    rows = [(f"frame {t}", images) for t, images in result.sheet]
+    image = contact_sheet(rows, crop=crop, cell_height=cell_height)
+    return _atomic_write(
+        Path(path), lambda p: Image.fromarray(image).save(p, format="PNG", optimize=True)
+    )
