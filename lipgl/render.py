@@ -299,7 +299,8 @@ def check_weights(weights, labels: tuple[str, ...]) -> np.ndarray:
     return w
 
 
-def _check_size(size, what: str) -> tuple[int, int]:
+def check_size(size, what: str = "size") -> tuple[int, int]:
+    """``size`` as (width, height) of positive ints, else InputError."""
     try:
         w, h = size
     except (TypeError, ValueError) as exc:
@@ -364,7 +365,7 @@ class Renderer:
         self.m = m
         self.n = base_points.shape[1]
         self.base_size = (w, h)
-        self.size = (w, h) if size is None else _check_size(size, "size")
+        self.size = (w, h) if size is None else check_size(size, "size")
         self.clear_color = tuple(float(c) / 255.0 for c in clear_color)
         if len(self.clear_color) != 3:
             raise InputError(f"clear_color must be (r, g, b), got {clear_color!r}")

@@ -1,0 +1,302 @@
+"""Tests of lipgl.synth.Synthesizer: fit -> reconstruct -> weights -> one GL pass per frame."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+from faces import LIP_INDICES, tiny_baseset
+
+from lipgl import render as render_mod
+from lipgl.baseset import BaseSet
+from lipgl.errors import FitError, InputError, RenderError, TrackError
+from lipgl.shape import ShapeModel
+from lipgl.synth import Synthesizer
+from lipgl.track import Track
+
+
+@pytest.fixture(scope="module")
+def face_a():
+    return tiny_baseset(m=6, size=(64, 64), seed=0)
+
+
+@pytest.fixture(scope="module")
+def face_b():
+    return tiny_baseset(m=6, size=(48, 56), seed=1)  # another person, another size
+
+
+def max_diff(a: np.ndarray, b: np.ndarray) -> int:
+    return int(np.abs(a.astype(int) - b.astype(int)).max())
+
+
+def test_track_of_the_bases_reproduces_every_base_image(face_a):
+    """10 tracked lip points, joint model, no smoothing: frame t is base t's image."""
+    track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
+    with Synthesizer(face_a, method="joint", smooth=0.0) as synth:
+        frames = list(synth.frames(track))
+        weights = synth.weights(track)
+    assert len(frames) == face_a.m
+    np.testing.assert_allclose(weights, np.eye(face_a.m), atol=1e-9)
+    for j, frame in enumerate(frames):
+        assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8
+        assert max_diff(frame, face_a.images[j]) <= 1, face_a.labels[j]
+
+
+def test_paper_method_with_all_points_is_exact(face_a):
+    track = Track.from_shapes(face_a.points, np.arange(face_a.n), fps=25.0)
+    with Synthesizer(face_a, smooth=0.0) as synth:
+        np.testing.assert_allclose(synth.shapes(track), face_a.points, atol=1e-8)
+        for j, frame in enumerate(synth.frames(track)):
+            assert max_diff(frame, face_a.images[j]) <= 1
+
+
+def test_k_none_is_the_largest_k_the_track_supports(face_a):
+    """A 10-point track works out of the box with the paper's model (rank 12 here)."""
+    track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
+    full = ShapeModel.from_baseset(face_a)
+    expected = full.max_fit_components(LIP_INDICES)
+    assert 0 < expected < full.rank  # the default really had to lower k
+    with Synthesizer(face_a) as synth:
+        fit_model, render_model = synth.models(track)
+        assert fit_model is render_model and fit_model.k == expected
+        coeffs = synth.coefficients(track)
+        assert coeffs.shape == (track.T, fit_model.n_coeffs)
+        shapes = synth.shapes(track)
+    assert shapes.shape == (track.T, face_a.n, 2)
+    # the fitted shapes follow the tracked points (a smoothed, k-truncated fit)
+    assert np.abs(shapes[:, LIP_INDICES] - track.points).mean() < 2.0
+
+
+def test_explicit_k_is_used(face_a):
+    track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
+    with Synthesizer(face_a, k=3, method="joint") as synth:
+        assert synth.coefficients(track).shape == (track.T, 3)
+
+
+def test_frames_stream_one_render_per_frame(face_a, monkeypatch):
+    """frames() fits up front but renders only as frames are taken."""
+    calls = []
+    original = render_mod.Renderer.render
+
+    def counting(self, points, weights):
+        calls.append(1)
+        return original(self, points, weights)
+
+    monkeypatch.setattr(render_mod.Renderer, "render", counting)
+    shapes = np.repeat(face_a.points, 5, axis=0)  # 30 frames
+    track = Track.from_shapes(shapes, LIP_INDICES, fps=25.0)
+    with Synthesizer(face_a) as synth:
+        frames = synth.frames(track)
+        assert isinstance(frames, types.GeneratorType)
+        assert calls == []
+        first = next(frames)
+        assert len(calls) == 1 and first.shape == (64, 64, 3)
+        rest = sum(1 for _ in frames)
+    assert rest == track.T - 1 and len(calls) == track.T
+
+
+def test_renderer_is_lazy_and_reused(face_a):
+    track = Track.from_shapes(face_a.points[:2], LIP_INDICES, fps=25.0)
+    with Synthesizer(face_a) as synth:
+        synth.shapes(track)
+        assert synth._renderer is None  # the math needs no GL
+        list(synth.frames(track))
+        renderer = synth.renderer
+        list(synth.frames(track))
+        assert synth.renderer is renderer
+    assert renderer.closed
+
+
+def test_output_size(face_a):
+    track = Track.from_shapes(face_a.points[:1], LIP_INDICES, fps=25.0)
+    with Synthesizer(face_a, size=(96, 80)) as synth:
+        (frame,) = list(synth.frames(track))
+    assert frame.shape == (80, 96, 3)
+
+
+def test_transfer_carries_base_shapes_by_label(face_a, face_b):
+    """Experiment B: A's base "U" motion becomes B's base "U" frame."""
+    assert not np.allclose(face_a.points[:, :, 0] / 64, face_b.points[:, :, 0] / 48)
+    order = [face_a.index(label) for label in ("U", "A", "N")]
+    track = Track.from_shapes(face_a.points[order], np.arange(face_a.n), fps=25.0)
+    with Synthesizer(face_b, transfer_from=face_a, smooth=0.0) as synth:
+        fit_model, render_model = synth.models(track)
+        assert fit_model.n == face_a.n and render_model is not fit_model
+        shapes = synth.shapes(track)
+        frames = list(synth.frames(track))
+    for t, label in enumerate(("U", "A", "N")):
+        j = face_b.index(label)
+        np.testing.assert_allclose(shapes[t], face_b.points[j], atol=1e-6)
+        assert frames[t].shape == (56, 48, 3)
+        assert max_diff(frames[t], face_b.images[j]) <= 1, label
+
+
+def test_transfer_with_ten_points(face_a, face_b):
+    track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
+    with Synthesizer(face_b, transfer_from=face_a, method="joint", smooth=0.0) as synth:
+        frames = list(synth.frames(track))
+    for j, frame in enumerate(frames):
+        assert max_diff(frame, face_b.images[j]) <= 1
+
+
+def test_transfer_needs_the_same_labels(face_a):
+    other = BaseSet(face_a.images[:4], face_a.points[:4], ("A", "I", "U", "X"))
+    with pytest.raises(InputError, match="labels"):
+        Synthesizer(other, transfer_from=face_a)
+
+
+def test_render_shape_defaults_to_texture_weights(face_a):
+    with Synthesizer(face_a) as synth:
+        for j in range(face_a.m):
+            assert max_diff(synth.render_shape(face_a.points[j]), face_a.images[j]) <= 1
+        mid = 0.5 * (face_a.points[0] + face_a.points[1])
+        explicit = synth.render_shape(mid, [0.5, 0.5, 0, 0, 0, 0])
+        model = ShapeModel.from_baseset(face_a)
+        w = model.texture_weights(model.project(mid))
+        np.testing.assert_array_equal(synth.render_shape(mid), synth.renderer.render(mid, w))
+        assert explicit.shape == (64, 64, 3)
+
+
+def test_render_shape_checks_its_input(face_a):
+    with Synthesizer(face_a) as synth:
+        with pytest.raises(InputError, match=r"expected \(32, 2\)"):
+            synth.render_shape(np.zeros((5, 2)))
+        with pytest.raises(InputError, match="sum to"):
+            synth.render_shape(face_a.points[0], np.ones(6))
+
+
+def test_track_for_another_base_set_is_refused(face_a):
+    track = Track(np.zeros((2, 3, 2)) + 10.0, np.array([0, 1, 40]), fps=25.0)
+    with Synthesizer(face_a) as synth:
+        with pytest.raises(TrackError, match="40"):
+            synth.frames(track)
+
+
+def test_too_few_points_is_a_fit_error(face_a):
+    """One tracked point cannot determine the explicit k = 5 of the joint model."""
+    track = Track.from_shapes(face_a.points, [3], fps=25.0)
+    with Synthesizer(face_a, k=5, method="joint") as synth:
+        with pytest.raises(FitError):
+            synth.frames(track)
+
+
+def test_fit_errors_surface_when_frames_is_called(face_a):
+    """Not at the first next(): a caller that only builds the iterator sees it."""
+    shapes = face_a.points.copy()
+    track = Track.from_shapes(shapes, [3], fps=25.0)
+    with Synthesizer(face_a, k=5, method="joint") as synth:
+        with pytest.raises(FitError):
+            synth.frames(track)  # no next() needed
+
+
+def test_close_is_idempotent_and_closed_synthesizer_refuses(face_a):
+    track = Track.from_shapes(face_a.points[:1], LIP_INDICES, fps=25.0)
+    synth = Synthesizer(face_a)
+    next(synth.frames(track))
+    renderer = synth.renderer
+    synth.close()
+    synth.close()
+    assert renderer.closed
+    with pytest.raises(RenderError, match="closed"):
+        synth.frames(track)
+    with pytest.raises(RenderError, match="closed"):
+        synth.render_shape(face_a.points[0])
+
+
+def test_two_synthesizers_interleaved(face_a, face_b):
+    """As the demo does: experiments A and B streamed side by side."""
+    track = Track.from_shapes(face_a.points, np.arange(face_a.n), fps=25.0)
+    with (
+        Synthesizer(face_a, smooth=0.0) as synth_a,
+        Synthesizer(face_b, transfer_from=face_a, smooth=0.0) as synth_b,
+    ):
+        for j, (fa, fb) in enumerate(
+            zip(synth_a.frames(track), synth_b.frames(track), strict=True)
+        ):
+            assert max_diff(fa, face_a.images[j]) <= 1
+            assert max_diff(fb, face_b.images[face_b.index(face_a.labels[j])]) <= 1
+
+
+# --------------------------------------------------------------------------- README
+
+# The Python example proposed for the README (the lead keeps the README's copy in
+# sync with this one). It needs a base set folder face/ and a track file, which
+# the test writes from the synthetic faces first.
+README_EXAMPLE = """
+import numpy as np
+import lipgl
+
+bases = lipgl.BaseSet.load("face")               # m base images + n points each
+track = lipgl.Track.load("talk.track.json")      # p tracked points per frame
+
+# One frame: the mouth half way between bases A and O, blended half and half,
+# drawn in ONE headless GL pass.
+a, o = bases.index("A"), bases.index("O")
+weights = np.zeros(bases.m)
+weights[[a, o]] = 0.5
+with lipgl.Renderer(bases) as renderer:
+    frame = renderer.render(0.5 * (bases.points[a] + bases.points[o]), weights)
+print(frame.shape, frame.dtype)                  # (H, W, 3) uint8
+
+# A sequence: fit each frame's points (Sec. 3), weights from Fig. 1, stream to MP4.
+with lipgl.Synthesizer(bases) as synth:
+    lipgl.write_video("talk.mp4", synth.frames(track), fps=track.fps)
+"""
+
+
+def test_readme_example_runs(tmp_path, monkeypatch, face_a):
+    face_a.save(tmp_path / "face")
+    shapes = np.repeat(face_a.points, 2, axis=0)
+    Track.from_shapes(shapes, LIP_INDICES, fps=25.0).save(tmp_path / "talk.track.json")
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(README_EXAMPLE, "README example", "exec"), namespace)
+    frame = namespace["frame"]
+    assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8
+    from lipgl.video import probe
+
+    info = probe(tmp_path / "talk.mp4")
+    assert info["frames"] == 12 and (info["width"], info["height"]) == (64, 64)
+
+
+# --------------------------------------------------------------------------- options
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"k": 99}, "k=99 is out of range"),
+        ({"method": "magic"}, "method"),
+        ({"power": -1.0}, "power"),
+        ({"power": "strong"}, "power"),
+        ({"size": (0, 10)}, "size"),
+    ],
+)
+def test_bad_options_fail_at_construction(face_a, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        Synthesizer(face_a, **kwargs)
+
+
+def test_shapes_checks_the_track_first(face_a):
+    track = Track(np.zeros((2, 2, 2)) + 10.0, np.array([0, 40]), fps=25.0)
+    with Synthesizer(face_a) as synth:
+        with pytest.raises(TrackError, match="40"):
+            synth.shapes(track)
+
+
+def test_ridge_lets_a_single_point_drive_all_components(face_a):
+    track = Track.from_shapes(face_a.points, [3], fps=25.0)
+    with Synthesizer(face_a, method="joint", ridge=1.0) as synth:
+        fit_model, _ = synth.models(track)
+        assert fit_model.k == fit_model.rank
+        frames = list(synth.frames(track))
+    assert len(frames) == face_a.m
+
+
+def test_power_changes_the_weights(face_a):
+    mid = 0.7 * face_a.points[0] + 0.3 * face_a.points[1]
+    track = Track.from_shapes(mid[None], np.arange(face_a.n), fps=25.0)
+    with Synthesizer(face_a, power=1.0) as s1, Synthesizer(face_a, power=4.0) as s4:
+        w1, w4 = s1.weights(track)[0], s4.weights(track)[0]
+    assert np.argmax(w1) == np.argmax(w4) == 0 and w4[0] > w1[0]
