@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 import lipgl
-from lipgl.errors import GLUnavailableError, InputError, RenderError
+from lipgl.errors import GLUnavailableError, InputError, LipglError, RenderError
 
 #: Backend used when neither the ``backend`` argument nor ``LIPGL_GL_BACKEND`` is set.
 DEFAULT_BACKEND = "egl"
@@ -394,6 +394,16 @@ class Renderer:
                 self.limits = gl_limits(self.ctx)
                 self._check_limits()
                 self._build(images, verts, triangles)
+        except LipglError:
+            self._release_all()
+            raise
+        except Exception as exc:  # a GL allocation failed (out of memory, driver bug)
+            self._release_all()
+            raise RenderError(
+                f"could not create the GL objects for {m} bases of {w}x{h} pixels at output "
+                f"size {self.size[0]}x{self.size[1]}: {type(exc).__name__}: {exc}; try a "
+                "smaller output size or fewer/smaller base images"
+            ) from exc
         except BaseException:
             self._release_all()
             raise

@@ -601,3 +601,27 @@ def test_input_errors_are_value_errors(scene):
     bs, _, r = scene
     with pytest.raises(ValueError):
         r.render(bs.points[0][:5], np.eye(4)[0])
+
+
+def test_gl_allocation_failure_is_a_render_error(scene, monkeypatch):
+    """A driver error while building GL objects becomes a RenderError, context freed."""
+    import moderngl
+
+    bs, mesh, _ = scene
+    made = []
+    real = moderngl.create_standalone_context
+
+    def tracking(**kwargs):
+        ctx = real(**kwargs)
+        made.append(ctx)
+
+        def failing(*a, **k):
+            raise moderngl.Error("GL_OUT_OF_MEMORY")
+
+        ctx.renderbuffer = failing
+        return ctx
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", tracking)
+    with pytest.raises(RenderError, match="GL_OUT_OF_MEMORY.*smaller output size"):
+        Renderer(bs, mesh=mesh)
+    assert len(made) == 1
