@@ -366,9 +366,14 @@ class Renderer:
         self.n = base_points.shape[1]
         self.base_size = (w, h)
         self.size = (w, h) if size is None else check_size(size, "size")
-        self.clear_color = tuple(float(c) / 255.0 for c in clear_color)
-        if len(self.clear_color) != 3:
-            raise InputError(f"clear_color must be (r, g, b), got {clear_color!r}")
+        colour = np.asarray(clear_color)
+        if (
+            colour.shape != (3,)
+            or not np.issubdtype(colour.dtype, np.number)
+            or not ((colour >= 0) & (colour <= 255)).all()
+        ):
+            raise InputError(f"clear_color must be (r, g, b) in 0..255, got {clear_color!r}")
+        self.clear_color = tuple(float(c) / 255.0 for c in colour)
 
         if mesh is None:
             from lipgl.mesh import build_mesh

@@ -625,3 +625,10 @@ def test_gl_allocation_failure_is_a_render_error(scene, monkeypatch):
     with pytest.raises(RenderError, match="GL_OUT_OF_MEMORY.*smaller output size"):
         Renderer(bs, mesh=mesh)
     assert len(made) == 1
+
+
+@pytest.mark.parametrize("colour", [(255, 0), (0, 0, 300), "red", (0, -1, 0)])
+def test_bad_clear_colour_is_refused(scene, colour):
+    bs, mesh, _ = scene
+    with pytest.raises(InputError, match="clear_color"):
+        Renderer(bs, mesh=mesh, clear_color=colour)
