@@ -1,0 +1,483 @@
+"""ShapeModel: the paper's PCA and the joint PDM, fit, texture weights, transfer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from faces import LIP_INDICES, N_LIPS, VOWELS, face_shapes, tiny_baseset
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from lipgl.errors import FitError, InputError, TrackError
+from lipgl.shape import ShapeModel, format_variance_table, similarity_transform
+from lipgl.track import Track
+
+SHAPES = face_shapes()  # (6, 32, 2) face-like, 256 x 256 frame
+METHODS = ["paper", "joint"]
+
+
+def _convex(shapes: np.ndarray, seed: int) -> np.ndarray:
+    weights = np.random.default_rng(seed).dirichlet(np.ones(len(shapes)))
+    return np.tensordot(weights, shapes, axes=1)
+
+
+# ------------------------------------------------------------- structure
+def test_paper_method_is_pooled_uncentred_pca():
+    model = ShapeModel(SHAPES, method="paper")
+    data = np.concatenate([SHAPES[:, :, 0], SHAPES[:, :, 1]])  # the 2m n-vectors
+    second_moment = data.T @ data / len(data)
+    p = model.components  # (k, n)
+    np.testing.assert_allclose(p @ second_moment @ p.T, np.diag(model.eigenvalues), atol=1e-6)
+    assert model.n_coeffs == 2 * model.k
+    # Cx, Cy are the projections of the x and y vectors on the shared components.
+    c = model.project(SHAPES[3])
+    np.testing.assert_allclose(c[: model.k], p @ SHAPES[3, :, 0], atol=1e-9)
+    np.testing.assert_allclose(c[model.k :], p @ SHAPES[3, :, 1], atol=1e-9)
+    # The first uncentred component is (nearly) the direction of the mean shape.
+    mean = data.mean(axis=0)
+    assert abs(p[0] @ mean) / np.linalg.norm(mean) > 0.99
+
+
+def test_joint_method_is_centred_pca_of_2n_vectors():
+    model = ShapeModel(SHAPES, method="joint")
+    z = np.concatenate([SHAPES[:, :, 0], SHAPES[:, :, 1]], axis=1)
+    cov = np.cov(z.T)
+    v = model.components  # (k, 2n)
+    np.testing.assert_allclose(v @ cov @ v.T, np.diag(model.eigenvalues), atol=1e-8)
+    assert model.rank == 5 and model.n_coeffs == model.k == 5
+    np.testing.assert_allclose(model.mean_shape, SHAPES.mean(axis=0))
+    np.testing.assert_allclose(model.base_coeffs.mean(axis=0), 0, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_each_base_reconstructed_from_its_projection(method):
+    model = ShapeModel(SHAPES, method=method)
+    for j, shape in enumerate(SHAPES):
+        np.testing.assert_allclose(
+            model.reconstruct(model.project(shape)), shape, rtol=0, atol=1e-9
+        )
+        np.testing.assert_allclose(model.base_coeffs[j], model.project(shape), atol=1e-9)
+    batch = model.reconstruct(model.project(SHAPES))
+    assert batch.shape == SHAPES.shape
+    np.testing.assert_allclose(batch, SHAPES, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_k_as_int_fraction_none(method):
+    model = ShapeModel(SHAPES, method=method)
+    rows = model.variance_table()
+    assert model.k == model.rank == len(rows)
+    assert ShapeModel(SHAPES, k=2, method=method).k == 2
+    cumulative = np.array([r[3] for r in rows])
+    k95 = ShapeModel(SHAPES, k=0.95, method=method).k
+    assert cumulative[k95 - 1] >= 0.95 and (k95 == 1 or cumulative[k95 - 2] < 0.95)
+    assert ShapeModel(SHAPES, k=1.0, method=method).k == model.rank
+    assert model.with_k(1).k == 1
+
+
+@pytest.mark.parametrize("k", [0, -1, 13, 1.5, 0.0, True, "3"])
+def test_bad_k_refused(k):
+    with pytest.raises(InputError, match=r"k"):
+        ShapeModel(SHAPES, k=k, method="paper")
+
+
+def test_bad_inputs_refused():
+    with pytest.raises(InputError, match=r"m >= 2"):
+        ShapeModel(SHAPES[:1])
+    with pytest.raises(InputError, match=r"method must be"):
+        ShapeModel(SHAPES, method="pca")
+    bad = SHAPES.copy()
+    bad[2, 7, 0] = np.nan
+    with pytest.raises(InputError, match=r"base 2, point 7"):
+        ShapeModel(bad)
+    with pytest.raises(InputError, match=r"identical"):
+        ShapeModel(np.stack([SHAPES[0], SHAPES[0]]))
+    with pytest.raises(InputError, match=r"6 unique labels"):
+        ShapeModel(SHAPES, labels=["A"] * 6)
+    model = ShapeModel(SHAPES)
+    with pytest.raises(InputError, match=r"\(\.\.\., 32, 2\)"):
+        model.project(SHAPES[0, :10])
+    with pytest.raises(InputError, match=r"\(24,\)"):
+        model.reconstruct(np.zeros(5))
+
+
+def test_variance_table_and_text():
+    model = ShapeModel(SHAPES, method="joint")
+    rows = model.variance_table()
+    assert [r[0] for r in rows] == list(range(1, model.rank + 1))
+    assert np.isclose(sum(r[2] for r in rows), 1.0) and np.isclose(rows[-1][3], 1.0)
+    text = format_variance_table(rows)
+    lines = text.splitlines()
+    assert lines[0].split("  ") == ["PRINCIPAL COMPONENTS", "EIGEN VALUE", "PROPORT", "CUMULATE"]
+    assert len(lines) == 1 + len(rows)
+    first = lines[1].split()
+    assert first[0] == "1" and first[1] == f"{rows[0][1]:.1f}"
+    assert first[2] == f"{100 * rows[0][2]:.2f}%" and first[3] == f"{100 * rows[0][3]:.2f}%"
+    # The paper's own numbers format as in Table 1.
+    paper = format_variance_table([(1, 2499.9, 0.6088, 0.6088), (2, 1200.9, 0.2925, 0.9013)])
+    assert paper.splitlines()[2].split() == ["2", "1200.9", "29.25%", "90.13%"]
+
+
+# ------------------------------------------------------------------- fit
+def test_convex_combination_recovered_from_ten_lip_points_joint():
+    # "joint" with k = m - 1: mean + all deviations spans every convex combination,
+    # and the 10 lip points determine those 5 coefficients.
+    model = ShapeModel(SHAPES, k=5, method="joint")
+    assert model.max_fit_components(LIP_INDICES) == 5
+    for seed in range(5):
+        target = _convex(SHAPES, seed)
+        coeffs = model.fit(target[LIP_INDICES], LIP_INDICES)
+        np.testing.assert_allclose(model.reconstruct(coeffs), target, rtol=0, atol=1e-6)
+
+
+def test_convex_combination_recovered_paper_method_from_all_lip_points():
+    # "paper" with k = all 12 per axis needs >= 12 points per axis: the 20 lip points.
+    model = ShapeModel(SHAPES, method="paper")
+    lips = np.arange(N_LIPS)
+    assert model.k == 12 and model.max_fit_components(lips) == 12
+    target = _convex(SHAPES, 7)
+    coeffs = model.fit(target[lips], lips)
+    np.testing.assert_allclose(model.reconstruct(coeffs), target, rtol=0, atol=1e-6)
+
+
+def test_paper_method_with_ten_points_and_k_they_support():
+    model = ShapeModel(SHAPES, method="paper")
+    k = model.max_fit_components(LIP_INDICES)
+    assert k == 10 == model.max_fit_components(10)
+    small = model.with_k(k)
+    target = _convex(SHAPES, 3)
+    coeffs = small.fit(target[LIP_INDICES], LIP_INDICES)
+    # p = k: as many equations as unknowns per axis, so the fit passes through the
+    # tracked points exactly (the untracked ones are extrapolated, not exact).
+    fitted = small.reconstruct(coeffs)
+    np.testing.assert_allclose(fitted[LIP_INDICES], target[LIP_INDICES], atol=1e-6)
+
+
+def test_noisy_ten_points_full_shape_rms_below_one_pixel():
+    model = ShapeModel(SHAPES, k=5, method="joint")  # k = what the 10 points support
+    worst = 0.0
+    for seed in range(20):
+        target = _convex(SHAPES, 100 + seed)
+        rng = np.random.default_rng(seed)
+        noisy = target[LIP_INDICES] + rng.normal(0.0, 0.5, size=(10, 2))
+        shape = model.reconstruct(model.fit(noisy, LIP_INDICES))
+        worst = max(worst, float(np.sqrt(((shape - target) ** 2).sum(axis=1).mean())))
+    assert worst < 1.0
+
+
+def test_too_few_points_for_paper_k_says_so():
+    model = ShapeModel(SHAPES, method="paper")  # 12 components per axis
+    target = SHAPES[0]
+    with pytest.raises(FitError, match=r"10 tracked points give 10 equations per axis.*k <= 10"):
+        model.fit(target[LIP_INDICES], LIP_INDICES)
+
+
+def test_points_that_do_not_move_cannot_determine_lip_motion():
+    model = ShapeModel(SHAPES, k=3, method="joint")
+    fixed = np.arange(N_LIPS, 32)  # face points: identical in every base
+    with pytest.raises(FitError, match=r"do not determine all 3 components.*k <= 0"):
+        model.fit(SHAPES[0, fixed], fixed)
+
+
+def test_fit_index_errors_name_the_culprit():
+    model = ShapeModel(SHAPES, k=2, method="joint")
+    pts = SHAPES[0, :3]
+    with pytest.raises(FitError, match=r"column 2 is point index 32, out of range 0..31"):
+        model.fit(pts, [0, 1, 32])
+    with pytest.raises(FitError, match=r"point index 1 is tracked twice \(columns \[1, 2\]\)"):
+        model.fit(pts, [0, 1, 1])
+    with pytest.raises(FitError, match=r"integers"):
+        model.fit(pts, [0.0, 1.0, 2.0])
+    with pytest.raises(FitError, match=r"expected \(3, 2\)"):
+        model.fit(SHAPES[0, :2], [0, 1, 2])
+    bad = pts.copy()
+    bad[1, 0] = np.inf
+    with pytest.raises(FitError, match=r"sample point 1 \(base point 1\) is NaN or inf"):
+        model.fit(bad, [0, 1, 2])
+    with pytest.raises(FitError, match=r"1 tracked points give 2 equations.*model's k=3"):
+        ShapeModel(SHAPES, k=3, method="joint").fit(pts[:1], [0])
+
+
+def test_ridge_shrinks_towards_the_bases_and_allows_too_few_points():
+    model = ShapeModel(SHAPES, method="paper")
+    target = _convex(SHAPES, 1)
+    coeffs = model.fit(target[LIP_INDICES], LIP_INDICES, ridge=0.25)  # 10 < 12: fine with a prior
+    assert np.sqrt(((model.reconstruct(coeffs) - target) ** 2).sum(axis=1).mean()) < 1.0
+    joint = ShapeModel(SHAPES, k=5, method="joint")
+    free = joint.fit(target[LIP_INDICES], LIP_INDICES)
+    huge = joint.fit(target[LIP_INDICES], LIP_INDICES, ridge=1e12)
+    np.testing.assert_allclose(huge, joint.base_coeffs.mean(axis=0), atol=1e-6)
+    mid = joint.fit(target[LIP_INDICES], LIP_INDICES, ridge=10.0)
+    assert np.linalg.norm(mid) < np.linalg.norm(free)
+    with pytest.raises(InputError, match=r"ridge"):
+        joint.fit(target[LIP_INDICES], LIP_INDICES, ridge=-1)
+
+
+def test_clamp_limits_coefficients_to_sigmas_around_the_bases():
+    model = ShapeModel(SHAPES, k=5, method="joint")
+    wild = SHAPES[0].copy()
+    wild[:N_LIPS, 1] += np.linspace(-60, 60, N_LIPS)  # far outside the bases' range
+    free = model.fit(wild[LIP_INDICES], LIP_INDICES)
+    clamped = model.fit(wild[LIP_INDICES], LIP_INDICES, clamp=3.0)
+    sigma = np.sqrt(model.eigenvalues[:5])
+    assert (np.abs(free) > 3 * sigma + 1e-9).any()
+    assert (np.abs(clamped) <= 3 * sigma + 1e-9).all()
+    inside = np.abs(free) <= 3 * sigma
+    np.testing.assert_allclose(clamped[inside], free[inside])
+    with pytest.raises(InputError, match=r"clamp"):
+        model.fit(wild[LIP_INDICES], LIP_INDICES, clamp=0)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_align_undoes_a_similarity_of_the_sample_frame(method):
+    model = ShapeModel(SHAPES, k=5 if method == "joint" else 4, method=method)
+    target = _convex(SHAPES, 11)
+    if method == "paper":  # use a shape inside the truncated paper model
+        target = model.reconstruct(model.project(target))
+    angle, scale, shift = 0.1, 1.3, np.array([40.0, -25.0])
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    filmed = scale * target @ rot.T + shift
+    idx = np.arange(N_LIPS + 6)  # lips plus some face points, as a real tracker gives
+    plain = model.reconstruct(model.fit(filmed[idx], idx))
+    aligned = model.reconstruct(model.fit(filmed[idx], idx, align=True))
+    assert np.abs(plain - target).max() > 10.0
+    if method == "joint":
+        assert np.abs(aligned - target).max() < 1e-6
+    else:  # the uncentred model can scale the shape itself: shared scale, see fit()
+        assert np.abs(aligned - target).max() < 0.5
+
+
+def test_similarity_transform_recovers_a_known_transform():
+    rng = np.random.default_rng(0)
+    src = rng.uniform(0, 100, size=(10, 2))
+    rot = np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
+    dst = 0.8 * src @ rot.T + np.array([3.0, 4.0])
+    s, r, t = similarity_transform(src, dst)
+    assert np.isclose(s, 0.8) and np.allclose(r, rot) and np.allclose(t, [3, 4])
+    with pytest.raises(FitError, match=r"same place"):
+        similarity_transform(np.ones((4, 2)), dst[:4])
+    with pytest.raises(FitError, match=r"at least 2"):
+        similarity_transform(src[:1], dst[:1])
+
+
+def test_max_fit_components_bounds():
+    paper = ShapeModel(SHAPES, method="paper")
+    joint = ShapeModel(SHAPES, method="joint")
+    assert paper.max_fit_components(3) == 3 and paper.max_fit_components(40) == 12
+    assert joint.max_fit_components(2) == 4 and joint.max_fit_components(10) == 5
+    assert joint.max_fit_components(np.arange(N_LIPS, 32)) == 0
+
+
+# --------------------------------------------------------------- fit_track
+def test_fit_track_matches_per_frame_fit_without_smoothing():
+    model = ShapeModel(SHAPES, k=5, method="joint")
+    shapes = np.stack([_convex(SHAPES, s) for s in range(8)])
+    track = Track.from_shapes(shapes, LIP_INDICES, fps=25)
+    coeffs = model.fit_track(track, smooth=0)
+    assert coeffs.shape == (8, 5)
+    for t in range(8):
+        np.testing.assert_allclose(coeffs[t], model.fit(shapes[t, LIP_INDICES], LIP_INDICES))
+    np.testing.assert_allclose(model.reconstruct(coeffs), shapes, atol=1e-6)
+
+
+def test_fit_track_smoothing_is_zero_phase_gaussian():
+    from scipy.ndimage import gaussian_filter1d
+
+    model = ShapeModel(SHAPES, k=5, method="joint")
+    # A symmetric bump in time: zero-phase smoothing keeps its peak at the same frame.
+    w = np.exp(-0.5 * ((np.arange(21) - 10) / 2.0) ** 2)
+    shapes = SHAPES[5] + w[:, None, None] * (SHAPES[0] - SHAPES[5])
+    track = Track.from_shapes(shapes, LIP_INDICES, fps=25)
+    raw = model.fit_track(track, smooth=0)
+    smooth = model.fit_track(track, smooth=2.0)
+    np.testing.assert_allclose(smooth, gaussian_filter1d(raw, 2.0, axis=0, mode="nearest"))
+    bump_raw, bump_smooth = np.abs(raw[:, 0] - raw[0, 0]), np.abs(smooth[:, 0] - smooth[0, 0])
+    assert np.argmax(bump_smooth) == np.argmax(bump_raw) == 10
+    assert bump_smooth.max() < bump_raw.max()
+    default = model.fit_track(track)
+    np.testing.assert_allclose(default, gaussian_filter1d(raw, 1.0, axis=0, mode="nearest"))
+    with pytest.raises(InputError, match=r"smooth"):
+        model.fit_track(track, smooth=-1)
+
+
+def test_fit_track_checks_indices_against_the_model():
+    model = ShapeModel(SHAPES, k=2, method="joint")
+    track = Track(np.zeros((3, 2, 2)) + 50, [4, 40], fps=25)
+    with pytest.raises(TrackError, match=r"track column 1 is point index 40.*points 0..31"):
+        model.fit_track(track)
+
+
+def test_fit_track_with_align_and_clamp():
+    model = ShapeModel(SHAPES, k=5, method="joint")
+    shapes = np.stack([_convex(SHAPES, s) for s in range(4)])
+    idx = np.arange(N_LIPS + 6)
+    track = Track.from_shapes(shapes * 0.5 + 10.0, idx, fps=30)
+    coeffs = model.fit_track(track, smooth=0, align=True, clamp=3.0)
+    np.testing.assert_allclose(model.reconstruct(coeffs), shapes, atol=1e-6)
+
+
+# -------------------------------------------------------- texture weights
+@pytest.mark.parametrize("method", METHODS)
+def test_texture_weights_one_hot_at_every_base(method):
+    model = ShapeModel(SHAPES, method=method)
+    for j, shape in enumerate(SHAPES):
+        for offset in (0.0, 1e-12):
+            w = model.texture_weights(model.project(shape + offset))
+            assert np.all(np.isfinite(w))
+            expected = np.zeros(6)
+            expected[j] = 1.0
+            assert np.array_equal(w, expected)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_texture_weights_non_negative_sum_to_one(method):
+    model = ShapeModel(SHAPES, method=method)
+    rng = np.random.default_rng(0)
+    for seed in range(20):
+        coeffs = model.project(_convex(SHAPES, seed) + rng.normal(0, 1, SHAPES[0].shape))
+        w = model.texture_weights(coeffs)
+        assert w.shape == (6,) and (w >= 0).all() and np.isclose(w.sum(), 1.0)
+    batch = model.texture_weights(model.base_coeffs)
+    np.testing.assert_array_equal(batch, np.eye(6))
+
+
+def test_texture_weights_are_inverse_distances():
+    model = ShapeModel(SHAPES, method="joint")
+    coeffs = model.project(_convex(SHAPES, 5))
+    d = np.linalg.norm(model.base_coeffs - coeffs, axis=1)
+    np.testing.assert_allclose(model.texture_weights(coeffs), (1 / d) / (1 / d).sum())
+    w2 = model.texture_weights(coeffs, power=2.0)
+    np.testing.assert_allclose(w2, (1 / d**2) / (1 / d**2).sum())
+    np.testing.assert_allclose(model.texture_weights(coeffs, power=0), np.full(6, 1 / 6))
+    # Nearest base gets the largest weight; far coefficients stay finite.
+    assert np.argmax(model.texture_weights(coeffs)) == np.argmin(d)
+    far = model.texture_weights(coeffs * 1e150)
+    assert np.isfinite(far).all() and np.isclose(far.sum(), 1)
+    with pytest.raises(InputError, match=r"power"):
+        model.texture_weights(coeffs, power=-1)
+
+
+# ---------------------------------------------------- base weights, transfer
+@pytest.mark.parametrize("method", METHODS)
+def test_base_weights_round_trip(method):
+    model = ShapeModel(SHAPES, method=method)
+    for j in range(6):
+        np.testing.assert_allclose(
+            model.base_weights(model.base_coeffs[j]), np.eye(6)[j], atol=1e-9
+        )
+    c = np.random.default_rng(2).dirichlet(np.ones(6))
+    coeffs = model.from_base_weights(c)
+    np.testing.assert_allclose(model.reconstruct(coeffs), np.tensordot(c, SHAPES, 1), atol=1e-9)
+    np.testing.assert_allclose(model.base_weights(coeffs), c, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_transfer_carries_a_base_onto_the_same_label(method):
+    a = ShapeModel.from_baseset(tiny_baseset(6, (256, 256), seed=0), method=method)
+    other = tiny_baseset(6, (256, 256), seed=5)
+    # B lists its bases in another order: matching must go by label, not position.
+    order = [3, 1, 5, 0, 2, 4]
+    b = ShapeModel(other.points[order], method=method, labels=[other.labels[i] for i in order])
+    for j, label in enumerate(a.labels):
+        carried = a.transfer(a.base_coeffs[j], b)
+        expected = other.points[other.labels.index(label)]
+        np.testing.assert_allclose(b.reconstruct(carried), expected, rtol=0, atol=1e-9)
+    batch = a.transfer(a.base_coeffs, b)
+    assert batch.shape == (6, b.n_coeffs)
+
+
+def test_transfer_refuses_different_labels():
+    a = ShapeModel(SHAPES, labels=VOWELS)
+    b = ShapeModel(SHAPES, labels=["A", "I", "U", "E", "O", "X"])
+    with pytest.raises(InputError, match=r"only in the source \['N'\], only in the target \['X'\]"):
+        a.transfer(a.base_coeffs[0], b)
+    with pytest.raises(InputError, match=r"matches bases by label"):
+        a.transfer(a.base_coeffs[0], ShapeModel(SHAPES))
+
+
+# ------------------------------------------------- property tests (PCA)
+point_sets = st.tuples(st.integers(2, 7), st.integers(3, 12)).flatmap(
+    lambda mn: arrays(
+        np.float64,
+        (mn[0], mn[1], 2),
+        elements=st.floats(0, 256, allow_nan=False, width=32),
+    )
+)
+
+
+def _identical(points: np.ndarray) -> bool:
+    return float(np.ptp(points, axis=0).max()) <= 1e-12 * (1.0 + float(np.abs(points).max()))
+
+
+def _usable(points: np.ndarray) -> bool:
+    # Far from the identical-bases edge, so round-off cannot decide the rank.
+    return float(np.ptp(points, axis=0).max()) > 1e-3
+
+
+@settings(max_examples=50, deadline=None)
+@given(points=point_sets, method=st.sampled_from(METHODS))
+def test_pca_invariants(points, method):
+    if _identical(points):
+        with pytest.raises(InputError, match=r"identical"):
+            ShapeModel(points, method=method)
+        return
+    assume(_usable(points))
+    model = ShapeModel(points, method=method)
+    comp = model.components
+    np.testing.assert_allclose(comp @ comp.T, np.eye(model.k), atol=1e-9)  # orthonormal
+    eig = model.eigenvalues
+    assert (eig >= 0).all() and (np.diff(eig) <= 1e-9 * eig[0]).all()  # sorted, >= 0
+    rows = model.variance_table()
+    assert np.isclose(sum(r[2] for r in rows), 1.0) and np.isclose(rows[-1][3], 1.0)
+    assert all(0 <= r[2] <= 1 for r in rows)
+    m, n = points.shape[:2]
+    assert model.rank <= (min(2 * m, n) if method == "paper" else min(m - 1, 2 * n))
+    # Round trip in the span: every base, and any combination of coefficients.
+    scale = 1.0 + float(np.abs(points).max())
+    np.testing.assert_allclose(model.reconstruct(model.project(points)), points, atol=1e-7 * scale)
+    c = model.base_coeffs.mean(axis=0) + 0.3 * (model.base_coeffs[0] - model.base_coeffs[-1])
+    np.testing.assert_allclose(model.project(model.reconstruct(c)), c, atol=1e-7 * scale)
+    w = model.texture_weights(c)
+    assert (w >= 0).all() and np.isclose(w.sum(), 1.0)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    points=point_sets,
+    shift=st.tuples(st.floats(-50, 50), st.floats(-50, 50)),
+    angle=st.floats(-np.pi, np.pi),
+)
+def test_joint_model_invariant_under_rigid_motion_of_all_bases(points, shift, angle):
+    # Moving every base by the same rotation + translation leaves the centred
+    # (joint) eigenvalues unchanged and the texture weights of a base unchanged.
+    assume(_usable(points))
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    moved = points @ rot.T + np.array(shift)
+    a = ShapeModel(points, method="joint")
+    b = ShapeModel(moved, method="joint")
+    tol = 1e-7 * (1.0 + float(a.eigenvalues[0]))
+    assert a.rank == b.rank
+    np.testing.assert_allclose(a.eigenvalues, b.eigenvalues, atol=tol)
+    blend = np.full(len(points), 1.0 / len(points))
+    np.testing.assert_allclose(
+        a.texture_weights(a.from_base_weights(blend)),
+        b.texture_weights(b.from_base_weights(blend)),
+        atol=1e-6,
+    )
+
+
+@settings(max_examples=50, deadline=None)
+@given(points=point_sets, factor=st.floats(0.25, 4.0))
+def test_paper_model_scales_with_the_shapes(points, factor):
+    # The paper's uncentred PCA is linear: scaling every coordinate by f scales
+    # the eigenvalues by f^2 and leaves the proportions and weights unchanged.
+    assume(_usable(points))
+    a = ShapeModel(points, method="paper")
+    b = ShapeModel(points * factor, method="paper")
+    if a.rank != b.rank:  # numerical rank at the tolerance edge: nothing to compare
+        return
+    np.testing.assert_allclose(b.eigenvalues, a.eigenvalues * factor**2, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(
+        [r[2] for r in a.variance_table()], [r[2] for r in b.variance_table()], atol=1e-9
+    )
