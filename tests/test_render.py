@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -632,3 +633,23 @@ def test_bad_clear_colour_is_refused(scene, colour):
     bs, mesh, _ = scene
     with pytest.raises(InputError, match="clear_color"):
         Renderer(bs, mesh=mesh, clear_color=colour)
+
+
+def test_installed_shader_folder_wins_over_checkout(monkeypatch, tmp_path):
+    """An installed lipgl/shaders/ is searched before the checkout's top-level shaders/."""
+    installed, checkout = tmp_path / "lipgl" / "shaders", tmp_path / "shaders"
+    installed.mkdir(parents=True)
+    checkout.mkdir()
+    (installed / "warp.vert").write_text("#version 330\n// installed\n")
+    (checkout / "warp.vert").write_text("#version 330\n// checkout\n")
+    (checkout / "blend.frag").write_text("#version 330\n// checkout only\n")
+    monkeypatch.setattr(render_mod, "shader_dirs", lambda: [installed, checkout])
+    assert "installed" in render_mod.load_shader("warp.vert")
+    assert "checkout only" in render_mod.load_shader("blend.frag")
+
+
+def test_default_shader_dirs_are_package_then_checkout():
+    import lipgl
+
+    package = Path(lipgl.__file__).resolve().parent
+    assert render_mod.shader_dirs() == [package / "shaders", package.parent / "shaders"]
