@@ -23,7 +23,7 @@ def face_a():
 
 @pytest.fixture(scope="module")
 def face_b():
-    return tiny_baseset(m=6, size=(48, 56), seed=1)  # another person, another size
+    return tiny_baseset(m=6, size=(48, 56), n=40, seed=1)  # another person, size, n
 
 
 def max_diff(a: np.ndarray, b: np.ndarray) -> int:
@@ -117,7 +117,7 @@ def test_output_size(face_a):
 
 def test_transfer_carries_base_shapes_by_label(face_a, face_b):
     """Experiment B: A's base "U" motion becomes B's base "U" frame."""
-    assert not np.allclose(face_a.points[:, :, 0] / 64, face_b.points[:, :, 0] / 48)
+    assert face_b.n != face_a.n  # the paper: 32 points on person A, 52 on person B
     order = [face_a.index(label) for label in ("U", "A", "N")]
     track = Track.from_shapes(face_a.points[order], np.arange(face_a.n), fps=25.0)
     with Synthesizer(face_b, transfer_from=face_a, smooth=0.0) as synth:
