@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
-from .errors import InputError, LipglError
+from .errors import InputError, LipglError, TrackError
 from .progress import Progress
 
 EXAMPLES = {
@@ -115,7 +115,10 @@ def cmd_render(args: argparse.Namespace) -> None:
     baseset = BaseSet.load(args.baseset)
     source = BaseSet.load(args.transfer_from) if args.transfer_from else None
     track = Track.load(args.track)
-    track.check_against(source if source is not None else baseset, name=args.track)
+    try:
+        track.check_baseset(source or baseset, allow_other_size=args.align)
+    except TrackError as exc:
+        raise TrackError(f"{args.track}: {exc}") from None
     fps = args.fps if args.fps else track.fps
     with Synthesizer(
         baseset,
@@ -181,25 +184,30 @@ def cmd_bases(args: argparse.Namespace) -> None:
 
 def cmd_eval(args: argparse.Namespace) -> None:
     from .baseset import BaseSet
-    from .evaluate import evaluate, format_table
+    from .evaluate import evaluate, format_table, write_json, write_sheet
 
     json_out = _writable_output(args.json) if args.json else None
     sheet_out = _writable_output(args.sheet) if args.sheet else None
     baseset = BaseSet.load(args.baseset)
-    result = evaluate(
-        baseset,
-        args.video,
-        k=args.k,
-        method=args.method,
-        align=args.align,
-        max_frames=args.max_frames,
-    )
+    bar = _progress(args, 0, label="evaluating")
+    try:
+        result = evaluate(
+            baseset,
+            args.video,
+            k=args.k,
+            method=args.method,
+            align=args.align,
+            max_frames=args.max_frames,
+            progress=bar,
+        )
+    finally:
+        bar.close()
     print(format_table(result))
     if json_out:
-        result.save_json(json_out)
+        write_json(result, json_out)
         _say(args, f"wrote {json_out}")
     if sheet_out:
-        result.save_sheet(sheet_out)
+        write_sheet(result, sheet_out)
         _say(args, f"wrote {sheet_out}")
 
 

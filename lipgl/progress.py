@@ -46,7 +46,10 @@ class Progress:
         self._shown = False
         self._last_draw = 0.0
 
-    def __call__(self, done: int) -> None:
+    def __call__(self, done: int, total: int | None = None) -> None:
+        # Trackers learn the frame count only once the video is open.
+        if total:
+            self.total = int(total)
         if not self.enabled:
             return
         now = time.monotonic()
