@@ -582,6 +582,7 @@ def evaluate(
     mouth = list(lm.MOUTH)
     wanted = set(todo)
     with Renderer(bases) as renderer:
+        gl_renderer = str(renderer.limits.get("GL_RENDERER", "?"))
         for t, frame in enumerate(vid.read_frames(video)):
             if max_frames is not None and t >= max_frames:
                 break
@@ -639,6 +640,7 @@ def evaluate(
         "labels": list(bases.labels),
         "n_coeffs": int(model.n_coeffs),
         "mouth_pad": mouth_pad,
+        "gl_renderer": gl_renderer,
     }
     return EvalResult(
         video=str(video),
@@ -830,4 +832,162 @@ def write_sheet(result: EvalResult, path: str | Path, cell_height: int = 150) ->
     image = contact_sheet(rows, crop=crop, cell_height=cell_height)
     return _atomic_write(
         Path(path), lambda p: Image.fromarray(image).save(p, format="PNG", optimize=True)
+    )
+
+
+# ---------------------------------------------------------------------------
+# Experiment B: another person's motion, no ground truth
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TransferResult:
+    """One person's motion carried onto another person's base set.
+
+    Attributes
+    ----------
+    video : str
+        The driving clip.
+    frames : tuple of int
+        Driver frames rendered (frames without a face in the driver are included,
+        with the tracker's interpolated points, and listed in ``missing``).
+    missing : tuple of int
+        Driver frames where no face was found.
+    driver_opening, output_opening : (T,) float
+        Mouth opening (px) of the driver (tracked) and of the output (re-detected;
+        NaN where no face was found on the output), each divided by its own
+        inter-ocular distance so that people of different sizes compare.
+    correlation : float
+        Pearson correlation over time of the two openings (frames where the
+        output has no detected face left out).
+    no_face : int
+        Output frames where the tracker found no face.
+    """
+
+    video: str
+    frames: tuple[int, ...]
+    missing: tuple[int, ...]
+    driver_opening: np.ndarray
+    output_opening: np.ndarray
+    correlation: float
+    no_face: int
+
+
+def retarget_mouth(
+    driver: np.ndarray, target_reference: np.ndarray, target_neutral: np.ndarray
+) -> np.ndarray:
+    """Carry a driver's lip motion onto another face (displacement retargeting).
+
+    Every driver frame is similarity-aligned (STABLE points) onto the target's
+    mean face, so that head pose and face size are removed; the lip points'
+    displacement from the driver's most closed mouth is then added to the
+    target's most closed mouth.
+
+    Parameters
+    ----------
+    driver : (T, N, 2) float
+        Driver scheme points per frame.
+    target_reference : (N, 2) float
+        The target's mean shape (e.g. the mean of its bases).
+    target_neutral : (N, 2) float
+        The target's closed-mouth shape (its base with the smallest opening).
+
+    Returns
+    -------
+    (T, p, 2) float64: target lip points (``landmarks.MOUTH``) per frame.
+    """
+    aligned = align_to_stable(driver, reference=target_reference)
+    mouth = list(lm.MOUTH)
+    neutral = aligned[int(np.argmin(lm.mouth_opening(aligned)))]
+    return target_neutral[mouth] + (aligned[:, mouth] - neutral[mouth])
+
+
+def _side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    from PIL import Image
+
+    height = right.shape[0]
+    width = int(round(left.shape[1] * height / left.shape[0]))
+    resized = np.asarray(Image.fromarray(left).resize((width, height), Image.Resampling.BILINEAR))
+    both = np.concatenate([resized, right], axis=1)
+    even_w = both.shape[1] - both.shape[1] % 2  # H.264 4:2:0 wants even sizes
+    even_h = both.shape[0] - both.shape[0] % 2
+    return np.ascontiguousarray(both[:even_h, :even_w])
+
+
+def transfer_motion(
+    baseset,
+    video: str | Path,
+    k: int | float | None = None,
+    method: str = "paper",
+    power: float = 1.0,
+    max_frames: int | None = None,
+    out_video: str | Path | None = None,
+) -> TransferResult:
+    """Drive another person's base set with a clip; score how the mouth opening follows.
+
+    The lip points of the driver are retargeted onto the target face with
+    :func:`retarget_mouth`, the target's shape model is fitted to them (the
+    paper's Sec. 3 least squares on the lip points) and lipgl renders the
+    frame. There is no ground truth, so the score is the correlation over time
+    between the driver's mouth opening and the opening re-detected on the output.
+
+    Parameters
+    ----------
+    baseset : BaseSet or folder
+        The target person's bases (lipgl landmark scheme).
+    video : str or Path
+        The driving clip (another person).
+    k, method, power : shape model and texture-weight settings.
+    max_frames : int or None
+    out_video : str, Path or None
+        Where to write a side-by-side MP4 (driver | output), or None.
+
+    Returns
+    -------
+    TransferResult
+    """
+    from lipgl import video as vid
+    from lipgl.render import Renderer
+    from lipgl.shape import ShapeModel
+
+    bases = _load_baseset(baseset)
+    _check_scheme_baseset(bases, "the target base set")
+    tracked = lm.track_video(video, max_frames=max_frames)
+    points = np.asarray(bases.points, dtype=np.float64)
+    neutral = points[int(np.argmin(lm.mouth_opening(points)))]
+    targets = retarget_mouth(tracked.points, points.mean(axis=0), neutral)
+    model = ShapeModel.from_baseset(bases, k=k, method=method)
+    mouth = np.array(lm.MOUTH, dtype=np.int64)
+    drv_open = lm.mouth_opening(tracked.points) / lm.inter_ocular(tracked.points)
+    out_open = np.full(tracked.track.T, math.nan)
+    fps = float(tracked.track.fps)
+
+    def frames():
+        with Renderer(bases) as renderer:
+            for t, frame in enumerate(vid.read_frames(video)):
+                if t >= tracked.track.T:
+                    break
+                coeffs = model.fit(targets[t], mouth)
+                weights = model.texture_weights(coeffs, power=power)
+                image = renderer.render(model.reconstruct(coeffs), weights)
+                found = lm.detect_landmarks(image)
+                if found is not None:
+                    out_open[t] = lm.mouth_opening(found) / lm.inter_ocular(found)
+                yield _side_by_side(frame, image)
+
+    if out_video is not None:
+        vid.write_video(out_video, frames(), fps=fps)
+    else:
+        for _ in frames():
+            pass
+    ok = ~np.isnan(out_open)
+    corr = metrics.correlation(drv_open[ok], out_open[ok]) if ok.sum() >= 2 else math.nan
+    return TransferResult(
+        video=str(video),
+        frames=tuple(range(tracked.track.T)),
+        missing=tuple(tracked.missing),
+        driver_opening=drv_open,
+        output_opening=out_open,
+        correlation=float(corr),
+        no_face=int((~ok).sum()),
     )

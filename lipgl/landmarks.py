@@ -419,6 +419,7 @@ def track_video(
         points=points,
         indices=np.arange(SCHEME.n, dtype=np.int64),
         fps=fps / step if fps > 0 else 25.0 / step,
+        image_size=size,
     )
     return TrackResult(
         track=track,
