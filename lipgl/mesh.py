@@ -215,27 +215,129 @@ def build_mesh(
 
     # The ring uses the boundary vertices of the inner triangulation, which include
     # points lying on a hull edge, so ring and interior share every boundary edge.
-    boundary = sorted({v for e in _boundary_edges(inner) for v in e})
-    ring_pts = np.concatenate([mean[boundary], anchors], axis=0)
-    ring_index = np.concatenate([np.array(boundary), n + np.arange(len(anchors))])
-    ring = Delaunay(ring_pts).simplices
-    ring = ring[(ring >= len(boundary)).any(axis=1)]
-    ring = ring_index[ring]
+    loop = _boundary_loop(inner, mean)
+    ring = _delaunay_ring(mean, loop, anchors, area_tol)
+    ring_area = width * height - hull_area
     verts = np.concatenate([mean, anchors], axis=0)
-    ring = ring[np.abs(screen_areas(verts, ring)) > area_tol]
-    ring = _orient(verts, ring)
-
+    if not np.isclose(screen_areas(verts, ring).sum(), ring_area, rtol=1e-9, atol=area_tol):
+        # Delaunay did not keep every hull edge (an anchor sits inside the circle
+        # through a hull edge, as happens when points come near the border): its
+        # triangles would reach into the face. Build the ring sector by sector
+        # instead, with extra anchors where rays from the hull's centre through
+        # the hull vertices meet the border. Always valid for a convex hull.
+        anchors, ring = _radial_ring(mean, loop, (width, height), area_tol)
+        verts = np.concatenate([mean, anchors], axis=0)
     all_tri = np.concatenate([inner, ring], axis=0)
-    total = float(screen_areas(verts, all_tri).sum())
-    if abs(total - width * height) > 1e-6 * width * height or not np.isclose(
-        float(screen_areas(verts, ring).sum()), width * height - hull_area, rtol=1e-6, atol=area_tol
-    ):
+    areas = screen_areas(verts, all_tri)
+    if (areas <= 0).any() or not np.isclose(areas.sum(), width * height, rtol=1e-9):
         raise MeshError(
-            "could not tie the mean shape to the frame border: the triangles between its "
-            f"convex hull and the border cover {total:.6g} px^2 instead of "
-            f"{width * height:.6g}; move the outermost points further from the border"
+            "could not tie the mean shape to the frame border: the triangles cover "
+            f"{areas.sum():.6g} px^2 instead of {width * height:.6g}; please report this "
+            "with the base set's points"
         )
     return Mesh(triangles=all_tri.astype(np.int32), anchors=anchors, n_points=n)
+
+
+def _boundary_loop(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Boundary vertices of a triangulated convex region, counter-clockwise on screen."""
+    nxt: dict[int, int] = {}
+    # Boundary edges keep the direction they have in their (on-screen CCW) triangle,
+    # which walks the outline counter-clockwise on screen as well.
+    directed = {(int(t[i]), int(t[(i + 1) % 3])) for t in triangles for i in range(3)}
+    for a, b in directed:
+        if (b, a) not in directed:
+            if a in nxt:
+                raise MeshError(
+                    f"point {a} touches the outline twice: the triangles are not a disk"
+                )
+            nxt[a] = b
+    start = min(nxt)
+    loop = [start]
+    while nxt[loop[-1]] != start:
+        loop.append(nxt[loop[-1]])
+        if len(loop) > len(nxt):
+            raise MeshError("the triangles' outline is not a single loop")
+    if len(loop) != len(nxt):
+        raise MeshError("the triangles' outline is not a single loop (a hole or two pieces)")
+    return np.array(loop, dtype=np.int64)
+
+
+def _delaunay_ring(
+    mean: np.ndarray, loop: np.ndarray, anchors: np.ndarray, area_tol: float
+) -> np.ndarray:
+    """Delaunay of hull outline + anchors, minus the triangles inside the hull."""
+    from scipy.spatial import Delaunay
+
+    n = mean.shape[0]
+    ring_pts = np.concatenate([mean[loop], anchors], axis=0)
+    ring_index = np.concatenate([loop, n + np.arange(len(anchors))])
+    ring = Delaunay(ring_pts).simplices
+    ring = ring_index[ring[(ring >= len(loop)).any(axis=1)]]
+    verts = np.concatenate([mean, anchors], axis=0)
+    ring = ring[np.abs(screen_areas(verts, ring)) > area_tol]
+    return _orient(verts, ring)
+
+
+def _border_position(p: np.ndarray, width: float, height: float) -> np.ndarray:
+    """Distance along the border, counter-clockwise on screen from the top-left corner."""
+    x, y = p[:, 0], p[:, 1]
+    eps = 1e-9 * max(width, height)
+    return np.select(
+        [x <= eps, y >= height - eps, x >= width - eps],
+        [y, height + x, height + width + (height - y)],
+        default=2 * height + width + (width - x),
+    )
+
+
+def _radial_ring(
+    mean: np.ndarray, loop: np.ndarray, size: tuple[float, float], area_tol: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ring triangles sector by sector; anchors: corners, midpoints and ray ends."""
+    width, height = size
+    n = mean.shape[0]
+    hull = mean[loop]
+    centre = hull.mean(axis=0)  # strictly inside a convex polygon
+    d = hull - centre
+    with np.errstate(divide="ignore"):
+        tx = np.where(d[:, 0] > 0, (width - centre[0]) / d[:, 0], np.inf)
+        tx = np.where(d[:, 0] < 0, -centre[0] / d[:, 0], tx)
+        ty = np.where(d[:, 1] > 0, (height - centre[1]) / d[:, 1], np.inf)
+        ty = np.where(d[:, 1] < 0, -centre[1] / d[:, 1], ty)
+    ends = centre + np.minimum(tx, ty)[:, None] * d
+    # Snap the ray ends exactly onto the border line they hit.
+    ends[:, 0] = np.where(tx <= ty, np.where(d[:, 0] > 0, width, 0.0), ends[:, 0])
+    ends[:, 1] = np.where(ty <= tx, np.where(d[:, 1] > 0, height, 0.0), ends[:, 1])
+    candidates = np.concatenate([border_anchors((width, height)), ends], axis=0)
+    pos = _border_position(candidates, width, height)
+    order = np.argsort(pos, kind="stable")
+    keep = [order[0]]
+    for i in order[1:]:
+        if pos[i] - pos[keep[-1]] > 1e-9 * max(width, height):
+            keep.append(i)
+    if 2 * (width + height) - pos[keep[-1]] + pos[keep[0]] <= 1e-9 * max(width, height):
+        keep.pop()
+    anchors = candidates[keep]
+    apos = pos[keep]
+    end_anchor = np.array(
+        [int(np.argmin(np.abs(apos - p))) for p in pos[len(candidates) - len(loop) :]]
+    )
+    verts = np.concatenate([mean, anchors], axis=0)
+    a = len(anchors)
+    triangles = []
+    for i in range(len(loop)):
+        j = (i + 1) % len(loop)
+        # Border anchors from the ray end of hull vertex i to that of vertex j,
+        # walking the border the same way as the hull (counter-clockwise on screen).
+        chain = [end_anchor[i]]
+        while chain[-1] != end_anchor[j]:
+            chain.append((chain[-1] + 1) % a)
+        # The sector (h_i, h_j, then the chain backwards) is convex: fan from h_i.
+        fan = [loop[j]] + [n + c for c in reversed(chain)]
+        for u, v in zip(fan[:-1], fan[1:], strict=True):
+            triangles.append((int(loop[i]), u, v))
+    tri = np.array(triangles, dtype=np.int64)
+    tri = tri[np.abs(screen_areas(verts, tri)) > area_tol]
+    return anchors, _orient(verts, tri)
 
 
 def _check_user_triangles(

@@ -58,6 +58,34 @@ def test_mesh_tiles_the_whole_frame_without_overlap():
     assert (cover == 1).all()
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_random_point_sets_near_the_border_tile_the_frame(seed):
+    # Points close to the border defeat the Delaunay ring (an anchor inside the
+    # circle through a hull edge); the sector fallback must still tile the frame.
+    rng = np.random.default_rng(seed)
+    size = (int(rng.choice([256, 100, 333])), int(rng.choice([256, 80])))
+    margin = [0.5, 2.0, 5.0, 20.0][seed % 4]
+    pts = rng.uniform(margin, np.array(size) - margin, size=(int(rng.integers(3, 40)), 2))
+    mesh = build_mesh(pts, size)
+    verts = mesh.vertices(pts)
+    on_border = (
+        np.isclose(mesh.anchors[:, 0], 0)
+        | np.isclose(mesh.anchors[:, 0], size[0])
+        | np.isclose(mesh.anchors[:, 1], 0)
+        | np.isclose(mesh.anchors[:, 1], size[1])
+    )
+    assert on_border.all() and len(mesh.anchors) >= 8
+    assert (screen_areas(verts, mesh.triangles) > 0).all()
+    samples = rng.uniform(0, 1, size=(1500, 2)) * np.array(size)
+    assert (_coverage(mesh, pts, size, samples) == 1).all()
+    assert set(np.unique(mesh.triangles)) == set(range(mesh.n_vertices))
+
+
+def test_face_shapes_use_the_eight_standard_anchors():
+    mesh = build_mesh(face_shapes(), SIZE)
+    assert len(mesh.anchors) == 8
+
+
 def test_pixel_centres_all_covered_small_frame():
     bs = tiny_baseset(6, (24, 20), n=24)
     mesh = build_mesh(bs.points, bs.size)
