@@ -196,6 +196,16 @@ def build_mesh(
             f"mean point {i} at ({mean[i, 0]:g}, {mean[i, 1]:g}) is not strictly inside the "
             f"{width:g}x{height:g} frame; the border belongs to the fixed anchors"
         )
+    # Coincident points would be dropped by Delaunay and never be drawn.
+    from scipy.spatial import cKDTree
+
+    pairs = sorted(cKDTree(mean).query_pairs(r=eps))
+    if pairs:
+        i, j = pairs[0]
+        raise MeshError(
+            f"mean points {i} and {j} coincide at ({mean[i, 0]:g}, {mean[i, 1]:g}); every "
+            "point needs its own place in the mean shape to be a mesh vertex"
+        )
     anchors = border_anchors((width, height))
     try:
         hull = ConvexHull(mean)

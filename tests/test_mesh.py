@@ -168,6 +168,13 @@ def test_points_on_the_border_refused():
         build_mesh(shapes, SIZE)
 
 
+def test_coincident_mean_points_refused():
+    shapes = face_shapes()
+    shapes[:, 26] = shapes[:, 25]
+    with pytest.raises(MeshError, match=r"mean points 25 and 26 coincide"):
+        build_mesh(shapes, SIZE)
+
+
 def test_collinear_points_refused():
     line = np.stack([np.linspace(10, 100, 5), np.linspace(10, 100, 5)], axis=1)
     with pytest.raises(MeshError, match=r"collinear"):
