@@ -98,6 +98,8 @@ class BaseSet:
         triangles = _check_triangles(self.triangles, points.shape[1])
         names = self.point_names
         if names is not None:
+            if isinstance(names, str):
+                raise BaseSetError(f"point_names must be a sequence of strings, got {names!r}")
             names = tuple(names)
             if len(names) != points.shape[1] or not all(isinstance(s, str) for s in names):
                 raise BaseSetError(
@@ -231,6 +233,12 @@ class BaseSet:
             images.append(_read_image(image_path, f"base {label!r}"))
             points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
         size = doc.get("image_size")
+        if size is not None and not (
+            isinstance(size, list)
+            and len(size) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
+        ):
+            raise BaseSetError(f'{where}: "image_size" must be [W, H] integers, got {size!r}')
         if size is not None:
             for label, image, entry in zip(labels, images, bases, strict=True):
                 if list(image.shape[1::-1]) != list(size):

@@ -263,6 +263,13 @@ def test_load_image_size_mismatch_named(tmp_path):
         BaseSet.load(path)
 
 
+def test_load_malformed_image_size(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    _rewrite(path, {**doc, "image_size": "16x16"})
+    with pytest.raises(BaseSetError, match=r"image_size\" must be \[W, H\] integers"):
+        BaseSet.load(path)
+
+
 def test_load_jpeg_and_grey_images_become_rgb(tmp_path):
     _, path, doc = _saved(tmp_path)
     Image.fromarray(np.full((16, 16), 77, np.uint8)).save(path.parent / "I.jpg", quality=95)

@@ -481,3 +481,19 @@ def test_paper_model_scales_with_the_shapes(points, factor):
     np.testing.assert_allclose(
         [r[2] for r in a.variance_table()], [r[2] for r in b.variance_table()], atol=1e-9
     )
+
+
+@settings(max_examples=50, deadline=None)
+@given(points=point_sets, method=st.sampled_from(METHODS), seed=st.integers(0, 2**32 - 1))
+def test_fit_from_all_points_recovers_any_coefficients(points, method, seed):
+    # Every point tracked: the least-squares fit inverts reconstruct exactly.
+    assume(_usable(points))
+    model = ShapeModel(points, method=method)
+    assume(model.max_fit_components(np.arange(model.n)) == model.k)
+    rng = np.random.default_rng(seed)
+    spread = model.base_coeffs.std(axis=0) + 1.0
+    c = model.base_coeffs.mean(axis=0) + rng.normal(size=model.n_coeffs) * spread
+    shape = model.reconstruct(c)
+    fitted = model.fit(shape, np.arange(model.n))
+    scale = 1.0 + float(np.abs(shape).max())
+    np.testing.assert_allclose(model.reconstruct(fitted), shape, atol=1e-6 * scale)
