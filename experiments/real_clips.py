@@ -1,0 +1,356 @@
+"""Experiments A and B of the paper on the shared real clips; writes docs/results.md.
+
+One command reproduces docs/results.md (from the repository root):
+
+    .venv/bin/python experiments/real_clips.py --data ../shared/data --out docs
+
+A (same person, speaker s2): bases picked automatically from
+``grid/id2_vcd_swwp2s.mpg``; driven (1) by the same clip's other frames (base
+frames left out) and (2) by ``grid/pwij3p.mpg`` (another take, head placed a
+little differently: similarity alignment on the stable points). lipgl is
+compared with the three baselines of :mod:`lipgl.baselines`.
+
+B (other people): s2's motion from ``grid/id2_vcd_swwp2s.mpg`` carried onto
+each other speaker's bases; no ground truth, so the score is the correlation of
+the output's mouth opening with the driver's. Side-by-side videos go to
+``--videos`` (outside the repository by default: MP4s are not committed).
+
+Where the data folder is absent the script says so and exits with status 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+A_BASES = "grid/id2_vcd_swwp2s.mpg"
+A_CROSS = "grid/pwij3p.mpg"
+B_TARGETS = (
+    "grid/bbaf2n.mpg",
+    "grid/brbk7n.mpg",
+    "grid/lbax4n.mpg",
+    "grid/swiz3n.mpg",
+    "cremad/1001_DFA_NEU_XX.flv",
+)
+
+ATTRIBUTION = """\
+GRID: Cooke, M., Barker, J., Cunningham, S., & Shao, X. (2006). *The Grid Audio-Visual
+Speech Corpus* (1.0) [Data set]. Zenodo. https://doi.org/10.5281/zenodo.3625687 —
+Creative Commons Attribution 4.0 (CC BY 4.0). The frames shown in the contact sheets
+are from this corpus (speaker s2), resampled and cropped.
+
+CREMA-D: Cao H., Cooper D. G., Keutmann M. K., Gur R. C., Nenkova A., Verma R.
+*CREMA-D: Crowd-sourced Emotional Multimodal Actors Dataset.* IEEE Transactions on
+Affective Computing 5(4):377-390, 2014. Open Database License (ODbL 1.0); individual
+contents under the Database Contents License (DbCL 1.0)."""
+
+
+def default_data() -> Path:
+    """``$LIPGL_DATA``, else ``<repo>/../shared/data``."""
+    env = os.environ.get("LIPGL_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+def _machine(gl_renderer: str) -> str:
+    import mediapipe
+    import numpy
+
+    return (
+        f"{platform.platform()}, {os.cpu_count()} CPU cores ({platform.machine()}), "
+        f"Python {platform.python_version()}, numpy {numpy.__version__}, "
+        f"mediapipe {mediapipe.__version__}, OpenGL renderer: {gl_renderer}"
+    )
+
+
+def _beats(result) -> dict[str, bool]:
+    """Does lipgl beat every baseline on mouth PSNR and on mouth landmark error?"""
+    from lipgl.baselines import BASELINES
+
+    s = result.scores
+    return {
+        "psnr_mouth": all(s["lipgl"]["psnr_mouth"] > s[b]["psnr_mouth"] for b in BASELINES),
+        "mouth_px": all(s["lipgl"]["mouth_px"] < s[b]["mouth_px"] for b in BASELINES),
+    }
+
+
+def _write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".partial-", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def run(
+    data: Path,
+    out: Path,
+    videos: Path,
+    m: int = 6,
+    power: float = 4.0,
+    method: str = "joint",
+    k: int | None = None,
+    max_frames: int | None = None,
+    command: str = "",
+) -> dict:
+    """Run both experiments; write ``out/results.md`` and ``out/figures/*.png``.
+
+    Returns
+    -------
+    dict with the EvalResults ("within", "cross"), the transfer results and the
+    acceptance flags.
+    """
+    from lipgl.errors import LipglError
+    from lipgl.evaluate import (
+        format_table,
+        select_bases,
+        transfer_motion,
+        write_json,
+        write_sheet,
+    )
+
+    started = time.time()
+    figures = out / "figures"
+    videos.mkdir(parents=True, exist_ok=True)
+    settings = dict(power=power, method=method, k=k, max_frames=max_frames)
+
+    print(f"== experiment A: bases from {A_BASES} (m = {m}, automatic PCA selection)")
+    selection = select_bases(data / A_BASES, m=m)
+    bases = selection.baseset
+    base_frames = selection.frames.tolist()
+    print(f"base frames: {base_frames} (labels {' '.join(bases.labels)})")
+    bases.save(videos / "bases_s2", overwrite=True)
+
+    within = _evaluate(bases, data / A_BASES, base_frames, settings)
+    print(format_table(within))
+    cross = _evaluate(bases, data / A_CROSS, [], settings)
+    print(format_table(cross))
+    write_json(within, videos / "eval_within.json")
+    write_json(cross, videos / "eval_cross.json")
+    write_sheet(within, figures / "a_within.png", cell_height=110)
+    write_sheet(cross, figures / "a_cross.png", cell_height=110)
+    beats = {"within": _beats(within), "cross": _beats(cross)}
+    print(f"lipgl beats all baselines: {beats}")
+
+    print(f"== experiment B: s2's motion ({A_BASES}) onto other people")
+    transfers = []
+    for target in B_TARGETS:
+        clip = data / target
+        name = Path(target).stem
+        try:
+            sel = select_bases(clip, m=m)
+            res = transfer_motion(
+                sel.baseset,
+                data / A_BASES,
+                k=k,
+                method=method,
+                power=power,
+                max_frames=max_frames,
+                out_video=videos / f"b_{name}.mp4",
+            )
+        except LipglError as exc:
+            print(f"{target}: failed: {exc}")
+            transfers.append((target, None, None, str(exc)))
+            continue
+        print(
+            f"{target}: bases {sel.frames.tolist()}, mouth-opening correlation "
+            f"{res.correlation:.3f}, output frames without a detected face {res.no_face}"
+        )
+        transfers.append((target, sel.frames.tolist(), res, ""))
+
+    text = _results_page(
+        bases=bases,
+        base_frames=base_frames,
+        within=within,
+        cross=cross,
+        beats=beats,
+        transfers=transfers,
+        settings=dict(settings, m=m),
+        machine=_machine(within.settings.get("gl_renderer", "?")),
+        command=command,
+        seconds=time.time() - started,
+        attribution=ATTRIBUTION,
+        format_table=format_table,
+    )
+    _write_text(out / "results.md", text)
+    print(
+        f"wrote {out / 'results.md'}, {figures}/a_within.png, {figures}/a_cross.png; "
+        f"videos and JSON in {videos}"
+    )
+    return {"within": within, "cross": cross, "transfers": transfers, "beats": beats}
+
+
+def _evaluate(bases, clip, exclude, settings):
+    from lipgl.evaluate import evaluate
+
+    return evaluate(
+        bases,
+        clip,
+        exclude_frames=exclude,
+        k=settings["k"],
+        method=settings["method"],
+        power=settings["power"],
+        max_frames=settings["max_frames"],
+        sheet_frames=4,
+    )
+
+
+def _results_page(**kw) -> str:
+    fmt = kw["format_table"]
+    within, cross = kw["within"], kw["cross"]
+    s = kw["settings"]
+    lines = [
+        "# lipgl on real faces: experiments A and B",
+        "",
+        "Generated by `experiments/real_clips.py`; every number below is one the script "
+        "printed. Reproduce from the repository root with:",
+        "",
+        "```",
+        kw["command"],
+        "```",
+        "",
+        f"Machine: {kw['machine']}. Run time {kw['seconds']:.0f} s.",
+        "",
+        f"Settings: m = {s['m']} bases chosen automatically, shape model "
+        f"method `{s['method']}`, k = {s['k'] or 'all'}, texture-weight power {s['power']:g}, "
+        "fitted to the 20 lip points of the lipgl landmark scheme (outer and inner lip "
+        "contours, like the paper's 10 tracked points), similarity alignment on.",
+        "",
+        "## How it is measured",
+        "",
+        "- Landmarks: mediapipe FaceMesh 0.10.14 in static-image mode, reduced to lipgl's "
+        "48-point scheme (`lipgl/landmarks.py`).",
+        "- Bases: the paper's second method in Sec. 4.1 — PCA over the (aligned) lip points "
+        "of the whole clip, frames picked by farthest-point sampling in the top components, "
+        "seeded with the most closed mouth (`select_base_frames`).",
+        "- Cross-clip alignment: for every driver frame, a similarity transform (scale, "
+        "rotation, translation; least-squares Procrustes) is estimated from the driver's "
+        "STABLE points (eye corners, nose bridge) onto the base set's mean STABLE points. "
+        "The driver's points are mapped by it before fitting, and the real driver frame is "
+        "resampled with the same transform (bilinear, `warp_image`) so that the real frame "
+        "and every output are compared in the base set's frame. The within-clip drive goes "
+        "through the same path (its transforms are close to the identity).",
+        "- Landmark error: landmarks are RE-DETECTED with the same tracker on every output "
+        "(lipgl and baselines alike) and compared with those detected on the (aligned) real "
+        "frame: mean point-to-point distance in px, and divided by the real frame's "
+        "inter-ocular (outer eye corner) distance. `mouth` = the 20 lip points, `face` = all "
+        "48. `lipgl fitted shape` is the fitted shape itself against the real landmarks "
+        "(no rendering, no re-detection).",
+        "- PSNR / SSIM (Gaussian window, sigma 1.5): on the mouth box (the real lip "
+        "landmarks' box, padded by 25 % of its extent) and on the whole frame.",
+        "- Baselines (same fitted shape and texture weights as lipgl): `nearest` — the "
+        "nearest base in PC space shown unwarped; `nearest_warped` — that base alone "
+        'warped to the fitted shape (the paper\'s "undesirable warping"); `dissolve` — the '
+        "bases cross-dissolved with lipgl's texture weights, no warping.",
+        "",
+        "## Experiment A: speaker s2, same person",
+        "",
+        f"Bases: frames {kw['base_frames']} of `{A_BASES}` (labels "
+        f"{', '.join(kw['bases'].labels)}).",
+        "",
+        f"### Within-clip drive: `{A_BASES}`, base frames left out ({len(within.frames)} frames)",
+        "",
+        fmt(within, markdown=True),
+        "",
+        f"### Cross-clip drive: `{A_CROSS}` ({len(cross.frames)} frames)",
+        "",
+        fmt(cross, markdown=True),
+        "",
+        "Landmark errors: lower is better; PSNR (dB) and SSIM: higher is better. "
+        "`no face`: output frames where the tracker found no face (left out of the "
+        "landmark means).",
+        "",
+        "Acceptance (lipgl better than all three baselines on mouth PSNR and on mouth "
+        f"landmark error): within-clip {_yes(kw['beats']['within'])}; cross-clip "
+        f"{_yes(kw['beats']['cross'])}.",
+        "",
+        "Contact sheets (real | lipgl | nearest | nearest_warped | dissolve):",
+        "",
+        "![within-clip](figures/a_within.png)",
+        "",
+        "![cross-clip](figures/a_cross.png)",
+        "",
+        "## Experiment B: s2's motion on other people",
+        "",
+        f"Driver: `{A_BASES}` (s2). Each target's bases are picked automatically from its "
+        "own clip. The automatic bases carry no vowel labels, so the paper's "
+        "same-coefficients transfer (which needs label-matched bases such as A I U E O N) "
+        "is replaced by displacement retargeting: every driver frame is similarity-aligned "
+        "on its STABLE points onto the target's mean face, the lip points' displacement "
+        "from the driver's most closed mouth is added to the target's most closed base "
+        "mouth, and the target's shape model is fitted to those points (`retarget_mouth`, "
+        "`transfer_motion`). There is no ground truth: the score is the correlation over "
+        "time between the driver's mouth opening (inner-lip midpoints, divided by the "
+        "inter-ocular distance) and the opening re-detected on the output. Side-by-side "
+        "videos (driver | output) are written outside the repository.",
+        "",
+        "| target | bases (frames) | mouth-opening correlation | output frames without face |",
+        "|---|---|---|---|",
+    ]
+    for target, frames, res, error in kw["transfers"]:
+        if res is None:
+            lines.append(f"| `{target}` | - | failed: {error} | - |")
+        else:
+            corr = "undefined" if math.isnan(res.correlation) else f"{res.correlation:.3f}"
+            lines.append(f"| `{target}` | {frames} | {corr} | {res.no_face} |")
+    lines += ["", "## Data and attribution", "", kw["attribution"], ""]
+    return "\n".join(lines)
+
+
+def _yes(flags: dict[str, bool]) -> str:
+    return ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in flags.items())
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", type=Path, default=None, help="shared data folder")
+    parser.add_argument("--out", type=Path, default=REPO / "docs", help="docs folder to write")
+    parser.add_argument(
+        "--videos",
+        type=Path,
+        default=Path(tempfile.gettempdir()) / "lipgl-results",
+        help="folder for the MP4s, JSON and base set (outside the repo by default)",
+    )
+    parser.add_argument("--m", type=int, default=6, help="number of bases (default 6)")
+    parser.add_argument("--power", type=float, default=4.0, help="texture-weight power")
+    parser.add_argument("--method", choices=("paper", "joint"), default="joint")
+    parser.add_argument("--k", type=int, default=None, help="principal components kept")
+    parser.add_argument("--max-frames", type=int, default=None, help="first N frames only")
+    args = parser.parse_args(argv)
+    data = args.data if args.data is not None else default_data()
+    if not (data / A_BASES).is_file():
+        print(f"skipping: the shared clips are not at {data} (set LIPGL_DATA or --data)")
+        return 0
+    try:
+        import mediapipe  # noqa: F401
+    except ImportError:
+        print("skipping: mediapipe is missing; pip install 'lipgl[track]'")
+        return 0
+    command = ".venv/bin/python experiments/real_clips.py --data ../shared/data --out docs"
+    defaults = {"m": 6, "power": 4.0, "method": "joint", "k": None, "max_frames": None}
+    for key, default in defaults.items():
+        value = getattr(args, key)
+        if value != default:
+            command += f" --{key.replace('_', '-')} {value}"
+    run(
+        data,
+        args.out,
+        args.videos,
+        m=args.m,
+        power=args.power,
+        method=args.method,
+        k=args.k,
+        max_frames=args.max_frames,
+        command=command,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
