@@ -384,6 +384,39 @@ class ShapeModel:
                 return k
         return 0
 
+    def fit_noise_gain(self, indices: Sequence[int] | np.ndarray, ridge: float = 0.0) -> float:
+        """How much tracking noise on ``indices`` moves the fitted full shape.
+
+        With independent noise of standard deviation sigma (px) on each tracked
+        coordinate, the fitted shape's error has root-mean-square point
+        distance ``sigma * gain`` over all n points (in expectation of the
+        squared error). As the basis is orthonormal, ``gain = |M|_F / sqrt(n)``
+        with M the (n_coeffs, 2p) least-squares solver of :meth:`fit`. Use it
+        to choose k: the largest k the points determine
+        (:meth:`max_fit_components`) can amplify noise badly, notably for
+        "paper" whose uncentred components must extrapolate untracked points.
+
+        Parameters
+        ----------
+        indices : (p,) int
+        ridge : float
+            As in :meth:`fit`.
+
+        Returns
+        -------
+        float
+            Pixels of RMS shape error per pixel of tracking noise.
+
+        Raises
+        ------
+        FitError
+            As :meth:`fit`, when the points cannot determine the coefficients.
+        """
+        idx = self._check_indices(indices)
+        ridge, _ = self._check_fit_options(ridge, None)
+        _, solver, _ = self._fitter(idx, ridge)
+        return float(np.linalg.norm(solver) / np.sqrt(self.n))
+
     def _check_indices(self, indices) -> np.ndarray:
         idx = np.asarray(indices)
         if idx.ndim != 1 or idx.size == 0:

@@ -261,6 +261,27 @@ def test_similarity_transform_recovers_a_known_transform():
         similarity_transform(src[:1], dst[:1])
 
 
+def test_fit_noise_gain_predicts_the_noise_in_the_shape():
+    model = ShapeModel(SHAPES, k=5, method="joint")
+    gain = model.fit_noise_gain(LIP_INDICES)
+    rng = np.random.default_rng(0)
+    target = _convex(SHAPES, 4)
+    sq = []
+    for _ in range(2000):
+        noisy = target[LIP_INDICES] + rng.normal(0.0, 0.5, size=(10, 2))
+        err = model.reconstruct(model.fit(noisy, LIP_INDICES)) - target
+        sq.append((err**2).sum(axis=1).mean())
+    assert np.isclose(np.sqrt(np.mean(sq)), 0.5 * gain, rtol=0.05)
+    assert gain < 1.0
+    # The paper's method at the largest k 10 points determine amplifies noise far more;
+    # a ridge prior tames it.
+    paper = ShapeModel(SHAPES, method="paper").with_k(10)
+    assert paper.fit_noise_gain(LIP_INDICES) > 10 * gain
+    assert paper.fit_noise_gain(LIP_INDICES, ridge=0.25) < paper.fit_noise_gain(LIP_INDICES)
+    with pytest.raises(FitError, match=r"k <= 10"):
+        ShapeModel(SHAPES, method="paper").fit_noise_gain(LIP_INDICES)
+
+
 def test_max_fit_components_bounds():
     paper = ShapeModel(SHAPES, method="paper")
     joint = ShapeModel(SHAPES, method="joint")
