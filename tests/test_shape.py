@@ -408,6 +408,15 @@ def test_transfer_carries_a_base_onto_the_same_label(method):
     assert batch.shape == (6, b.n_coeffs)
 
 
+def test_transfer_onto_a_face_with_other_points_and_size():
+    a = ShapeModel.from_baseset(tiny_baseset(6, (64, 64), seed=0), k=5, method="joint")
+    other = tiny_baseset(6, (48, 56), n=40, seed=1)
+    b = ShapeModel.from_baseset(other, method="paper")
+    c = np.random.default_rng(0).dirichlet(np.ones(6))
+    carried = a.transfer(a.from_base_weights(c), b)
+    np.testing.assert_allclose(b.reconstruct(carried), np.tensordot(c, other.points, 1), atol=1e-9)
+
+
 def test_transfer_refuses_different_labels():
     a = ShapeModel(SHAPES, labels=VOWELS)
     b = ShapeModel(SHAPES, labels=["A", "I", "U", "E", "O", "X"])
