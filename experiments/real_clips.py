@@ -83,6 +83,7 @@ def _beats(result) -> dict[str, bool]:
 def _write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".partial-", dir=path.parent)
+    os.chmod(tmp, 0o644)  # mkstemp makes 0600
     with os.fdopen(fd, "w", encoding="utf-8") as f:
         f.write(text)
     os.replace(tmp, path)

@@ -750,6 +750,7 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".partial-", dir=path.parent, suffix=path.suffix)
     os.close(fd)
     try:
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; an output file should be readable as usual
         write(Path(tmp))
         os.replace(tmp, path)
     except BaseException:

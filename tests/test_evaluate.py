@@ -124,3 +124,154 @@ def test_warp_image_moves_content_with_the_points():
     out = warp_image(img, np.array([[2.0, 0, 0], [0, 2.0, 0]]), (60, 40))
     ys, xs = np.nonzero(out[..., 0] > 127)
     assert (xs.mean() + 0.5, ys.mean() + 0.5) == pytest.approx((44.0, 24.0), abs=0.3)
+
+
+# --- baselines and the evaluation, on a small synthetic base set --------------------------
+
+
+def _synthetic_baseset():
+    """Three 64x48 bases with the scheme's 48 points; base j is tinted j."""
+    from lipgl.baseset import BaseSet
+
+    rng = np.random.default_rng(7)
+    mean = np.column_stack([rng.uniform(8, 56, lm.SCHEME.n), rng.uniform(8, 40, lm.SCHEME.n)])
+    points = np.stack([mean + rng.normal(0, 1.0, mean.shape) for _ in range(3)])
+    images = np.stack([np.full((48, 64, 3), 60 * (j + 1), np.uint8) for j in range(3)])
+    return BaseSet(images=images, points=points, labels=("A", "B", "C"))
+
+
+def test_baselines_on_constructed_bases():
+    from lipgl.baselines import cross_dissolve, nearest_base, nearest_unwarped
+
+    bases = _synthetic_baseset()
+    weights = np.array([0.2, 0.5, 0.3])
+    assert nearest_base(weights) == 1
+    assert np.array_equal(nearest_unwarped(bases, weights), bases.images[1])
+    # flat images 60, 120, 180 blended 0.2/0.5/0.3 -> 12 + 60 + 54 = 126
+    assert np.all(cross_dissolve(bases, weights) == 126)
+    with pytest.raises(InputError, match="3 finite"):
+        cross_dissolve(bases, np.array([0.5, 0.5]))
+
+
+def test_nearest_warped_is_one_hot_render():
+    pytest.importorskip("moderngl")
+    from lipgl.baselines import nearest_warped
+    from lipgl.render import Renderer
+
+    bases = _synthetic_baseset()
+    with Renderer(bases) as renderer:
+        out = nearest_warped(renderer, bases.points[2], np.array([0.1, 0.2, 0.7]))
+    # base C's own points with its own (flat) texture: the image comes back within a grey level
+    assert np.abs(out.astype(int) - bases.images[2]).max() <= 1
+
+
+def _fake_result():
+    from lipgl.evaluate import METHODS, EvalResult
+
+    scores = {
+        name: {
+            "mouth_px": 1.0 + i,
+            "mouth_iod": 0.01 * (1 + i),
+            "face_px": 2.0,
+            "face_iod": 0.02,
+            "psnr_mouth": 30.0 - i,
+            "psnr_frame": float("inf"),
+            "ssim_mouth": 0.9,
+            "ssim_frame": 0.95,
+            "no_face": 0,
+        }
+        for i, name in enumerate(METHODS)
+    }
+    img = np.zeros((48, 64, 3), np.uint8)
+    return EvalResult(
+        video="clip.mp4",
+        frames=(0, 1),
+        skipped={"excluded": (2,), "no_face": ()},
+        scores=scores,
+        fitted={"mouth_px": 0.5, "mouth_iod": 0.005, "face_px": 1.0, "face_iod": 0.01},
+        per_frame={name: {"mouth_px": [1.0, float("nan")]} for name in METHODS},
+        opening={"real": [1.0, 2.0]},
+        settings={"k": None},
+        sheet=((0, {name: img for name in ("real", *METHODS)}),),
+    )
+
+
+def test_table_json_and_sheet(tmp_path):
+    import json
+
+    from PIL import Image
+
+    from lipgl.evaluate import METHODS, format_table, to_json, write_json, write_sheet
+
+    result = _fake_result()
+    table = format_table(result)
+    for name in METHODS:
+        assert name in table
+    assert "lipgl fitted shape" in table and "30.00" in table
+    assert format_table(result, markdown=True).startswith("| method |")
+    data = to_json(result)
+    assert data["scores"]["lipgl"]["psnr_frame"] == "inf"
+    assert data["per_frame"]["lipgl"]["mouth_px"] == [1.0, None]  # NaN -> null, valid JSON
+    path = write_json(result, tmp_path / "out.json")
+    assert json.loads(path.read_text())["video"] == "clip.mp4"
+    sheet = write_sheet(result, tmp_path / "sheet.png", cell_height=40)
+    with Image.open(sheet) as im:
+        assert im.size[1] == 16 + 40  # title strip + one row
+    assert [p.name for p in tmp_path.iterdir()] and not list(tmp_path.glob("*partial*"))
+
+
+def test_retarget_mouth_moves_the_target_lips_like_the_driver():
+    from lipgl.evaluate import retarget_mouth
+
+    target = _scheme_mean()
+    driver = np.stack([_scheme_mean(), _scheme_mean()])
+    up = lm.SCHEME.index("lip_inner_lower_mid")
+    driver[1, up, 1] += 4.0  # the driver opens its mouth by 4 px in frame 1
+    out = retarget_mouth(driver, target, target)
+    mouth = list(lm.MOUTH)
+    np.testing.assert_allclose(out[0], target[mouth], atol=1e-9)
+    moved = out[1] - target[mouth]
+    assert moved[mouth.index(up), 1] == pytest.approx(4.0, abs=1e-6)
+
+
+def _data_dir():
+    import os
+    from pathlib import Path
+
+    env = os.environ.get("LIPGL_DATA")
+    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.mark.realdata
+def test_evaluate_end_to_end_on_grid(tmp_path):
+    """s2's bases, driven by s2's other clip (first 20 frames): lipgl beats the unwarped nearest."""
+    pytest.importorskip("mediapipe", reason="pip install 'lipgl[track]'")
+    data = _data_dir()
+    if not (data / "grid" / "pwij3p.mpg").is_file():
+        pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
+    from lipgl.evaluate import METHODS, evaluate, format_table, select_bases, to_json
+
+    selection = select_bases(data / "grid" / "id2_vcd_swwp2s.mpg", m=6)
+    assert len(set(selection.frames.tolist())) == 6
+    assert selection.baseset.n == lm.SCHEME.n and selection.baseset.labels[0] == "B0"
+    np.testing.assert_allclose(selection.baseset.points, selection.track.points[selection.frames])
+    result = evaluate(
+        selection.baseset,
+        data / "grid" / "pwij3p.mpg",
+        max_frames=20,
+        method="joint",
+        power=4.0,
+        sheet_frames=2,
+    )
+    assert result.frames == tuple(range(20))
+    for name in METHODS:
+        s = result.scores[name]
+        assert s["no_face"] == 0
+        assert 0 < s["mouth_px"] < 10 and 0 < s["mouth_iod"] < 0.2
+        assert 15 < s["psnr_mouth"] < 60 and 0 < s["ssim_mouth"] <= 1
+    lipgl, nearest = result.scores["lipgl"], result.scores["nearest"]
+    assert lipgl["mouth_px"] < nearest["mouth_px"]
+    assert lipgl["psnr_mouth"] > nearest["psnr_mouth"]
+    assert result.fitted["mouth_px"] < 3
+    assert len(result.sheet) == 2 and "lipgl" in format_table(result)
+    assert len(to_json(result)["per_frame"]["lipgl"]["psnr_mouth"]) == 20

@@ -1,0 +1,115 @@
+"""track and bases on every shared clip, and the experiment script's clean skip."""
+
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _data_dir() -> Path:
+    env = os.environ.get("LIPGL_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+def _clips() -> list[Path]:
+    data = _data_dir()
+    return sorted((data / "grid").glob("*.mpg")) + sorted((data / "cremad").glob("*.flv"))
+
+
+def _need_data():
+    pytest.importorskip("mediapipe", reason="pip install 'lipgl[track]'")
+    if not _clips():
+        pytest.skip(f"shared clips not found at {_data_dir()} (set LIPGL_DATA)")
+
+
+@pytest.mark.realdata
+def test_track_every_shared_clip():
+    _need_data()
+    from lipgl import video
+    from lipgl.landmarks import MOUTH, SCHEME, track_video
+
+    for clip in _clips():
+        result = track_video(clip, step=3)
+        info = video.probe(clip)
+        assert result.image_size == (info["width"], info["height"]), clip
+        assert result.track.T == len(range(0, info["frames"], 3)), clip
+        assert result.track.p == SCHEME.n
+        assert result.missing == (), f"{clip}: no face in frames {result.missing}"
+        lips = result.points[:, list(MOUTH)]
+        # the mouth lies in the lower middle of these frontal head-and-shoulders shots
+        w, h = result.image_size
+        assert np.all((lips[..., 0] > 0.2 * w) & (lips[..., 0] < 0.8 * w)), clip
+        assert np.all((lips[..., 1] > 0.25 * h) & (lips[..., 1] < 0.9 * h)), clip
+
+
+@pytest.mark.realdata
+def test_bases_from_every_shared_clip(tmp_path):
+    _need_data()
+    from lipgl.baseset import BaseSet
+    from lipgl.evaluate import bases_from_video, select_bases
+
+    for clip in _clips():
+        selection = select_bases(clip, m=6)
+        frames = selection.frames.tolist()
+        assert len(set(frames)) == 6 and frames == sorted(frames), clip
+        folder = selection.baseset.save(tmp_path / clip.stem)
+        loaded = BaseSet.load(folder)
+        assert loaded.m == 6 and loaded.labels == tuple(f"B{j}" for j in range(6))
+        assert np.array_equal(loaded.images, selection.baseset.images)
+    # frames named by time: 0.4 s and 2.0 s at 25 fps are frames 10 and 50
+    clip = _data_dir() / "grid" / "id2_vcd_swwp2s.mpg"
+    named = bases_from_video(clip, at="N=0.4s,A=2.0s")
+    assert named.labels == ("N", "A")
+    from lipgl.video import read_frames
+
+    frames = [f for i, f in enumerate(read_frames(clip)) if i in (10, 50)]
+    assert np.array_equal(named.images[0], frames[0])
+    assert np.array_equal(named.images[1], frames[1])
+
+
+@pytest.mark.realdata
+def test_bases_at_outside_the_clip_is_a_clear_error():
+    _need_data()
+    from lipgl.errors import InputError
+    from lipgl.evaluate import bases_from_video
+
+    clip = _data_dir() / "grid" / "id2_vcd_swwp2s.mpg"
+    with pytest.raises(InputError, match=r"A=9\.0s is frame 225, outside .*id2_vcd_swwp2s"):
+        bases_from_video(clip, at="A=9s")
+
+
+def _experiment_module():
+    spec = importlib.util.spec_from_file_location(
+        "real_clips", REPO / "experiments" / "real_clips.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_experiment_skips_cleanly_without_data(tmp_path, capsys):
+    module = _experiment_module()
+    out = tmp_path / "docs"
+    assert module.main(["--data", str(tmp_path / "absent"), "--out", str(out)]) == 0
+    assert "skipping: the shared clips are not at" in capsys.readouterr().out
+    assert not out.exists()  # nothing half-written
+
+
+@pytest.mark.realdata
+def test_experiment_runs_short(tmp_path, capsys):
+    """The whole script on the first 12 frames: writes the page and the sheets."""
+    _need_data()
+    module = _experiment_module()
+    out = tmp_path / "docs"
+    args = ["--data", str(_data_dir()), "--out", str(out), "--videos", str(tmp_path / "v")]
+    assert module.main([*args, "--max-frames", "12"]) == 0
+    page = (out / "results.md").read_text()
+    assert "| lipgl |" in page and "CC BY 4.0" in page and "ODbL" in page
+    assert "--max-frames 12" in page  # the command shown is the one that made the page
+    assert (out / "figures" / "a_within.png").is_file()
+    assert (out / "figures" / "a_cross.png").is_file()
+    assert (tmp_path / "v" / "b_bbaf2n.mp4").is_file()
