@@ -19,6 +19,8 @@ _EXPORTS = {
     "build_mesh": "lipgl.mesh",
     "ShapeModel": "lipgl.shape",
     "Track": "lipgl.track",
+    "format_variance_table": "lipgl.shape",
+    "probe": "lipgl.video",
     "Renderer": "lipgl.render",
     "Synthesizer": "lipgl.synth",
     "VideoWriter": "lipgl.video",

@@ -384,6 +384,36 @@ class ShapeModel:
                 return k
         return 0
 
+    def default_fit_components(
+        self, indices: Sequence[int] | np.ndarray, max_gain: float = 2.0
+    ) -> int:
+        """The ``k`` lipgl uses when none is given: determined, and stable under noise.
+
+        The largest k that the points at ``indices`` determine
+        (:meth:`max_fit_components`) fits the tracked points exactly but can
+        turn a pixel of tracking noise into tens of pixels of error on the
+        untracked points (notably for "paper", whose uncentred components must
+        extrapolate). So take the largest k whose :meth:`fit_noise_gain` is at
+        most ``max_gain`` pixels per pixel of noise, and at least 1.
+
+        Parameters
+        ----------
+        indices : (p,) int
+            The tracked points.
+        max_gain : float
+            Largest acceptable noise gain (RMS px of shape error per px of noise).
+
+        Returns
+        -------
+        int
+            0 only when not even one component is determined.
+        """
+        best = self.max_fit_components(indices)
+        for k in range(best, 1, -1):
+            if self.with_k(k).fit_noise_gain(indices) <= max_gain:
+                return k
+        return min(best, 1)
+
     def fit_noise_gain(self, indices: Sequence[int] | np.ndarray, ridge: float = 0.0) -> float:
         """How much tracking noise on ``indices`` moves the fitted full shape.
 

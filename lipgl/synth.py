@@ -30,8 +30,8 @@ class Synthesizer:
     k : int or float, optional
         Principal components of the shape model (``ShapeModel`` semantics: an int
         count, or a float in (0, 1] for a share of the variance). Default: the
-        largest k that the track's points can determine
-        (``ShapeModel.max_fit_components``); with ``ridge > 0`` all components
+        largest k that the track's points determine with a noise gain of at most
+        2 (``ShapeModel.default_fit_components``); with ``ridge > 0`` all components
         (the prior determines what the points do not).
     method : {"paper", "joint"}
         Shape model variant, see :class:`lipgl.shape.ShapeModel`.
@@ -120,8 +120,9 @@ class Synthesizer:
         """(fit model, render model) for ``track``; one object when not transferring.
 
         With ``k=None`` the fit model keeps the largest k that the track's points
-        determine (``ShapeModel.max_fit_components``), so a 10-point track works
-        out of the box; with ``ridge > 0``, all components. When transferring, the
+        determine with a noise gain of at most 2 (``ShapeModel.default_fit_components``),
+        so a 10-point track works out of the box and tracking noise is not
+        amplified; with ``ridge > 0``, all components. When transferring, the
         render model keeps the user's k, or all components (the carried-over shape
         is a combination of the target bases, which all components represent exactly).
         """
@@ -130,7 +131,7 @@ class Synthesizer:
         regularised = isinstance(self.ridge, int | float) and self.ridge > 0
         if k is None and not regularised:  # with ridge > 0 the prior fills in: keep all
             full = self._model(which, None)
-            k = full.max_fit_components(np.asarray(track.indices))
+            k = full.default_fit_components(np.asarray(track.indices))
             if k == 0:
                 raise FitError(
                     f"the track's {len(np.asarray(track.indices))} points determine no shape "

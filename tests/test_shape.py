@@ -527,3 +527,14 @@ def test_fit_from_all_points_recovers_any_coefficients(points, method, seed):
     fitted = model.fit(shape, np.arange(model.n))
     scale = 1.0 + float(np.abs(shape).max())
     np.testing.assert_allclose(model.reconstruct(fitted), shape, atol=1e-6 * scale)
+
+
+def test_default_fit_components_bounds_noise_gain():
+    """The default k is determined by the points and does not amplify noise past 2x."""
+    for method in ("paper", "joint"):
+        model = ShapeModel(face_shapes(m=6, n=32, seed=0), method=method)
+        k = model.default_fit_components(LIP_INDICES)
+        assert 1 <= k <= model.max_fit_components(LIP_INDICES)
+        assert model.with_k(k).fit_noise_gain(LIP_INDICES) <= 2.0
+        if k < model.max_fit_components(LIP_INDICES):
+            assert model.with_k(k + 1).fit_noise_gain(LIP_INDICES) > 2.0

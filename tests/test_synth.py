@@ -51,12 +51,12 @@ def test_paper_method_with_all_points_is_exact(face_a):
             assert max_diff(frame, face_a.images[j]) <= 1
 
 
-def test_k_none_is_the_largest_k_the_track_supports(face_a):
+def test_k_none_is_the_largest_stable_k_the_track_supports(face_a):
     """A 10-point track works out of the box with the paper's model (rank 12 here)."""
     track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
     full = ShapeModel.from_baseset(face_a)
-    expected = full.max_fit_components(LIP_INDICES)
-    assert 0 < expected < full.rank  # the default really had to lower k
+    expected = full.default_fit_components(LIP_INDICES)
+    assert 0 < expected <= full.max_fit_components(LIP_INDICES) < full.rank
     with Synthesizer(face_a) as synth:
         fit_model, render_model = synth.models(track)
         assert fit_model is render_model and fit_model.k == expected
