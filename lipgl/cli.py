@@ -102,7 +102,10 @@ def cmd_demo(args: argparse.Namespace) -> None:
         bar.close()
     print(f"wrote {result.path} ({result.frames} frames: ground truth | experiment A | B)")
     print(f"experiment A landmark RMS error: {result.landmark_rmse:.3f} px (all points)")
-    print(f"experiment A mean PSNR vs ground truth: {result.mean_psnr:.2f} dB")
+    print(
+        f"experiment A mean PSNR vs ground truth: {result.mean_psnr:.2f} dB "
+        f"({result.identical} of {result.frames} frames pixel-identical, left out of the mean)"
+    )
 
 
 def cmd_render(args: argparse.Namespace) -> None:

@@ -73,7 +73,8 @@ class DemoResult:
     path: Path
     frames: int
     landmark_rmse: float  # px over all n points of face A, fitted shape vs truth
-    mean_psnr: float  # dB, experiment-A frames against the ground-truth frames
+    mean_psnr: float  # dB, mean over the frames that differ from the truth at all
+    identical: int  # frames pixel-identical to the truth (infinite PSNR, left out of the mean)
 
 
 def _caption_strip(width: int) -> np.ndarray:
@@ -89,6 +90,8 @@ def run_demo(
     crf: int = 18,
     preset: str = "medium",
     progress: Callable[[int], None] | None = None,
+    method: str = "joint",
+    k: int | float | None = None,
 ) -> DemoResult:
     """Render the demo to ``output`` (MP4) and score experiment A.
 
@@ -97,6 +100,12 @@ def run_demo(
     output : path
         MP4 to write; written under a temporary name and renamed when complete.
     crf, preset : x264 quality and speed settings.
+    method, k : the shape model (see :class:`lipgl.ShapeModel`).
+        The demo defaults to the centred "joint" model: fitted from 10 of 32
+        points it recovers the whole shape (k = m - 1 = 5 components span every
+        combination of the six bases), while the paper's uncentred Eq. 3 model
+        needs nearly as many components as the bases have coordinates and then
+        amplifies tracking noise (see ``ShapeModel.fit_noise_gain``).
     progress : callable(frames_done), optional
         Called as frames are encoded (the CLI's progress bar).
     """
@@ -110,8 +119,8 @@ def run_demo(
 
     scores: list[float] = []
     with (
-        Synthesizer(face_a) as synth_a,
-        Synthesizer(face_b, transfer_from=face_a) as synth_b,
+        Synthesizer(face_a, k=k, method=method) as synth_a,
+        Synthesizer(face_b, k=k, method=method, transfer_from=face_a) as synth_b,
     ):
         shapes_a = synth_a.shapes(track)
         rmse = landmark_rmse(shapes_a, truth_shapes)
@@ -128,9 +137,11 @@ def run_demo(
         path = write_video(
             output, frames(), fps=track.fps, crf=crf, preset=preset, progress=progress
         )
+    finite = [s for s in scores if np.isfinite(s)]
     return DemoResult(
         path=Path(path),
         frames=len(scores),
         landmark_rmse=float(rmse),
-        mean_psnr=float(np.mean(scores)),
+        mean_psnr=float(np.mean(finite)) if finite else float("inf"),
+        identical=len(scores) - len(finite),
     )

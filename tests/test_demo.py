@@ -26,7 +26,8 @@ def test_demo_writes_scored_mp4(tmp_path):
     assert (info["width"], info["height"]) == (3 * 512, 512 + 32)
 
     rmse = float(re.search(r"landmark RMS error: ([0-9.]+) px", result.stdout).group(1))
-    mean_psnr = float(re.search(r"mean PSNR vs ground truth: ([0-9.]+) dB", result.stdout).group(1))
+    found = re.search(r"mean PSNR vs ground truth: ([0-9.]+) dB", result.stdout)
+    mean_psnr = float(found.group(1))
     assert rmse < 1.5  # the acceptance bound, over all 32 points at 512x512
     assert mean_psnr > 25.0
     assert str(out) in result.stdout
