@@ -430,18 +430,25 @@ def points_a(params) -> np.ndarray:
         outer = (ex + side * face.eye_w, face.eye_y - 1.5)
         inner = (ex - side * face.eye_w, face.eye_y + 1.5)
         eyes += [outer, inner] if side < 0 else [inner, outer]
-    nose = [(cx, face.nose_y), (cx - 13.0, face.nose_y + 6.0), (cx + 13.0, face.nose_y + 6.0)]
+    # The nose tip and two points low on the neck hold the middle and the bottom of
+    # the picture still while the jaw moves (the neck does not move in the bases).
+    nw, shirt_y = face.neck
+    nose_neck = [
+        (cx, face.nose_y),
+        (cx - nw + 6.0, shirt_y - 10.0),
+        (cx + nw - 6.0, shirt_y - 10.0),
+    ]
     # Outline controls: 0 top, 1..8 right side, 9 chin, 10..17 left side (mirrors
     # of 8..1). Jaw points: left mid (mouth height), left low, chin, right low, right mid.
     jaw = [ctrl[12], ctrl[10], ctrl[9], ctrl[8], ctrl[6]]
-    return np.vstack([m.outer, m.inner, np.array(eyes), np.array(nose), np.array(jaw)])
+    return np.vstack([m.outer, m.inner, np.array(eyes), np.array(nose_neck), np.array(jaw)])
 
 
 NAMES_A = (
     [f"lip_outer_{i}" for i in range(12)]
     + [f"lip_inner_{i}" for i in range(8)]
     + ["eye_left_outer", "eye_left_inner", "eye_right_inner", "eye_right_outer"]
-    + ["nose_tip", "nostril_left", "nostril_right"]
+    + ["nose_tip", "neck_left", "neck_right"]
     + ["jaw_left_mid", "jaw_left_low", "chin", "jaw_right_low", "jaw_right_mid"]
 )
 
@@ -476,10 +483,12 @@ def points_b(params) -> np.ndarray:
         (cx, ny),
         (cx - 14.0, ny + 6.0),
         (cx + 14.0, ny + 6.0),
-        (cx - 22.0, ny - 2.0),
-        (cx + 22.0, ny - 2.0),
     ]
-    return np.vstack([m.outer, m.inner, jawline, np.array(brows), np.array(eyes), np.array(nose)])
+    nw, shirt_y = face.neck
+    neck = [(cx - nw + 6.0, shirt_y - 10.0), (cx + nw - 6.0, shirt_y - 10.0)]
+    return np.vstack(
+        [m.outer, m.inner, jawline, np.array(brows), np.array(eyes), np.array(nose), np.array(neck)]
+    )
 
 
 NAMES_B = (
@@ -491,7 +500,7 @@ NAMES_B = (
     + [f"eye_left_{n}" for n in ("inner", "top", "outer", "bottom")]
     + [f"eye_right_{n}" for n in ("inner", "top", "outer", "bottom")]
     + ["nose_bridge_top", "nose_bridge_mid", "nose_tip", "nostril_left", "nostril_right"]
-    + ["nose_wing_left", "nose_wing_right"]
+    + ["neck_left", "neck_right"]
 )
 
 
