@@ -316,6 +316,13 @@ class VideoWriter:
         stream.height = enc_h
         stream.pix_fmt = "yuv420p"
         stream.options = {"crf": str(self.crf), "preset": self.preset}
+        # Convert with BT.709 and say so in the stream: players assume BT.709 for
+        # untagged HD video, and an untagged BT.601 file would shift its colours.
+        ctx = stream.codec_context
+        ctx.colorspace = av.video.reformatter.Colorspace.ITU709
+        ctx.color_range = av.video.reformatter.ColorRange.MPEG
+        ctx.color_primaries = 1  # BT.709
+        ctx.color_trc = 1  # BT.709
         self._vstream = stream
         if self._audio is not None:
             astream = self._container.add_stream("aac", rate=self._audio.rate)
@@ -348,7 +355,9 @@ class VideoWriter:
             if self.padded:
                 pad_h, pad_w = height % 2, width % 2
                 arr = np.pad(arr, ((0, pad_h), (0, pad_w), (0, 0)), mode="edge")
-            vframe = av.VideoFrame.from_ndarray(arr, format="rgb24")
+            vframe = av.VideoFrame.from_ndarray(arr, format="rgb24").reformat(
+                format="yuv420p", dst_colorspace="itu709", dst_color_range="MPEG"
+            )
             vframe.pts = index
             for packet in self._vstream.encode(vframe):
                 self._container.mux(packet)

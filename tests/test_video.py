@@ -71,6 +71,23 @@ def test_round_trip(tmp_path: Path) -> None:
     assert leftovers(tmp_path) == []
 
 
+def test_saturated_colours_survive_and_the_stream_is_tagged_bt709(tmp_path: Path) -> None:
+    colours = np.array(
+        [[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0], [200, 50, 120], [30, 200, 200]],
+        np.uint8,
+    )
+    frame = np.ascontiguousarray(np.repeat(np.repeat(colours[None], 64, 0), 16, 1))  # 64x96
+    out = write_video(tmp_path / "colours.mp4", [frame] * 3, fps=25)
+    back = next(read_frames(out)).astype(int)
+    # Per colour block, away from the block edges (4:2:0 blurs colour across them).
+    blocks = np.abs(back - frame).reshape(64, 6, 16, 3)[:, :, 3:13]
+    assert blocks.mean(axis=(0, 2)).max() < 4.0
+    with av.open(str(out)) as container:
+        ctx = container.streams.video[0].codec_context
+        assert int(ctx.colorspace) == 1  # BT.709 matrix, as the pixels were converted
+        assert int(ctx.color_range) == 1  # limited ("MPEG") range
+
+
 def test_writer_context_manager_and_crf_preset(tmp_path: Path) -> None:
     # A higher CRF with a fast preset must give a smaller file of the same frames.
     sizes = {}
