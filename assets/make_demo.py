@@ -329,11 +329,15 @@ class Mouth:
 
     outer: np.ndarray  # (12, 2): corner L, 5 upper L->R, corner R, 5 lower R->L
     inner: np.ndarray  # (8, 2): corner L, 3 upper L->R, corner R, 3 lower R->L
-    jaw: float  # for the drawing of the teeth that ride on the jaw
-    round: float
+    jaw: float  # the jaw drop, for the tongue's size
 
 
 def mouth_shape(face: Face, params) -> Mouth:
+    """Lip contours of ``face`` for ``params`` = (jaw, up, width, round, smile).
+
+    Every coordinate is a constant plus a sum of parameter times constant (the
+    square roots and squares are of the fixed positions ``T_OUTER``/``T_INNER``).
+    """
     jaw, up, width, rnd, smile = (float(v) for v in params)
     cx, cy = face.mouth
     hw = face.mouth_w + width - 14.0 * rnd  # half-width at the corners
@@ -365,7 +369,7 @@ def mouth_shape(face: Face, params) -> Mouth:
             np.column_stack([ix, in_low])[::-1],
         ]
     )
-    return Mouth(outer=outer, inner=inner, jaw=jaw, round=rnd)
+    return Mouth(outer=outer, inner=inner, jaw=jaw)
 
 
 def outline_controls(face: Face, jaw: float) -> np.ndarray:
