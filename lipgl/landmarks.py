@@ -29,7 +29,10 @@ at all raises one naming the file.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import os
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -188,6 +191,27 @@ EYE_OUTER = SCHEME.groups["EYE_OUTER"]
 _INSTALL_HINT = "install the tracking extra: pip install 'lipgl[track]'"
 
 
+@contextlib.contextmanager
+def _native_stderr_silenced():
+    """Send file descriptor 2 to /dev/null for a while.
+
+    mediapipe's C++ graph and TFLite print INFO/WARNING lines straight to the
+    process's stderr when the graph starts; they would break the CLI's
+    one-line error messages and clutter every run. Python-level errors are
+    unaffected (they are raised, not printed, inside this block).
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
 @functools.lru_cache(maxsize=1)
 def _face_mesh():
     """One FaceMesh in static-image mode, shared (each image is processed alone)."""
@@ -200,9 +224,12 @@ def _face_mesh():
             f"automatic landmarks need mediapipe, which is not installed ({exc}); {_INSTALL_HINT}"
         ) from exc
     try:
-        return mp.solutions.face_mesh.FaceMesh(
-            static_image_mode=True, refine_landmarks=True, max_num_faces=1
-        )
+        with _native_stderr_silenced():
+            mesh = mp.solutions.face_mesh.FaceMesh(
+                static_image_mode=True, refine_landmarks=True, max_num_faces=1
+            )
+            mesh.process(np.zeros((64, 64, 3), np.uint8))  # TFLite logs on its first run
+        return mesh
     except Exception as exc:  # mediapipe raises plain RuntimeErrors about its graph/model
         raise LandmarkError(
             f"mediapipe FaceMesh could not start ({exc}); lipgl needs mediapipe==0.10.14, "

@@ -200,3 +200,62 @@ def test_demo_broken_assets(tmp_path, monkeypatch):
     with pytest.raises(lipgl.LipglError, match="A.png"):
         lipgl.demo.run_demo(out)
     assert not out.exists()
+
+
+# --- the real-face commands (extra lipgl[track]) -----------------------------
+
+
+def not_a_video(tmp_path: Path) -> Path:
+    path = tmp_path / "clip.mp4"
+    path.write_text("this is no video")
+    return path
+
+
+def test_track_missing_video(tmp_path):
+    out = tmp_path / "t.json"
+    result = run_cli("track", str(tmp_path / "absent.mpg"), "-o", str(out))
+    assert_one_line_error(result, "absent.mpg")
+    assert not out.exists()
+
+
+def test_track_not_a_video(tmp_path):
+    out = tmp_path / "t.json"
+    result = run_cli("track", str(not_a_video(tmp_path)), "-o", str(out))
+    assert_one_line_error(result, "clip.mp4")
+    assert not out.exists()
+
+
+def test_track_unwritable_output(tmp_path):
+    out = tmp_path / "gone" / "t.json"
+    result = run_cli("track", str(not_a_video(tmp_path)), "-o", str(out))
+    assert_one_line_error(result, "gone")
+
+
+def test_bases_not_a_video(tmp_path):
+    out = tmp_path / "bases"
+    result = run_cli("bases", str(not_a_video(tmp_path)), "-o", str(out))
+    assert_one_line_error(result, "clip.mp4")
+    assert not out.exists()
+
+
+def test_bases_bad_at(tmp_path):
+    out = tmp_path / "bases"
+    result = run_cli("bases", str(not_a_video(tmp_path)), "-o", str(out), "--at", "A=soon")
+    assert_one_line_error(result, "A=soon")
+    assert not out.exists()
+
+
+def test_eval_missing_baseset(tmp_path):
+    sheet = tmp_path / "s.png"
+    args = ["eval", str(tmp_path / "nobases"), str(not_a_video(tmp_path)), "--sheet", str(sheet)]
+    result = run_cli(*args)
+    assert_one_line_error(result, "nobases")
+    assert not sheet.exists()
+
+
+def test_eval_not_a_video(tmp_path):
+    out = tmp_path / "e.json"
+    result = run_cli("eval", str(DEMO / "face_a"), str(not_a_video(tmp_path)), "--json", str(out))
+    assert result.returncode == 1
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
