@@ -18,6 +18,13 @@ image row 0 to framebuffer row 0, so the read-back array is already top-left
 origin and needs no flip. Pixel (row r, column c) is sampled at its centre
 (c + 0.5, r + 0.5) in output pixels, y down.
 
+The read-back releases Python's GIL: moderngl holds it in every call, including
+``glReadPixels``, which is where the calling thread waits for the rasteriser (on
+llvmpipe, most of a frame). lipgl calls ``glReadPixels`` through ctypes, which
+releases the GIL, so another Python thread (``lipgl.video.write_video``'s
+encoder) runs while a frame is drawn. See :class:`_GilFreeReadback`; where it is
+unavailable or fails its self-test the renderer uses moderngl's ``read_into``.
+
 Limits (see :func:`gl_limits`): the number of bases m is at most
 
     min(2 * (MAX_VERTEX_ATTRIBS - 1),             # a_pos + one vec4 per two bases
@@ -190,6 +197,87 @@ def current(ctx, backend: str):
     finally:
         if saved is not None:
             lib.eglMakeCurrent(*saved)
+
+
+_GL_RGB, _GL_UNSIGNED_BYTE, _GL_PACK_ALIGNMENT = 0x1907, 0x1401, 0x0D05
+_gl_read_functions = None
+
+
+def _gl_read_functions_or_none():
+    """(glPixelStorei, glReadPixels) as ctypes functions, or None where unavailable.
+
+    They are taken from the same library glcontext resolves GL functions from
+    (``libGL``, else ``eglGetProcAddress``), so they dispatch to the current context
+    exactly as moderngl's calls do.
+    """
+    global _gl_read_functions
+    if _gl_read_functions is None:
+        _gl_read_functions = False
+        try:
+            from ctypes.util import find_library
+
+            c_int, c_uint, c_void_p = ctypes.c_int, ctypes.c_uint, ctypes.c_void_p
+            store_t = ctypes.CFUNCTYPE(None, c_uint, c_int)
+            read_t = ctypes.CFUNCTYPE(None, c_int, c_int, c_int, c_int, c_uint, c_uint, c_void_p)
+            name = find_library("GL")
+            lib = ctypes.CDLL(name) if name else None
+            if lib is not None and hasattr(lib, "glReadPixels") and hasattr(lib, "glPixelStorei"):
+                store = store_t(ctypes.cast(lib.glPixelStorei, c_void_p).value)
+                read = read_t(ctypes.cast(lib.glReadPixels, c_void_p).value)
+                _gl_read_functions = (store, read)
+            elif _egl():
+                lib = _egl()
+                lib.eglGetProcAddress.restype = c_void_p
+                lib.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+                store_p = lib.eglGetProcAddress(b"glPixelStorei")
+                read_p = lib.eglGetProcAddress(b"glReadPixels")
+                if store_p and read_p:
+                    _gl_read_functions = (store_t(store_p), read_t(read_p))
+        except (OSError, AttributeError, TypeError, ValueError):
+            _gl_read_functions = False
+    return _gl_read_functions or None
+
+
+class _GilFreeReadback:
+    """Reads the bound framebuffer into a uint8 ``(H, W, 3)`` array without the GIL.
+
+    ctypes releases the GIL for the duration of a foreign call, so the wait for the
+    rasteriser inside ``glReadPixels`` no longer blocks other Python threads. The
+    call is the one moderngl's ``fbo.read_into(out, components=3, alignment=1)``
+    makes (whole framebuffer from (0, 0), GL_RGB, GL_UNSIGNED_BYTE, pack alignment
+    1; the Renderer binds no pixel-pack buffer), and :meth:`create` checks that both
+    give the same bytes before it is used.
+    """
+
+    def __init__(self, store, read, size: tuple[int, int]) -> None:
+        self._store, self._read, self._size = store, read, size
+
+    @classmethod
+    def create(cls, fbo, size: tuple[int, int]) -> _GilFreeReadback | None:
+        """A checked reader for ``fbo`` (the context current), or None to use moderngl."""
+        funcs = _gl_read_functions_or_none()
+        if funcs is None:
+            return None
+        reader = cls(*funcs, size)
+        w, h = size
+        try:
+            fbo.use()
+            # A frame with distinct rows and columns, so a wrong origin, stride or
+            # channel order shows; clears of two rectangles draw it without any shader.
+            fbo.clear(0.2, 0.4, 0.6, 1.0)
+            fbo.clear(0.8, 0.1, 0.3, 1.0, viewport=(0, 0, max(1, w // 3), max(1, h // 2)))
+            expected = np.empty((h, w, 3), dtype=np.uint8)
+            fbo.read_into(expected, components=3, alignment=1)
+            got = np.zeros((h, w, 3), dtype=np.uint8)
+            reader(got)
+        except Exception:  # any failure: keep moderngl's read-back, which is known good
+            return None
+        return reader if np.array_equal(got, expected) else None
+
+    def __call__(self, out: np.ndarray) -> None:
+        w, h = self._size
+        self._store(_GL_PACK_ALIGNMENT, 1)
+        self._read(0, 0, w, h, _GL_RGB, _GL_UNSIGNED_BYTE, out.ctypes.data)
 
 
 def gl_limits(ctx) -> dict[str, Any]:
@@ -494,6 +582,8 @@ class Renderer:
 
         self._renderbuffer = self._own(ctx.renderbuffer(self.size, components=4))
         self.fbo = self._own(ctx.framebuffer(color_attachments=[self._renderbuffer]))
+        # Read-back that lets other threads run meanwhile (None: moderngl's read_into).
+        self._readback = _GilFreeReadback.create(self.fbo, self.size)
 
     def _own(self, obj):
         self._objects.append(obj)
@@ -548,7 +638,10 @@ class Renderer:
             self.fbo.use()
             self.fbo.clear(*self.clear_color, 1.0)
             self.vao.render()  # the one draw call
-            self.fbo.read_into(out, components=3, alignment=1)
+            if self._readback is not None:
+                self._readback(out)  # the GIL is released while the frame is drawn
+            else:
+                self.fbo.read_into(out, components=3, alignment=1)
         return out
 
     def close(self) -> None:

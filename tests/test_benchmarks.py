@@ -119,3 +119,29 @@ def test_report_rewrites_only_the_results_section(results, tmp_path):
     # Running it again gives the same file (the section is replaced, not appended).
     run_script("report.py", "--readme", str(readme), "--results", str(results))
     assert readme.read_text() == after
+
+
+def test_renderer_readback_without_gil_matches_moderngl():
+    # The speed-up that lets write_video's encoder thread run while a frame is drawn
+    # (ctypes glReadPixels, which releases the GIL) must return exactly the bytes of
+    # moderngl's read_into, at even and odd sizes and at an output size of its own.
+    import numpy as np
+
+    sys.path.insert(0, str(BENCH))
+    from synthetic import inverse_distance_weights, shape_sequence, synthetic_baseset
+
+    from lipgl.render import Renderer
+
+    for size, out_size in (((64, 64), None), ((63, 37), None), ((64, 48), (45, 33))):
+        bs = synthetic_baseset(size)
+        shape = shape_sequence(np.asarray(bs.points), 5)[4]
+        weights = inverse_distance_weights(shape, np.asarray(bs.points))
+        with Renderer(bs, size=out_size) as r:
+            # On Mesa's EGL (the test machine), the GIL-free path must be in use.
+            assert r._readback is not None, "the GIL-free read-back failed its self-test"
+            fast = r.render(shape, weights)
+            saved, r._readback = r._readback, None
+            slow = r.render(shape, weights)
+            r._readback = saved
+        assert fast.shape == slow.shape == ((out_size or size)[1], (out_size or size)[0], 3)
+        assert np.array_equal(fast, slow), size
