@@ -40,6 +40,9 @@ B_TARGETS = (
     "cremad/1001_DFA_NEU_XX.flv",
 )
 
+#: Other settings run for the "Other settings" table: (method, k, power).
+SWEEP = (("paper", None, 1.0), ("paper", 4, 4.0), ("joint", None, 1.0), ("joint", None, 4.0))
+
 ATTRIBUTION = """\
 GRID: Cooke, M., Barker, J., Cunningham, S., & Shao, X. (2006). *The Grid Audio-Visual
 Speech Corpus* (1.0) [Data set]. Zenodo. https://doi.org/10.5281/zenodo.3625687 —
@@ -94,11 +97,12 @@ def run(
     out: Path,
     videos: Path,
     m: int = 6,
-    power: float = 4.0,
+    power: float = 3.0,
     method: str = "joint",
     k: int | None = None,
     max_frames: int | None = None,
     command: str = "",
+    sweep_settings: tuple = (),
 ) -> dict:
     """Run both experiments; write ``out/results.md`` and ``out/figures/*.png``.
 
@@ -134,10 +138,22 @@ def run(
     print(format_table(cross))
     write_json(within, videos / "eval_within.json")
     write_json(cross, videos / "eval_cross.json")
-    write_sheet(within, figures / "a_within.png", cell_height=110)
-    write_sheet(cross, figures / "a_cross.png", cell_height=110)
+    write_sheet(within, figures / "a_within.png", cell_height=100, colors=256)
+    write_sheet(cross, figures / "a_cross.png", cell_height=100, colors=256)
+    write_sheet(cross, figures / "a_cross_mouth.png", cell_height=100, colors=256, region="mouth")
     beats = {"within": _beats(within), "cross": _beats(cross)}
     print(f"lipgl beats all baselines: {beats}")
+
+    sweep = []
+    if sweep_settings:
+        print("== experiment A, other settings (lipgl vs the best baseline under each)")
+    for method_i, k_i, power_i in sweep_settings:
+        row_settings = dict(settings, method=method_i, k=k_i, power=power_i)
+        pair = [_evaluate(bases, data / A_BASES, base_frames, row_settings, sheet=0)]
+        pair.append(_evaluate(bases, data / A_CROSS, [], row_settings, sheet=0))
+        row = (method_i, k_i, power_i, [_best_vs(r) for r in pair])
+        print(_sweep_line(row))
+        sweep.append(row)
 
     print(f"== experiment B: s2's motion ({A_BASES}) onto other people")
     transfers = []
@@ -171,6 +187,7 @@ def run(
         within=within,
         cross=cross,
         beats=beats,
+        sweep=sweep,
         transfers=transfers,
         settings=dict(settings, m=m),
         machine=_machine(within.settings.get("gl_renderer", "?")),
@@ -187,7 +204,40 @@ def run(
     return {"within": within, "cross": cross, "transfers": transfers, "beats": beats}
 
 
-def _evaluate(bases, clip, exclude, settings):
+def _best_vs(result) -> tuple[float, float, float, float, float]:
+    """(lipgl mouth PSNR, best baseline's, lipgl mouth px, best baseline's, lipgl face px)."""
+    from lipgl.baselines import BASELINES
+
+    s = result.scores
+    return (
+        s["lipgl"]["psnr_mouth"],
+        max(s[b]["psnr_mouth"] for b in BASELINES),
+        s["lipgl"]["mouth_px"],
+        min(s[b]["mouth_px"] for b in BASELINES),
+        s["lipgl"]["face_px"],
+    )
+
+
+def _sweep_cells(row) -> list[str]:
+    method, k, power, pairs = row
+    cells = [f"`{method}`, k = {k or 'all'}, power {power:g}"]
+    for psnr_l, psnr_b, px_l, px_b, face_l in pairs:
+        cells.append(f"{psnr_l:.2f} / {psnr_b:.2f}")
+        cells.append(f"{px_l:.2f} / {px_b:.2f}")
+        cells.append(f"{face_l:.2f}")
+    return cells
+
+
+def _sweep_line(row) -> str:
+    c = _sweep_cells(row)
+    return (
+        f"{c[0]}: within PSNR mouth {c[1]}, mouth px {c[2]}, lipgl face px {c[3]}; "
+        f"cross PSNR mouth {c[4]}, mouth px {c[5]}, lipgl face px {c[6]} "
+        "(lipgl / best baseline)"
+    )
+
+
+def _evaluate(bases, clip, exclude, settings, sheet=4):
     from lipgl.evaluate import evaluate
 
     return evaluate(
@@ -198,7 +248,7 @@ def _evaluate(bases, clip, exclude, settings):
         method=settings["method"],
         power=settings["power"],
         max_frames=settings["max_frames"],
-        sheet_frames=4,
+        sheet_frames=sheet,
     )
 
 
@@ -277,6 +327,11 @@ def _results_page(**kw) -> str:
         "",
         "![cross-clip](figures/a_cross.png)",
         "",
+        "The cross-clip drive, mouth close-up:",
+        "",
+        "![cross-clip mouth](figures/a_cross_mouth.png)",
+        "",
+        *_sweep_section(kw["sweep"]),
         "## Experiment B: s2's motion on other people",
         "",
         f"Driver: `{A_BASES}` (s2). Each target's bases are picked automatically from its "
@@ -304,6 +359,30 @@ def _results_page(**kw) -> str:
     return "\n".join(lines)
 
 
+def _sweep_section(sweep) -> list[str]:
+    if not sweep:
+        return []
+    lines = [
+        "### Other settings",
+        "",
+        "The same two drives under other shape-model settings, to show what the choice "
+        "above rests on (the baselines change with the settings too: they share lipgl's "
+        "fitted shape and texture weights). Each cell: lipgl / the best of the three "
+        "baselines under that setting; `face px` is lipgl's whole-face landmark error. "
+        "`paper` with all components (the paper's Eq. 3 read literally, uncentred: up to "
+        "2m components per axis) is fitted to the 20 lip points only, and the points it "
+        "does not see (jaw, nose, eyes) drift, which shows in `face px`; limiting k or "
+        "using the centred `joint` model (m - 1 components) avoids that, and a "
+        "texture-weight power above 1 keeps the blend closer to the nearest bases.",
+        "",
+        "| setting | within: PSNR mouth | within: mouth px | within: face px | "
+        "cross: PSNR mouth | cross: mouth px | cross: face px |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    lines += ["| " + " | ".join(_sweep_cells(row)) + " |" for row in sweep]
+    return [*lines, ""]
+
+
 def _yes(flags: dict[str, bool]) -> str:
     return ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in flags.items())
 
@@ -319,10 +398,11 @@ def main(argv=None) -> int:
         help="folder for the MP4s, JSON and base set (outside the repo by default)",
     )
     parser.add_argument("--m", type=int, default=6, help="number of bases (default 6)")
-    parser.add_argument("--power", type=float, default=4.0, help="texture-weight power")
+    parser.add_argument("--power", type=float, default=3.0, help="texture-weight power")
     parser.add_argument("--method", choices=("paper", "joint"), default="joint")
     parser.add_argument("--k", type=int, default=None, help="principal components kept")
     parser.add_argument("--max-frames", type=int, default=None, help="first N frames only")
+    parser.add_argument("--no-sweep", action="store_true", help="skip the table of other settings")
     args = parser.parse_args(argv)
     data = args.data if args.data is not None else default_data()
     if not (data / A_BASES).is_file():
@@ -334,11 +414,13 @@ def main(argv=None) -> int:
         print("skipping: mediapipe is missing; pip install 'lipgl[track]'")
         return 0
     command = ".venv/bin/python experiments/real_clips.py --data ../shared/data --out docs"
-    defaults = {"m": 6, "power": 4.0, "method": "joint", "k": None, "max_frames": None}
+    defaults = {"m": 6, "power": 3.0, "method": "joint", "k": None, "max_frames": None}
     for key, default in defaults.items():
         value = getattr(args, key)
         if value != default:
             command += f" --{key.replace('_', '-')} {value}"
+    if args.no_sweep:
+        command += " --no-sweep"
     run(
         data,
         args.out,
@@ -349,6 +431,7 @@ def main(argv=None) -> int:
         k=args.k,
         max_frames=args.max_frames,
         command=command,
+        sweep_settings=() if args.no_sweep else SWEEP,
     )
     return 0
 

@@ -808,32 +808,52 @@ def contact_sheet(
     return np.asarray(sheet)
 
 
-def face_crop(result: EvalResult, size: tuple[int, int], pad: float = 0.1):
-    """A box around the face in the sheet's real frames (for :func:`contact_sheet`)."""
+def face_crop(result: EvalResult, size: tuple[int, int], pad: float = 0.1, region: str = "face"):
+    """A box around the face (or the mouth) in the sheet's real frames, for :func:`contact_sheet`.
+
+    ``region``: ``"face"`` (all scheme points) or ``"mouth"`` (the lip points, padded
+    by 60 % of their extent so that chin and nose stay in view).
+    """
+    if region not in ("face", "mouth"):
+        raise InputError(f"region must be 'face' or 'mouth', got {region!r}")
     boxes = []
     for _, images in result.sheet:
         pts = lm.detect_landmarks(images["real"])
         if pts is not None:
-            boxes.append(metrics.points_box(pts, size, pad=pad))
+            if region == "mouth":
+                boxes.append(metrics.points_box(pts[list(lm.MOUTH)], size, pad=0.6))
+            else:
+                boxes.append(metrics.points_box(pts, size, pad=pad))
     if not boxes:
         return None
     arr = np.array(boxes)
     return (int(arr[:, 0].min()), int(arr[:, 1].min()), int(arr[:, 2].max()), int(arr[:, 3].max()))
 
 
-def write_sheet(result: EvalResult, path: str | Path, cell_height: int = 150) -> Path:
-    """Write the contact sheet of an EvalResult (real | lipgl | baselines) as PNG, atomically."""
+def write_sheet(
+    result: EvalResult,
+    path: str | Path,
+    cell_height: int = 150,
+    colors: int | None = None,
+    region: str = "face",
+) -> Path:
+    """Write the contact sheet of an EvalResult (real | lipgl | baselines) as PNG, atomically.
+
+    ``region``: crop every cell to the ``"face"`` or the ``"mouth"`` (see :func:`face_crop`).
+    ``colors``: quantise to a palette of that many colours (a much smaller file, for
+    sheets committed to the docs); None keeps full RGB.
+    """
     from PIL import Image
 
     if not result.sheet:
         raise InputError("the result holds no frames for a contact sheet (sheet_frames=0)")
     first = result.sheet[0][1]["real"]
-    crop = face_crop(result, (first.shape[1], first.shape[0]))
+    crop = face_crop(result, (first.shape[1], first.shape[0]), region=region)
     rows = [(f"frame {t}", images) for t, images in result.sheet]
-    image = contact_sheet(rows, crop=crop, cell_height=cell_height)
-    return _atomic_write(
-        Path(path), lambda p: Image.fromarray(image).save(p, format="PNG", optimize=True)
-    )
+    picture = Image.fromarray(contact_sheet(rows, crop=crop, cell_height=cell_height))
+    if colors is not None:
+        picture = picture.quantize(colors=int(colors), dither=Image.Dither.NONE)
+    return _atomic_write(Path(path), lambda p: picture.save(p, format="PNG", optimize=True))
 
 
 # ---------------------------------------------------------------------------

@@ -106,10 +106,12 @@ def test_experiment_runs_short(tmp_path, capsys):
     module = _experiment_module()
     out = tmp_path / "docs"
     args = ["--data", str(_data_dir()), "--out", str(out), "--videos", str(tmp_path / "v")]
-    assert module.main([*args, "--max-frames", "12"]) == 0
+    assert module.main([*args, "--max-frames", "12", "--no-sweep"]) == 0
     page = (out / "results.md").read_text()
     assert "| lipgl |" in page and "CC BY 4.0" in page and "ODbL" in page
-    assert "--max-frames 12" in page  # the command shown is the one that made the page
+    # the command shown is the one that made the page
+    assert "--max-frames 12 --no-sweep" in page
     assert (out / "figures" / "a_within.png").is_file()
     assert (out / "figures" / "a_cross.png").is_file()
+    assert (out / "figures" / "a_cross_mouth.png").is_file()
     assert (tmp_path / "v" / "b_bbaf2n.mp4").is_file()
