@@ -266,8 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--repeat",
         type=int,
-        default=3,
-        help="runs of each 250-frame configuration, taken in turn (default 3)",
+        default=5,
+        help="runs of each 250-frame configuration, taken in turn (default 5)",
     )
     parser.add_argument(
         "--quick",

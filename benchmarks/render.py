@@ -121,6 +121,15 @@ class LipglMethod:
         self.renderer.close()
 
 
+def _lipgl_readback(fbo, size: tuple[int, int]):
+    """lipgl's own read-back object for ``fbo``, or None where lipgl uses read_into."""
+    try:
+        from lipgl.render import _GilFreeReadback
+    except ImportError:  # an older lipgl: it reads back with moderngl's read_into
+        return None
+    return _GilFreeReadback.create(fbo, size)
+
+
 class QuadFloor:
     """The same fragment shader on a full-screen quad, in its own context (no mesh)."""
 
@@ -153,6 +162,9 @@ class QuadFloor:
             self.weights_uniform = self.program["u_weights"]
             self.renderbuffer = ctx.renderbuffer((w, h), components=4)
             self.fbo = ctx.framebuffer(color_attachments=[self.renderbuffer])
+            # The read-back lipgl's Renderer uses (glReadPixels without the GIL where
+            # it passes its self-test, else moderngl's read_into), so it is the same.
+            self.readback = _lipgl_readback(self.fbo, (w, h))
 
     def frame(self, i: int) -> np.ndarray:
         w, h = self.size
@@ -162,7 +174,10 @@ class QuadFloor:
             self.texture.use(location=0)
             self.fbo.use()
             self.vao.render(self.ctx.TRIANGLE_STRIP)
-            self.fbo.read_into(out, components=3, alignment=1)
+            if self.readback is not None:
+                self.readback(out)
+            else:
+                self.fbo.read_into(out, components=3, alignment=1)
         return out
 
     def close(self) -> None:
@@ -509,16 +524,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--frames",
         type=int,
-        default=30,
-        help="timed frames per method and size after the warm-up (default 30)",
+        default=50,
+        help="timed frames per method and size after the warm-up (default 50)",
     )
     parser.add_argument("--warmup", type=int, default=3, help="untimed frames first (default 3)")
     parser.add_argument(
         "--rounds",
         type=int,
-        default=5,
+        default=10,
         help="blocks the timed frames of each method are split into, run in "
-        "turn with the other methods (default 5)",
+        "turn with the other methods (default 10)",
     )
     parser.add_argument(
         "--skimage-frames",
