@@ -115,3 +115,26 @@ def test_experiment_runs_short(tmp_path, capsys):
     assert (out / "figures" / "a_cross.png").is_file()
     assert (out / "figures" / "a_cross_mouth.png").is_file()
     assert (tmp_path / "v" / "b_bbaf2n.mp4").is_file()
+
+
+@pytest.mark.realdata
+def test_cli_track_bases_eval_on_every_shared_clip(tmp_path, capsys):
+    """`lipgl track`, `lipgl bases` and `lipgl eval` run on every clip without a crash."""
+    _need_data()
+    import json
+
+    from lipgl.cli import main
+
+    for clip in _clips():
+        track_json = tmp_path / f"{clip.stem}.json"
+        folder = tmp_path / f"{clip.stem}-bases"
+        report = tmp_path / f"{clip.stem}-eval.json"
+        assert main(["track", str(clip), "-o", str(track_json), "--step", "3"]) == 0, clip
+        assert json.loads(track_json.read_text())["format"] == "lipgl-track"
+        assert main(["bases", str(clip), "-o", str(folder)]) == 0, clip
+        assert (folder / "baseset.json").is_file()
+        args = ["eval", str(folder), str(clip), "--max-frames", "6", "--json", str(report)]
+        assert main(args) == 0, clip
+        scores = json.loads(report.read_text())["scores"]
+        assert set(scores) == {"lipgl", "nearest", "nearest_warped", "dissolve"}
+        assert "lipgl fitted shape" in capsys.readouterr().out
