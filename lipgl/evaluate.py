@@ -711,6 +711,19 @@ def format_table(result: EvalResult, markdown: bool = False) -> str:
         f"{len(result.frames)} frames of {result.video} evaluated ({skipped} left out); "
         "landmark errors re-detected on each output, lower is better; PSNR/SSIM higher is better"
     )
+    if result.skipped.get("no_face"):
+        frames = ", ".join(str(t) for t in result.skipped["no_face"])
+        lines.append(f"no face found in driver frames {frames}: not scored (no ground truth)")
+    for name in METHODS:
+        failed = [
+            t
+            for t, v in zip(result.frames, result.per_frame[name]["mouth_px"], strict=True)
+            if math.isnan(v)
+        ]
+        if failed:
+            lines.append(
+                f"{name}: no face re-detected on output frames {', '.join(map(str, failed))}"
+            )
     return "\n".join(lines)
 
 

@@ -208,6 +208,7 @@ def test_table_json_and_sheet(tmp_path):
     for name in METHODS:
         assert name in table
     assert "lipgl fitted shape" in table and "30.00" in table
+    assert "lipgl: no face re-detected on output frames 1" in table  # the NaN frame is named
     assert format_table(result, markdown=True).startswith("| method |")
     data = to_json(result)
     assert data["scores"]["lipgl"]["psnr_frame"] == "inf"
