@@ -1,5 +1,7 @@
 """Base-frame selection, alignment helpers and the evaluation on constructed data."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -276,3 +278,32 @@ def test_evaluate_end_to_end_on_grid(tmp_path):
     assert result.fitted["mouth_px"] < 3
     assert len(result.sheet) == 2 and "lipgl" in format_table(result)
     assert len(to_json(result)["per_frame"]["lipgl"]["psnr_mouth"]) == 20
+
+
+def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
+    """A synthetic clip with a black frame (no face): evaluated, and the frame reported."""
+    pytest.importorskip("moderngl")
+    from lipgl.evaluate import METHODS, evaluate, format_table
+    from lipgl.video import write_video
+
+    bases = _synthetic_baseset()
+    mean = bases.points.mean(axis=0)
+    frames = [bases.images[1].copy() for _ in range(5)]
+    frames[2][:] = 0  # no face here
+    clip = write_video(tmp_path / "clip.mp4", frames, fps=25)
+
+    def fake_detect(image):  # a "face" at the mean shape wherever the frame is not black
+        return None if image.max() < 30 else mean.copy()
+
+    monkeypatch.setattr(lm, "_face_mesh", lambda: None)
+    monkeypatch.setattr(lm, "detect_landmarks", fake_detect)
+    result = evaluate(bases, clip, method="joint", align="none", exclude_frames=[4])
+    assert result.skipped == {"excluded": (4,), "no_face": (2,)}
+    assert result.frames == (0, 1, 3)
+    for name in METHODS:
+        assert result.scores[name]["mouth_px"] == 0.0  # the fake tracker sees the same face
+    assert len(result.per_frame["lipgl"]["psnr_mouth"]) == 3
+    # flat base images, flat clip: every method's image error is finite (no frame compared
+    # against a missing one)
+    assert all(math.isfinite(result.scores[name]["psnr_frame"]) for name in METHODS)
+    assert "no face found in driver frames 2" in format_table(result)
