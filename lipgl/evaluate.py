@@ -33,6 +33,7 @@ import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
@@ -41,6 +42,9 @@ from lipgl import landmarks as lm
 from lipgl import metrics
 from lipgl.baselines import BASELINES, cross_dissolve, nearest_unwarped, nearest_warped
 from lipgl.errors import FitError, InputError, LandmarkError
+
+if TYPE_CHECKING:  # imported lazily: building a base set needs no GL, tracking no renderer
+    from lipgl.baseset import BaseSet
 
 # ---------------------------------------------------------------------------
 # Similarity alignment (Procrustes)
@@ -285,9 +289,9 @@ class BaseSelection:
         The landmarks of the whole clip (missing frames reported there).
     """
 
-    baseset: object
+    baseset: BaseSet
     frames: np.ndarray
-    track: object
+    track: lm.TrackResult
 
 
 def select_bases(

@@ -37,10 +37,14 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lipgl.errors import LandmarkError, LipglError, VideoError
+
+if TYPE_CHECKING:  # lipgl.track is imported lazily, when a clip is tracked
+    from lipgl.track import Track
 
 # ---------------------------------------------------------------------------
 # The lipgl landmark scheme: (name, mediapipe FaceMesh index), in scheme order.
@@ -298,7 +302,7 @@ class TrackResult:
         For each track frame, its frame number in the clip (``i * step``).
     """
 
-    track: object
+    track: Track
     image_size: tuple[int, int]
     missing: tuple[int, ...]
     source: str = ""
