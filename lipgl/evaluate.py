@@ -275,6 +275,31 @@ def parse_at(text: str) -> dict[str, float]:
     return out
 
 
+def parse_points(text: str) -> tuple[int, ...]:
+    """Parse ``--fit-points``: scheme group names and/or point indices, comma separated.
+
+    ``"MOUTH"``, ``"OUTER_LIP,JAW"``, ``"0,3,6,9"`` or a mix; groups are those of
+    :data:`lipgl.landmarks.SCHEME` (OUTER_LIP, INNER_LIP, MOUTH, JAW, NOSE, EYES,
+    STABLE, EYE_OUTER). Returns the unique indices in the order given.
+    """
+    out: list[int] = []
+    for item in (part.strip() for part in text.split(",")):
+        if not item:
+            continue
+        if item.upper() in lm.SCHEME.groups:
+            out.extend(lm.SCHEME.groups[item.upper()])
+        elif item.isdigit() and int(item) < lm.SCHEME.n:
+            out.append(int(item))
+        else:
+            raise InputError(
+                f"cannot read {item!r} in --fit-points {text!r}: give point indices "
+                f"0..{lm.SCHEME.n - 1} or groups {', '.join(lm.SCHEME.groups)}"
+            )
+    if not out:
+        raise InputError(f"--fit-points {text!r} names no points")
+    return tuple(dict.fromkeys(out))
+
+
 @dataclass(frozen=True)
 class BaseSelection:
     """A base set made from a clip, with where its frames came from.

@@ -101,6 +101,17 @@ def test_parse_at():
         parse_at("A=1s,A=2s")
 
 
+def test_parse_points():
+    from lipgl.evaluate import parse_points
+
+    assert parse_points("MOUTH") == lm.MOUTH
+    assert parse_points("outer_lip, 40,40") == (*lm.OUTER_LIP, 40)
+    with pytest.raises(InputError, match="groups"):
+        parse_points("LIPS")
+    with pytest.raises(InputError, match="0..47"):
+        parse_points("48")
+
+
 def test_similarity_fit_recovers_a_known_transform():
     rng = np.random.default_rng(3)
     src = rng.uniform(0, 100, (7, 2))
