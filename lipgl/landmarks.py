@@ -420,29 +420,31 @@ def track_video(
         raise LandmarkError(f"step must be >= 1, got {step}")
     if not path.is_file():
         raise VideoError(f"video {path} does not exist (or is not a file)")
+    if max_gap < 0:
+        raise LandmarkError(f"max_gap must be >= 0, got {max_gap}")
     _face_mesh()  # fail on a missing mediapipe before decoding anything
-    try:
-        info = video.probe(path)
-        fps = float(info["fps"])
-        total = int(info.get("frames") or 0)
-        detections: list[np.ndarray | None] = []
-        numbers: list[int] = []
-        size: tuple[int, int] | None = None
-        for i, frame in enumerate(video.read_frames(path)):
-            if i % step:
-                continue
-            if size is None:
-                size = (int(frame.shape[1]), int(frame.shape[0]))
+    info = video.probe(path)  # raises VideoError naming the file when it is not a video
+    fps = float(info["fps"])
+    total = int(info.get("frames") or 0)
+    detections: list[np.ndarray | None] = []
+    numbers: list[int] = []
+    size: tuple[int, int] | None = None
+    for i, frame in enumerate(video.read_frames(path)):
+        if i % step:
+            continue
+        if size is None:
+            size = (int(frame.shape[1]), int(frame.shape[0]))
+        try:
             detections.append(detect_landmarks(frame))
-            numbers.append(i)
-            if progress is not None:
-                progress(i + 1, total)
-            if max_frames is not None and len(detections) >= max_frames:
-                break
-    except LipglError:
-        raise
-    except Exception as exc:  # a decoder error that video.py did not wrap
-        raise VideoError(f"could not read {path} as a video: {exc}") from exc
+        except LipglError:
+            raise
+        except Exception as exc:  # mediapipe's own RuntimeErrors: say which frame
+            raise LandmarkError(f"{path}, frame {i}: mediapipe FaceMesh failed: {exc}") from exc
+        numbers.append(i)
+        if progress is not None:
+            progress(i + 1, total)
+        if max_frames is not None and len(detections) >= max_frames:
+            break
     if not detections:
         raise VideoError(f"{path} has no video frames")
     points, missing = fill_gaps(detections, max_gap=max_gap, source=str(path))

@@ -151,3 +151,14 @@ def test_file_that_is_not_a_video(tmp_path):
         track_video(bogus)
     with pytest.raises(VideoError, match="does not exist"):
         track_video(tmp_path / "absent.mp4")
+
+
+def test_tracker_failure_names_file_and_frame(tmp_path, monkeypatch):
+    clip = _write_flat_clip(tmp_path / "flat.mp4", count=3)
+
+    def broken(image):
+        raise RuntimeError("graph error")
+
+    monkeypatch.setattr(landmarks, "detect_landmarks", broken)
+    with pytest.raises(LandmarkError, match=r"flat.mp4, frame 0: mediapipe FaceMesh failed"):
+        track_video(clip)
