@@ -339,6 +339,12 @@ def main(argv: list[str] | None = None) -> int:
         "serial_fps": serial_fps,
         "stream_over_serial": stream_fps / serial_fps,
         "stream_long_fps": long_run["fps"],
+        # The same ratio within each round (render, encode, stream run back to back):
+        # its spread shows how much load from other processes moved the numbers.
+        "stream_over_serial_per_round": [
+            s["fps"] * (1.0 / r["fps"] + 1.0 / e["fps"])
+            for r, e, s in zip(runs["render"], runs["encode"], runs["stream"], strict=True)
+        ],
     }
     memory = {
         "stream_frames": frames,
@@ -391,6 +397,7 @@ def main(argv: list[str] | None = None) -> int:
     write_json_atomic(out_path, data)
     print()
     print(rates_table(data))
+    print(per_round_line(data))
     print()
     print(memory_table(data))
     if targets:
@@ -426,6 +433,11 @@ def rates_table(data: dict) -> str:
             ["stream / serial", r["stream_over_serial"], None],
         ],
     )
+
+
+def per_round_line(data: dict) -> str:
+    per_round = data["rates"].get("stream_over_serial_per_round") or []
+    return "stream / serial within each round: " + ", ".join(f"{v:.2f}" for v in per_round)
 
 
 def memory_table(data: dict) -> str:

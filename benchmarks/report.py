@@ -123,6 +123,8 @@ def pipeline_section(data: dict) -> list[str]:
         "",
         pipeline.rates_table(data),
         "",
+        pipeline.per_round_line(data) + " (render, encode and stream run back to back).",
+        "",
         pipeline.memory_table(data),
         "",
     ]
