@@ -29,6 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parent.parent
 A_BASES = "grid/id2_vcd_swwp2s.mpg"
 A_CROSS = "grid/pwij3p.mpg"
@@ -114,6 +116,7 @@ def run(
     from lipgl.errors import LipglError
     from lipgl.evaluate import (
         format_table,
+        match_bases,
         select_bases,
         transfer_motion,
         write_json,
@@ -160,26 +163,31 @@ def run(
     for target in B_TARGETS:
         clip = data / target
         name = Path(target).stem
+        common = dict(k=k, method=method, power=power, max_frames=max_frames)
         try:
             sel = select_bases(clip, m=m)
             res = transfer_motion(
-                sel.baseset,
+                sel.baseset, data / A_BASES, out_video=videos / f"b_{name}.mp4", **common
+            )
+            matched = match_bases(clip, selection)
+            res_paper = transfer_motion(
+                matched.baseset,
                 data / A_BASES,
-                k=k,
-                method=method,
-                power=power,
-                max_frames=max_frames,
-                out_video=videos / f"b_{name}.mp4",
+                out_video=videos / f"b_{name}_paper.mp4",
+                source=bases,
+                **common,
             )
         except LipglError as exc:
             print(f"{target}: failed: {exc}")
-            transfers.append((target, None, None, str(exc)))
+            transfers.append((target, None, None, None, None, str(exc)))
             continue
         print(
-            f"{target}: bases {sel.frames.tolist()}, mouth-opening correlation "
-            f"{res.correlation:.3f}, output frames without a detected face {res.no_face}"
+            f"{target}: retarget: bases {sel.frames.tolist()}, mouth-opening correlation "
+            f"{res.correlation:.3f}, output frames without a face {res.no_face}; "
+            f"paper transfer: matched bases {matched.frames.tolist()}, correlation "
+            f"{res_paper.correlation:.3f}, output frames without a face {res_paper.no_face}"
         )
-        transfers.append((target, sel.frames.tolist(), res, ""))
+        transfers.append((target, sel.frames.tolist(), res, matched.frames.tolist(), res_paper, ""))
 
     text = _results_page(
         bases=bases,
@@ -334,27 +342,49 @@ def _results_page(**kw) -> str:
         *_sweep_section(kw["sweep"]),
         "## Experiment B: s2's motion on other people",
         "",
-        f"Driver: `{A_BASES}` (s2). Each target's bases are picked automatically from its "
-        "own clip. The automatic bases carry no vowel labels, so the paper's "
-        "same-coefficients transfer (which needs label-matched bases such as A I U E O N) "
-        "is replaced by displacement retargeting: every driver frame is similarity-aligned "
-        "on its STABLE points onto the target's mean face, the lip points' displacement "
-        "from the driver's most closed mouth is added to the target's most closed base "
-        "mouth, and the target's shape model is fitted to those points (`retarget_mouth`, "
-        "`transfer_motion`). There is no ground truth: the score is the correlation over "
-        "time between the driver's mouth opening (inner-lip midpoints, divided by the "
-        "inter-ocular distance) and the opening re-detected on the output. Side-by-side "
-        "videos (driver | output) are written outside the repository.",
+        f"Driver: `{A_BASES}` (s2). Two ways of carrying the motion over, both rendered by "
+        "lipgl with the settings above:",
         "",
-        "| target | bases (frames) | mouth-opening correlation | output frames without face |",
-        "|---|---|---|---|",
+        '- **paper transfer** (the paper\'s experiment B, "the same coefficients"): the '
+        "driver is fitted on s2's own base set (as in experiment A), and the coefficients "
+        "are carried to the target's bases of the same label (`ShapeModel.transfer`). That "
+        "needs bases holding the same lip shapes under the same labels (the paper's "
+        "A I U E O N); for the automatic bases B0..B5 the target's frames are matched to "
+        "s2's bases by their lip displacement from the closed mouth, pose and face size "
+        "removed (`match_bases`).",
+        "- **retarget**: the target's bases are picked automatically from its own clip; "
+        "every driver frame is similarity-aligned on its STABLE points onto the target's "
+        "mean face, the lip points' displacement from the driver's most closed mouth is "
+        "added to the target's most closed base mouth, and the target's shape model is "
+        "fitted to those points (`retarget_mouth`).",
+        "",
+        "There is no ground truth: the score is the correlation over time between the "
+        "driver's mouth opening (inner-lip midpoints, divided by the inter-ocular "
+        "distance) and the opening re-detected on the output (1 = the output's mouth opens "
+        "and closes exactly in step). Side-by-side videos (driver | output) are written "
+        "outside the repository.",
+        "",
+        "| target | paper transfer: matched bases | correlation | retarget: bases | "
+        "correlation | output frames without face (paper / retarget) |",
+        "|---|---|---|---|---|---|",
     ]
-    for target, frames, res, error in kw["transfers"]:
+    for target, frames, res, frames_p, res_p, error in kw["transfers"]:
         if res is None:
-            lines.append(f"| `{target}` | - | failed: {error} | - |")
+            lines.append(f"| `{target}` | - | failed: {error} | - | - | - |")
         else:
-            corr = "undefined" if math.isnan(res.correlation) else f"{res.correlation:.3f}"
-            lines.append(f"| `{target}` | {frames} | {corr} | {res.no_face} |")
+            lines.append(
+                f"| `{target}` | {frames_p} | {_corr(res_p.correlation)} | {frames} | "
+                f"{_corr(res.correlation)} | {res_p.no_face} / {res.no_face} |"
+            )
+    done = [t for t in kw["transfers"] if t[2] is not None]
+    if done:
+        mean_p = float(np.nanmean([t[4].correlation for t in done]))
+        mean_r = float(np.nanmean([t[2].correlation for t in done]))
+        lines += [
+            "",
+            f"Mean correlation over the {len(done)} targets: paper transfer {mean_p:.3f}, "
+            f"retarget {mean_r:.3f}.",
+        ]
     lines += ["", "## Data and attribution", "", kw["attribution"], ""]
     return "\n".join(lines)
 
@@ -381,6 +411,10 @@ def _sweep_section(sweep) -> list[str]:
     ]
     lines += ["| " + " | ".join(_sweep_cells(row)) + " |" for row in sweep]
     return [*lines, ""]
+
+
+def _corr(value: float) -> str:
+    return "undefined" if math.isnan(value) else f"{value:.3f}"
 
 
 def _yes(flags: dict[str, bool]) -> str:

@@ -965,6 +965,78 @@ def retarget_mouth(
     return target_neutral[mouth] + (aligned[:, mouth] - neutral[mouth])
 
 
+def lip_motion(points: np.ndarray) -> np.ndarray:
+    """Lip displacement from the most closed mouth, head pose and face size removed.
+
+    Parameters
+    ----------
+    points : (T, N, 2) float
+        Scheme points per frame of one clip.
+
+    Returns
+    -------
+    (T, p, 2) float64: lip points (``MOUTH``), aligned on the STABLE points,
+    minus those of the clip's most closed mouth, in a canonical frame where the
+    mean face's outer eye corners are at (0, 0) and (1, 0) (so in units of the
+    inter-ocular distance, and the same for two clips whatever their head roll).
+    """
+    aligned = align_to_stable(points)
+    mean = aligned.mean(axis=0)
+    eyes = list(lm.EYE_OUTER)
+    canonical = similarity_fit(mean[eyes], np.array([[0.0, 0.0], [1.0, 0.0]]))
+    aligned = apply_similarity(canonical, aligned)
+    mouth = aligned[:, list(lm.MOUTH)]
+    neutral = mouth[int(np.argmin(lm.mouth_opening(aligned)))]
+    return mouth - neutral
+
+
+def match_bases(path: str | Path, source: BaseSelection, max_gap: int = 5) -> BaseSelection:
+    """Bases from another person's clip whose lip shapes match the source's bases.
+
+    For the paper's experiment B the two base sets must hold the same lip
+    shapes under the same labels (A I U E O N in the paper). For automatically
+    chosen bases this picks, for each source base in turn, the target frame
+    whose :func:`lip_motion` is nearest to that base's (each frame once), and
+    gives it the source base's label.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target person's clip.
+    source : BaseSelection
+        The driver's bases (from :func:`select_bases`, which keeps the track).
+
+    Returns
+    -------
+    BaseSelection with the source's labels.
+    """
+    from lipgl import video
+    from lipgl.baseset import BaseSet
+
+    tracked = lm.track_video(path, max_gap=max_gap)
+    wanted = lip_motion(source.track.points)[source.frames]
+    motion = lip_motion(tracked.points)
+    free = np.ones(len(motion), dtype=bool)
+    free[list(tracked.missing)] = False
+    frames = []
+    for j in range(len(wanted)):
+        cost = np.linalg.norm((motion - wanted[j]).reshape(len(motion), -1), axis=1)
+        cost[~free] = np.inf
+        best = int(np.argmin(cost))
+        if not np.isfinite(cost[best]):
+            raise InputError(f"{path} has too few frames with a face to match {len(wanted)} bases")
+        frames.append(best)
+        free[best] = False
+    want = set(frames)
+    images = {i: f for i, f in enumerate(video.read_frames(path)) if i in want}
+    baseset = BaseSet(
+        images=np.stack([images[f] for f in frames]),
+        points=np.stack([tracked.points[f] for f in frames]),
+        labels=tuple(source.baseset.labels),
+    )
+    return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
+
+
 def _side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
     from PIL import Image
 
@@ -985,13 +1057,19 @@ def transfer_motion(
     power: float = 1.0,
     max_frames: int | None = None,
     out_video: str | Path | None = None,
+    source=None,
 ) -> TransferResult:
     """Drive another person's base set with a clip; score how the mouth opening follows.
 
-    The lip points of the driver are retargeted onto the target face with
-    :func:`retarget_mouth`, the target's shape model is fitted to them (the
-    paper's Sec. 3 least squares on the lip points) and lipgl renders the
-    frame. There is no ground truth, so the score is the correlation over time
+    Without ``source`` ("retarget"): the lip points of the driver are
+    retargeted onto the target face with :func:`retarget_mouth`, the target's
+    shape model is fitted to them (the paper's Sec. 3 least squares on the lip
+    points) and lipgl renders the frame. With ``source`` (the paper's
+    experiment B, "same coefficients"): the driver is fitted on the source
+    person's base set (similarity-aligned like :func:`evaluate`), and the
+    coefficients are carried to the target's bases of the same labels with
+    ``ShapeModel.transfer`` (label-matched bases: :func:`match_bases`).
+    There is no ground truth, so the score is the correlation over time
     between the driver's mouth opening and the opening re-detected on the output.
 
     Parameters
@@ -1004,6 +1082,8 @@ def transfer_motion(
     max_frames : int or None
     out_video : str, Path or None
         Where to write a side-by-side MP4 (driver | output), or None.
+    source : BaseSet, folder or None
+        The driver's own base set, with the target's labels.
 
     Returns
     -------
@@ -1025,12 +1105,26 @@ def transfer_motion(
     out_open = np.full(tracked.track.T, math.nan)
     fps = float(tracked.track.fps)
 
+    if source is not None:
+        src = _load_baseset(source)
+        _check_scheme_baseset(src, "the source base set")
+        src_model = ShapeModel.from_baseset(src, k=k, method=method)
+        model = ShapeModel.from_baseset(bases, k=k, method=method)  # with labels for transfer
+        src_ref = np.asarray(src.points, dtype=np.float64).mean(axis=0)
+
+    def coefficients(t):
+        if source is None:
+            return model.fit(targets[t], mouth)
+        matrix = _frame_transform(tracked.points[t], src_ref, "similarity")
+        driver = apply_similarity(matrix, tracked.points[t])
+        return src_model.transfer(src_model.fit(driver[mouth], mouth), model)
+
     def frames():
         with Renderer(bases) as renderer:
             for t, frame in enumerate(vid.read_frames(video)):
                 if t >= tracked.track.T:
                     break
-                coeffs = model.fit(targets[t], mouth)
+                coeffs = coefficients(t)
                 weights = model.texture_weights(coeffs, power=power)
                 image = renderer.render(model.reconstruct(coeffs), weights)
                 found = lm.detect_landmarks(image)

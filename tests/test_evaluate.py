@@ -318,3 +318,21 @@ def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
     # against a missing one)
     assert all(math.isfinite(result.scores[name]["psnr_frame"]) for name in METHODS)
     assert "no face found in driver frames 2" in format_table(result)
+
+
+def test_lip_motion_ignores_head_pose_and_face_size():
+    from lipgl.evaluate import lip_motion
+
+    rng = np.random.default_rng(8)
+    shapes = np.stack([_scheme_mean() for _ in range(4)])
+    low = lm.SCHEME.index("lip_inner_lower_mid")
+    shapes[1:, low, 1] += [2.0, 4.0, 6.0]  # the mouth opens over frames 1..3
+    moved = np.empty_like(shapes)
+    for t in range(4):  # each frame turned, scaled and shifted differently
+        th, s = rng.uniform(-0.1, 0.1), rng.uniform(0.8, 1.25)
+        rot = s * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        moved[t] = shapes[t] @ rot.T + rng.uniform(-20, 20, 2)
+    np.testing.assert_allclose(lip_motion(moved), lip_motion(shapes), atol=1e-9)
+    # twice the face: the same normalised motion
+    np.testing.assert_allclose(lip_motion(2 * shapes), lip_motion(shapes), atol=1e-12)
+    assert np.abs(lip_motion(shapes)[0]).max() == 0.0  # frame 0 is the closed mouth
