@@ -115,6 +115,8 @@ def test_experiment_runs_short(tmp_path, capsys):
     assert (out / "figures" / "a_cross.png").is_file()
     assert (out / "figures" / "a_cross_mouth.png").is_file()
     assert (tmp_path / "v" / "b_bbaf2n.mp4").is_file()
+    assert (tmp_path / "v" / "b_bbaf2n_paper.mp4").is_file()
+    assert "Mean correlation over the 5 targets" in page  # every experiment-B target ran
 
 
 @pytest.mark.realdata
