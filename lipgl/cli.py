@@ -180,14 +180,14 @@ def cmd_bases(args: argparse.Namespace) -> None:
 
     at = parse_at(args.at) if args.at else None
     labels = args.labels.split(",") if args.labels else None
-    baseset = bases_from_video(args.video, m=args.m, at=at, labels=labels)
+    baseset = bases_from_video(args.video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
     path = baseset.save(args.output, overwrite=args.overwrite)
     _say(args, f"wrote {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
     from .baseset import BaseSet
-    from .evaluate import evaluate, format_table, write_json, write_sheet
+    from .evaluate import evaluate, format_table, parse_points, write_json, write_sheet
 
     json_out = _writable_output(args.json) if args.json else None
     sheet_out = _writable_output(args.sheet) if args.sheet else None
@@ -197,10 +197,15 @@ def cmd_eval(args: argparse.Namespace) -> None:
         result = evaluate(
             baseset,
             args.video,
+            fit_indices=parse_points(args.fit_points) if args.fit_points else None,
+            exclude_frames=_int_list(args.exclude_frames) if args.exclude_frames else (),
+            align=args.align,
             k=args.k,
             method=args.method,
-            align=args.align,
+            power=args.power,
             max_frames=args.max_frames,
+            sheet_frames=args.sheet_frames,
+            mouth_pad=args.mouth_pad,
             progress=bar,
         )
     finally:
@@ -217,7 +222,17 @@ def cmd_eval(args: argparse.Namespace) -> None:
 # --- parser ----------------------------------------------------------------
 
 
-def _add_model_options(parser: argparse.ArgumentParser) -> None:
+def _int_list(text: str) -> tuple[int, ...]:
+    """``--exclude-frames 20,22,40``: frame indices."""
+    try:
+        return tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise InputError(
+            f"--exclude-frames wants comma-separated frame numbers, not {text!r}"
+        ) from None
+
+
+def _add_model_options(parser: argparse.ArgumentParser, method: str = "paper") -> None:
     parser.add_argument(
         "--k",
         type=_k_value,
@@ -228,9 +243,9 @@ def _add_model_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--method",
         choices=("paper", "joint"),
-        default="paper",
+        default=method,
         help="'paper': Eq. 3 as written (pooled x/y PCA, separate coefficients); "
-        "'joint': centred PCA of the stacked 2n-vectors (default: paper)",
+        f"'joint': centred PCA of the stacked 2n-vectors (default: {method})",
     )
 
 
@@ -339,6 +354,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at", help="frames named by label and time instead: A=1.04s,I=2.0s,...")
     p.add_argument("--labels", help="labels for the PCA-chosen bases, comma separated")
     p.add_argument("--overwrite", action="store_true", help="replace an existing base set")
+    p.add_argument(
+        "--max-gap",
+        type=int,
+        default=5,
+        help="longest run of frames without a face to interpolate (default 5)",
+    )
     p.set_defaults(func=cmd_bases)
 
     p = command(
@@ -349,7 +370,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("baseset", help="base-set folder of the same person")
     p.add_argument("video", help="driving clip")
-    _add_model_options(p)
+    # Real tracks: the centred model and power 3 won on the GRID clips (docs/results.md).
+    _add_model_options(p, method="joint")
+    p.add_argument(
+        "--power", type=_positive_float, default=3.0, help="texture weight 1/d^power (default 3)"
+    )
+    p.add_argument(
+        "--fit-points",
+        help="scheme groups or indices to fit to, e.g. MOUTH or OUTER_LIP,JAW (default: MOUTH)",
+    )
+    p.add_argument(
+        "--exclude-frames", help="driver frames not to score, e.g. the base frames: 20,22,40"
+    )
+    p.add_argument("--sheet-frames", type=int, default=4, help="frames on the contact sheet")
+    p.add_argument(
+        "--mouth-pad",
+        type=float,
+        default=0.25,
+        help="padding of the mouth box, as a fraction of its size (default 0.25)",
+    )
     p.add_argument(
         "--align",
         choices=("similarity", "none"),

@@ -405,6 +405,7 @@ def bases_from_video(
     m: int = 6,
     at: str | dict[str, float] | None = None,
     labels: Sequence[str] | None = None,
+    max_gap: int = 5,
 ):
     """Base set from a clip (see :func:`select_bases`, which also says which frames).
 
@@ -412,7 +413,7 @@ def bases_from_video(
     -------
     lipgl.baseset.BaseSet
     """
-    return select_bases(path, m=m, at=at, labels=labels).baseset
+    return select_bases(path, m=m, at=at, labels=labels, max_gap=max_gap).baseset
 
 
 # ---------------------------------------------------------------------------
@@ -534,8 +535,8 @@ def evaluate(
     exclude_frames: Sequence[int] = (),
     align: str = "similarity",
     k: int | float | None = None,
-    method: str = "paper",
-    power: float = 1.0,
+    method: str = "joint",
+    power: float = 3.0,
     max_frames: int | None = None,
     sheet_frames: int = 4,
     mouth_pad: float = 0.25,
@@ -559,9 +560,12 @@ def evaluate(
         base frame by the similarity transform that takes the driver's STABLE
         points onto the base set's mean STABLE points; ``"none"``: use them as
         they are (the clip must have the bases' frame size).
-    k, method : passed to ``ShapeModel.from_baseset``.
+    k, method : passed to ``ShapeModel.from_baseset``. The default "joint" is
+        the centred model: on real tracks the paper's uncentred model loses to
+        the warped-nearest-base baseline (docs/results.md, settings table).
     power : float
-        Exponent of the inverse-distance texture weights.
+        Exponent of the inverse-distance texture weights; default 3, the best
+        landmark margin on the GRID clips (docs/results.md).
     max_frames : int or None
         Evaluate only the first frames of the clip.
     sheet_frames : int
