@@ -27,6 +27,10 @@ all methods alike), and reports the median per-frame time after a warm-up:
     the same mesh (border anchors included) and every base, ``cv2.boundingRect``,
     ``cv2.getAffineTransform`` + ``cv2.warpAffine`` on the bounding box, then the
     weighted patch is pasted through a ``cv2.fillConvexPoly`` mask.
+``opencv_triangles_tuned``
+    The same with the weighted sum of the patches accumulated in place by
+    ``cv2.scaleAdd`` instead of FaceMorph's numpy expressions: faster than what the
+    scripts do, shown beside it (the issue's target is against the scripts' way).
 ``skimage_piecewise``
     ``skimage.transform.PiecewiseAffineTransform`` estimated per base on the same
     vertices + ``skimage.transform.warp`` (bilinear) per base, then the weighted sum.
@@ -71,8 +75,23 @@ TARGET_SIZE = (512, 512)
 TARGET_FLOOR_RATIO = 1.3  # lipgl / floor_quad at most
 TARGET_OPENCV_SPEEDUP = 8.0  # opencv_triangles / lipgl at least
 
-FAST_METHODS = ("lipgl", "floor_quad", "floor_numpy", "floor_cv2", "opencv_triangles")
+FAST_METHODS = (
+    "lipgl",
+    "floor_quad",
+    "floor_numpy",
+    "floor_cv2",
+    "opencv_triangles",
+    "opencv_triangles_tuned",
+)
 ALL_METHODS = (*FAST_METHODS, "skimage_piecewise")
+#: How the fast methods are grouped into blocks (see bench_size).
+BLOCKS = (
+    ("lipgl", "floor_quad"),
+    ("floor_numpy",),
+    ("floor_cv2",),
+    ("opencv_triangles",),
+    ("opencv_triangles_tuned",),
+)
 
 
 # --------------------------------------------------------------------------- the case
@@ -236,13 +255,24 @@ class OpenCVTriangles:
     ``cv2.fillConvexPoly`` mask. Images are float32 as in FaceMorph (converted once,
     outside the timing). Coordinates are shifted by -0.5: OpenCV puts pixel centres
     on integers, lipgl at +0.5.
+
+    Parameters
+    ----------
+    case : Case
+    tuned : bool
+        False: the weighted sum of the warped patches with numpy expressions, as
+        FaceMorph writes ``(1 - alpha) * warpImage1 + alpha * warpImage2``. True: the
+        same sum accumulated in place with ``cv2.scaleAdd`` (no temporaries), a faster
+        variant than the scripts, reported beside it so the comparison is not only
+        against the slower way.
     """
 
-    def __init__(self, case: Case) -> None:
+    def __init__(self, case: Case, tuned: bool = False) -> None:
         import cv2
 
         self.cv2 = cv2
         self.case = case
+        self.tuned = tuned
         self.images = [img.astype(np.float32) for img in np.asarray(case.baseset.images)]
         self.triangles = np.asarray(case.mesh.triangles)
         self.src = [
@@ -272,6 +302,7 @@ class OpenCVTriangles:
             mask = np.zeros((h, w, 3), dtype=np.float32)
             cv2.fillConvexPoly(mask, np.int32(dst_rect), (1.0, 1.0, 1.0), 16, 0)
             patch = np.zeros((h, w, 3), dtype=np.float32)
+            tuned = self.tuned
             for j, img in enumerate(self.images):
                 src = self.src[j][tri]
                 sx, sy, sw, sh = self._rect(src)
@@ -286,7 +317,10 @@ class OpenCVTriangles:
                     flags=cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_REFLECT_101,
                 )
-                cv2.scaleAdd(warped, float(weights[j]), patch, dst=patch)
+                if tuned:
+                    cv2.scaleAdd(warped, float(weights[j]), patch, dst=patch)
+                else:
+                    patch = patch + weights[j] * warped
             region = out[y : y + h, x : x + w]
             region[:] = region * (1.0 - mask) + patch * mask
         return cv2.convertScaleAbs(out)
@@ -359,11 +393,13 @@ def bench_size(
 ) -> tuple[dict, dict]:
     """Time every method at one size; return its JSON entry and the GL context's info.
 
-    The fast methods run in ``rounds`` blocks each, in turn (lipgl, floor_quad, ...,
-    then lipgl again), so a burst of load from other processes is spread over all of
-    them. Within a block one method runs alone: thread pools of one library (OpenCV's,
-    OpenBLAS's) that keep spinning after a call cannot then slow down the next method's
-    frames, except the first one of each block, which is run untimed.
+    The fast methods run in ``rounds`` blocks each, in turn (lipgl + floor_quad,
+    floor_numpy, ..., then lipgl + floor_quad again), so a burst of load from other
+    processes is spread over all of them. Within a block one library runs alone:
+    thread pools (OpenCV's, OpenBLAS's) that keep spinning after a call cannot then
+    slow down another method's frames, except the first one of each block, which is
+    run untimed. lipgl and its GL floor share a block and alternate frame by frame,
+    so their ratio, the one that needs the most precision, sees the same load.
     """
     rounds = max(1, min(rounds, frames))
     per_round = -(-frames // rounds)
@@ -375,6 +411,7 @@ def bench_size(
         "floor_numpy": NumpyFloor(case),
         "floor_cv2": Cv2Floor(case),
         "opencv_triangles": OpenCVTriangles(case),
+        "opencv_triangles_tuned": OpenCVTriangles(case, tuned=True),
     }
     gl_info = dict(methods["lipgl"].renderer.ctx.info)
     times: dict[str, list[float]] = {name: [] for name in FAST_METHODS}
@@ -384,19 +421,19 @@ def bench_size(
     next_index = dict.fromkeys(FAST_METHODS, 0)
     try:
         for r in range(rounds):
-            for name in FAST_METHODS:
-                fn = methods[name].frame
+            for group in BLOCKS:
                 untimed = warmup if r == 0 else 1
                 for k in range(untimed + per_round):
-                    i = next_index[name]
-                    next_index[name] += 1
-                    t0 = time.perf_counter()
-                    out = fn(i)
-                    dt = time.perf_counter() - t0
-                    if k >= untimed:
-                        times[name].append(dt)
-                    if i == warmup:
-                        outputs[name] = out
+                    for name in group:  # lipgl and floor_quad alternate frame by frame
+                        i = next_index[name]
+                        next_index[name] += 1
+                        t0 = time.perf_counter()
+                        out = methods[name].frame(i)
+                        dt = time.perf_counter() - t0
+                        if k >= untimed:
+                            times[name].append(dt)
+                        if i == warmup:
+                            outputs[name] = out
         sk_times: list[float] = []
         if skimage_frames > 0:
             sk = SkimagePiecewise(case)
@@ -421,12 +458,16 @@ def bench_size(
         "lipgl_over_floor_quad": med["lipgl"] / med["floor_quad"],
         "lipgl_over_floor_cpu": med["lipgl"] / min(med["floor_numpy"], med["floor_cv2"]),
         "opencv_over_lipgl": med["opencv_triangles"] / med["lipgl"],
+        "opencv_tuned_over_lipgl": med["opencv_triangles_tuned"] / med["lipgl"],
         "skimage_over_lipgl": med["skimage_piecewise"] / med["lipgl"] if sk_times else None,
     }
     ref = outputs["lipgl"]
     agreement = {
         # Mean absolute difference in grey levels of frame `warmup` (same shape, weights).
         "opencv_triangles_vs_lipgl_mean_abs": mean_abs(outputs["opencv_triangles"], ref),
+        "opencv_tuned_vs_opencv_max_abs": max_abs(
+            outputs["opencv_triangles_tuned"], outputs["opencv_triangles"]
+        ),
         "skimage_piecewise_vs_lipgl_mean_abs": (
             mean_abs(outputs["skimage_piecewise"], ref) if sk_times else None
         ),
@@ -469,6 +510,7 @@ def summary_table(entries: list[dict]) -> str:
                 e["methods"]["lipgl"]["fps"],
                 r["lipgl_over_floor_quad"],
                 r["opencv_over_lipgl"],
+                r["opencv_tuned_over_lipgl"],
                 r["skimage_over_lipgl"],
             ]
         )
@@ -479,6 +521,7 @@ def summary_table(entries: list[dict]) -> str:
             "lipgl fps",
             "lipgl / floor_quad",
             "OpenCV / lipgl",
+            "OpenCV tuned / lipgl",
             "skimage / lipgl",
         ],
         rows,
@@ -496,6 +539,8 @@ def check_targets(entries: list[dict]) -> dict | None:
                 "lipgl_over_floor_quad_max": TARGET_FLOOR_RATIO,
                 "opencv_over_lipgl": r["opencv_over_lipgl"],
                 "opencv_over_lipgl_min": TARGET_OPENCV_SPEEDUP,
+                # Not the target (the scripts do not do this), shown beside it:
+                "opencv_tuned_over_lipgl": r["opencv_tuned_over_lipgl"],
                 "floor_met": r["lipgl_over_floor_quad"] <= TARGET_FLOOR_RATIO,
                 "opencv_met": r["opencv_over_lipgl"] >= TARGET_OPENCV_SPEEDUP,
             }
@@ -601,7 +646,8 @@ def main(argv: list[str] | None = None) -> int:
             "rounds": rounds,
             "timing": "median of per-frame perf_counter times in one process; each fast method "
             "runs in `rounds` blocks taken in turn with the others, the first frame "
-            "of a block untimed",
+            "of a block untimed; lipgl and floor_quad share their blocks, alternating "
+            "frame by frame",
             "shapes": "a different shape every frame, moving between the bases",
             "weights": "inverse distance to each base, all > 0 (no layer can be skipped)",
             "output": "(H, W, 3) uint8 RGB, a new array per frame, for every method",
@@ -617,7 +663,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{targets['lipgl_over_floor_quad']:.2f} (<= {TARGET_FLOOR_RATIO}: "
             f"{'met' if targets['floor_met'] else 'NOT met'}), OpenCV / lipgl = "
             f"{targets['opencv_over_lipgl']:.1f} (>= {TARGET_OPENCV_SPEEDUP:g}: "
-            f"{'met' if targets['opencv_met'] else 'NOT met'})"
+            f"{'met' if targets['opencv_met'] else 'NOT met'}); against the tuned OpenCV "
+            f"variant {targets['opencv_tuned_over_lipgl']:.1f}"
         )
     print(
         f"\nGL: {machine.get('GL_RENDERER')} | CPU: {machine['cpu_model']} x "

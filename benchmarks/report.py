@@ -74,7 +74,9 @@ def render_section(data: dict) -> list[str]:
             f"(at most {t['lipgl_over_floor_quad_max']:g}: "
             f"**{'met' if t['floor_met'] else 'not met'}**); OpenCV per-triangle / lipgl = "
             f"{t['opencv_over_lipgl']:.1f} (at least {t['opencv_over_lipgl_min']:g}: "
-            f"**{'met' if t['opencv_met'] else 'not met'}**).",
+            f"**{'met' if t['opencv_met'] else 'not met'}**); against the tuned OpenCV "
+            f"variant (in-place `cv2.scaleAdd`, faster than the scripts) "
+            f"{t.get('opencv_tuned_over_lipgl', float('nan')):.1f}.",
             "",
         ]
     for entry in data["sizes"]:

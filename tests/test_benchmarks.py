@@ -28,6 +28,7 @@ METHODS = {
     "floor_numpy",
     "floor_cv2",
     "opencv_triangles",
+    "opencv_triangles_tuned",
     "skimage_piecewise",
 }
 SUMMARY_KEYS = {"frames", "median_ms", "min_ms", "max_ms", "fps"}
@@ -70,7 +71,12 @@ def test_render_json(results):
         assert set(summary) >= SUMMARY_KEYS, name
         assert summary["frames"] >= 1 and summary["median_ms"] > 0, name
     assert entry["methods"]["lipgl"]["frames"] == 2
-    for key in ("lipgl_over_floor_quad", "opencv_over_lipgl", "skimage_over_lipgl"):
+    for key in (
+        "lipgl_over_floor_quad",
+        "opencv_over_lipgl",
+        "opencv_tuned_over_lipgl",
+        "skimage_over_lipgl",
+    ):
         assert entry["ratios"][key] > 0, key
 
 
@@ -82,6 +88,7 @@ def test_render_methods_draw_the_same_picture(results):
     assert agreement["skimage_piecewise_vs_lipgl_mean_abs"] < 1.0
     assert agreement["floor_quad_vs_floor_numpy_max_abs"] <= 1
     assert agreement["floor_cv2_vs_floor_numpy_max_abs"] <= 1
+    assert agreement["opencv_tuned_vs_opencv_max_abs"] <= 1
 
 
 def test_pipeline_json(results):
