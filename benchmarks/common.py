@@ -40,7 +40,12 @@ def package_versions(names: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def machine_info(gl_info: dict | None = None) -> dict:
+def loadavg() -> list[float] | None:
+    """The 1, 5 and 15 minute load averages (how busy the machine was)."""
+    return list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+
+
+def machine_info(gl_info: dict | None = None, loadavg_at_start: list | None = None) -> dict:
     """What the numbers were measured on.
 
     Parameters
@@ -48,13 +53,16 @@ def machine_info(gl_info: dict | None = None) -> dict:
     gl_info : dict, optional
         ``ctx.info`` of a moderngl context; its renderer / vendor / version strings
         are recorded.
+    loadavg_at_start : list, optional
+        :func:`loadavg` taken when the measurements began; the end is taken now.
     """
     info = {
         "cpu_model": cpu_model(),
         "cpu_count": os.cpu_count(),
         "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
         "platform": platform.platform(),
-        "loadavg_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "loadavg_at_start": loadavg_at_start,
+        "loadavg_at_end": loadavg(),
         # llvmpipe's rasteriser threads (default: one per CPU).
         "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS"),
         "versions": package_versions(
@@ -117,14 +125,19 @@ def timed(fn: Callable[[], object]) -> float:
     return time.perf_counter() - t0
 
 
-def table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
-    """A GitHub-markdown table (also readable on a terminal)."""
+def table(
+    headers: Sequence[str], rows: Sequence[Sequence[object]], align_left: bool = False
+) -> str:
+    """A GitHub-markdown table (also readable on a terminal); numbers right-aligned."""
     cells = [[str(h) for h in headers]] + [[_fmt(c) for c in row] for row in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
     lines = ["| " + " | ".join(c.ljust(w) for c, w in zip(cells[0], widths, strict=True)) + " |"]
     lines.append("|" + "|".join("-" * (w + 2) for w in widths) + "|")
     for r in cells[1:]:
-        lines.append("| " + " | ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) + " |")
+        cells_row = (
+            c.ljust(w) if align_left else c.rjust(w) for c, w in zip(r, widths, strict=True)
+        )
+        lines.append("| " + " | ".join(cells_row) + " |")
     return "\n".join(lines)
 
 

@@ -50,6 +50,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (  # noqa: E402
     RESULTS,
     command_line,
+    loadavg,
     machine_info,
     now_iso,
     table,
@@ -196,7 +197,7 @@ def run_worker(cfg: dict) -> dict:
         if video.exists():
             video.unlink()
     result["peak_rss_mb"] = peak_rss_mb()
-    result["gl_renderer"] = info.get("GL_RENDERER", "?")
+    result["gl_info"] = {k: info.get(k, "?") for k in ("GL_RENDERER", "GL_VENDOR", "GL_VERSION")}
     return result
 
 
@@ -302,6 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     size = baseset.size
 
     runs: dict[str, list[dict]] = {"render": [], "encode": [], "stream": []}
+    load_at_start = loadavg()
     with tempfile.TemporaryDirectory(prefix="lipgl-bench-") as workdir:
         common = {
             "bases": bases,
@@ -372,11 +374,7 @@ def main(argv: list[str] | None = None) -> int:
         "created": now_iso(),
         "command": command_line(),
         "quick": bool(args.quick),
-        "machine": {
-            **machine_info(),
-            "GL_RENDERER": runs["render"][0]["gl_renderer"],
-            "loadavg_at_end": list(os.getloadavg()),
-        },
+        "machine": machine_info(runs["render"][0]["gl_info"], loadavg_at_start=load_at_start),
         "config": {
             "bases": description,
             "size": list(size),

@@ -58,6 +58,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (  # noqa: E402
     RESULTS,
     command_line,
+    loadavg,
     machine_info,
     now_iso,
     summary,
@@ -495,7 +496,7 @@ def size_table(entry: dict) -> str:
         if r is None:
             continue
         rows.append([name, r["frames"], r["median_ms"], r["fps"], r["median_ms"] / lipgl_ms])
-    head = f"\n{entry['label']} (m = 6, {entry['triangles']} triangles)\n"
+    head = f"\n{entry['label']} (m = 6, {entry['triangles']} triangles)\n\n"
     return head + table(["method", "frames", "median ms", "fps", "x lipgl time"], rows)
 
 
@@ -615,6 +616,7 @@ def main(argv: list[str] | None = None) -> int:
     out_path = args.json or RESULTS / ("render-quick.json" if args.quick else "render.json")
 
     entries, gl_info = [], None
+    load_at_start = loadavg()
     for size in sizes:
         sk = args.skimage_frames
         if sk is None:
@@ -629,8 +631,7 @@ def main(argv: list[str] | None = None) -> int:
         entry, gl_info = bench_size(size, frames, warmup, rounds, sk, args.backend)
         entries.append(entry)
 
-    machine = machine_info(gl_info)
-    machine["loadavg_at_end"] = list(__import__("os").getloadavg())
+    machine = machine_info(gl_info, loadavg_at_start=load_at_start)
     targets = check_targets(entries)
     data = {
         "benchmark": "render",

@@ -40,7 +40,7 @@ def machine_section(machine: dict) -> list[str]:
         ],
         ["versions", versions],
     ]
-    return [table(["", ""], rows)]
+    return [table(["", ""], rows, align_left=True)]
 
 
 def _load(values) -> str:
