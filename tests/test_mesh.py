@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from faces import N_LIPS, face_shapes, tiny_baseset
 
 from lipgl.errors import MeshError
 from lipgl.mesh import Mesh, border_anchors, build_mesh, screen_areas, triangle_problems
+from lipgl.synthetic import N_LIPS, face_shapes, tiny_baseset
 
 SIZE = (256, 256)
 

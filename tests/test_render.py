@@ -3,7 +3,7 @@
 Scenes are synthetic: jittered grid meshes with finely textured images (smooth
 waves plus a 1-pixel checker, values kept in [16, 239] so the magenta clear
 colour can never be produced by a blend), the hand-made mouth scenes of
-make_golden.py, and, where lipgl.baseset has landed, tests/faces.py.
+make_golden.py, and the face-like base sets of lipgl.synthetic.
 """
 
 from __future__ import annotations
@@ -141,10 +141,10 @@ def test_identity_every_base_golden_mouth():
 
 
 def test_identity_faces_with_default_mesh():
-    """The real BaseSet and lipgl.mesh.build_mesh (default mesh=None) on tests/faces.py."""
-    faces = pytest.importorskip("faces", reason="tests/faces.py needs lipgl.baseset")
-    pytest.importorskip("lipgl.mesh", reason="lipgl.mesh has not landed yet")
-    bs = faces.tiny_baseset(m=6, size=(64, 64))
+    """The real BaseSet and lipgl.mesh.build_mesh (default mesh=None) on lipgl.synthetic."""
+    from lipgl.synthetic import tiny_baseset
+
+    bs = tiny_baseset(m=6, size=(64, 64))
     with Renderer(bs) as r:
         for j in range(bs.m):
             out = r.render(bs.points[j], np.eye(bs.m)[j])

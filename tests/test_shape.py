@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from faces import LIP_INDICES, N_LIPS, VOWELS, face_shapes, tiny_baseset
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from lipgl.errors import FitError, InputError, TrackError
 from lipgl.shape import ShapeModel, format_variance_table, similarity_transform
+from lipgl.synthetic import LIP_INDICES, N_LIPS, VOWELS, face_shapes, tiny_baseset
 from lipgl.track import Track
 
 SHAPES = face_shapes()  # (6, 32, 2) face-like, 256 x 256 frame

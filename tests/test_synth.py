@@ -6,13 +6,13 @@ import types
 
 import numpy as np
 import pytest
-from faces import LIP_INDICES, tiny_baseset
 
 from lipgl import render as render_mod
 from lipgl.baseset import BaseSet
 from lipgl.errors import FitError, InputError, RenderError, TrackError
 from lipgl.shape import ShapeModel
 from lipgl.synth import Synthesizer
+from lipgl.synthetic import LIP_INDICES, tiny_baseset
 from lipgl.track import Track
 
 

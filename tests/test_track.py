@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import pytest
-from faces import LIP_INDICES, face_shapes, tiny_baseset
 
 from lipgl.errors import TrackError
+from lipgl.synthetic import LIP_INDICES, face_shapes, tiny_baseset
 from lipgl.track import Track
 
 

@@ -35,7 +35,7 @@ fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 if [ "${1:-}" = test ]; then
-    .venv/bin/python -m pip install -q -e '.[test,track]'
+    .venv/bin/python -m pip install -q -e '.[test,track,bench]'
 else
     .venv/bin/python -m pip install -q .
 fi

@@ -1,6 +1,8 @@
-"""Face-like synthetic shapes and base sets shared by the tests.
+"""Face-like synthetic shapes and base sets, for tests, benchmarks and experiments.
 
-The shapes mimic the paper's setting: an outer and an inner lip contour whose
+A user checking an installation, a benchmark script and the test suite all need
+the same thing: a deterministic base set that behaves like a face without any
+image data. The shapes mimic the paper's setting: an outer and an inner lip contour whose
 opening and width change with the vowel (A I U E O and closed mouth N), plus
 fixed face points (eyes, nose, jaw) that are the same in every base, inside a
 256 x 256 frame. Everything is deterministic for a given seed.
@@ -132,8 +134,22 @@ def base_labels(m: int) -> tuple[str, ...]:
     return tuple(VOWELS[j] if j < len(VOWELS) else f"B{j}" for j in range(m))
 
 
-def smooth_images(m: int, size: tuple[int, int], seed: int = 0) -> np.ndarray:
+def smooth_images(
+    m: int, size: tuple[int, int], seed: int = 0, detail: float = 0.0
+) -> np.ndarray:
     """Smooth, distinct RGB images (sums of a few low-frequency waves).
+
+    Parameters
+    ----------
+    m : int
+        Number of images.
+    size : (W, H)
+        Image size in pixels.
+    seed : int
+        Seed of the waves (and of the detail).
+    detail : float
+        Standard deviation (grey levels) of per-pixel noise added on top, so that
+        samplers and encoders see fine texture (0: none).
 
     Returns
     -------
@@ -151,6 +167,8 @@ def smooth_images(m: int, size: tuple[int, int], seed: int = 0) -> np.ndarray:
             phase = rng.uniform(0.0, 2.0 * np.pi, size=3)
             wave = 2.0 * np.pi * (fx * xx + fy * yy)
             img += 30.0 * np.sin(wave[..., None] + phase)
+        if detail > 0:
+            img += rng.normal(0.0, detail, size=(height, width, 1))
         images[j] = np.clip(np.rint(img), 0, 255).astype(np.uint8)
     return images
 
@@ -174,3 +192,32 @@ def tiny_baseset(
     width, height = size
     points = face_shapes(m, n, seed) * np.array([width / FRAME, height / FRAME])
     return BaseSet(smooth_images(m, size, seed), points, base_labels(m))
+
+
+def scale_shapes(shapes: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Scale shapes drawn in the 256 x 256 frame to a (W, H) image, keeping the aspect.
+
+    The face is scaled by ``min(W, H) / 256`` and centred, as a face in a wide
+    video frame would be.
+
+    Returns
+    -------
+    (..., n, 2) float64
+    """
+    width, height = size
+    scale = min(width, height) / FRAME
+    offset = np.array([(width - FRAME * scale) / 2.0, (height - FRAME * scale) / 2.0])
+    return np.asarray(shapes, dtype=np.float64) * scale + offset
+
+
+def synthetic_baseset(
+    size: tuple[int, int], m: int = 6, n: int = 32, seed: int = 0, detail: float = 4.0
+) -> BaseSet:
+    """A face-like BaseSet at any ``size`` (W, H), the face centred with its aspect kept.
+
+    Unlike :func:`tiny_baseset` (which stretches the 256 x 256 layout to the
+    frame), this is what a face in a video frame of that size looks like; the
+    images carry fine ``detail`` so samplers and encoders have texture to work on.
+    """
+    points = scale_shapes(face_shapes(m, n, seed), size)
+    return BaseSet(smooth_images(m, size, seed, detail=detail), points, base_labels(m))
