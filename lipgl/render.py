@@ -418,7 +418,13 @@ class Renderer:
         Triangulation to draw with (the n points first, then border anchors);
         default ``build_mesh(baseset.points, baseset.size, baseset.triangles)``.
     clear_color : (r, g, b) uint8, optional
-        Colour of pixels no triangle covers (none, for a valid mesh). Default black.
+        Colour of pixels no triangle covers. Given, every frame is cleared to it
+        first (the coverage tests use this). Default None: the frame is cleared
+        (to black) only for a caller's ``mesh``; a mesh from ``build_mesh`` tiles
+        the frame with its border anchors fixed, so every target shape covers
+        every pixel (a piecewise-affine map that fixes the frame's border is onto
+        the frame, folds included, and culling is off) and a clear would be a
+        wasted full-frame write (about 3 % of a 512x512 frame on llvmpipe).
 
     Raises
     ------
@@ -440,7 +446,7 @@ class Renderer:
         backend: str | None = None,
         *,
         mesh=None,
-        clear_color: tuple[int, int, int] = (0, 0, 0),
+        clear_color: tuple[int, int, int] | None = None,
     ) -> None:
         self._closed = True  # until everything exists; close() must work on a half-built one
         self._objects: list = []
@@ -454,7 +460,9 @@ class Renderer:
         self.n = base_points.shape[1]
         self.base_size = (w, h)
         self.size = (w, h) if size is None else check_size(size, "size")
-        colour = np.asarray(clear_color)
+        # Clear only where it can matter: an explicit colour, or a mesh lipgl did not build.
+        self._clear = clear_color is not None or mesh is not None
+        colour = np.asarray((0, 0, 0) if clear_color is None else clear_color)
         if (
             colour.shape != (3,)
             or not np.issubdtype(colour.dtype, np.number)
@@ -636,7 +644,8 @@ class Renderer:
             self._weights_uniform.write(w.astype(np.float32))
             self.texture.use(location=0)
             self.fbo.use()
-            self.fbo.clear(*self.clear_color, 1.0)
+            if self._clear:
+                self.fbo.clear(*self.clear_color, 1.0)
             self.vao.render()  # the one draw call
             if self._readback is not None:
                 self._readback(out)  # the GIL is released while the frame is drawn

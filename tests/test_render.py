@@ -653,3 +653,42 @@ def test_default_shader_dirs_are_package_then_checkout():
 
     package = Path(lipgl.__file__).resolve().parent
     assert render_mod.shader_dirs() == [package / "shaders", package.parent / "shaders"]
+
+
+# --------------------------------------------------------------------------- the skipped clear
+
+
+def test_default_mesh_covers_every_pixel_even_when_folded():
+    """With lipgl's own mesh every target shape covers the frame, folds included.
+
+    This is why the Renderer skips the per-frame clear for a mesh it built: the
+    border anchors are fixed, so the piecewise-affine map is onto the frame.
+    """
+    from lipgl.synthetic import tiny_baseset
+
+    bs = tiny_baseset(m=6, size=(96, 80))
+    rng = np.random.default_rng(7)
+    magenta = np.array(MAGENTA, dtype=np.uint8)
+    with Renderer(bs, clear_color=MAGENTA) as r:
+        for amount in (0.0, 2.0, 8.0, 25.0):  # 25 px on an 80-px frame folds triangles
+            pts = bs.points.mean(axis=0) + rng.normal(0.0, amount, size=bs.points.shape[1:])
+            out = r.render(pts, random_weights(bs.m, rng))
+            assert not (out == magenta).all(axis=-1).any(), f"uncovered pixels at {amount} px"
+
+
+def test_skipping_the_clear_changes_no_pixel():
+    from lipgl.synthetic import tiny_baseset
+
+    bs = tiny_baseset(m=6, size=(96, 80))
+    rng = np.random.default_rng(8)
+    frames = [
+        (
+            bs.points.mean(axis=0) + rng.normal(0.0, 6.0, size=bs.points.shape[1:]),
+            random_weights(bs.m, rng),
+        )
+        for _ in range(5)
+    ]
+    with Renderer(bs) as fast, Renderer(bs, clear_color=MAGENTA) as cleared:
+        assert not fast._clear and cleared._clear
+        for pts, w in frames:
+            np.testing.assert_array_equal(fast.render(pts, w), cleared.render(pts, w))
