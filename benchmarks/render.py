@@ -132,7 +132,11 @@ class LipglMethod:
         from lipgl.render import Renderer
 
         self.case = case
-        self.renderer = Renderer(case.baseset, backend=backend, mesh=case.mesh)
+        # The Renderer builds the same mesh as case.mesh (build_mesh is deterministic);
+        # letting it do so is the user's path, where it knows the frame is tiled.
+        self.renderer = Renderer(case.baseset, backend=backend)
+        if not np.array_equal(self.renderer.mesh.triangles, case.mesh.triangles):
+            raise RuntimeError("lipgl built another mesh than the CPU methods use")
 
     def frame(self, i: int) -> np.ndarray:
         return self.renderer.render(self.case.shapes[i], self.case.weights[i])
