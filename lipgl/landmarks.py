@@ -475,9 +475,7 @@ def inter_ocular(points: np.ndarray) -> np.ndarray:
     -------
     float array of shape (...)
     """
-    points = np.asarray(points, dtype=np.float64)
-    a, b = EYE_OUTER
-    return np.linalg.norm(points[..., a, :] - points[..., b, :], axis=-1)
+    return _point_distance(points, *EYE_OUTER)
 
 
 def mouth_opening(points: np.ndarray) -> np.ndarray:
@@ -492,7 +490,12 @@ def mouth_opening(points: np.ndarray) -> np.ndarray:
     -------
     float array of shape (...)
     """
+    return _point_distance(
+        points, SCHEME.index("lip_inner_upper_mid"), SCHEME.index("lip_inner_lower_mid")
+    )
+
+
+def _point_distance(points: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Distance between scheme points ``a`` and ``b``: ``(..., N, 2)`` -> ``(...)``."""
     points = np.asarray(points, dtype=np.float64)
-    up = SCHEME.index("lip_inner_upper_mid")
-    low = SCHEME.index("lip_inner_lower_mid")
-    return np.linalg.norm(points[..., low, :] - points[..., up, :], axis=-1)
+    return np.linalg.norm(points[..., a, :] - points[..., b, :], axis=-1)
