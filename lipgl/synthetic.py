@@ -134,9 +134,7 @@ def base_labels(m: int) -> tuple[str, ...]:
     return tuple(VOWELS[j] if j < len(VOWELS) else f"B{j}" for j in range(m))
 
 
-def smooth_images(
-    m: int, size: tuple[int, int], seed: int = 0, detail: float = 0.0
-) -> np.ndarray:
+def smooth_images(m: int, size: tuple[int, int], seed: int = 0, detail: float = 0.0) -> np.ndarray:
     """Smooth, distinct RGB images (sums of a few low-frequency waves).
 
     Parameters
