@@ -148,6 +148,13 @@ def cmd_render(args: argparse.Namespace) -> None:
         finally:
             bar.close()
     _say(args, f"wrote {path} ({track.T} frames at {fps:g} fps)")
+    width, height = args.size or baseset.size
+    if width % 2 or height % 2:
+        _say(
+            args,
+            f"note: H.264 in yuv420p needs even sizes, so {width}x{height} was padded to "
+            f"{width + width % 2}x{height + height % 2} by repeating the last column/row",
+        )
 
 
 def cmd_pca(args: argparse.Namespace) -> None:

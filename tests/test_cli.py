@@ -259,3 +259,25 @@ def test_eval_not_a_video(tmp_path):
     assert result.returncode == 1
     assert len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_render_odd_size_is_padded_and_said(tmp_path):
+    from lipgl.video import probe
+
+    out = tmp_path / "odd.mp4"
+    track = short_track(tmp_path)
+    result = run_cli(
+        "render",
+        str(DEMO / "face_a"),
+        str(track),
+        "-o",
+        str(out),
+        "--size",
+        "97x63",
+        "--fps",
+        "30",
+    )
+    assert result.returncode == 0, result.stderr
+    assert "padded to 98x64" in result.stdout
+    info = probe(out)
+    assert (info["width"], info["height"], info["fps"]) == (98, 64, 30.0)
