@@ -36,6 +36,7 @@ _EXPORTS = {
     "GLUnavailableError": "lipgl.errors",
     "VideoError": "lipgl.errors",
     "LandmarkError": "lipgl.errors",
+    "LipglWarning": "lipgl.errors",
 }
 
 __all__ = ["__version__", *_EXPORTS]

@@ -11,11 +11,12 @@ from __future__ import annotations
 import argparse
 import sys
 import textwrap
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
-from .errors import InputError, LipglError, TrackError
+from .errors import InputError, LipglError, LipglWarning, TrackError
 from .progress import Progress
 
 EXAMPLES = {
@@ -252,7 +253,8 @@ def _add_model_options(parser: argparse.ArgumentParser, method: str = "paper") -
         choices=("paper", "joint"),
         default=method,
         help="'paper': Eq. 3 as written (pooled x/y PCA, separate coefficients); "
-        f"'joint': centred PCA of the stacked 2n-vectors (default: {method})",
+        f"'joint': centred PCA of the stacked 2n-vectors, steadier from few tracked "
+        f"points (default: {method})",
     )
 
 
@@ -414,7 +416,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.func(args)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", LipglWarning)
+            args.func(args)
+        # lipgl's warnings become one "note:" line each, after the command's output.
+        said = set()
+        for warning in caught:
+            if issubclass(warning.category, LipglWarning):
+                if str(warning.message) not in said:
+                    said.add(str(warning.message))
+                    print(f"note: {warning.message}", file=sys.stderr)
+            else:
+                warnings.showwarning(
+                    warning.message, warning.category, warning.filename, warning.lineno
+                )
     except KeyboardInterrupt:
         print("lipgl: interrupted", file=sys.stderr)
         return 130

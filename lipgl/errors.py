@@ -45,3 +45,7 @@ class VideoError(LipglError, RuntimeError):
 
 class LandmarkError(LipglError, RuntimeError):
     """Automatic landmark tracking failed or is not installed."""
+
+
+class LipglWarning(UserWarning):
+    """Something works but likely not as the user hopes (the CLI prints it as a note)."""

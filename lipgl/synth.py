@@ -13,11 +13,12 @@ model, carries the motion onto this base set by base label
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator
 
 import numpy as np
 
-from lipgl.errors import FitError, InputError, RenderError
+from lipgl.errors import FitError, InputError, LipglWarning, RenderError
 
 
 class Synthesizer:
@@ -131,11 +132,28 @@ class Synthesizer:
         regularised = isinstance(self.ridge, int | float) and self.ridge > 0
         if k is None and not regularised:  # with ridge > 0 the prior fills in: keep all
             full = self._model(which, None)
-            k = full.default_fit_components(np.asarray(track.indices))
+            indices = np.asarray(track.indices)
+            k = full.default_fit_components(indices)
             if k == 0:
                 raise FitError(
-                    f"the track's {len(np.asarray(track.indices))} points determine no shape "
+                    f"the track's {len(indices)} points determine no shape "
                     "component of the model; track more points, or pass ridge > 0"
+                )
+            determined = full.max_fit_components(indices)
+            if k < determined:
+                hint = (
+                    "; method='joint' (the centred model) usually does far better from "
+                    "few tracked points"
+                    if self.method == "paper"
+                    else "; pass k= (or ridge > 0) to trade noise for detail"
+                )
+                warnings.warn(
+                    f"the track's {len(indices)} points determine {determined} components of "
+                    f"the {self.method!r} shape model, but only {k} keep tracking noise from "
+                    f"being amplified more than 2x, so lipgl uses k={k}: the untracked points "
+                    f"may follow the motion poorly{hint}",
+                    LipglWarning,
+                    stacklevel=3,
                 )
             k = None if k == full.k else k
         fit_model = self._model(which, k)

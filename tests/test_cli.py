@@ -281,3 +281,17 @@ def test_render_odd_size_is_padded_and_said(tmp_path):
     assert "padded to 98x64" in result.stdout
     info = probe(out)
     assert (info["width"], info["height"], info["fps"]) == (98, 64, 30.0)
+
+
+def test_render_notes_a_poorly_determined_paper_model(tmp_path):
+    """10 points cannot carry the paper's model: the user is told once, and how to do better."""
+    out = tmp_path / "paper.mp4"
+    track = short_track(tmp_path)
+    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    notes = [line for line in result.stderr.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1 and "method='joint'" in notes[0]
+    result = run_cli(
+        "render", str(DEMO / "face_a"), str(track), "-o", str(out), "--method", "joint"
+    )
+    assert result.returncode == 0 and "note:" not in result.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import types
+import warnings
 
 import numpy as np
 import pytest
@@ -300,3 +301,20 @@ def test_power_changes_the_weights(face_a):
     with Synthesizer(face_a, power=1.0) as s1, Synthesizer(face_a, power=4.0) as s4:
         w1, w4 = s1.weights(track)[0], s4.weights(track)[0]
     assert np.argmax(w1) == np.argmax(w4) == 0 and w4[0] > w1[0]
+
+
+def test_lowered_default_k_is_warned_about():
+    from lipgl.errors import LipglWarning
+
+    face = tiny_baseset()
+    track = Track.from_shapes(face.points, LIP_INDICES, fps=25.0)
+    model = ShapeModel.from_baseset(face)
+    # the paper's model on 10 lip points: determined k is not the stable one
+    assert model.default_fit_components(LIP_INDICES) < model.max_fit_components(LIP_INDICES)
+    with Synthesizer(face) as synth, pytest.warns(LipglWarning, match="method='joint'"):
+        synth.coefficients(track)
+    joint = ShapeModel.from_baseset(face, method="joint")
+    assert joint.default_fit_components(LIP_INDICES) == joint.max_fit_components(LIP_INDICES)
+    with Synthesizer(face, method="joint") as synth, warnings.catch_warnings():
+        warnings.simplefilter("error", LipglWarning)
+        synth.coefficients(track)  # nothing to say
