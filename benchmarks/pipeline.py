@@ -75,8 +75,8 @@ def demo_face():
         folder = demo_dir()
     except Exception:  # no demo data in this installation / checkout
         return None
-    from lipgl.baseset import BaseSet
-    from lipgl.track import Track
+    from lipgl.model.baseset import BaseSet
+    from lipgl.model.track import Track
 
     return BaseSet.load(folder / "face_a"), Track.load(folder / "konnichiwa.track.json")
 
@@ -89,7 +89,7 @@ def make_inputs(bases: str, size: tuple[int, int], frames: int):
     face-like base set of ``benchmarks/synthetic.py`` at ``size`` and a track of its
     10 lip points moving through the vowels.
     """
-    from lipgl.track import Track
+    from lipgl.model.track import Track
 
     if bases == "demo":
         loaded = demo_face()

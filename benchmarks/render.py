@@ -11,7 +11,7 @@ frame of each method in turn, frame after frame (so load from other processes hi
 all methods alike), and reports the median per-frame time after a warm-up:
 
 ``lipgl``
-    ``lipgl.render.Renderer.render(points, weights)``: the one-draw-call GL warp and
+    ``lipgl.gl.renderer.Renderer.render(points, weights)``: the one-draw-call GL warp and
     blend plus the read-back into a new ``(H, W, 3)`` uint8 array. The shape changes
     every frame (it moves between the bases).
 ``floor_quad``
@@ -103,8 +103,8 @@ class Case:
 
     Attributes
     ----------
-    baseset : lipgl.baseset.BaseSet
-    mesh : lipgl.mesh.Mesh
+    baseset : lipgl.model.baseset.BaseSet
+    mesh : lipgl.model.mesh.Mesh
     shapes : (F, n, 2) float64
         Target points of frame i, a different shape every frame.
     weights : (F, m) float64
@@ -112,7 +112,7 @@ class Case:
     """
 
     def __init__(self, size: tuple[int, int], frames: int, m: int = 6) -> None:
-        from lipgl.mesh import build_mesh
+        from lipgl.model.mesh import build_mesh
 
         self.size = size
         self.baseset = synthetic_baseset(size, m=m)
@@ -129,7 +129,7 @@ class LipglMethod:
     """lipgl's Renderer: render + read-back."""
 
     def __init__(self, case: Case, backend: str | None) -> None:
-        from lipgl.render import Renderer
+        from lipgl.gl.renderer import Renderer
 
         self.case = case
         # The Renderer builds the same mesh as case.mesh (build_mesh is deterministic);
@@ -148,17 +148,18 @@ class LipglMethod:
 def _lipgl_readback(fbo, size: tuple[int, int]):
     """lipgl's own read-back object for ``fbo``, or None where lipgl uses read_into."""
     try:
-        from lipgl.render import _GilFreeReadback
+        from lipgl.gl.readback import GilFreeReadback
     except ImportError:  # an older lipgl: it reads back with moderngl's read_into
         return None
-    return _GilFreeReadback.create(fbo, size)
+    return GilFreeReadback.create(fbo, size)
 
 
 class QuadFloor:
     """The same fragment shader on a full-screen quad, in its own context (no mesh)."""
 
     def __init__(self, case: Case, backend: str | None) -> None:
-        from lipgl.render import FRAGMENT_SHADER, create_context, load_shader, with_defines
+        from lipgl.gl.context import create_context
+        from lipgl.gl.shaders import FRAGMENT_SHADER, load_shader, with_defines
 
         self.case = case
         images = np.asarray(case.baseset.images)

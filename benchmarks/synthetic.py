@@ -1,6 +1,6 @@
 """Shape sequences and tracks for the benchmarks, over lipgl's synthetic faces.
 
-The base sets come from :mod:`lipgl.synthetic` (installed with lipgl, so the
+The base sets come from :mod:`lipgl.testing` (installed with lipgl, so the
 scripts run from a fresh virtual environment with only ``pip install '.[bench]'``);
 this module adds what only the benchmarks need: shapes that change every frame,
 Fig. 1-style weights that keep every base in play, and a track of lip points.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lipgl.synthetic import LIP_INDICES, synthetic_baseset  # noqa: F401  (re-exported)
+from lipgl.testing import LIP_INDICES, synthetic_baseset  # noqa: F401  (re-exported)
 
 
 def shape_sequence(base_points: np.ndarray, frames: int, step: float = 0.37) -> np.ndarray:

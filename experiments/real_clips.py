@@ -8,7 +8,7 @@ A (same person, speaker s2): bases picked automatically from
 ``grid/id2_vcd_swwp2s.mpg``; driven (1) by the same clip's other frames (base
 frames left out) and (2) by ``grid/pwij3p.mpg`` (another take, head placed a
 little differently: similarity alignment on the stable points). lipgl is
-compared with the three baselines of :mod:`lipgl.baselines`.
+compared with the three baselines of :mod:`lipgl.eval.baselines`.
 
 B (other people): s2's motion from ``grid/id2_vcd_swwp2s.mpg`` carried onto
 each other speaker's bases; no ground truth, so the score is the correlation of
@@ -76,7 +76,7 @@ def _machine(gl_renderer: str) -> str:
 
 def _beats(result) -> dict[str, bool]:
     """Does lipgl beat every baseline on mouth PSNR and on mouth landmark error?"""
-    from lipgl.baselines import BASELINES
+    from lipgl.eval.baselines import BASELINES
 
     s = result.scores
     return {
@@ -114,14 +114,9 @@ def run(
     acceptance flags.
     """
     from lipgl.errors import LipglError
-    from lipgl.evaluate import (
-        format_table,
-        match_bases,
-        select_bases,
-        transfer_motion,
-        write_json,
-        write_sheet,
-    )
+    from lipgl.eval.report import format_table, write_json, write_sheet
+    from lipgl.eval.run import transfer_motion
+    from lipgl.realface.bases import match_bases, select_bases
 
     started = time.time()
     figures = out / "figures"
@@ -214,7 +209,7 @@ def run(
 
 def _best_vs(result) -> tuple[float, float, float, float, float]:
     """(lipgl mouth PSNR, best baseline's, lipgl mouth px, best baseline's, lipgl face px)."""
-    from lipgl.baselines import BASELINES
+    from lipgl.eval.baselines import BASELINES
 
     s = result.scores
     return (
@@ -246,7 +241,7 @@ def _sweep_line(row) -> str:
 
 
 def _evaluate(bases, clip, exclude, settings, sheet=4):
-    from lipgl.evaluate import evaluate
+    from lipgl.eval.run import evaluate
 
     return evaluate(
         bases,

@@ -6,26 +6,36 @@ PCA shape model, least-squares fitting to tracked points, and texture blending
 with inverse-distance weights, drawn in one headless OpenGL pass.
 
 Public names are imported lazily so that ``import lipgl`` stays cheap and does
-not touch OpenGL or FFmpeg until they are used.
+not touch OpenGL or FFmpeg until they are used; ``dir(lipgl)`` and type checkers
+see them all.
 """
 
+from __future__ import annotations
+
 from importlib import import_module
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
+#: public name -> the module that defines it
 _EXPORTS = {
-    "BaseSet": "lipgl.baseset",
-    "Mesh": "lipgl.mesh",
-    "build_mesh": "lipgl.mesh",
-    "ShapeModel": "lipgl.shape",
-    "Track": "lipgl.track",
-    "format_variance_table": "lipgl.shape",
-    "probe": "lipgl.video",
-    "Renderer": "lipgl.render",
+    "BaseSet": "lipgl.model.baseset",
+    "Track": "lipgl.model.track",
+    "Mesh": "lipgl.model.mesh",
+    "build_mesh": "lipgl.model.mesh",
+    "ShapeModel": "lipgl.model.shape",
+    "format_variance_table": "lipgl.model.shape",
+    "Similarity": "lipgl.geometry",
+    "Renderer": "lipgl.gl.renderer",
+    "Driver": "lipgl.drive",
+    "TrackDriver": "lipgl.drive",
+    "TransferDriver": "lipgl.drive",
+    "KeyframeDriver": "lipgl.drive",
     "Synthesizer": "lipgl.synth",
     "VideoWriter": "lipgl.video",
     "write_video": "lipgl.video",
     "read_frames": "lipgl.video",
+    "probe": "lipgl.video",
     "LipglError": "lipgl.errors",
     "InputError": "lipgl.errors",
     "BaseSetError": "lipgl.errors",
@@ -41,6 +51,30 @@ _EXPORTS = {
 
 __all__ = ["__version__", *_EXPORTS]
 
+if TYPE_CHECKING:  # what the lazy __getattr__ below returns, for IDEs and type checkers
+    from lipgl.drive import Driver, KeyframeDriver, TrackDriver, TransferDriver
+    from lipgl.errors import (
+        BaseSetError,
+        FitError,
+        GLUnavailableError,
+        InputError,
+        LandmarkError,
+        LipglError,
+        LipglWarning,
+        MeshError,
+        RenderError,
+        TrackError,
+        VideoError,
+    )
+    from lipgl.geometry import Similarity
+    from lipgl.gl.renderer import Renderer
+    from lipgl.model.baseset import BaseSet
+    from lipgl.model.mesh import Mesh, build_mesh
+    from lipgl.model.shape import ShapeModel, format_variance_table
+    from lipgl.model.track import Track
+    from lipgl.synth import Synthesizer
+    from lipgl.video import VideoWriter, probe, read_frames, write_video
+
 
 def __getattr__(name: str):
     module = _EXPORTS.get(name)
@@ -49,3 +83,7 @@ def __getattr__(name: str):
     value = getattr(import_module(module), name)
     globals()[name] = value
     return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

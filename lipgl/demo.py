@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .baseset import BaseSet
-from .errors import InputError
-from .metrics import landmark_rmse, psnr
-from .synth import Synthesizer
-from .track import Track
-from .video import write_video
+from lipgl.errors import InputError
+from lipgl.eval.metrics import landmark_rmse, psnr
+from lipgl.model.baseset import BaseSet
+from lipgl.model.track import Track
+from lipgl.synth import Synthesizer
+from lipgl.video import write_video
 
 CAPTION_HEIGHT = 32
 CAPTIONS = ("ground truth", "A: re-synthesis (6 bases, 10 points)", "B: motion carried to face B")

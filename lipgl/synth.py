@@ -18,7 +18,10 @@ from collections.abc import Iterator
 
 import numpy as np
 
+from lipgl._checks import check_points, check_size
 from lipgl.errors import FitError, InputError, LipglWarning, RenderError
+from lipgl.gl.renderer import Renderer
+from lipgl.model.shape import ShapeModel
 
 
 class Synthesizer:
@@ -35,7 +38,7 @@ class Synthesizer:
         2 (``ShapeModel.default_fit_components``); with ``ridge > 0`` all components
         (the prior determines what the points do not).
     method : {"paper", "joint"}
-        Shape model variant, see :class:`lipgl.shape.ShapeModel`.
+        Shape model variant, see :class:`lipgl.model.shape.ShapeModel`.
     size : (W_out, H_out), optional
         Output frame size; default the base image size.
     power : float
@@ -71,8 +74,6 @@ class Synthesizer:
         clamp=None,
         backend: str | None = None,
     ) -> None:
-        from lipgl.render import check_size
-        from lipgl.shape import ShapeModel
 
         self.baseset = baseset
         self.source = transfer_from
@@ -166,7 +167,6 @@ class Synthesizer:
         """The Renderer, created on first use and reused."""
         self._check_open()
         if self._renderer is None:
-            from lipgl.render import Renderer
 
             self._renderer = Renderer(self.baseset, size=self.size, backend=self.backend)
         return self._renderer
@@ -249,7 +249,6 @@ class Synthesizer:
         """
         self._check_open()
         if weights is None:
-            from lipgl.render import check_points
 
             model = self._model("target", self.k)
             coeffs = model.project(check_points(points, self.baseset.n))

@@ -1,7 +1,7 @@
 """Golden-image scenes for the renderer, and the script that regenerates them.
 
 The scenes are built here from deterministic synthetic data (no demo assets, no
-lipgl.mesh triangulation), so the goldens change only when the renderer does:
+lipgl.model.mesh triangulation), so the goldens change only when the renderer does:
 
 - a radial "mouth" mesh made by hand: a mouth centre, an inner lip ring, an outer
   lip ring and a face ring of 8 points each (n = 25), and 8 border anchors
@@ -40,7 +40,7 @@ FACE_RADIUS = 36.0
 
 @dataclass(frozen=True)
 class SimpleMesh:
-    """The Mesh contract of lipgl.mesh: the n points first, then fixed anchors."""
+    """The Mesh contract of lipgl.model.mesh: the n points first, then fixed anchors."""
 
     triangles: np.ndarray  # (t, 3) int32
     anchors: np.ndarray  # (a, 2) float64
@@ -167,7 +167,7 @@ def golden_scenes() -> dict[str, dict]:
 
 
 def render_scene(scene: dict, backend: str | None = None) -> np.ndarray:
-    from lipgl.render import Renderer
+    from lipgl.gl.renderer import Renderer
 
     with Renderer(golden_baseset(), size=scene["size"], backend=backend, mesh=radial_mesh()) as r:
         return r.render(scene["points"], np.asarray(scene["weights"], dtype=np.float64))

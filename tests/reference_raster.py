@@ -1,6 +1,6 @@
 """A slow, obviously-correct numpy rasteriser that does what the GL pass should.
 
-Used only by the tests, to check lipgl.render.Renderer pixel by pixel. It follows
+Used only by the tests, to check lipgl.gl.renderer.Renderer pixel by pixel. It follows
 the GL rules the renderer relies on, one step at a time:
 
 1. Output pixel (row r, column c) is sampled at its centre (c + 0.5, r + 0.5) in

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from lipgl.baseset import BaseSet
 from lipgl.errors import BaseSetError, InputError
-from lipgl.synthetic import base_labels, face_shapes, smooth_images, tiny_baseset
+from lipgl.model.baseset import BaseSet
+from lipgl.testing import base_labels, face_shapes, smooth_images, tiny_baseset
 
 
 def _parts(m=3, size=(32, 24), n=24):

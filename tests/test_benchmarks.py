@@ -137,7 +137,7 @@ def test_renderer_readback_without_gil_matches_moderngl():
     sys.path.insert(0, str(BENCH))
     from synthetic import inverse_distance_weights, shape_sequence, synthetic_baseset
 
-    from lipgl.render import Renderer
+    from lipgl.gl.renderer import Renderer
 
     for size, out_size in (((64, 64), None), ((63, 37), None), ((64, 48), (45, 33))):
         bs = synthetic_baseset(size)

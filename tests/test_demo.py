@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 from lipgl.demo import demo_dir
-from lipgl.track import Track
+from lipgl.model.track import Track
 from lipgl.video import probe, read_frames
 
 

@@ -118,7 +118,7 @@ def test_base_sets(face: str, n: int) -> None:
 
 @pytest.mark.parametrize(("face", "n"), [("face_a", 32), ("face_b", 52)])
 def test_base_sets_load_with_lipgl(face: str, n: int) -> None:
-    from lipgl.baseset import BaseSet
+    from lipgl.model.baseset import BaseSet
 
     bs = BaseSet.load(DEMO / face)
     assert (bs.m, bs.n, bs.width, bs.height) == (6, n, 512, 512)
@@ -126,7 +126,7 @@ def test_base_sets_load_with_lipgl(face: str, n: int) -> None:
 
 
 def test_track_and_truth() -> None:
-    from lipgl.track import Track
+    from lipgl.model.track import Track
 
     track = Track.load(DEMO / "konnichiwa.track.json")
     raw = read_json(DEMO / "konnichiwa.track.json")
@@ -159,9 +159,9 @@ def truth_shapes() -> np.ndarray:
 
 
 def test_shape_model_recovers_the_truth_from_ten_points() -> None:
-    from lipgl.baseset import BaseSet
-    from lipgl.shape import ShapeModel
-    from lipgl.track import Track
+    from lipgl.model.baseset import BaseSet
+    from lipgl.model.shape import ShapeModel
+    from lipgl.model.track import Track
 
     bs = BaseSet.load(DEMO / "face_a")
     track = Track.load(DEMO / "konnichiwa.track.json")
@@ -179,7 +179,7 @@ def test_shape_model_recovers_the_truth_from_ten_points() -> None:
 
 
 def test_truth_shapes_are_affine_combinations_of_the_bases() -> None:
-    # Plain least squares, independent of lipgl.shape: weights summing to one.
+    # Plain least squares, independent of lipgl.model.shape: weights summing to one.
     bases = np.asarray([b["points"] for b in read_json(DEMO / "face_a/baseset.json")["bases"]])
     m = len(bases)
     design = np.vstack([bases.reshape(m, -1).T, 1e3 * np.ones((1, m))])

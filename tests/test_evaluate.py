@@ -5,15 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from lipgl import landmarks as lm
+from lipgl.cli.parse import parse_at, parse_points
 from lipgl.errors import InputError
-from lipgl.evaluate import (
-    apply_similarity,
-    parse_at,
-    select_base_frames,
-    similarity_fit,
-    warp_image,
-)
+from lipgl.eval.report import format_table, to_json, write_json, write_sheet
+from lipgl.eval.run import METHODS, EvalResult, evaluate
+from lipgl.geometry import apply_similarity, similarity_fit, warp_image
+from lipgl.realface import landmarks as lm
+from lipgl.realface.bases import lip_motion, retarget_mouth, select_base_frames, select_bases
 
 
 def _latent_clip(rng, n_frames=60):
@@ -102,7 +100,6 @@ def test_parse_at():
 
 
 def test_parse_points():
-    from lipgl.evaluate import parse_points
 
     assert parse_points("MOUTH") == lm.MOUTH
     assert parse_points("outer_lip, 40,40") == (*lm.OUTER_LIP, 40)
@@ -144,7 +141,7 @@ def test_warp_image_moves_content_with_the_points():
 
 def _synthetic_baseset():
     """Three 64x48 bases with the scheme's 48 points; base j is tinted j."""
-    from lipgl.baseset import BaseSet
+    from lipgl.model.baseset import BaseSet
 
     rng = np.random.default_rng(7)
     mean = np.column_stack([rng.uniform(8, 56, lm.SCHEME.n), rng.uniform(8, 40, lm.SCHEME.n)])
@@ -154,7 +151,7 @@ def _synthetic_baseset():
 
 
 def test_baselines_on_constructed_bases():
-    from lipgl.baselines import cross_dissolve, nearest_base, nearest_unwarped
+    from lipgl.eval.baselines import cross_dissolve, nearest_base, nearest_unwarped
 
     bases = _synthetic_baseset()
     weights = np.array([0.2, 0.5, 0.3])
@@ -168,8 +165,8 @@ def test_baselines_on_constructed_bases():
 
 def test_nearest_warped_is_one_hot_render():
     pytest.importorskip("moderngl")
-    from lipgl.baselines import nearest_warped
-    from lipgl.render import Renderer
+    from lipgl.eval.baselines import nearest_warped
+    from lipgl.gl.renderer import Renderer
 
     bases = _synthetic_baseset()
     with Renderer(bases) as renderer:
@@ -179,7 +176,6 @@ def test_nearest_warped_is_one_hot_render():
 
 
 def _fake_result():
-    from lipgl.evaluate import METHODS, EvalResult
 
     scores = {
         name: {
@@ -214,7 +210,6 @@ def test_table_json_and_sheet(tmp_path):
 
     from PIL import Image
 
-    from lipgl.evaluate import METHODS, format_table, to_json, write_json, write_sheet
 
     result = _fake_result()
     table = format_table(result)
@@ -235,7 +230,6 @@ def test_table_json_and_sheet(tmp_path):
 
 
 def test_retarget_mouth_moves_the_target_lips_like_the_driver():
-    from lipgl.evaluate import retarget_mouth
 
     target = _scheme_mean()
     driver = np.stack([_scheme_mean(), _scheme_mean()])
@@ -263,7 +257,6 @@ def test_evaluate_end_to_end_on_grid(tmp_path):
     data = _data_dir()
     if not (data / "grid" / "pwij3p.mpg").is_file():
         pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
-    from lipgl.evaluate import METHODS, evaluate, format_table, select_bases, to_json
 
     selection = select_bases(data / "grid" / "id2_vcd_swwp2s.mpg", m=6)
     assert len(set(selection.frames.tolist())) == 6
@@ -294,7 +287,6 @@ def test_evaluate_end_to_end_on_grid(tmp_path):
 def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
     """A synthetic clip with a black frame (no face): evaluated, and the frame reported."""
     pytest.importorskip("moderngl")
-    from lipgl.evaluate import METHODS, evaluate, format_table
     from lipgl.video import write_video
 
     bases = _synthetic_baseset()
@@ -321,7 +313,6 @@ def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
 
 
 def test_lip_motion_ignores_head_pose_and_face_size():
-    from lipgl.evaluate import lip_motion
 
     rng = np.random.default_rng(8)
     shapes = np.stack([_scheme_mean() for _ in range(4)])

@@ -9,9 +9,9 @@ pytest.importorskip(
     "mediapipe", reason="the tracking extra is not installed: pip install 'lipgl[track]'"
 )
 
-from lipgl import landmarks  # noqa: E402
 from lipgl.errors import LandmarkError, VideoError  # noqa: E402
-from lipgl.landmarks import (  # noqa: E402
+from lipgl.realface import landmarks  # noqa: E402
+from lipgl.realface.landmarks import (  # noqa: E402
     MOUTH,
     SCHEME,
     STABLE,

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from lipgl.errors import MeshError
-from lipgl.mesh import Mesh, border_anchors, build_mesh, screen_areas, triangle_problems
-from lipgl.synthetic import N_LIPS, face_shapes, tiny_baseset
+from lipgl.model.mesh import Mesh, border_anchors, build_mesh, screen_areas, triangle_problems
+from lipgl.testing import N_LIPS, face_shapes, tiny_baseset
 
 SIZE = (256, 256)
 

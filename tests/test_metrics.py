@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lipgl.errors import InputError
-from lipgl.metrics import (
+from lipgl.eval.metrics import (
     correlation,
     landmark_rmse,
     mean_point_error,

@@ -2,7 +2,7 @@
 
 import io
 
-from lipgl.progress import Progress
+from lipgl.cli.progress import Progress
 
 
 class FakeTerminal(io.StringIO):

@@ -30,7 +30,7 @@ def _need_data():
 def test_track_every_shared_clip():
     _need_data()
     from lipgl import video
-    from lipgl.landmarks import MOUTH, SCHEME, track_video
+    from lipgl.realface.landmarks import MOUTH, SCHEME, track_video
 
     for clip in _clips():
         result = track_video(clip, step=3)
@@ -49,8 +49,8 @@ def test_track_every_shared_clip():
 @pytest.mark.realdata
 def test_bases_from_every_shared_clip(tmp_path):
     _need_data()
-    from lipgl.baseset import BaseSet
-    from lipgl.evaluate import bases_from_video, select_bases
+    from lipgl.model.baseset import BaseSet
+    from lipgl.realface.bases import bases_from_video, select_bases
 
     for clip in _clips():
         selection = select_bases(clip, m=6)
@@ -62,7 +62,7 @@ def test_bases_from_every_shared_clip(tmp_path):
         assert np.array_equal(loaded.images, selection.baseset.images)
     # frames named by time: 0.4 s and 2.0 s at 25 fps are frames 10 and 50
     clip = _data_dir() / "grid" / "id2_vcd_swwp2s.mpg"
-    named = bases_from_video(clip, at="N=0.4s,A=2.0s")
+    named = bases_from_video(clip, at={"N": 0.4, "A": 2.0})
     assert named.labels == ("N", "A")
     from lipgl.video import read_frames
 
@@ -75,11 +75,11 @@ def test_bases_from_every_shared_clip(tmp_path):
 def test_bases_at_outside_the_clip_is_a_clear_error():
     _need_data()
     from lipgl.errors import InputError
-    from lipgl.evaluate import bases_from_video
+    from lipgl.realface.bases import bases_from_video
 
     clip = _data_dir() / "grid" / "id2_vcd_swwp2s.mpg"
-    with pytest.raises(InputError, match=r"A=9\.0s is frame 225, outside .*id2_vcd_swwp2s"):
-        bases_from_video(clip, at="A=9s")
+    with pytest.raises(InputError, match=r"A at 9 s is frame 225, outside .*id2_vcd_swwp2s"):
+        bases_from_video(clip, at={"A": 9.0})
 
 
 def _experiment_module():

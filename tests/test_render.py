@@ -1,9 +1,9 @@
-"""Tests of lipgl.render.Renderer on Mesa llvmpipe through EGL (no GPU needed).
+"""Tests of lipgl.gl.renderer.Renderer on Mesa llvmpipe through EGL (no GPU needed).
 
 Scenes are synthetic: jittered grid meshes with finely textured images (smooth
 waves plus a 1-pixel checker, values kept in [16, 239] so the magenta clear
 colour can never be produced by a blend), the hand-made mouth scenes of
-make_golden.py, and the face-like base sets of lipgl.synthetic.
+make_golden.py, and the face-like base sets of lipgl.testing.
 """
 
 from __future__ import annotations
@@ -26,9 +26,11 @@ from make_golden import (
 from PIL import Image
 from reference_raster import psnr, reference_render
 
-from lipgl import render as render_mod
 from lipgl.errors import GLUnavailableError, InputError, LipglError, RenderError
-from lipgl.render import Renderer
+from lipgl.gl import context as context_mod
+from lipgl.gl import renderer as render_mod
+from lipgl.gl import shaders as shaders_mod
+from lipgl.gl.renderer import Renderer
 
 MAGENTA = (255, 0, 255)
 
@@ -141,8 +143,8 @@ def test_identity_every_base_golden_mouth():
 
 
 def test_identity_faces_with_default_mesh():
-    """The real BaseSet and lipgl.mesh.build_mesh (default mesh=None) on lipgl.synthetic."""
-    from lipgl.synthetic import tiny_baseset
+    """The real BaseSet and lipgl.model.mesh.build_mesh (default mesh=None) on lipgl.testing."""
+    from lipgl.testing import tiny_baseset
 
     bs = tiny_baseset(m=6, size=(64, 64))
     with Renderer(bs) as r:
@@ -511,21 +513,21 @@ def test_old_gl_version_is_refused(monkeypatch):
 
     monkeypatch.setattr(moderngl, "create_standalone_context", lambda **k: Old())
     with pytest.raises(GLUnavailableError, match="3.1 Mesa.*needs 3.3"):
-        render_mod.create_context("egl")
+        context_mod.create_context("egl")
     assert Old.released
 
 
 def test_missing_shader_file_is_a_clear_error(scene, monkeypatch, tmp_path):
     bs, mesh, _ = scene
-    monkeypatch.setattr(render_mod, "shader_dirs", lambda: [tmp_path / "a", tmp_path / "b"])
+    monkeypatch.setattr(shaders_mod, "shader_dirs", lambda: [tmp_path / "a", tmp_path / "b"])
     with pytest.raises(RenderError, match="warp.vert.*not found"):
         Renderer(bs, mesh=mesh)
 
 
 def test_shader_loader_finds_source_checkout_shaders():
-    src = render_mod.load_shader("blend.frag")
+    src = shaders_mod.load_shader("blend.frag")
     assert "u_weights[M]" in src
-    out = render_mod.with_defines(src, {"M": 5})
+    out = shaders_mod.with_defines(src, {"M": 5})
     lines = out.splitlines()
     assert lines[0].startswith("#version 330") and lines[1] == "#define M 5"
 
@@ -643,16 +645,16 @@ def test_installed_shader_folder_wins_over_checkout(monkeypatch, tmp_path):
     (installed / "warp.vert").write_text("#version 330\n// installed\n")
     (checkout / "warp.vert").write_text("#version 330\n// checkout\n")
     (checkout / "blend.frag").write_text("#version 330\n// checkout only\n")
-    monkeypatch.setattr(render_mod, "shader_dirs", lambda: [installed, checkout])
-    assert "installed" in render_mod.load_shader("warp.vert")
-    assert "checkout only" in render_mod.load_shader("blend.frag")
+    monkeypatch.setattr(shaders_mod, "shader_dirs", lambda: [installed, checkout])
+    assert "installed" in shaders_mod.load_shader("warp.vert")
+    assert "checkout only" in shaders_mod.load_shader("blend.frag")
 
 
 def test_default_shader_dirs_are_package_then_checkout():
     import lipgl
 
     package = Path(lipgl.__file__).resolve().parent
-    assert render_mod.shader_dirs() == [package / "shaders", package.parent / "shaders"]
+    assert shaders_mod.shader_dirs() == [package / "shaders", package.parent / "shaders"]
 
 
 # --------------------------------------------------------------------------- the skipped clear
@@ -664,7 +666,7 @@ def test_default_mesh_covers_every_pixel_even_when_folded():
     This is why the Renderer skips the per-frame clear for a mesh it built: the
     border anchors are fixed, so the piecewise-affine map is onto the frame.
     """
-    from lipgl.synthetic import tiny_baseset
+    from lipgl.testing import tiny_baseset
 
     bs = tiny_baseset(m=6, size=(96, 80))
     rng = np.random.default_rng(7)
@@ -677,7 +679,7 @@ def test_default_mesh_covers_every_pixel_even_when_folded():
 
 
 def test_skipping_the_clear_changes_no_pixel():
-    from lipgl.synthetic import tiny_baseset
+    from lipgl.testing import tiny_baseset
 
     bs = tiny_baseset(m=6, size=(96, 80))
     rng = np.random.default_rng(8)

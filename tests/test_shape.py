@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from lipgl.errors import FitError, InputError, TrackError
-from lipgl.shape import ShapeModel, format_variance_table, similarity_transform
-from lipgl.synthetic import LIP_INDICES, N_LIPS, VOWELS, face_shapes, tiny_baseset
-from lipgl.track import Track
+from lipgl.model.shape import ShapeModel, format_variance_table, similarity_transform
+from lipgl.model.track import Track
+from lipgl.testing import LIP_INDICES, N_LIPS, VOWELS, face_shapes, tiny_baseset
 
 SHAPES = face_shapes()  # (6, 32, 2) face-like, 256 x 256 frame
 METHODS = ["paper", "joint"]

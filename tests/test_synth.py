@@ -8,13 +8,13 @@ import warnings
 import numpy as np
 import pytest
 
-from lipgl import render as render_mod
-from lipgl.baseset import BaseSet
 from lipgl.errors import FitError, InputError, RenderError, TrackError
-from lipgl.shape import ShapeModel
+from lipgl.gl import renderer as render_mod
+from lipgl.model.baseset import BaseSet
+from lipgl.model.shape import ShapeModel
+from lipgl.model.track import Track
 from lipgl.synth import Synthesizer
-from lipgl.synthetic import LIP_INDICES, tiny_baseset
-from lipgl.track import Track
+from lipgl.testing import LIP_INDICES, tiny_baseset
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from lipgl.errors import TrackError
-from lipgl.synthetic import LIP_INDICES, face_shapes, tiny_baseset
-from lipgl.track import Track
+from lipgl.model.track import Track
+from lipgl.testing import LIP_INDICES, face_shapes, tiny_baseset
 
 
 def _track(T=4, p=3, fps=25.0, **kw):

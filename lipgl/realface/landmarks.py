@@ -37,14 +37,12 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lipgl import video
 from lipgl.errors import LandmarkError, LipglError, VideoError
-
-if TYPE_CHECKING:  # lipgl.track is imported lazily, when a clip is tracked
-    from lipgl.track import Track
+from lipgl.model.track import Track
 
 # ---------------------------------------------------------------------------
 # The lipgl landmark scheme: (name, mediapipe FaceMesh index), in scheme order.
@@ -288,7 +286,7 @@ class TrackResult:
 
     Attributes
     ----------
-    track : lipgl.track.Track
+    track : lipgl.model.track.Track
         All scheme points (``indices`` = 0..N-1), ``T`` frames, ``fps`` of the
         clip (divided by ``step`` when frames were skipped).
     image_size : (int, int)
@@ -412,8 +410,6 @@ def track_video(
     LandmarkError
         No face in the clip, a too-long gap, or mediapipe is missing.
     """
-    from lipgl import video
-    from lipgl.track import Track
 
     path = Path(path)
     if step < 1:

@@ -28,6 +28,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from lipgl.errors import MeshError
 
@@ -170,7 +171,6 @@ def build_mesh(
         frame, user triangles that are degenerate, out of range or do not tile
         the hull (the message lists them).
     """
-    from scipy.spatial import ConvexHull, Delaunay, QhullError
 
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim == 3:
@@ -197,7 +197,6 @@ def build_mesh(
             f"{width:g}x{height:g} frame; the border belongs to the fixed anchors"
         )
     # Coincident points would be dropped by Delaunay and never be drawn.
-    from scipy.spatial import cKDTree
 
     pairs = sorted(cKDTree(mean).query_pairs(r=eps))
     if pairs:
@@ -276,7 +275,6 @@ def _delaunay_ring(
     mean: np.ndarray, loop: np.ndarray, anchors: np.ndarray, area_tol: float
 ) -> np.ndarray:
     """Delaunay of hull outline + anchors, minus the triangles inside the hull."""
-    from scipy.spatial import Delaunay
 
     n = mean.shape[0]
     ring_pts = np.concatenate([mean[loop], anchors], axis=0)
@@ -391,7 +389,6 @@ def _check_user_triangles(
         )
     # Equal area alone could hide a gap balanced by an overlap: every boundary edge
     # must also lie on the hull's outline.
-    from scipy.spatial import ConvexHull
 
     hull = ConvexHull(mean)
     eqs = hull.equations  # (h, 3): a x + b y + c = 0, <= 0 inside

@@ -9,15 +9,27 @@ each command's help). Exit codes: 0 on success, 2 on a usage error (argparse),
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import textwrap
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import __version__
-from .errors import InputError, LipglError, LipglWarning, TrackError
-from .progress import Progress
+from lipgl import __version__
+from lipgl.cli.parse import int_list, k_value, parse_at, parse_points, positive_float, size_value
+from lipgl.cli.progress import Progress
+from lipgl.demo import demo_dir, run_demo
+from lipgl.errors import InputError, LipglError, LipglWarning, TrackError
+from lipgl.eval.report import format_table, write_json, write_sheet
+from lipgl.eval.run import evaluate
+from lipgl.model.baseset import BaseSet
+from lipgl.model.shape import ShapeModel, format_variance_table
+from lipgl.model.track import Track
+from lipgl.realface.bases import bases_from_video
+from lipgl.realface.landmarks import track_video
+from lipgl.synth import Synthesizer
+from lipgl.video import write_video
 
 EXAMPLES = {
     "demo": "lipgl demo -o demo.mp4",
@@ -29,43 +41,8 @@ EXAMPLES = {
 }
 
 
-def _k_value(text: str) -> int | float:
-    """``--k``: an int (number of components) or a variance fraction in (0, 1)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--k must be a number, not {text!r}") from None
-    if value.is_integer() and value >= 1:
-        return int(value)
-    if 0 < value < 1:
-        return value
-    raise argparse.ArgumentTypeError(
-        f"--k must be a whole number of components >= 1 or a variance fraction in (0, 1), "
-        f"not {text!r}"
-    )
-
-
-def _size_value(text: str) -> tuple[int, int]:
-    """``--size``: ``WxH`` in pixels."""
-    parts = text.lower().split("x")
-    if len(parts) == 2 and all(p.isdigit() and int(p) > 0 for p in parts):
-        return int(parts[0]), int(parts[1])
-    raise argparse.ArgumentTypeError(f"--size must look like 640x480, not {text!r}")
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, not {text!r}")
-    return value
-
-
 def _writable_output(path: str | Path) -> Path:
     """Refuse an output whose folder is missing or not writable, before any work."""
-    import os
 
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -91,8 +68,6 @@ def _say(args: argparse.Namespace, text: str) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
-    from .demo import demo_dir, run_demo
-    from .track import Track
 
     output = _writable_output(args.output)
     total = Track.load(demo_dir() / "konnichiwa.track.json").T
@@ -110,10 +85,6 @@ def cmd_demo(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> None:
-    from .baseset import BaseSet
-    from .synth import Synthesizer
-    from .track import Track
-    from .video import write_video
 
     output = _writable_output(args.output)
     baseset = BaseSet.load(args.baseset)
@@ -159,8 +130,6 @@ def cmd_render(args: argparse.Namespace) -> None:
 
 
 def cmd_pca(args: argparse.Namespace) -> None:
-    from .baseset import BaseSet
-    from .shape import ShapeModel, format_variance_table
 
     baseset = BaseSet.load(args.baseset)
     model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method)
@@ -168,7 +137,6 @@ def cmd_pca(args: argparse.Namespace) -> None:
 
 
 def cmd_track(args: argparse.Namespace) -> None:
-    from .landmarks import track_video
 
     output = _writable_output(args.output)
     bar = _progress(args, 0, label="tracking")
@@ -184,7 +152,6 @@ def cmd_track(args: argparse.Namespace) -> None:
 
 
 def cmd_bases(args: argparse.Namespace) -> None:
-    from .evaluate import bases_from_video, parse_at
 
     at = parse_at(args.at) if args.at else None
     labels = args.labels.split(",") if args.labels else None
@@ -194,8 +161,7 @@ def cmd_bases(args: argparse.Namespace) -> None:
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
-    from .baseset import BaseSet
-    from .evaluate import evaluate, format_table, parse_points, write_json, write_sheet
+
 
     json_out = _writable_output(args.json) if args.json else None
     sheet_out = _writable_output(args.sheet) if args.sheet else None
@@ -206,7 +172,7 @@ def cmd_eval(args: argparse.Namespace) -> None:
             baseset,
             args.video,
             fit_indices=parse_points(args.fit_points) if args.fit_points else None,
-            exclude_frames=_int_list(args.exclude_frames) if args.exclude_frames else (),
+            exclude_frames=int_list(args.exclude_frames) if args.exclude_frames else (),
             align=args.align,
             k=args.k,
             method=args.method,
@@ -230,20 +196,10 @@ def cmd_eval(args: argparse.Namespace) -> None:
 # --- parser ----------------------------------------------------------------
 
 
-def _int_list(text: str) -> tuple[int, ...]:
-    """``--exclude-frames 20,22,40``: frame indices."""
-    try:
-        return tuple(int(part) for part in text.split(",") if part.strip())
-    except ValueError:
-        raise InputError(
-            f"--exclude-frames wants comma-separated frame numbers, not {text!r}"
-        ) from None
-
-
 def _add_model_options(parser: argparse.ArgumentParser, method: str = "paper") -> None:
     parser.add_argument(
         "--k",
-        type=_k_value,
+        type=k_value,
         default=None,
         help="principal components: a count, or a variance fraction such as 0.95 "
         "(default: as many as the tracked points can determine)",
@@ -301,8 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("track", help="track JSON (sample points per frame)")
     p.add_argument("-o", "--output", required=True, help="MP4 to write")
     _add_model_options(p)
-    p.add_argument("--fps", type=_positive_float, help="frame rate (default: the track's)")
-    p.add_argument("--size", type=_size_value, help="output size WxH (default: the bases')")
+    p.add_argument("--fps", type=positive_float, help="frame rate (default: the track's)")
+    p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
     p.add_argument("--audio", help="sound file to mux in, trimmed or padded to the video")
     p.add_argument(
         "--transfer-from",
@@ -310,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="the track is of this base set's person: carry the motion onto BASESET by label "
         "(experiment B)",
     )
-    p.add_argument("--power", type=_positive_float, default=1.0, help="texture weight 1/d^power")
+    p.add_argument("--power", type=positive_float, default=1.0, help="texture weight 1/d^power")
     p.add_argument(
         "--smooth",
         type=float,
@@ -339,7 +295,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = command(
         "track",
         "find landmarks in every frame of a video (needs lipgl[track])",
-        "lipgl.landmarks.track_video(path)",
+        "lipgl.realface.landmarks.track_video(path)",
     )
     p.add_argument("video", help="video file")
     p.add_argument("-o", "--output", required=True, help="track JSON to write")
@@ -355,7 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = command(
         "bases",
         "pick base frames from a video and write a base set (needs lipgl[track])",
-        "lipgl.evaluate.bases_from_video(path, m, at)",
+        "lipgl.realface.bases.bases_from_video(path, m, at)",
     )
     p.add_argument("video", help="video file")
     p.add_argument("-o", "--output", required=True, help="base-set folder to write")
@@ -375,14 +331,14 @@ def build_parser() -> argparse.ArgumentParser:
         "eval",
         "re-synthesise a real clip from a base set and score it against the real frames "
         "and three baselines (needs lipgl[track])",
-        "lipgl.evaluate.evaluate(baseset, video)",
+        "lipgl.eval.run.evaluate(baseset, video)",
     )
     p.add_argument("baseset", help="base-set folder of the same person")
     p.add_argument("video", help="driving clip")
     # Real tracks: the centred model and power 3 won on the GRID clips (docs/results.md).
     _add_model_options(p, method="joint")
     p.add_argument(
-        "--power", type=_positive_float, default=3.0, help="texture weight 1/d^power (default 3)"
+        "--power", type=positive_float, default=3.0, help="texture weight 1/d^power (default 3)"
     )
     p.add_argument(
         "--fit-points",

@@ -1,4 +1,4 @@
-"""Three baselines that lipgl's output is measured against (:mod:`lipgl.evaluate`).
+"""Three baselines that lipgl's output is measured against (:mod:`lipgl.eval.run`).
 
 All three get exactly what lipgl gets for a frame — the fitted shape and the
 texture weights of the paper's Fig. 1 (inverse distance in PC space) — and each
@@ -71,7 +71,7 @@ def nearest_warped(renderer, points: np.ndarray, weights: np.ndarray) -> np.ndar
 
     Parameters
     ----------
-    renderer : lipgl.render.Renderer
+    renderer : lipgl.gl.renderer.Renderer
         The renderer lipgl uses (same mesh, same output size).
     points : (n, 2) float
         The fitted shape, in base-image pixels.

@@ -30,14 +30,20 @@ import json
 import math
 import os
 import re
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path, PurePosixPath, PureWindowsPath
+from pathlib import Path
 
 import numpy as np
+from PIL import Image, UnidentifiedImageError
 
+from lipgl._io import atomic_write, atomic_write_text, inside
 from lipgl.errors import BaseSetError
+
+
+def _image_path(root: Path, name, where: str) -> Path:
+    """``root / name`` for an image named in ``baseset.json`` (relative, inside the folder)."""
+    return inside(root, name, where, BaseSetError, what="image path")
 
 FORMAT = "lipgl-baseset"
 VERSION = 1
@@ -64,7 +70,7 @@ class BaseSet:
     labels : sequence of m str
         Unique, non-empty base labels (e.g. ``"A" "I" "U" "E" "O" "N"``).
     triangles : (t, 3) int array or None
-        Triangles over the n points; None lets :func:`lipgl.mesh.build_mesh`
+        Triangles over the n points; None lets :func:`lipgl.model.mesh.build_mesh`
         triangulate the mean shape.
     point_names : sequence of n str or None
         Optional names of the points (kept through save/load).
@@ -229,7 +235,7 @@ class BaseSet:
                 )
             label = entry["label"]
             labels.append(label)
-            image_path = _safe_path(root, entry["image"], f"{where}: base {label!r}")
+            image_path = _image_path(root, entry["image"], f"{where}: base {label!r}")
             images.append(_read_image(image_path, f"base {label!r}"))
             points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
         size = doc.get("image_size")
@@ -297,17 +303,10 @@ class BaseSet:
                 )
         root.mkdir(parents=True, exist_ok=True)
         names = _image_names(self.labels)
-        from PIL import Image
 
         for name, image in zip(names, self.images, strict=True):
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", suffix=".tmp", dir=root)
-            os.close(fd)
-            try:
-                Image.fromarray(np.ascontiguousarray(image)).save(tmp, format="PNG")
-                os.replace(tmp, root / name)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
+            picture = Image.fromarray(np.ascontiguousarray(image))
+            atomic_write(root / name, lambda p, picture=picture: picture.save(p, format="PNG"))
         doc = {
             "format": FORMAT,
             "version": VERSION,
@@ -320,7 +319,7 @@ class BaseSet:
         }
         if self.point_names is not None:
             doc["point_names"] = list(self.point_names)
-        _write_text_atomic(json_path, json.dumps(doc, indent=1) + "\n")
+        atomic_write_text(json_path, json.dumps(doc, indent=1) + "\n")
         return json_path
 
     # -------------------------------------------------------------- importers
@@ -529,33 +528,7 @@ def _check_triangles(triangles, n: int) -> np.ndarray | None:
 
 
 # ---------------------------------------------------------------- file I/O
-def _safe_path(root: Path, name, where: str) -> Path:
-    """``root / name`` if ``name`` is relative and stays inside ``root``."""
-    if not isinstance(name, str) or not name:
-        raise BaseSetError(f"{where}: image must be a file name, got {name!r}")
-    if (
-        PurePosixPath(name).is_absolute()
-        or PureWindowsPath(name).is_absolute()
-        or (PureWindowsPath(name).drive)
-    ):
-        raise BaseSetError(
-            f"{where}: image path {name!r} is absolute; paths must be relative to the folder"
-        )
-    if ".." in PurePosixPath(name.replace("\\", "/")).parts:
-        raise BaseSetError(f"{where}: image path {name!r} leaves the folder ('..' is refused)")
-    path = root / name
-    real_root = root.resolve()
-    real = path.resolve()
-    if not real.is_relative_to(real_root):
-        raise BaseSetError(
-            f"{where}: image path {name!r} leads outside the folder (through a link to "
-            f"{real}); keep the images inside {real_root}"
-        )
-    return path
-
-
 def _read_image(path: Path, what: str) -> np.ndarray:
-    from PIL import Image, UnidentifiedImageError
 
     if not path.is_file():
         raise BaseSetError(f"{path}: image of {what} is missing")
@@ -614,17 +587,6 @@ def _image_names(labels: tuple[str, ...]) -> list[str]:
         seen.add(stem.casefold())
         names.append(f"{stem}.png")
     return names
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _read_pts(path: Path) -> np.ndarray:

@@ -21,6 +21,7 @@ import numbers
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from lipgl.errors import FitError, InputError, TrackError
 
@@ -661,7 +662,6 @@ class ShapeModel:
             except FitError as e:
                 raise FitError(f"frame {t}: {e}") from None
         if smooth > 0.0 and len(coeffs) > 1:
-            from scipy.ndimage import gaussian_filter1d
 
             coeffs = gaussian_filter1d(coeffs, smooth, axis=0, mode="nearest")
         return coeffs

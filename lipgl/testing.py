@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lipgl.baseset import BaseSet
+from lipgl.model.baseset import BaseSet
 
 FRAME = 256.0
 N_OUTER = 12

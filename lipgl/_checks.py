@@ -1,0 +1,86 @@
+"""Validation of the arrays that travel between the layers (points, weights, sizes)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lipgl.errors import InputError
+
+#: Tolerance on the sum of the texture weights.
+WEIGHT_SUM_TOL = 1e-6
+
+
+def _real_array(value, what: str) -> np.ndarray:
+    """``value`` as a float64 array; only real floating or integer data is accepted."""
+    try:
+        arr = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise InputError(f"{what} could not be read as a numeric array: {exc}") from exc
+    if arr.dtype == np.bool_ or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise InputError(
+            f"{what} has dtype {arr.dtype}; pass real floating-point or integer numbers "
+            "(bool, complex, object and string arrays are refused)"
+        )
+    return arr.astype(np.float64, copy=False)
+
+
+def check_points(points, n: int) -> np.ndarray:
+    """Validate target points: ``(n, 2)`` real, finite. Returns float64 ``(n, 2)``."""
+    pts = _real_array(points, "points")
+    if pts.shape != (n, 2):
+        raise InputError(
+            f"points have shape {pts.shape}, expected ({n}, 2): the base set's {n} feature "
+            "points as (x, y) in base-image pixels (border anchors are added by the mesh)"
+        )
+    bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"point {i} is not finite ({pts[i].tolist()}); {bad.size} point(s) are NaN or "
+            "infinite. Check the fit that produced them"
+        )
+    return pts
+
+
+def check_weights(weights, labels: tuple[str, ...]) -> np.ndarray:
+    """Validate texture weights: ``(m,)`` real, finite, >= 0, summing to 1 within 1e-6.
+
+    Weights that do not sum to 1 are refused rather than normalised: a wrong sum
+    usually means the caller passed the wrong array (base weights c_j of Eq. 2,
+    which may be negative, instead of texture weights), and a silent rescale would
+    hide that.
+    """
+    m = len(labels)
+    w = _real_array(weights, "weights")
+    if w.shape != (m,):
+        raise InputError(f"weights have shape {w.shape}, expected ({m},): one per base {labels}")
+    for j in range(m):
+        if not np.isfinite(w[j]):
+            raise InputError(f"weight {j} (base {labels[j]!r}) is {w[j]}; weights must be finite")
+        if w[j] < 0:
+            raise InputError(
+                f"weight {j} (base {labels[j]!r}) is negative ({w[j]:.6g}); texture weights "
+                "must be >= 0 (use ShapeModel.texture_weights, not base_weights)"
+            )
+    total = float(w.sum())
+    if abs(total - 1.0) > WEIGHT_SUM_TOL:
+        raise InputError(
+            f"weights sum to {total:.9g}, expected 1 within {WEIGHT_SUM_TOL:g}; lipgl does not "
+            "normalise them silently: divide by their sum yourself if that is what you mean"
+        )
+    return w
+
+
+def check_size(size, what: str = "size") -> tuple[int, int]:
+    """``size`` as (width, height) of positive ints, else InputError."""
+    try:
+        w, h = size
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{what} must be (width, height), got {size!r}") from exc
+    for v in (w, h):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+            raise InputError(f"{what} must be two positive integers (width, height), got {size!r}")
+    return int(w), int(h)
+

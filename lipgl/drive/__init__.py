@@ -1,0 +1,1 @@
+"""Drivers: per-frame shape coefficients from some input (placeholder, filled in next)."""

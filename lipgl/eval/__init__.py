@@ -1,0 +1,1 @@
+"""Objective evaluation: metrics, the baselines, the evaluation run and its reports."""

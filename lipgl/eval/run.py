@@ -1,0 +1,447 @@
+"""The objective evaluation of lipgl against baselines, and experiment B's transfer run.
+
+:func:`evaluate` tracks a driving clip, maps each frame into the base set's
+frame (a similarity transform estimated on the stable points: the head may sit
+differently in another clip), fits the shape model to a subset of the points
+(default: the lip points, like the paper's 10 tracked points), renders lipgl's
+frame and the three baselines of :mod:`lipgl.eval.baselines`, and compares each
+with the real frame warped by the same transform: landmark errors measured by
+re-detecting landmarks on every output with the same tracker, PSNR and SSIM on
+the mouth region and the whole frame.
+
+:func:`transfer_motion` drives another person's base set with a clip (experiment
+B) and scores how the output's mouth opening follows the driver's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from lipgl import video as vid
+from lipgl.errors import FitError, InputError
+from lipgl.eval import metrics
+from lipgl.eval.baselines import BASELINES, cross_dissolve, nearest_unwarped, nearest_warped
+from lipgl.geometry import apply_similarity, similarity_fit, warp_image
+from lipgl.gl.renderer import Renderer
+from lipgl.model.baseset import BaseSet
+from lipgl.model.shape import ShapeModel
+from lipgl.realface import landmarks as lm
+from lipgl.realface.bases import retarget_mouth
+
+METHODS = ("lipgl", *BASELINES)
+
+_SCORES = (
+    "mouth_px",
+    "mouth_iod",
+    "face_px",
+    "face_iod",
+    "psnr_mouth",
+    "psnr_frame",
+    "ssim_mouth",
+    "ssim_frame",
+)
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Scores of lipgl and the baselines on one driving clip.
+
+    Attributes
+    ----------
+    video : str
+        The driving clip.
+    frames : tuple of int
+        The clip frames that were evaluated.
+    skipped : dict of str -> tuple of int
+        Frames left out and why: ``"excluded"`` (asked, e.g. the base frames) and
+        ``"no_face"`` (no face in the driver: interpolated by the tracker, no ground
+        truth).
+    scores : dict of method -> dict of score -> float
+        Means over the evaluated frames. ``mouth_px``/``face_px``: mean point
+        error (px) between the landmarks re-detected on the output and those
+        detected on the real frame, on the lip points / all scheme points;
+        ``*_iod``: the same divided by the real frame's inter-ocular distance;
+        ``psnr_*`` (dB) and ``ssim_*`` on the mouth box (around the real lip
+        landmarks, padded) and the whole frame; ``no_face``: frames where the
+        tracker found no face on the output (left out of the landmark means).
+    fitted : dict of score -> float
+        lipgl's fitted shape against the real landmarks, without re-detection:
+        ``mouth_px``, ``mouth_iod``, ``face_px``, ``face_iod``.
+    per_frame : dict of method -> dict of score -> list of float
+        The per-frame values behind ``scores`` (NaN where undefined).
+    opening : dict of str -> list of float
+        Mouth opening (px) per evaluated frame: ``"real"`` and each method (re-detected).
+    settings : dict
+        k, method, power, align, fit indices, base labels.
+    sheet : tuple of (int, dict of str -> (H, W, 3) uint8)
+        A few frames' images (``"real"`` and each method) for the contact sheet.
+    """
+
+    video: str
+    frames: tuple[int, ...]
+    skipped: dict
+    scores: dict
+    fitted: dict
+    per_frame: dict
+    opening: dict
+    settings: dict
+    sheet: tuple = field(default=(), repr=False)
+
+
+def _load_baseset(baseset):
+
+    if isinstance(baseset, (str, Path)):
+        return BaseSet.load(baseset)
+    return baseset
+
+
+def _check_scheme_baseset(baseset, what: str) -> None:
+    if baseset.n != lm.SCHEME.n:
+        raise InputError(
+            f"{what} has {baseset.n} points per base, but the evaluation needs the "
+            f"{lm.SCHEME.n}-point lipgl landmark scheme: build it with `lipgl bases VIDEO`"
+        )
+
+
+def _frame_transform(driver_points, reference, align: str) -> np.ndarray:
+    if align == "similarity":
+        stable = list(lm.STABLE)
+        return similarity_fit(driver_points[stable], reference[stable])
+    return np.eye(2, 3)
+
+
+def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
+    mouth = list(lm.MOUTH)
+    row = {}
+    if out_pts is None:
+        for key in ("mouth_px", "mouth_iod", "face_px", "face_iod"):
+            row[key] = math.nan
+    else:
+        row["mouth_px"] = metrics.mean_point_error(out_pts, real_pts, indices=mouth)
+        row["mouth_iod"] = row["mouth_px"] / iod
+        row["face_px"] = metrics.mean_point_error(out_pts, real_pts)
+        row["face_iod"] = row["face_px"] / iod
+    row["psnr_mouth"] = metrics.psnr(out_img, real_img, box=box)
+    row["psnr_frame"] = metrics.psnr(out_img, real_img)
+    row["ssim_mouth"] = metrics.ssim(out_img, real_img, box=box)
+    row["ssim_frame"] = metrics.ssim(out_img, real_img)
+    return row
+
+
+def _sheet_picks(count: int, wanted: int) -> set[int]:
+    if wanted <= 0 or count == 0:
+        return set()
+    return {int(round(x)) for x in np.linspace(0, count - 1, min(wanted, count))}
+
+
+def evaluate(
+    baseset,
+    video: str | Path,
+    fit_indices: Sequence[int] | None = None,
+    exclude_frames: Sequence[int] = (),
+    align: str = "similarity",
+    k: int | float | None = None,
+    method: str = "joint",
+    power: float = 3.0,
+    max_frames: int | None = None,
+    sheet_frames: int = 4,
+    mouth_pad: float = 0.25,
+    progress: Callable[[int, int], None] | None = None,
+) -> EvalResult:
+    """Re-synthesise a clip of the base set's person and score it against the real frames.
+
+    Parameters
+    ----------
+    baseset : BaseSet or path of a base-set folder
+        Bases with the lipgl landmark scheme's points (from :func:`bases_from_video`).
+    video : str or Path
+        Driving clip of the same person.
+    fit_indices : sequence of int or None
+        Scheme points the coefficients are fitted to; default the lip points
+        (``landmarks.MOUTH``).
+    exclude_frames : sequence of int
+        Driver frames not to evaluate (the base frames, for a within-clip drive).
+    align : {"similarity", "none"}
+        ``"similarity"``: per frame, map the driver's points and image into the
+        base frame by the similarity transform that takes the driver's STABLE
+        points onto the base set's mean STABLE points; ``"none"``: use them as
+        they are (the clip must have the bases' frame size).
+    k, method : passed to ``ShapeModel.from_baseset``. The default "joint" is
+        the centred model: on real tracks the paper's uncentred model loses to
+        the warped-nearest-base baseline (docs/results.md, settings table).
+    power : float
+        Exponent of the inverse-distance texture weights; default 3, the best
+        landmark margin on the GRID clips (docs/results.md).
+    max_frames : int or None
+        Evaluate only the first frames of the clip.
+    sheet_frames : int
+        How many frames to keep for the contact sheet.
+    mouth_pad : float
+        Padding of the mouth box, as a fraction of the lips' extent.
+    progress : callable(done, total) or None
+
+    Returns
+    -------
+    EvalResult
+    """
+
+    if align not in ("similarity", "none"):
+        raise InputError(f"align must be 'similarity' or 'none', got {align!r}")
+    bases = _load_baseset(baseset)
+    _check_scheme_baseset(bases, "the base set")
+    fit_idx = np.array(lm.MOUTH if fit_indices is None else fit_indices, dtype=np.int64)
+    if fit_idx.size == 0 or fit_idx.min() < 0 or fit_idx.max() >= bases.n:
+        raise InputError(f"fit indices {fit_idx.tolist()} out of range for {bases.n} points")
+    tracked = lm.track_video(video, max_frames=max_frames)
+    width, height = bases.size
+    if align == "none" and tuple(tracked.image_size) != (width, height):
+        raise InputError(
+            f"{video} is {tracked.image_size[0]}x{tracked.image_size[1]} but the bases are "
+            f"{width}x{height}: use align='similarity'"
+        )
+    reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
+    model = ShapeModel.from_baseset(bases, k=k, method=method)
+    excluded = set(int(f) for f in exclude_frames)
+    no_face = set(tracked.missing)
+    skipped = {
+        "excluded": tuple(sorted(excluded & set(range(tracked.track.T)))),
+        "no_face": tuple(sorted(no_face - excluded)),
+    }
+    todo = [t for t in range(tracked.track.T) if t not in excluded and t not in no_face]
+    if not todo:
+        raise InputError(f"no frame of {video} is left to evaluate (all excluded or without face)")
+    picks = {todo[i] for i in _sheet_picks(len(todo), sheet_frames)}
+    per_frame = {name: {key: [] for key in _SCORES} for name in METHODS}
+    fitted_rows = {key: [] for key in ("mouth_px", "mouth_iod", "face_px", "face_iod")}
+    opening = {name: [] for name in ("real", *METHODS)}
+    sheet = []
+    mouth = list(lm.MOUTH)
+    wanted = set(todo)
+    with Renderer(bases) as renderer:
+        gl_renderer = str(renderer.limits.get("GL_RENDERER", "?"))
+        for t, frame in enumerate(vid.read_frames(video)):
+            if max_frames is not None and t >= max_frames:
+                break
+            if t not in wanted:
+                continue
+            matrix = _frame_transform(tracked.points[t], reference, align)
+            driver = apply_similarity(matrix, tracked.points[t])
+            real = warp_image(frame, matrix, (width, height))
+            try:
+                coeffs = model.fit(driver[fit_idx], fit_idx)
+            except FitError as exc:
+                raise FitError(f"{video}, frame {t}: {exc}") from exc
+            shape = model.reconstruct(coeffs)
+            weights = model.texture_weights(coeffs, power=power)
+            outputs = {
+                "lipgl": renderer.render(shape, weights),
+                "nearest": nearest_unwarped(bases, weights),
+                "nearest_warped": nearest_warped(renderer, shape, weights),
+                "dissolve": cross_dissolve(bases, weights),
+            }
+            real_pts = lm.detect_landmarks(real)
+            if real_pts is None:  # the warp lost the face: fall back on the mapped track
+                real_pts = driver
+            iod = float(lm.inter_ocular(real_pts))
+            box = metrics.points_box(real_pts[mouth], (width, height), pad=mouth_pad)
+            opening["real"].append(float(lm.mouth_opening(real_pts)))
+            for name, image in outputs.items():
+                out_pts = lm.detect_landmarks(image)
+                row = _scores(out_pts, real_pts, image, real, box, iod)
+                for key, value in row.items():
+                    per_frame[name][key].append(value)
+                opening[name].append(
+                    math.nan if out_pts is None else float(lm.mouth_opening(out_pts))
+                )
+            fitted_rows["mouth_px"].append(metrics.mean_point_error(shape, real_pts, indices=mouth))
+            fitted_rows["face_px"].append(metrics.mean_point_error(shape, real_pts))
+            fitted_rows["mouth_iod"].append(fitted_rows["mouth_px"][-1] / iod)
+            fitted_rows["face_iod"].append(fitted_rows["face_px"][-1] / iod)
+            if t in picks:
+                sheet.append((t, {"real": real, **outputs}))
+            if progress is not None:
+                progress(len(opening["real"]), len(todo))
+    scores = {}
+    for name in METHODS:
+        rows = per_frame[name]
+        scores[name] = {key: _nanmean(rows[key]) for key in _SCORES}
+        scores[name]["no_face"] = int(np.sum(np.isnan(rows["mouth_px"])))
+    fitted = {key: _nanmean(vals) for key, vals in fitted_rows.items()}
+    settings = {
+        "k": k,
+        "method": method,
+        "power": power,
+        "align": align,
+        "fit_indices": fit_idx.tolist(),
+        "labels": list(bases.labels),
+        "n_coeffs": int(model.n_coeffs),
+        "mouth_pad": mouth_pad,
+        "gl_renderer": gl_renderer,
+    }
+    return EvalResult(
+        video=str(video),
+        frames=tuple(todo),
+        skipped=skipped,
+        scores=scores,
+        fitted=fitted,
+        per_frame=per_frame,
+        opening=opening,
+        settings=settings,
+        sheet=tuple(sheet),
+    )
+
+
+def _nanmean(values) -> float:
+    arr = np.asarray(values, dtype=np.float64)
+    arr = arr[~np.isnan(arr)]
+    return float(arr.mean()) if arr.size else math.nan
+
+
+
+@dataclass(frozen=True)
+class TransferResult:
+    """One person's motion carried onto another person's base set.
+
+    Attributes
+    ----------
+    video : str
+        The driving clip.
+    frames : tuple of int
+        Driver frames rendered (frames without a face in the driver are included,
+        with the tracker's interpolated points, and listed in ``missing``).
+    missing : tuple of int
+        Driver frames where no face was found.
+    driver_opening, output_opening : (T,) float
+        Mouth opening (px) of the driver (tracked) and of the output (re-detected;
+        NaN where no face was found on the output), each divided by its own
+        inter-ocular distance so that people of different sizes compare.
+    correlation : float
+        Pearson correlation over time of the two openings (frames where the
+        output has no detected face left out).
+    no_face : int
+        Output frames where the tracker found no face.
+    """
+
+    video: str
+    frames: tuple[int, ...]
+    missing: tuple[int, ...]
+    driver_opening: np.ndarray
+    output_opening: np.ndarray
+    correlation: float
+    no_face: int
+
+
+
+def _side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+
+    height = right.shape[0]
+    width = int(round(left.shape[1] * height / left.shape[0]))
+    resized = np.asarray(Image.fromarray(left).resize((width, height), Image.Resampling.BILINEAR))
+    both = np.concatenate([resized, right], axis=1)
+    even_w = both.shape[1] - both.shape[1] % 2  # H.264 4:2:0 wants even sizes
+    even_h = both.shape[0] - both.shape[0] % 2
+    return np.ascontiguousarray(both[:even_h, :even_w])
+
+
+def transfer_motion(
+    baseset,
+    video: str | Path,
+    k: int | float | None = None,
+    method: str = "paper",
+    power: float = 1.0,
+    max_frames: int | None = None,
+    out_video: str | Path | None = None,
+    source=None,
+) -> TransferResult:
+    """Drive another person's base set with a clip; score how the mouth opening follows.
+
+    Without ``source`` ("retarget"): the lip points of the driver are
+    retargeted onto the target face with :func:`retarget_mouth`, the target's
+    shape model is fitted to them (the paper's Sec. 3 least squares on the lip
+    points) and lipgl renders the frame. With ``source`` (the paper's
+    experiment B, "same coefficients"): the driver is fitted on the source
+    person's base set (similarity-aligned like :func:`evaluate`), and the
+    coefficients are carried to the target's bases of the same labels with
+    ``ShapeModel.transfer`` (label-matched bases: :func:`match_bases`).
+    There is no ground truth, so the score is the correlation over time
+    between the driver's mouth opening and the opening re-detected on the output.
+
+    Parameters
+    ----------
+    baseset : BaseSet or folder
+        The target person's bases (lipgl landmark scheme).
+    video : str or Path
+        The driving clip (another person).
+    k, method, power : shape model and texture-weight settings.
+    max_frames : int or None
+    out_video : str, Path or None
+        Where to write a side-by-side MP4 (driver | output), or None.
+    source : BaseSet, folder or None
+        The driver's own base set, with the target's labels.
+
+    Returns
+    -------
+    TransferResult
+    """
+
+    bases = _load_baseset(baseset)
+    _check_scheme_baseset(bases, "the target base set")
+    tracked = lm.track_video(video, max_frames=max_frames)
+    points = np.asarray(bases.points, dtype=np.float64)
+    neutral = points[int(np.argmin(lm.mouth_opening(points)))]
+    targets = retarget_mouth(tracked.points, points.mean(axis=0), neutral)
+    model = ShapeModel.from_baseset(bases, k=k, method=method)
+    mouth = np.array(lm.MOUTH, dtype=np.int64)
+    drv_open = lm.mouth_opening(tracked.points) / lm.inter_ocular(tracked.points)
+    out_open = np.full(tracked.track.T, math.nan)
+    fps = float(tracked.track.fps)
+
+    if source is not None:
+        src = _load_baseset(source)
+        _check_scheme_baseset(src, "the source base set")
+        src_model = ShapeModel.from_baseset(src, k=k, method=method)
+        model = ShapeModel.from_baseset(bases, k=k, method=method)  # with labels for transfer
+        src_ref = np.asarray(src.points, dtype=np.float64).mean(axis=0)
+
+    def coefficients(t):
+        if source is None:
+            return model.fit(targets[t], mouth)
+        matrix = _frame_transform(tracked.points[t], src_ref, "similarity")
+        driver = apply_similarity(matrix, tracked.points[t])
+        return src_model.transfer(src_model.fit(driver[mouth], mouth), model)
+
+    def frames():
+        with Renderer(bases) as renderer:
+            for t, frame in enumerate(vid.read_frames(video)):
+                if t >= tracked.track.T:
+                    break
+                coeffs = coefficients(t)
+                weights = model.texture_weights(coeffs, power=power)
+                image = renderer.render(model.reconstruct(coeffs), weights)
+                found = lm.detect_landmarks(image)
+                if found is not None:
+                    out_open[t] = lm.mouth_opening(found) / lm.inter_ocular(found)
+                yield _side_by_side(frame, image)
+
+    if out_video is not None:
+        vid.write_video(out_video, frames(), fps=fps)
+    else:
+        for _ in frames():
+            pass
+    ok = ~np.isnan(out_open)
+    corr = metrics.correlation(drv_open[ok], out_open[ok]) if ok.sum() >= 2 else math.nan
+    return TransferResult(
+        video=str(video),
+        frames=tuple(range(tracked.track.T)),
+        missing=tuple(tracked.missing),
+        driver_opening=drv_open,
+        output_opening=out_open,
+        correlation=float(corr),
+        no_face=int((~ok).sum()),
+    )

@@ -1,0 +1,329 @@
+"""The GL renderer: one headless draw call that warps and blends the m base images.
+
+With :mod:`lipgl.gl.context` and :mod:`lipgl.gl.readback`, the only code that touches
+OpenGL. A :class:`Renderer` owns a headless
+moderngl context and, made once at construction:
+
+- a texture array holding the m base images (RGBA8, linear, clamp to edge);
+- a static vertex buffer with, for every mesh vertex, one texture-coordinate set
+  per base image (the vertex's position in that base divided by (W, H); border
+  anchors map to themselves), packed two bases per ``vec4``;
+- a dynamic vertex buffer with the target positions, the only buffer written
+  per frame;
+- an index buffer with the triangles, the program, the vertex array and an
+  offscreen framebuffer of the output size.
+
+``render(points, weights)`` writes the positions and the weight uniform, clears,
+issues ONE ``vao.render()`` and reads the framebuffer back. The projection maps
+image row 0 to framebuffer row 0, so the read-back array is already top-left
+origin and needs no flip. Pixel (row r, column c) is sampled at its centre
+(c + 0.5, r + 0.5) in output pixels, y down.
+
+The read-back releases Python's GIL: moderngl holds it in every call, including
+``glReadPixels``, which is where the calling thread waits for the rasteriser (on
+llvmpipe, most of a frame). lipgl calls ``glReadPixels`` through ctypes, which
+releases the GIL, so another Python thread (``lipgl.video.write_video``'s
+encoder) runs while a frame is drawn. See :class:`GilFreeReadback`; where it is
+unavailable or fails its self-test the renderer uses moderngl's ``read_into``.
+
+Limits (see :func:`gl_limits`): the number of bases m is at most
+
+    min(2 * (MAX_VERTEX_ATTRIBS - 1),             # a_pos + one vec4 per two bases
+        2 * min(MAX_VARYING_VECTORS,
+                MAX_VERTEX_OUTPUT_COMPONENTS / 4,
+                MAX_FRAGMENT_INPUT_COMPONENTS / 4),  # one vec4 varying per two bases
+        MAX_ARRAY_TEXTURE_LAYERS,
+        MAX_FRAGMENT_UNIFORM_COMPONENTS - 16)      # the weight array, some slack
+
+which is 30 on Mesa llvmpipe and on NVIDIA (16 vertex attributes); GL 3.3
+guarantees at least 16 attributes, so m = 30 wherever lipgl runs. Output sizes are
+limited by MAX_RENDERBUFFER_SIZE, MAX_VIEWPORT_DIMS and MAX_FRAMEBUFFER_WIDTH/HEIGHT,
+base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lipgl._checks import check_points, check_size, check_weights
+from lipgl.errors import InputError, LipglError, RenderError
+from lipgl.gl.context import choose_backend, create_context, current, gl_limits
+from lipgl.gl.readback import GilFreeReadback
+from lipgl.gl.shaders import FRAGMENT_SHADER, VERTEX_SHADER, load_shader, with_defines
+from lipgl.model.mesh import build_mesh
+
+
+class Renderer:
+    """Draws frames from a base set with one GL pass each.
+
+    Parameters
+    ----------
+    baseset : BaseSet
+        The m base images ``(m, H, W, 3)`` uint8 and their points ``(m, n, 2)``.
+    size : (W_out, H_out), optional
+        Output size; default the base image size. Points stay in base-image pixels
+        and are scaled by ``(W_out / W, H_out / H)``.
+    backend : str, optional
+        moderngl backend; default ``LIPGL_GL_BACKEND`` or ``"egl"``.
+    mesh : Mesh, optional
+        Triangulation to draw with (the n points first, then border anchors);
+        default ``build_mesh(baseset.points, baseset.size, baseset.triangles)``.
+    clear_color : (r, g, b) uint8, optional
+        Colour of pixels no triangle covers. Given, every frame is cleared to it
+        first (the coverage tests use this). Default None: the frame is cleared
+        (to black) only for a caller's ``mesh``; a mesh from ``build_mesh`` tiles
+        the frame with its border anchors fixed, so every target shape covers
+        every pixel (a piecewise-affine map that fixes the frame's border is onto
+        the frame, folds included, and culling is off) and a clear would be a
+        wasted full-frame write (about 3 % of a 512x512 frame on llvmpipe).
+
+    Raises
+    ------
+    GLUnavailableError
+        No OpenGL 3.3 context could be made.
+    RenderError
+        The base set or the output size is beyond the context's limits.
+
+    Examples
+    --------
+    >>> with Renderer(baseset) as r:                                # doctest: +SKIP
+    ...     frame = r.render(baseset.points[0], np.eye(baseset.m)[0])  # (H, W, 3) uint8
+    """
+
+    def __init__(
+        self,
+        baseset,
+        size: tuple[int, int] | None = None,
+        backend: str | None = None,
+        *,
+        mesh=None,
+        clear_color: tuple[int, int, int] | None = None,
+    ) -> None:
+        self._closed = True  # until everything exists; close() must work on a half-built one
+        self._objects: list = []
+        self.ctx = None
+
+        images = np.asarray(baseset.images)
+        base_points = np.asarray(baseset.points, dtype=np.float64)
+        m, h, w = images.shape[0], images.shape[1], images.shape[2]
+        self.labels: tuple[str, ...] = tuple(baseset.labels)
+        self.m = m
+        self.n = base_points.shape[1]
+        self.base_size = (w, h)
+        self.size = (w, h) if size is None else check_size(size, "size")
+        # Clear only where it can matter: an explicit colour, or a mesh lipgl did not build.
+        self._clear = clear_color is not None or mesh is not None
+        colour = np.asarray((0, 0, 0) if clear_color is None else clear_color)
+        if (
+            colour.shape != (3,)
+            or not np.issubdtype(colour.dtype, np.number)
+            or not ((colour >= 0) & (colour <= 255)).all()
+        ):
+            raise InputError(f"clear_color must be (r, g, b) in 0..255, got {clear_color!r}")
+        self.clear_color = tuple(float(c) / 255.0 for c in colour)
+
+        if mesh is None:
+
+            mesh = build_mesh(base_points, (w, h), getattr(baseset, "triangles", None))
+        self.mesh = mesh
+        triangles = np.asarray(mesh.triangles)
+        # Texture coordinates: each base's own vertex positions over (W, H). The
+        # anchors are the same in every base, so they map to themselves.
+        verts = [np.asarray(mesh.vertices(base_points[j]), dtype=np.float64) for j in range(m)]
+        n_vertices = verts[0].shape[0]
+        if not np.array_equal(verts[0][: self.n], base_points[0]):
+            raise RenderError("mesh.vertices(points) must return the n points first, then anchors")
+        if triangles.size == 0 or triangles.min() < 0 or triangles.max() >= n_vertices:
+            raise RenderError(
+                f"mesh triangles index vertices outside 0..{n_vertices - 1}; rebuild the mesh"
+            )
+
+        self.backend = choose_backend(backend)
+        self.ctx = create_context(self.backend)
+        try:
+            with current(self.ctx, self.backend):
+                self.limits = gl_limits(self.ctx)
+                self._check_limits()
+                self._build(images, verts, triangles)
+        except LipglError:
+            self._release_all()
+            raise
+        except Exception as exc:  # a GL allocation failed (out of memory, driver bug)
+            self._release_all()
+            raise RenderError(
+                f"could not create the GL objects for {m} bases of {w}x{h} pixels at output "
+                f"size {self.size[0]}x{self.size[1]}: {type(exc).__name__}: {exc}; try a "
+                "smaller output size or fewer/smaller base images"
+            ) from exc
+        except BaseException:
+            self._release_all()
+            raise
+        self._closed = False
+
+    # ------------------------------------------------------------------ setup
+
+    def _check_limits(self) -> None:
+        lim = self.limits
+        if self.m > lim["max_bases"]:
+            raise RenderError(
+                f"the base set has {self.m} bases, this OpenGL context ({lim['GL_RENDERER']}) "
+                f"renders at most {lim['max_bases']} in one pass (vertex attributes "
+                f"{lim['GL_MAX_VERTEX_ATTRIBS']}, varying vectors {lim['GL_MAX_VARYING_VECTORS']}, "
+                f"texture layers {lim['GL_MAX_ARRAY_TEXTURE_LAYERS']}); use fewer base images"
+            )
+        tex = lim["max_texture_size"]
+        if max(self.base_size) > tex:
+            raise RenderError(
+                f"base images are {self.base_size[0]}x{self.base_size[1]}, larger than this "
+                f"context's largest texture {tex}x{tex}; downscale the base set"
+            )
+        max_w, max_h = lim["max_output_size"]
+        if self.size[0] > max_w or self.size[1] > max_h:
+            raise RenderError(
+                f"output size {self.size[0]}x{self.size[1]} exceeds this context's largest "
+                f"framebuffer {max_w}x{max_h}; choose a smaller size"
+            )
+
+    def _build(self, images: np.ndarray, verts: list[np.ndarray], triangles: np.ndarray) -> None:
+        ctx = self.ctx
+        m, (w, h) = self.m, self.base_size
+        pairs = (m + 1) // 2
+        defines = {"M": m}
+        vert = with_defines(load_shader(VERTEX_SHADER), defines)
+        frag = with_defines(load_shader(FRAGMENT_SHADER), defines)
+        try:
+            self.program = self._own(ctx.program(vertex_shader=vert, fragment_shader=frag))
+        except Exception as exc:
+            raise RenderError(f"the lipgl shaders failed to compile or link: {exc}") from exc
+
+        rgba = np.empty((m, h, w, 4), dtype=np.uint8)
+        rgba[..., :3] = images
+        rgba[..., 3] = 255
+        self.texture = self._own(ctx.texture_array((w, h, m), 4, data=rgba.tobytes()))
+        self.texture.filter = (ctx.LINEAR, ctx.LINEAR)
+        self.texture.repeat_x = False  # clamp to edge
+        self.texture.repeat_y = False
+
+        n_vertices = verts[0].shape[0]
+        uv = np.zeros((n_vertices, 2 * pairs, 2), dtype=np.float32)
+        uv[:, :m, :] = np.stack(verts, axis=1) / np.array([w, h], dtype=np.float64)
+        self._uv_buffer = self._own(ctx.buffer(uv.reshape(n_vertices, 4 * pairs).tobytes()))
+
+        # Positions: the anchors never move, so they are written once into this
+        # staging array; a frame copies its n points into the first rows.
+        self._positions = verts[0].astype(np.float32)
+        self._pos_buffer = self._own(ctx.buffer(self._positions.tobytes(), dynamic=True))
+        index = np.ascontiguousarray(triangles, dtype=np.int32)
+        self._index_buffer = self._own(ctx.buffer(index.tobytes()))
+
+        self.vao = self._own(
+            ctx.vertex_array(
+                self.program,
+                [
+                    (self._pos_buffer, "2f", "a_pos"),
+                    # a_uv is an array of `pairs` vec4 attributes: moderngl binds it
+                    # from one "(4*pairs)f" group over consecutive locations.
+                    (self._uv_buffer, f"{4 * pairs}f", "a_uv"),
+                ],
+                index_buffer=self._index_buffer,
+                index_element_size=4,
+            )
+        )
+        self.program["u_to_ndc"].value = (2.0 / w, 2.0 / h)
+        self.program["u_bases"].value = 0
+        self._weights_uniform = self.program["u_weights"]
+        if self._weights_uniform.array_length != m:
+            raise RenderError(
+                f"the shader kept {self._weights_uniform.array_length} of {m} weights; "
+                "the fragment shader is damaged"
+            )
+
+        self._renderbuffer = self._own(ctx.renderbuffer(self.size, components=4))
+        self.fbo = self._own(ctx.framebuffer(color_attachments=[self._renderbuffer]))
+        # Read-back that lets other threads run meanwhile (None: moderngl's read_into).
+        self._readback = GilFreeReadback.create(self.fbo, self.size)
+
+    def _own(self, obj):
+        self._objects.append(obj)
+        return obj
+
+    # ------------------------------------------------------------------ public
+
+    @property
+    def max_bases(self) -> int:
+        """Largest number of base images this context can blend in one pass."""
+        return int(self.limits["max_bases"])
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def render(self, points, weights) -> np.ndarray:
+        """Draw one frame.
+
+        Parameters
+        ----------
+        points : (n, 2) float or int
+            The target positions of the base set's n feature points, in base-image
+            pixels (x right, y down).
+        weights : (m,) float
+            Texture weights, >= 0, summing to 1 within 1e-6 (not normalised for you).
+
+        Returns
+        -------
+        (H_out, W_out, 3) uint8
+            The frame, row 0 at the top. A new array each call.
+
+        Raises
+        ------
+        InputError
+            Points or weights of the wrong shape or dtype, not finite, negative
+            weights, or weights not summing to 1.
+        RenderError
+            The renderer is closed.
+        """
+        if self._closed:
+            raise RenderError("this Renderer is closed; create a new one to render more frames")
+        pts = check_points(points, self.n)
+        w = check_weights(weights, self.labels)
+        self._positions[: self.n] = pts
+        out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
+        # make our context current (another one may be), restore the previous one after
+        with current(self.ctx, self.backend):
+            self._pos_buffer.write(self._positions)
+            self._weights_uniform.write(w.astype(np.float32))
+            self.texture.use(location=0)
+            self.fbo.use()
+            if self._clear:
+                self.fbo.clear(*self.clear_color, 1.0)
+            self.vao.render()  # the one draw call
+            if self._readback is not None:
+                self._readback(out)  # the GIL is released while the frame is drawn
+            else:
+                self.fbo.read_into(out, components=3, alignment=1)
+        return out
+
+    def close(self) -> None:
+        """Free every GL object and the context. Safe to call twice."""
+        self._closed = True
+        self._release_all()
+
+    def _release_all(self) -> None:
+        if self.ctx is None:
+            return
+        with current(self.ctx, self.backend):
+            for obj in reversed(self._objects):
+                obj.release()
+        self._objects.clear()
+        self.ctx.release()
+        self.ctx = None
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._closed else "open"
+        return f"Renderer(m={self.m}, n={self.n}, size={self.size}, {state})"

@@ -1,0 +1,362 @@
+"""Base sets from real video: choosing base frames, and matching lip motion across people.
+
+Base selection (the paper's second method in Sec. 4.1)
+------------------------------------------------------
+:func:`select_base_frames` runs a PCA over the mouth points of every frame of a
+clip (after a similarity alignment on the stable points, so that head motion
+does not count as lip shape) and picks m frames that span the lip-shape space:
+it starts from the most closed mouth (the paper's "N") and then adds, one at a
+time, the frame farthest (in the top principal components) from all frames
+chosen so far (farthest-point sampling). Farthest-point sampling reaches the
+extremes of each component first, so the bases bracket the shapes of the clip
+and the fit interpolates rather than extrapolates.
+
+Across people (experiment B), :func:`lip_motion` removes pose and face size from
+a clip's lip points, :func:`match_bases` picks another person's frames whose lip
+shapes match a base set's, and :func:`retarget_mouth` carries a driver's lip
+displacement onto another face.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lipgl import video
+from lipgl.errors import InputError, LandmarkError
+from lipgl.geometry import apply_similarity, similarity_fit
+from lipgl.model.baseset import BaseSet
+from lipgl.realface import landmarks as lm
+
+
+def _default_indices(n: int) -> np.ndarray:
+    if n == lm.SCHEME.n:
+        return np.array(lm.MOUTH, dtype=np.int64)
+    return np.arange(n, dtype=np.int64)
+
+
+def align_to_stable(points: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """Similarity-align every frame's scheme points on the STABLE points.
+
+    Parameters
+    ----------
+    points : (T, N, 2) float
+        Scheme points per frame.
+    reference : (N, 2) float or None
+        Target shape; default: the mean over frames.
+
+    Returns
+    -------
+    (T, N, 2) float64 aligned points.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    stable = list(lm.STABLE)
+    ref = points.mean(axis=0) if reference is None else np.asarray(reference, dtype=np.float64)
+    out = np.empty_like(points)
+    for t in range(points.shape[0]):
+        matrix = similarity_fit(points[t, stable], ref[stable])
+        out[t] = apply_similarity(matrix, points[t])
+    return out
+
+
+def select_base_frames(
+    points: np.ndarray,
+    m: int = 6,
+    indices: Sequence[int] | None = None,
+    exclude: Sequence[int] = (),
+    variance: float = 0.95,
+) -> np.ndarray:
+    """Pick m frames whose lip shapes span the clip's lip-shape space.
+
+    Method: (1) with the lipgl scheme (N = 48 points), align every frame on the
+    STABLE points; (2) PCA over the selected points (default: the mouth) of all
+    frames; keep the top components explaining ``variance`` of the variance
+    (at most m - 1, at least 1); (3) seed with the most closed mouth (smallest
+    vertical extent of the selected points, or the inner-lip opening with the
+    scheme); (4) farthest-point sampling in the kept PC space.
+
+    Parameters
+    ----------
+    points : (T, n, 2) float
+        Points per frame.
+    m : int
+        Number of frames to pick, 1 <= m <= T - len(exclude).
+    indices : sequence of int or None
+        Points that describe the lip shape; default: ``MOUTH`` for the lipgl
+        scheme, all points otherwise.
+    exclude : sequence of int
+        Frames that may not be picked (e.g. frames where no face was found).
+    variance : float
+        Fraction of the variance the kept components must explain.
+
+    Returns
+    -------
+    (m,) int64 frame indices, in the order picked (the closed mouth first).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 3 or points.shape[2] != 2:
+        raise InputError(f"points must be (T, n, 2), got shape {points.shape}")
+    count, n = points.shape[:2]
+    allowed = np.setdiff1d(np.arange(count), np.asarray(exclude, dtype=np.int64))
+    if not 1 <= m <= allowed.size:
+        raise InputError(
+            f"cannot pick {m} base frames from {allowed.size} usable frames "
+            f"({count} in the clip, {count - allowed.size} excluded); choose 1 <= m <= "
+            f"{allowed.size}"
+        )
+    idx = _default_indices(n) if indices is None else np.asarray(indices, dtype=np.int64)
+    scheme = n == lm.SCHEME.n
+    aligned = align_to_stable(points) if scheme else points
+    shapes = aligned[:, idx, :]
+    if not scheme:  # no stable points: remove translation only
+        shapes = shapes - shapes.mean(axis=1, keepdims=True)
+    flat = shapes.reshape(count, -1)
+    centred = flat - flat[allowed].mean(axis=0)
+    _, sing, vt = np.linalg.svd(centred[allowed], full_matrices=False)
+    eig = sing**2
+    total = float(eig.sum())
+    if total == 0.0:
+        k = 1
+    else:
+        cumulative = np.cumsum(eig) / total
+        k = int(np.searchsorted(cumulative, variance) + 1)
+    k = max(1, min(k, max(m - 1, 1), vt.shape[0]))
+    coords = centred @ vt[:k].T  # (T, k)
+
+    if scheme:
+        opening = lm.mouth_opening(aligned)
+    else:
+        opening = shapes[..., 1].max(axis=1) - shapes[..., 1].min(axis=1)
+    chosen = [int(allowed[np.argmin(opening[allowed])])]
+    dist = np.linalg.norm(coords - coords[chosen[0]], axis=1)
+    mask = np.full(count, False)
+    mask[allowed] = True
+    while len(chosen) < m:
+        cand = np.where(mask, dist, -np.inf)
+        cand[chosen] = -np.inf
+        nxt = int(np.argmax(cand))
+        chosen.append(nxt)
+        dist = np.minimum(dist, np.linalg.norm(coords - coords[nxt], axis=1))
+    return np.array(chosen, dtype=np.int64)
+
+
+
+@dataclass(frozen=True)
+class BaseSelection:
+    """A base set made from a clip, with where its frames came from.
+
+    Attributes
+    ----------
+    baseset : lipgl.model.baseset.BaseSet
+        m frames of the clip and their scheme points; triangles automatic.
+    frames : (m,) int64
+        Frame number of each base in the clip, in label order.
+    track : lipgl.realface.landmarks.TrackResult
+        The landmarks of the whole clip (missing frames reported there).
+    """
+
+    baseset: BaseSet
+    frames: np.ndarray
+    track: lm.TrackResult
+
+
+def select_bases(
+    path: str | Path,
+    m: int = 6,
+    at: Mapping[str, float] | None = None,
+    labels: Sequence[str] | None = None,
+    max_gap: int = 5,
+) -> BaseSelection:
+    """Build a base set from a clip: automatic PCA selection, or frames named by time.
+
+    Parameters
+    ----------
+    path : str or Path
+        The clip.
+    m : int
+        Number of bases for the automatic selection (ignored with ``at``).
+    at : str, dict of label -> seconds, or None
+        Frames by time, e.g. ``{"A": 1.04, "I": 2.0}``; the
+        frame nearest to each time is taken.
+    labels : sequence of str or None
+        Labels for the automatic selection; default ``"B0".."B{m-1}"``.
+    max_gap : int
+        Passed to :func:`lipgl.realface.landmarks.track_video`.
+
+    Returns
+    -------
+    BaseSelection
+    """
+
+    path = Path(path)
+    tracked = lm.track_video(path, max_gap=max_gap)
+    points = tracked.points
+    count = points.shape[0]
+    fps = float(tracked.track.fps)
+    missing = set(tracked.missing)
+    if at is not None:
+        if isinstance(at, str) or not isinstance(at, Mapping):
+            raise InputError(
+                f"at must map labels to seconds, e.g. {{'A': 1.04, 'I': 2.0}}; got {at!r}"
+            )
+        wanted = {str(label): float(seconds) for label, seconds in at.items()}
+        if labels is not None:
+            raise InputError("give either at= (which names the labels) or labels=, not both")
+        names = list(wanted)
+        frames = []
+        for label, seconds in wanted.items():
+            frame = int(round(seconds * fps))
+            if not 0 <= frame < count:
+                raise InputError(
+                    f"{label} at {seconds:g} s is frame {frame}, outside {path} "
+                    f"({count} frames at {fps:g} fps, {count / fps:.2f} s)"
+                )
+            if frame in missing:
+                raise LandmarkError(
+                    f"{label} at {seconds:g} s is frame {frame} of {path}, where no face was "
+                    "found; pick another time"
+                )
+            frames.append(frame)
+        if len(set(frames)) != len(frames):
+            raise InputError(f"at= names the same frame twice in {path}: frames {frames}")
+    else:
+        frames = [int(f) for f in select_base_frames(points, m=m, exclude=sorted(missing))]
+        # keep the clip's order so labels B0.. follow time
+        frames.sort()
+        names = [f"B{j}" for j in range(m)] if labels is None else [str(x) for x in labels]
+        if len(names) != m:
+            raise InputError(f"{len(names)} labels given for m = {m} bases: give exactly m labels")
+    want = set(frames)
+    images = {}
+    for i, frame in enumerate(video.read_frames(path)):
+        if i in want:
+            images[i] = frame
+        if len(images) == len(want):
+            break
+    if len(images) != len(want):
+        raise InputError(f"{path}: frames {sorted(want - set(images))} could not be read")
+    baseset = BaseSet(
+        images=np.stack([images[f] for f in frames]),
+        points=np.stack([points[f] for f in frames]),
+        labels=tuple(names),
+    )
+    return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
+
+
+def bases_from_video(
+    path: str | Path,
+    m: int = 6,
+    at: Mapping[str, float] | None = None,
+    labels: Sequence[str] | None = None,
+    max_gap: int = 5,
+):
+    """Base set from a clip (see :func:`select_bases`, which also says which frames).
+
+    Returns
+    -------
+    lipgl.model.baseset.BaseSet
+    """
+    return select_bases(path, m=m, at=at, labels=labels, max_gap=max_gap).baseset
+
+
+def retarget_mouth(
+    driver: np.ndarray, target_reference: np.ndarray, target_neutral: np.ndarray
+) -> np.ndarray:
+    """Carry a driver's lip motion onto another face (displacement retargeting).
+
+    Every driver frame is similarity-aligned (STABLE points) onto the target's
+    mean face, so that head pose and face size are removed; the lip points'
+    displacement from the driver's most closed mouth is then added to the
+    target's most closed mouth.
+
+    Parameters
+    ----------
+    driver : (T, N, 2) float
+        Driver scheme points per frame.
+    target_reference : (N, 2) float
+        The target's mean shape (e.g. the mean of its bases).
+    target_neutral : (N, 2) float
+        The target's closed-mouth shape (its base with the smallest opening).
+
+    Returns
+    -------
+    (T, p, 2) float64: target lip points (``landmarks.MOUTH``) per frame.
+    """
+    aligned = align_to_stable(driver, reference=target_reference)
+    mouth = list(lm.MOUTH)
+    neutral = aligned[int(np.argmin(lm.mouth_opening(aligned)))]
+    return target_neutral[mouth] + (aligned[:, mouth] - neutral[mouth])
+
+
+def lip_motion(points: np.ndarray) -> np.ndarray:
+    """Lip displacement from the most closed mouth, head pose and face size removed.
+
+    Parameters
+    ----------
+    points : (T, N, 2) float
+        Scheme points per frame of one clip.
+
+    Returns
+    -------
+    (T, p, 2) float64: lip points (``MOUTH``), aligned on the STABLE points,
+    minus those of the clip's most closed mouth, in a canonical frame where the
+    mean face's outer eye corners are at (0, 0) and (1, 0) (so in units of the
+    inter-ocular distance, and the same for two clips whatever their head roll).
+    """
+    aligned = align_to_stable(points)
+    mean = aligned.mean(axis=0)
+    eyes = list(lm.EYE_OUTER)
+    canonical = similarity_fit(mean[eyes], np.array([[0.0, 0.0], [1.0, 0.0]]))
+    aligned = apply_similarity(canonical, aligned)
+    mouth = aligned[:, list(lm.MOUTH)]
+    neutral = mouth[int(np.argmin(lm.mouth_opening(aligned)))]
+    return mouth - neutral
+
+
+def match_bases(path: str | Path, source: BaseSelection, max_gap: int = 5) -> BaseSelection:
+    """Bases from another person's clip whose lip shapes match the source's bases.
+
+    For the paper's experiment B the two base sets must hold the same lip
+    shapes under the same labels (A I U E O N in the paper). For automatically
+    chosen bases this picks, for each source base in turn, the target frame
+    whose :func:`lip_motion` is nearest to that base's (each frame once), and
+    gives it the source base's label.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target person's clip.
+    source : BaseSelection
+        The driver's bases (from :func:`select_bases`, which keeps the track).
+
+    Returns
+    -------
+    BaseSelection with the source's labels.
+    """
+
+    tracked = lm.track_video(path, max_gap=max_gap)
+    wanted = lip_motion(source.track.points)[source.frames]
+    motion = lip_motion(tracked.points)
+    free = np.ones(len(motion), dtype=bool)
+    free[list(tracked.missing)] = False
+    frames = []
+    for j in range(len(wanted)):
+        cost = np.linalg.norm((motion - wanted[j]).reshape(len(motion), -1), axis=1)
+        cost[~free] = np.inf
+        best = int(np.argmin(cost))
+        if not np.isfinite(cost[best]):
+            raise InputError(f"{path} has too few frames with a face to match {len(wanted)} bases")
+        frames.append(best)
+        free[best] = False
+    want = set(frames)
+    images = {i: f for i, f in enumerate(video.read_frames(path)) if i in want}
+    baseset = BaseSet(
+        images=np.stack([images[f] for f in frames]),
+        points=np.stack([tracked.points[f] for f in frames]),
+        labels=tuple(source.baseset.labels),
+    )
+    return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
+
