@@ -25,9 +25,7 @@ folder (through ``..`` or a symbolic link) are refused. Images are PNG or JPEG
 
 from __future__ import annotations
 
-import csv
 import json
-import math
 import os
 import re
 from collections.abc import Sequence
@@ -35,15 +33,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
+from PIL import Image
 
 from lipgl._io import atomic_write, atomic_write_text, inside
 from lipgl.errors import BaseSetError
+from lipgl.model.images import read_image
+from lipgl.model.pointfiles import read_points_csv, read_pts
 
 
 def _image_path(root: Path, name, where: str) -> Path:
     """``root / name`` for an image named in ``baseset.json`` (relative, inside the folder)."""
     return inside(root, name, where, BaseSetError, what="image path")
+
 
 FORMAT = "lipgl-baseset"
 VERSION = 1
@@ -236,7 +237,7 @@ class BaseSet:
             label = entry["label"]
             labels.append(label)
             image_path = _image_path(root, entry["image"], f"{where}: base {label!r}")
-            images.append(_read_image(image_path, f"base {label!r}"))
+            images.append(read_image(image_path, f"base {label!r}"))
             points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
         size = doc.get("image_size")
         if size is not None and not (
@@ -354,7 +355,7 @@ class BaseSet:
         labels = list(labels)
         if len(pts_paths) != len(labels):
             raise BaseSetError(f"got {len(pts_paths)} .pts files for {len(labels)} labels")
-        points = [_read_pts(Path(p)) - 0.5 for p in pts_paths]
+        points = [read_pts(Path(p)) - 0.5 for p in pts_paths]
         return cls(_images_from(images, labels), points, labels, triangles)
 
     @classmethod
@@ -388,7 +389,7 @@ class BaseSet:
             point index.
         """
         labels = list(labels)
-        points = _read_points_csv(Path(csv_path), labels)
+        points = read_points_csv(Path(csv_path), labels)
         return cls(_images_from(images, labels), points, labels, triangles)
 
 
@@ -528,17 +529,6 @@ def _check_triangles(triangles, n: int) -> np.ndarray | None:
 
 
 # ---------------------------------------------------------------- file I/O
-def _read_image(path: Path, what: str) -> np.ndarray:
-
-    if not path.is_file():
-        raise BaseSetError(f"{path}: image of {what} is missing")
-    try:
-        with Image.open(path) as img:
-            return np.asarray(img.convert("RGB"), dtype=np.uint8).copy()
-    except (UnidentifiedImageError, OSError, ValueError) as e:
-        raise BaseSetError(f"{path}: image of {what} is unreadable ({e})") from e
-
-
 def _points_array(value, where: str) -> np.ndarray:
     try:
         pts = np.asarray(value, dtype=np.float64)
@@ -571,7 +561,7 @@ def _images_from(images, labels: list) -> list[np.ndarray]:
     out = []
     for label, image in zip(labels, images, strict=True):
         if isinstance(image, str | os.PathLike):
-            out.append(_read_image(Path(image), f"base {label!r}"))
+            out.append(read_image(Path(image), f"base {label!r}"))
         else:
             out.append(np.asarray(image))
     return out
@@ -587,95 +577,3 @@ def _image_names(labels: tuple[str, ...]) -> list[str]:
         seen.add(stem.casefold())
         names.append(f"{stem}.png")
     return names
-
-
-def _read_pts(path: Path) -> np.ndarray:
-    """Points of an iBUG ``.pts`` file as (n, 2), still in the file's 1-based pixels."""
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as e:
-        raise BaseSetError(f"{path}: cannot read the .pts file ({e})") from e
-    count = None
-    body = None
-    for number, line in enumerate(lines, start=1):
-        text = line.strip()
-        if text.startswith("n_points:"):
-            try:
-                count = int(text.split(":", 1)[1])
-            except ValueError:
-                raise BaseSetError(f"{path}, line {number}: bad n_points {text!r}") from None
-        elif text == "{":
-            body = number
-            break
-    if count is None or body is None:
-        raise BaseSetError(f"{path}: not an iBUG .pts file (needs 'n_points: N' and '{{')")
-    points = []
-    for number in range(body + 1, len(lines) + 1):
-        text = lines[number - 1].strip()
-        if text == "}":
-            break
-        parts = text.split()
-        try:
-            if len(parts) != 2:
-                raise ValueError
-            points.append((float(parts[0]), float(parts[1])))
-        except ValueError:
-            raise BaseSetError(f"{path}, line {number}: expected 'x y', got {text!r}") from None
-    else:
-        raise BaseSetError(f"{path}: missing the closing '}}'")
-    if len(points) != count:
-        raise BaseSetError(f"{path}: n_points says {count} but {len(points)} points are listed")
-    return np.array(points, dtype=np.float64).reshape(-1, 2)
-
-
-def _read_points_csv(path: Path, labels: list) -> list[np.ndarray]:
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.DictReader(f))
-            header = rows and list(rows[0].keys())
-    except (OSError, UnicodeDecodeError, csv.Error) as e:
-        raise BaseSetError(f"{path}: cannot read the CSV file ({e})") from e
-    if not rows:
-        raise BaseSetError(f"{path}: no data rows (expected a header label,point,x,y)")
-    missing = {"label", "point", "x", "y"} - set(header)
-    if missing:
-        raise BaseSetError(
-            f"{path}: missing column(s) {', '.join(sorted(missing))}; the header must "
-            "include label,point,x,y"
-        )
-    table: dict[str, dict[int, tuple[float, float]]] = {label: {} for label in labels}
-    for line, row in enumerate(rows, start=2):
-        label = row["label"]
-        if label not in table:
-            raise BaseSetError(
-                f"{path}, line {line}: label {label!r} is not one of {', '.join(labels)}"
-            )
-        try:
-            i = int(row["point"])
-            x, y = float(row["x"]), float(row["y"])
-        except (TypeError, ValueError):
-            raise BaseSetError(
-                f"{path}, line {line}: point must be an integer and x, y numbers, got "
-                f"{row['point']!r}, {row['x']!r}, {row['y']!r}"
-            ) from None
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise BaseSetError(f"{path}, line {line}: base {label!r}, point {i} is not finite")
-        if i in table[label]:
-            raise BaseSetError(f"{path}, line {line}: base {label!r}, point {i} is listed twice")
-        if i < 0:
-            raise BaseSetError(f"{path}, line {line}: point index {i} is negative")
-        table[label][i] = (x, y)
-    points = []
-    for label in labels:
-        entries = table[label]
-        if not entries:
-            raise BaseSetError(f"{path}: no rows for base {label!r}")
-        n = max(entries) + 1
-        gaps = sorted(set(range(n)) - set(entries))
-        if gaps:
-            raise BaseSetError(
-                f"{path}: base {label!r} lacks point {gaps[0]} (points 0..{n - 1} must all "
-                "be listed)"
-            )
-        points.append(np.array([entries[i] for i in range(n)], dtype=np.float64))
-    return points
