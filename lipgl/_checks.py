@@ -6,6 +6,8 @@ import numpy as np
 
 from lipgl.errors import InputError
 
+__all__ = ["WEIGHT_SUM_TOL", "check_points", "check_weights", "check_size"]
+
 #: Tolerance on the sum of the texture weights.
 WEIGHT_SUM_TOL = 1e-6
 
@@ -83,4 +85,3 @@ def check_size(size, what: str = "size") -> tuple[int, int]:
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
             raise InputError(f"{what} must be two positive integers (width, height), got {size!r}")
     return int(w), int(h)
-

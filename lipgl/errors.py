@@ -6,6 +6,20 @@ The classes also derive from ``ValueError`` or ``RuntimeError`` so callers who
 do not know lipgl can still catch them the ordinary way.
 """
 
+__all__ = [
+    "LipglError",
+    "InputError",
+    "BaseSetError",
+    "TrackError",
+    "MeshError",
+    "FitError",
+    "RenderError",
+    "GLUnavailableError",
+    "VideoError",
+    "LandmarkError",
+    "LipglWarning",
+]
+
 
 class LipglError(Exception):
     """Base class of every error lipgl raises on purpose."""

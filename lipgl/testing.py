@@ -22,6 +22,23 @@ import numpy as np
 
 from lipgl.model.baseset import BaseSet
 
+__all__ = [
+    "FRAME",
+    "N_OUTER",
+    "N_INNER",
+    "N_LIPS",
+    "VOWELS",
+    "LIP_INDICES",
+    "mouth_shape",
+    "fixed_points",
+    "face_shapes",
+    "base_labels",
+    "smooth_images",
+    "tiny_baseset",
+    "scale_shapes",
+    "synthetic_baseset",
+]
+
 FRAME = 256.0
 N_OUTER = 12
 N_INNER = 8

@@ -19,6 +19,16 @@ from scipy import ndimage
 
 from lipgl.errors import InputError
 
+__all__ = [
+    "point_distances",
+    "mean_point_error",
+    "landmark_rmse",
+    "psnr",
+    "ssim",
+    "points_box",
+    "correlation",
+]
+
 
 def _as_points(a: np.ndarray, name: str) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64)

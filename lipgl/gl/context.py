@@ -9,6 +9,16 @@ from typing import Any
 
 from lipgl.errors import GLUnavailableError
 
+__all__ = [
+    "DEFAULT_BACKEND",
+    "GL_FIX",
+    "choose_backend",
+    "create_context",
+    "current",
+    "egl_library",
+    "gl_limits",
+]
+
 #: Backend used when neither the ``backend`` argument nor ``LIPGL_GL_BACKEND`` is set.
 DEFAULT_BACKEND = "egl"
 
@@ -18,7 +28,6 @@ GL_FIX = (
     "libgl1-mesa-dri`), or choose another moderngl backend with the `backend` argument "
     "or the LIPGL_GL_BACKEND environment variable"
 )
-
 
 
 def choose_backend(backend: str | None = None) -> str:
@@ -104,7 +113,6 @@ def current(ctx, backend: str):
             lib.eglMakeCurrent(*saved)
 
 
-
 def gl_limits(ctx) -> dict[str, Any]:
     """The context's limits that bound the renderer, and what they allow.
 
@@ -144,4 +152,3 @@ def gl_limits(ctx) -> dict[str, Any]:
         ),
         "max_texture_size": texture,
     }
-

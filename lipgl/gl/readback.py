@@ -9,6 +9,8 @@ import numpy as np
 
 from lipgl.gl.context import egl_library
 
+__all__ = ["GilFreeReadback"]
+
 _GL_RGB, _GL_UNSIGNED_BYTE, _GL_PACK_ALIGNMENT = 0x1907, 0x1401, 0x0D05
 _gl_read_functions = None
 
@@ -86,4 +88,3 @@ class GilFreeReadback:
         w, h = self._size
         self._store(_GL_PACK_ALIGNMENT, 1)
         self._read(0, 0, w, h, _GL_RGB, _GL_UNSIGNED_BYTE, out.ctypes.data)
-

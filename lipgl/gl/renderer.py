@@ -52,6 +52,8 @@ from lipgl.gl.readback import GilFreeReadback
 from lipgl.gl.shaders import FRAGMENT_SHADER, VERTEX_SHADER, load_shader, with_defines
 from lipgl.model.mesh import build_mesh
 
+__all__ = ["Renderer"]
+
 
 class Renderer:
     """Draws frames from a base set with one GL pass each.
@@ -123,7 +125,6 @@ class Renderer:
         self.clear_color = tuple(float(c) / 255.0 for c in colour)
 
         if mesh is None:
-
             mesh = build_mesh(base_points, (w, h), getattr(baseset, "triangles", None))
         self.mesh = mesh
         triangles = np.asarray(mesh.triangles)

@@ -7,6 +7,8 @@ from pathlib import Path
 import lipgl
 from lipgl.errors import RenderError
 
+__all__ = ["VERTEX_SHADER", "FRAGMENT_SHADER", "shader_dirs", "load_shader", "with_defines"]
+
 VERTEX_SHADER = "warp.vert"
 FRAGMENT_SHADER = "blend.frag"
 
@@ -54,4 +56,3 @@ def with_defines(source: str, defines: dict[str, int]) -> str:
             block = "".join(f"#define {k} {v}\n" for k, v in defines.items())
             return "".join(lines[: i + 1]) + block + "".join(lines[i + 1 :])
     raise RenderError("shader source has no #version line; the shader file is damaged")
-

@@ -40,6 +40,8 @@ from lipgl.errors import BaseSetError
 from lipgl.model.images import read_image
 from lipgl.model.pointfiles import read_points_csv, read_pts
 
+__all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME"]
+
 
 def _image_path(root: Path, name, where: str) -> Path:
     """``root / name`` for an image named in ``baseset.json`` (relative, inside the folder)."""

@@ -32,6 +32,8 @@ from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from lipgl.errors import MeshError
 
+__all__ = ["Mesh", "build_mesh", "triangle_problems", "border_anchors", "screen_areas"]
+
 
 @dataclass(frozen=True, eq=False)
 class Mesh:

@@ -30,6 +30,8 @@ import numpy as np
 from lipgl._io import atomic_write_text
 from lipgl.errors import TrackError
 
+__all__ = ["Track", "FORMAT", "VERSION"]
+
 FORMAT = "lipgl-track"
 VERSION = 1
 

@@ -44,6 +44,22 @@ from lipgl import video
 from lipgl.errors import LandmarkError, LipglError, VideoError
 from lipgl.model.track import Track
 
+__all__ = [
+    "SCHEME",
+    "LandmarkScheme",
+    "MOUTH",
+    "OUTER_LIP",
+    "INNER_LIP",
+    "STABLE",
+    "EYE_OUTER",
+    "detect_landmarks",
+    "track_video",
+    "TrackResult",
+    "fill_gaps",
+    "inter_ocular",
+    "mouth_opening",
+]
+
 # ---------------------------------------------------------------------------
 # The lipgl landmark scheme: (name, mediapipe FaceMesh index), in scheme order.
 # Left/right are the *subject's* (mediapipe's convention): the subject's right
