@@ -6,7 +6,14 @@ import numpy as np
 
 from lipgl.errors import InputError
 
-__all__ = ["WEIGHT_SUM_TOL", "check_points", "check_weights", "check_size"]
+__all__ = [
+    "WEIGHT_SUM_TOL",
+    "check_points",
+    "check_rgb_image",
+    "check_size",
+    "check_weights",
+    "non_finite_rows",
+]
 
 #: Tolerance on the sum of the texture weights.
 WEIGHT_SUM_TOL = 1e-6
@@ -28,6 +35,26 @@ def _real_array(value, what: str) -> np.ndarray:
     return arr.astype(np.float64, copy=False)
 
 
+def non_finite_rows(points: np.ndarray) -> np.ndarray:
+    """Indices (int64, ascending) of the rows of ``(k, 2)`` points that hold NaN or inf."""
+    return np.flatnonzero(~np.isfinite(points).all(axis=1))
+
+
+def check_rgb_image(image, what: str, error: type[Exception] = InputError) -> np.ndarray:
+    """``image`` as an ``(H, W, 3)`` uint8 array, else ``error`` naming ``what``."""
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise error(f"{what} has shape {arr.shape}; expected an (H, W, 3) RGB image")
+    if arr.dtype != np.uint8:
+        raise error(
+            f"{what} has dtype {arr.dtype}; expected uint8 (0-255): convert with "
+            "np.clip(image, 0, 255).astype(np.uint8)"
+        )
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise error(f"{what} is empty ({arr.shape})")
+    return arr
+
+
 def check_points(points, n: int) -> np.ndarray:
     """Validate target points: ``(n, 2)`` real, finite. Returns float64 ``(n, 2)``."""
     pts = _real_array(points, "points")
@@ -36,12 +63,11 @@ def check_points(points, n: int) -> np.ndarray:
             f"points have shape {pts.shape}, expected ({n}, 2): the base set's {n} feature "
             "points as (x, y) in base-image pixels (border anchors are added by the mesh)"
         )
-    bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+    bad = non_finite_rows(pts)
     if bad.size:
-        i = int(bad[0])
         raise InputError(
-            f"point {i} is not finite ({pts[i].tolist()}); {bad.size} point(s) are NaN or "
-            "infinite. Check the fit that produced them"
+            f"point {bad[0]} is not finite ({pts[bad[0]].tolist()}); {bad.size} point(s) are "
+            "NaN or infinite. Check the fit that produced them"
         )
     return pts
 

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from lipgl._checks import check_rgb_image, non_finite_rows
 from lipgl._io import atomic_write, atomic_write_text, inside
 from lipgl.errors import BaseSetError
 from lipgl.model.images import read_image
@@ -433,17 +434,7 @@ def _check_images(images, labels: tuple[str, ...]) -> np.ndarray:
         raise BaseSetError(f"got {len(items)} images for {len(labels)} labels")
     first = None
     for label, image in zip(labels, items, strict=True):
-        image = np.asarray(image)
-        if image.ndim != 3 or image.shape[2] != 3:
-            raise BaseSetError(
-                f"image of base {label!r} has shape {image.shape}; expected (H, W, 3) RGB"
-            )
-        if image.dtype != np.uint8:
-            raise BaseSetError(
-                f"image of base {label!r} has dtype {image.dtype}; expected uint8 (0-255)"
-            )
-        if image.shape[0] == 0 or image.shape[1] == 0:
-            raise BaseSetError(f"image of base {label!r} is empty ({image.shape})")
+        image = check_rgb_image(image, f"image of base {label!r}", BaseSetError)
         if first is None:
             first = (labels[0], image.shape)
         elif image.shape != first[1]:
@@ -482,12 +473,11 @@ def _check_points(points, labels: tuple[str, ...], width: int, height: int) -> n
                 f"base {label!r} has {pts.shape[0]} points but base {labels[0]!r} has {n0}; "
                 "every base needs the same points in the same order"
             )
-        bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
+        bad = non_finite_rows(pts)
         if bad.size:
-            i = int(bad[0])
             raise BaseSetError(
-                f"base {label!r}, point {i}: coordinates {tuple(pts[i])} are not finite "
-                f"(NaN or inf; {bad.size} such point(s))"
+                f"base {label!r}, point {bad[0]}: coordinates {tuple(pts[bad[0]])} are not "
+                f"finite (NaN or inf; {bad.size} such point(s))"
             )
         outside = np.flatnonzero(
             (pts[:, 0] < 0) | (pts[:, 0] > width) | (pts[:, 1] < 0) | (pts[:, 1] > height)

@@ -493,14 +493,7 @@ def inter_ocular(points: np.ndarray) -> np.ndarray:
 def mouth_opening(points: np.ndarray) -> np.ndarray:
     """Vertical mouth opening, inner upper-lip to inner lower-lip midpoint, in px.
 
-    Parameters
-    ----------
-    points : (..., N, 2) float
-        Scheme points.
-
-    Returns
-    -------
-    float array of shape (...)
+    ``points`` (..., N, 2) scheme points -> float array (...), as :func:`inter_ocular`.
     """
     return _point_distance(
         points, SCHEME.index("lip_inner_upper_mid"), SCHEME.index("lip_inner_lower_mid")
