@@ -43,6 +43,9 @@ base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
 
 from __future__ import annotations
 
+import threading
+import weakref
+
 import numpy as np
 
 from lipgl._checks import check_points, check_size, check_weights
@@ -102,8 +105,13 @@ class Renderer:
         clear_color: tuple[int, int, int] | None = None,
     ) -> None:
         self._closed = True  # until everything exists; close() must work on a half-built one
-        self._objects: list = []
-        self.ctx = None
+        self._gl = _GLState()
+        # A Renderer dropped without close() frees its context when collected; the
+        # finalizer holds the GL state, not the Renderer, so it does not keep it alive.
+        self._finalizer = weakref.finalize(self, self._gl.release)
+        # GL contexts are per thread: the Renderer belongs to the thread that made it.
+        self._thread = threading.get_ident()
+        self._thread_name = threading.current_thread().name
 
         images = np.asarray(baseset.images)
         base_points = np.asarray(baseset.points, dtype=np.float64)
@@ -140,7 +148,8 @@ class Renderer:
             )
 
         self.backend = choose_backend(backend)
-        self.ctx = create_context(self.backend)
+        self._gl.backend = self.backend
+        self.ctx = self._gl.ctx = create_context(self.backend)
         try:
             with current(self.ctx, self.backend):
                 self.limits = gl_limits(self.ctx)
@@ -245,7 +254,7 @@ class Renderer:
         self._readback = GilFreeReadback.create(self.fbo, self.size)
 
     def _own(self, obj):
-        self._objects.append(obj)
+        self._gl.objects.append(obj)
         return obj
 
     # ------------------------------------------------------------------ public
@@ -285,6 +294,7 @@ class Renderer:
         """
         if self._closed:
             raise RenderError("this Renderer is closed; create a new one to render more frames")
+        self._check_thread()
         pts = check_points(points, self.n)
         w = check_weights(weights, self.labels)
         self._positions[: self.n] = pts
@@ -305,19 +315,21 @@ class Renderer:
         return out
 
     def close(self) -> None:
-        """Free every GL object and the context. Safe to call twice."""
+        """Free every GL object and the context. Safe to call twice, from any thread."""
         self._closed = True
         self._release_all()
 
     def _release_all(self) -> None:
-        if self.ctx is None:
-            return
-        with current(self.ctx, self.backend):
-            for obj in reversed(self._objects):
-                obj.release()
-        self._objects.clear()
-        self.ctx.release()
+        self._finalizer()  # runs the release once; later calls do nothing
         self.ctx = None
+
+    def _check_thread(self) -> None:
+        if threading.get_ident() != self._thread:
+            raise RenderError(
+                f"this Renderer was made in thread {self._thread_name!r} and is used from "
+                f"thread {threading.current_thread().name!r}: an OpenGL context belongs to "
+                "one thread, so make a Renderer (or Synthesizer) in each thread that renders"
+            )
 
     def __enter__(self) -> Renderer:
         return self
@@ -328,3 +340,22 @@ class Renderer:
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"
         return f"Renderer(m={self.m}, n={self.n}, size={self.size}, {state})"
+
+
+class _GLState:
+    """What a Renderer must free: its context and the GL objects made in it."""
+
+    def __init__(self) -> None:
+        self.ctx = None
+        self.backend = ""
+        self.objects: list = []
+
+    def release(self) -> None:
+        if self.ctx is None:
+            return
+        with current(self.ctx, self.backend):
+            for obj in reversed(self.objects):
+                obj.release()
+        self.objects.clear()
+        self.ctx.release()
+        self.ctx = None
