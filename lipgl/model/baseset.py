@@ -38,7 +38,7 @@ from PIL import Image
 from lipgl._checks import check_rgb_image, non_finite_rows
 from lipgl._io import atomic_write, atomic_write_text, inside
 from lipgl.errors import BaseSetError
-from lipgl.model.images import read_image
+from lipgl.model.images import MAX_PIXELS, read_image
 from lipgl.model.pointfiles import read_points_csv, read_pts
 
 __all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME"]
@@ -190,13 +190,18 @@ class BaseSet:
 
     # ------------------------------------------------------------- load/save
     @classmethod
-    def load(cls, folder: str | os.PathLike) -> BaseSet:
+    def load(cls, folder: str | os.PathLike, max_pixels: int = MAX_PIXELS) -> BaseSet:
         """Read a base set folder (see the module docstring for the format).
+
+        Images are read as a viewer shows them (EXIF orientation applied, 16-bit
+        scaled to 8 bits; see :mod:`lipgl.model.images`).
 
         Parameters
         ----------
         folder : path
             The folder holding ``baseset.json``, or the path of that json file.
+        max_pixels : int
+            Largest image (width x height) accepted, checked before decoding.
 
         Raises
         ------
@@ -240,7 +245,7 @@ class BaseSet:
             label = entry["label"]
             labels.append(label)
             image_path = _image_path(root, entry["image"], f"{where}: base {label!r}")
-            images.append(read_image(image_path, f"base {label!r}"))
+            images.append(read_image(image_path, f"base {label!r}", max_pixels))
             points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
         size = doc.get("image_size")
         if size is not None and not (
