@@ -6,6 +6,11 @@ renamed over the target only when complete: an interruption leaves the previous
 file intact and no half-written one. The temporary file is created with mode
 0o666, so the user's umask gives it the same permissions as any new file (0644
 under umask 022), and the rename keeps them.
+
+Three shapes of the same discipline: :func:`atomic_write` (a callable writes the
+whole file), :func:`temp_path` (a ``with`` block writes it), and
+:class:`PendingFile` (a streaming writer, such as the video encoder, writes it
+over time and then commits or aborts).
 """
 
 from __future__ import annotations
@@ -18,10 +23,10 @@ from pathlib import Path, PurePosixPath, PureWindowsPath
 
 from lipgl.errors import InputError
 
-__all__ = ["atomic_write", "atomic_write_text", "temp_path", "inside"]
+__all__ = ["PendingFile", "atomic_write", "atomic_write_text", "temp_path", "inside"]
 
 
-def _new_temp(path: Path) -> Path:
+def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
     """Create an empty, unique file next to ``path`` (``O_EXCL``, mode 0o666 & ~umask)."""
     suffix = path.suffix or ".tmp"
     for _ in range(100):
@@ -31,10 +36,10 @@ def _new_temp(path: Path) -> Path:
         except FileExistsError:
             continue
         except OSError as exc:
-            raise InputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
+            raise error(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
         os.close(fd)
         return temp
-    raise InputError(f"cannot create a temporary file next to {str(path)!r}")  # pragma: no cover
+    raise error(f"cannot create a temporary file next to {str(path)!r}")  # pragma: no cover
 
 
 def _fsync(path: Path) -> None:
@@ -43,6 +48,75 @@ def _fsync(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+class PendingFile:
+    """A temporary file beside ``path`` that becomes ``path`` on :meth:`commit`.
+
+    For streaming writers that fill a file over time under their own control
+    (the video encoder): create, write to :attr:`temp`, then :meth:`commit`
+    (flush to disk, rename over ``path``) or :meth:`abort` (remove the temporary
+    file, leave ``path`` as it was). Both are idempotent, and after either one
+    the other does nothing. As a context manager it commits when the block ends
+    without error and aborts on any exception, KeyboardInterrupt included.
+
+    Parameters
+    ----------
+    path : path
+        The target; its folder must exist.
+    error : exception class
+        Raised, naming ``path``, when the temporary file cannot be created.
+
+    Attributes
+    ----------
+    path : Path
+        The target.
+    temp : Path
+        The temporary file (empty when made, with the target's suffix so that
+        format detection by name works).
+    """
+
+    def __init__(self, path: str | os.PathLike, error: type[Exception] = InputError) -> None:
+        self.path = Path(path)
+        self.temp = _new_temp(self.path, error)
+        self._done = False
+
+    @property
+    def done(self) -> bool:
+        """True once committed or aborted."""
+        return self._done
+
+    def commit(self) -> Path:
+        """Flush the temporary file to disk and rename it over :attr:`path`; return the path.
+
+        On failure (a full disk, say) the temporary file is removed and the error raised.
+        """
+        if self._done:
+            return self.path
+        try:
+            _fsync(self.temp)
+            os.replace(self.temp, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        self._done = True
+        return self.path
+
+    def abort(self) -> None:
+        """Remove the temporary file; :attr:`path` is left as it was."""
+        if self._done:
+            return
+        self._done = True
+        self.temp.unlink(missing_ok=True)
+
+    def __enter__(self) -> PendingFile:
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()
 
 
 @contextmanager
@@ -58,15 +132,8 @@ def temp_path(path: str | os.PathLike) -> Iterator[Path]:
     Path
         The temporary file (empty, with the final suffix so that format detection works).
     """
-    path = Path(path)
-    temp = _new_temp(path)
-    try:
-        yield temp
-        _fsync(temp)
-        os.replace(temp, path)
-    except BaseException:
-        temp.unlink(missing_ok=True)
-        raise
+    with PendingFile(path) as pending:
+        yield pending.temp
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> Path:

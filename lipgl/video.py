@@ -3,12 +3,17 @@
 Writing
 -------
 :class:`VideoWriter` and :func:`write_video` write H.264 (libx264) in yuv420p to an
-MP4 (or MOV / MKV, picked by the file's suffix; anything else is written as MP4).
+MP4, MOV or MKV file, the container picked by the file's suffix (``.mp4``, ``.m4v``,
+``.mov``, ``.mkv``: :data:`VIDEO_SUFFIXES`). Any other suffix is refused before any
+work (:func:`check_video_output`), rather than writing MP4 bytes under a name
+that says otherwise.
 
-* **Atomic output.** The file is written under a temporary name in the same folder
-  (``.NAME.partial-XXXXXXXX.SUFFIX``) and renamed onto ``path`` only once it is
-  complete. On any error, including ``KeyboardInterrupt``, the temporary file is
-  removed and a file already at ``path`` is left untouched.
+* **Atomic output.** The file is written through :class:`lipgl._io.PendingFile`,
+  lipgl's one atomic writer: under a temporary name in the same folder
+  (``.NAME.partial-XXXXXXXX.SUFFIX``, mode 0o666 less the umask), flushed to disk
+  and renamed onto ``path`` only once it is complete. On any error, including
+  ``KeyboardInterrupt``, the temporary file is removed and a file already at
+  ``path`` is left untouched.
 * **Odd frame sizes.** yuv420p stores colour at half resolution, so x264 needs an
   even width and height. A frame with an odd width or height is padded by one
   column / row that repeats the last one (no black line, no resampling of the
@@ -34,7 +39,6 @@ from __future__ import annotations
 import math
 import os
 import queue
-import secrets
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from fractions import Fraction
@@ -44,9 +48,18 @@ from typing import Any
 import av
 import numpy as np
 
+from lipgl._io import PendingFile
 from lipgl.errors import VideoError
 
-__all__ = ["VideoWriter", "write_video", "read_frames", "probe", "X264_PRESETS"]
+__all__ = [
+    "VideoWriter",
+    "write_video",
+    "read_frames",
+    "probe",
+    "check_video_output",
+    "X264_PRESETS",
+    "VIDEO_SUFFIXES",
+]
 
 X264_PRESETS = (
     "ultrafast",
@@ -61,16 +74,50 @@ X264_PRESETS = (
     "placebo",
 )
 
-# Containers chosen by the output's suffix; anything else is written as MP4.
+# Containers chosen by the output's suffix. Only these: each holds H.264 + AAC,
+# which e.g. .avi and .webm cannot (or not without surprises), so anything else is
+# refused rather than written as MP4 under a misleading name.
 _MUXERS = {".mp4": "mp4", ".m4v": "mp4", ".mov": "mov", ".mkv": "matroska"}
+
+#: The output suffixes :class:`VideoWriter` accepts (case-insensitive).
+VIDEO_SUFFIXES = tuple(_MUXERS)
 
 # AAC frames hold 1024 samples per channel.
 _AAC_FRAME = 1024
 
 
-def _check_output_path(path: Path) -> None:
-    """Refuse an output path that cannot be written, before any work is done."""
+def check_video_output(path: str | os.PathLike[str]) -> Path:
+    """Refuse a video output that cannot be written, before any work is done.
+
+    Parameters
+    ----------
+    path : str or Path
+        The video file to be written.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    VideoError
+        The suffix is not one of :data:`VIDEO_SUFFIXES`, the folder is missing or
+        not writable, or ``path`` is a folder.
+    """
+    path = Path(path)
     folder = path.parent
+    if path.is_dir():
+        raise VideoError(
+            f"cannot write video {str(path)!r}: it is a folder; give a file name such as "
+            f"{str(path / 'out.mp4')!r}"
+        )
+    if path.suffix.lower() not in _MUXERS:
+        what = f"suffix {path.suffix!r}" if path.suffix else "no suffix"
+        raise VideoError(
+            f"cannot write video {str(path)!r}: it has {what}; lipgl writes H.264 to "
+            f"{', '.join(VIDEO_SUFFIXES)} files (the suffix picks the container)"
+        )
     if not folder.exists():
         raise VideoError(
             f"cannot write video {str(path)!r}: the folder {str(folder)!r} does not exist; "
@@ -81,46 +128,12 @@ def _check_output_path(path: Path) -> None:
             f"cannot write video {str(path)!r}: {str(folder)!r} is not a folder; "
             "choose another output path"
         )
-    if path.is_dir():
-        raise VideoError(
-            f"cannot write video {str(path)!r}: it is a folder; give a file name such as "
-            f"{str(path / 'out.mp4')!r}"
-        )
     if not os.access(folder, os.W_OK | os.X_OK):
         raise VideoError(
             f"cannot write video {str(path)!r}: the folder {str(folder)!r} is not writable; "
             "choose another output path"
         )
-
-
-def _make_temp_file(path: Path) -> Path:
-    """Create an empty, unique temporary file next to ``path`` and return its name.
-
-    ``O_EXCL`` makes the name ours alone; mode 0o666 lets the umask decide the final
-    permissions, as for any ordinary new file.
-    """
-    suffix = path.suffix or ".mp4"
-    for _ in range(100):
-        temp = path.with_name(f".{path.name}.partial-{secrets.token_hex(4)}{suffix}")
-        try:
-            fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise VideoError(
-                f"cannot write video {str(path)!r}: {exc.strerror or exc}; "
-                "choose another output path"
-            ) from exc
-        os.close(fd)
-        return temp
-    raise VideoError(f"cannot create a temporary file next to {str(path)!r}")  # pragma: no cover
-
-
-def _remove_quietly(path: Path) -> None:
-    try:
-        path.unlink()
-    except FileNotFoundError:
-        pass
+    return path
 
 
 def _fps_fraction(fps: float) -> Fraction:
@@ -223,7 +236,8 @@ class VideoWriter:
     Parameters
     ----------
     path : str or Path
-        Output file. Its folder must exist and be writable (checked at once).
+        Output file, ending in one of :data:`VIDEO_SUFFIXES` (the suffix picks the
+        container). Its folder must exist and be writable (checked at once).
     fps : float
         Frames per second, e.g. 25 or 29.97.
     crf : float
@@ -276,18 +290,18 @@ class VideoWriter:
         self.padded = False
         self.encoded_size: tuple[int, int] | None = None
 
-        _check_output_path(self.path)
+        check_video_output(self.path)
         # The sound is checked before any file exists, so a bad one leaves nothing.
         self._audio = _AudioSource(audio) if audio is not None else None
-        self._temp: Path | None = None
+        self._pending: PendingFile | None = None
         self._container: Any = None
         self._vstream: Any = None
         self._astream: Any = None
         self._audio_done = 0  # samples of sound muxed so far
         try:
-            self._temp = _make_temp_file(self.path)
-            muxer = _MUXERS.get(self.path.suffix.lower(), "mp4")
-            self._container = av.open(str(self._temp), mode="w", format=muxer)
+            self._pending = PendingFile(self.path, error=VideoError)
+            muxer = _MUXERS[self.path.suffix.lower()]
+            self._container = av.open(str(self._pending.temp), mode="w", format=muxer)
         except BaseException:
             self._abort()
             raise
@@ -401,8 +415,7 @@ class VideoWriter:
             except av.FFmpegError as exc:
                 raise VideoError(f"finishing {str(self.path)!r} failed: {exc}") from exc
             self._container = None
-            os.replace(self._temp, self.path)
-            self._temp = None
+            self._pending.commit()
         except BaseException:
             self._abort()
             raise
@@ -424,9 +437,9 @@ class VideoWriter:
         if self._audio is not None:
             self._audio.close()
             self._audio = None
-        if self._temp is not None:
-            _remove_quietly(self._temp)
-            self._temp = None
+        if self._pending is not None:
+            self._pending.abort()  # nothing to remove once committed
+            self._pending = None
 
 
 _END = object()

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from lipgl.errors import VideoError
-from lipgl.video import VideoWriter, probe, read_frames, write_video
+from lipgl.video import VideoWriter, check_video_output, probe, read_frames, write_video
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -364,3 +364,34 @@ def test_real_clips_decode(name: str, size: tuple[int, int], count: int | None) 
         assert len(frames) == count
     assert all(f.shape == (size[1], size[0], 3) and f.dtype == np.uint8 for f in frames)
     assert 20 < frames[len(frames) // 2].mean() < 235  # a real picture, not black or white
+
+
+# --- the container follows the suffix; other suffixes are refused -----------------
+
+
+@pytest.mark.parametrize(
+    ("suffix", "format_name"),
+    [(".mp4", "mp4"), (".M4V", "mp4"), (".mov", "mov"), (".mkv", "matroska")],
+)
+def test_the_suffix_picks_the_container(tmp_path: Path, suffix: str, format_name: str) -> None:
+    out = write_video(tmp_path / f"out{suffix}", (pattern(i) for i in range(3)), fps=25)
+    with av.open(str(out)) as container:
+        assert format_name in container.format.name.split(",")
+    assert probe(out)["frames"] == 3
+
+
+@pytest.mark.parametrize("name", ["out.avi", "out.webm", "out", "out.mp4.tmp"])
+def test_an_unsupported_suffix_is_refused_before_work(tmp_path: Path, name: str) -> None:
+    consumed = []
+
+    def frames():
+        consumed.append(1)
+        yield pattern(0)
+
+    with pytest.raises(VideoError, match=r"\.mp4, \.m4v, \.mov, \.mkv") as info:
+        write_video(tmp_path / name, frames(), fps=25)
+    assert str(tmp_path / name) in str(info.value)
+    with pytest.raises(VideoError, match="suffix"):
+        VideoWriter(tmp_path / name, fps=25)
+    assert consumed == [] and list(tmp_path.iterdir()) == []
+    assert check_video_output(tmp_path / "fine.MKV") == tmp_path / "fine.MKV"
