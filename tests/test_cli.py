@@ -1,5 +1,6 @@
 """The lipgl command: success paths, and every bad input exits non-zero with one line."""
 
+import argparse
 import json
 import math
 import shutil
@@ -8,11 +9,14 @@ import sys
 import wave
 from pathlib import Path
 
+import av
 import numpy as np
 import pytest
 
 from lipgl.cli import main
+from lipgl.cli.main import _PARAMETER_FLAGS, _one_line, build_parser
 from lipgl.demo import demo_dir
+from lipgl.errors import BaseSetError, InputError
 
 DEMO = demo_dir()
 
@@ -290,8 +294,119 @@ def test_render_notes_a_poorly_determined_paper_model(tmp_path):
     result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(out))
     assert result.returncode == 0, result.stderr
     notes = [line for line in result.stderr.splitlines() if line.startswith("note:")]
-    assert len(notes) == 1 and "method='joint'" in notes[0]
+    assert len(notes) == 1 and "--method joint" in notes[0]  # the CLI's flag, not Python's
     result = run_cli(
         "render", str(DEMO / "face_a"), str(track), "-o", str(out), "--method", "joint"
     )
     assert result.returncode == 0 and "note:" not in result.stderr
+
+
+# --- options before the command, video suffixes, the library's terms in CLI words ------
+
+
+def test_quiet_and_debug_before_or_after_the_command(tmp_path, capsys):
+    track = short_track(tmp_path, frames=3)
+    for argv in (
+        ["--quiet", "render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "a.mp4")],
+        ["render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "b.mp4"), "-q"],
+        ["-q", "render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "c.mp4"), "-q"],
+    ):
+        assert main([*argv, "--size", "64x64", "--method", "joint"]) == 0, argv
+        assert "wrote" not in capsys.readouterr().out  # quiet wherever it was given
+    assert (
+        main(
+            [
+                "render",
+                str(DEMO / "face_a"),
+                str(track),
+                "-o",
+                str(tmp_path / "d.mp4"),
+                "--size",
+                "64x64",
+                "--method",
+                "joint",
+            ]
+        )
+        == 0
+    )
+    assert "wrote" in capsys.readouterr().out  # and not quiet without it
+    for argv in (
+        ["--debug", "pca", str(tmp_path / "nope")],
+        ["pca", str(tmp_path / "nope"), "--debug"],
+    ):
+        with pytest.raises(BaseSetError):  # --debug: the exception itself, traceback and all
+            main(argv)
+    assert main(["pca", str(tmp_path / "nope")]) == 1
+
+
+def test_quiet_before_demo_is_not_a_usage_error(tmp_path):
+    result = run_cli("--quiet", "demo", "-o", str(tmp_path / "x.avi"))
+    # Not 2 (usage): the option is accepted, and the .avi output is refused as a video error.
+    assert_one_line_error(result, "x.avi", ".mp4, .m4v, .mov, .mkv")
+
+
+def test_render_refuses_an_unsupported_video_suffix(tmp_path):
+    out = tmp_path / "out.avi"
+    result = run_cli("render", str(DEMO / "face_a"), str(short_track(tmp_path)), "-o", str(out))
+    assert_one_line_error(result, "out.avi", "suffix '.avi'", ".mp4, .m4v, .mov, .mkv")
+    assert list(tmp_path.iterdir()) == [tmp_path / "short.track.json"]
+
+
+def test_render_mkv_is_matroska(tmp_path):
+    out = tmp_path / "out.mkv"
+    track = short_track(tmp_path, frames=3)
+    args = ["render", str(DEMO / "face_a"), str(track), "-o", str(out), "--size", "64x64", "-q"]
+    assert main(args) == 0
+    with av.open(str(out)) as container:
+        assert "matroska" in container.format.name
+
+
+@pytest.mark.parametrize(
+    ("command", "message", "expected"),
+    [
+        (
+            "bases",
+            "choose another folder or pass overwrite=True",
+            "choose another folder or pass --overwrite",
+        ),
+        ("render", "fit with align=True (--align) to map", "fit with --align to map"),
+        ("render", "fit with align=True to map", "fit with --align to map"),
+        ("render", "align=False keeps the frame", "without --align keeps the frame"),
+        ("eval", "are 3x4: use align='similarity'", "are 3x4: use --align similarity"),
+        ("render", "use method='joint', or ridge > 0", "use --method joint, or ridge > 0"),
+        ("pca", "the model's k=12 components", "the model's --k 12 components"),
+        ("render", "; pass k= (or ridge > 0) to", "; pass --k (or ridge > 0) to"),
+        ("render", "give transfer_from=face_a/", "give --transfer-from face_a/"),
+        (
+            "bases",
+            "give either at= (which names the labels) or labels=, not both",
+            "give either --at (which names the labels) or --labels, not both",
+        ),
+        ("eval", "pass max_frames=10 or fit_indices=", "pass --max-frames 10 or --fit-points"),
+        # Only the command's own flags: pca has no --at, and mask=/format= are other words.
+        ("pca", "give at= or labels=", "give at= or labels="),
+        ("bases", "a mask=3 and format='png'", "a mask=3 and format='png'"),
+    ],
+)
+def test_library_parameters_are_named_as_the_commands_flags(command, message, expected):
+    assert _one_line(InputError(message), command) == expected
+
+
+def test_every_flag_in_the_translation_table_exists():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for _name, flag, boolean, commands in _PARAMETER_FLAGS:
+        for command in commands:
+            actions = sub.choices[command]._option_string_actions
+            assert flag in actions, (command, flag)
+            assert isinstance(actions[flag], argparse._StoreTrueAction) == boolean, (command, flag)
+
+
+def test_render_error_names_the_cli_flag(tmp_path):
+    data = json.loads(short_track(tmp_path).read_text())
+    data["image_size"] = [360, 288]  # not the bases' 512x512
+    track = tmp_path / "other.track.json"
+    track.write_text(json.dumps(data))
+    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "o.mp4"))
+    assert_one_line_error(result, "--align")
+    assert "align=True" not in result.stderr

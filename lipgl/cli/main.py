@@ -3,13 +3,18 @@
 Every command maps onto library calls a Python user can make directly (named in
 each command's help). Exit codes: 0 on success, 2 on a usage error (argparse),
 1 on any other error, reported as one line without a traceback unless
-``--debug`` is given.
+``--debug`` is given. ``--quiet`` and ``--debug`` go before or after the command.
+
+The library's messages name Python parameters ("pass overwrite=True"); the
+one-line error names the command's flags instead ("pass --overwrite"), through
+the table :data:`_PARAMETER_FLAGS`.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import textwrap
 import warnings
@@ -29,7 +34,9 @@ from lipgl.model.track import Track
 from lipgl.realface.bases import bases_from_video
 from lipgl.realface.landmarks import track_video
 from lipgl.synth import Synthesizer
-from lipgl.video import write_video
+from lipgl.video import check_video_output, write_video
+
+__all__ = ["main", "build_parser", "EXAMPLES"]
 
 EXAMPLES = {
     "demo": "lipgl demo -o demo.mp4",
@@ -68,8 +75,7 @@ def _say(args: argparse.Namespace, text: str) -> None:
 
 
 def cmd_demo(args: argparse.Namespace) -> None:
-
-    output = _writable_output(args.output)
+    output = check_video_output(args.output)
     total = Track.load(demo_dir() / "konnichiwa.track.json").T
     bar = _progress(args, total)
     try:
@@ -85,8 +91,8 @@ def cmd_demo(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> None:
-
-    output = _writable_output(args.output)
+    # The output (folder, suffix) is checked before the bases and track are read.
+    output = check_video_output(args.output)
     baseset = BaseSet.load(args.baseset)
     source = BaseSet.load(args.transfer_from) if args.transfer_from else None
     track = Track.load(args.track)
@@ -130,18 +136,22 @@ def cmd_render(args: argparse.Namespace) -> None:
 
 
 def cmd_pca(args: argparse.Namespace) -> None:
-
     baseset = BaseSet.load(args.baseset)
     model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method)
     print(format_variance_table(model.variance_table()))
 
 
 def cmd_track(args: argparse.Namespace) -> None:
-
     output = _writable_output(args.output)
     bar = _progress(args, 0, label="tracking")
     try:
-        result = track_video(args.video, max_gap=args.max_gap, step=args.step, progress=bar)
+        result = track_video(
+            args.video,
+            max_gap=args.max_gap,
+            step=args.step,
+            max_frames=args.max_frames,
+            progress=bar,
+        )
     finally:
         bar.close()
     result.track.save(output)
@@ -152,7 +162,6 @@ def cmd_track(args: argparse.Namespace) -> None:
 
 
 def cmd_bases(args: argparse.Namespace) -> None:
-
     at = parse_at(args.at) if args.at else None
     labels = args.labels.split(",") if args.labels else None
     baseset = bases_from_video(args.video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
@@ -161,8 +170,6 @@ def cmd_bases(args: argparse.Namespace) -> None:
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
-
-
     json_out = _writable_output(args.json) if args.json else None
     sheet_out = _writable_output(args.sheet) if args.sheet else None
     baseset = BaseSet.load(args.baseset)
@@ -223,9 +230,25 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"lipgl {__version__}")
+    # --quiet and --debug are accepted before the command and after it. The
+    # command's copies default to SUPPRESS, so that an option given before the
+    # command is not reset to False by the subparser's default.
+    parser.add_argument("--quiet", "-q", action="store_true", help="no progress bar or notes")
+    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--quiet", "-q", action="store_true", help="no progress bar or notes")
-    common.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    common.add_argument(
+        "--quiet",
+        "-q",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="no progress bar or notes",
+    )
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show a traceback on errors",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     def command(name: str, summary: str, api: str) -> argparse.ArgumentParser:
@@ -306,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="longest run of frames without a face to interpolate (default 5)",
     )
     p.add_argument("--step", type=int, default=1, help="track every STEP-th frame (default 1)")
+    p.add_argument("--max-frames", type=int, help="track only the first N (tracked) frames")
     p.set_defaults(func=cmd_track)
 
     p = command(
@@ -375,13 +399,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", LipglWarning)
             args.func(args)
-        # lipgl's warnings become one "note:" line each, after the command's output.
+        # lipgl's warnings become one "note:" line each, after the command's output,
+        # in the CLI's terms like the errors.
         said = set()
         for warning in caught:
             if issubclass(warning.category, LipglWarning):
-                if str(warning.message) not in said:
-                    said.add(str(warning.message))
-                    print(f"note: {warning.message}", file=sys.stderr)
+                note = _cli_terms(str(warning.message), args.command)
+                if note not in said:
+                    said.add(note)
+                    print(f"note: {note}", file=sys.stderr)
             else:
                 warnings.showwarning(
                     warning.message, warning.category, warning.filename, warning.lineno
@@ -392,13 +418,60 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # one line for every failure; --debug for the traceback
         if args.debug:
             raise
-        print(f"lipgl {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"lipgl {args.command}: error: {_one_line(exc, args.command)}", file=sys.stderr)
         return 1
     return 0
 
 
-def _one_line(exc: BaseException) -> str:
+# Python parameter named in a library message -> the CLI flag that sets it, for
+# the commands that have that flag: (parameter, flag, is a boolean flag, commands).
+# A boolean reads "overwrite=True" -> "--overwrite"; a valued one reads
+# "method='joint'" -> "--method joint" and a bare "k=" -> "--k".
+_PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
+    ("overwrite", "--overwrite", True, frozenset({"bases"})),
+    ("align", "--align", True, frozenset({"render"})),
+    ("align", "--align", False, frozenset({"eval"})),
+    ("transfer_from", "--transfer-from", False, frozenset({"render"})),
+    ("method", "--method", False, frozenset({"render", "pca", "eval"})),
+    ("k", "--k", False, frozenset({"render", "pca", "eval"})),
+    ("power", "--power", False, frozenset({"render", "eval"})),
+    ("smooth", "--smooth", False, frozenset({"render"})),
+    ("at", "--at", False, frozenset({"bases"})),
+    ("labels", "--labels", False, frozenset({"bases"})),
+    ("max_gap", "--max-gap", False, frozenset({"track", "bases"})),
+    ("max_frames", "--max-frames", False, frozenset({"track", "eval"})),
+    ("step", "--step", False, frozenset({"track"})),
+    ("fit_indices", "--fit-points", False, frozenset({"eval"})),
+    ("exclude_frames", "--exclude-frames", False, frozenset({"eval"})),
+)
+
+# A parameter's value as a message shows it: quoted, or up to the next space/punctuation.
+_VALUE = r"""(?:'([^']*)'|"([^"]*)"|([^\s,;:()'"]+))?"""
+
+
+def _cli_terms(text: str, command: str) -> str:
+    """Rewrite the Python parameters named in ``text`` as ``command``'s flags."""
+    for name, flag, boolean, commands in _PARAMETER_FLAGS:
+        if command not in commands:
+            continue
+        if boolean:
+            # "align=True (--align)": a message that already names the flag says it once.
+            text = re.sub(rf"\b{name}=True\b(?:\s*\({re.escape(flag)}\))?", flag, text)
+            text = re.sub(rf"\b{name}=False\b", f"without {flag}", text)
+        else:
+
+            def valued(match: re.Match[str], flag: str = flag) -> str:
+                value = next((g for g in match.groups() if g is not None), "")
+                return f"{flag} {value}" if value else flag
+
+            text = re.sub(rf"\b{name}={_VALUE}", valued, text)
+    return text
+
+
+def _one_line(exc: BaseException, command: str = "") -> str:
     text = " ".join(str(exc).split())
+    if isinstance(exc, LipglError):
+        text = _cli_terms(text, command)
     if not isinstance(exc, (LipglError, OSError)):
         text = f"{type(exc).__name__}: {text} (an internal error; rerun with --debug)"
     return textwrap.shorten(text, width=400, placeholder=" ...")
