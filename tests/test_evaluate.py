@@ -9,7 +9,7 @@ from lipgl.cli.parse import parse_at, parse_points
 from lipgl.errors import InputError
 from lipgl.eval.report import format_table, to_json, write_json, write_sheet
 from lipgl.eval.run import METHODS, EvalResult, evaluate
-from lipgl.geometry import apply_similarity, similarity_fit, warp_image
+from lipgl.geometry import Similarity, warp_image
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import lip_motion, retarget_mouth, select_base_frames, select_bases
 
@@ -109,29 +109,29 @@ def test_parse_points():
         parse_points("48")
 
 
-def test_similarity_fit_recovers_a_known_transform():
+def test_similarity_from_points_recovers_a_known_transform():
     rng = np.random.default_rng(3)
     src = rng.uniform(0, 100, (7, 2))
     th, s, t = 0.3, 1.2, np.array([5.0, -7.0])
     rot = s * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
     dst = src @ rot.T + t
-    matrix = similarity_fit(src, dst)
-    np.testing.assert_allclose(matrix[:, :2], rot, atol=1e-12)
-    np.testing.assert_allclose(matrix[:, 2], t, atol=1e-10)
-    np.testing.assert_allclose(apply_similarity(matrix, src), dst, atol=1e-10)
+    sim = Similarity.from_points(src, dst)
+    np.testing.assert_allclose(sim.matrix[:, :2], rot, atol=1e-12)
+    np.testing.assert_allclose(sim.matrix[:, 2], t, atol=1e-10)
+    np.testing.assert_allclose(sim(src), dst, atol=1e-10)
 
 
 def test_warp_image_moves_content_with_the_points():
     img = np.zeros((40, 60, 3), np.uint8)
     img[10:14, 20:24] = 255  # a 4x4 square whose centre is at (22, 12) in lipgl pixels
-    shift = np.array([[1.0, 0.0, 7.0], [0.0, 1.0, 3.0]])
+    shift = Similarity(translation=(7.0, 3.0))
     out = warp_image(img, shift, (60, 40))
     ys, xs = np.nonzero(out[..., 0] > 127)
     assert (xs.mean() + 0.5, ys.mean() + 0.5) == pytest.approx((29.0, 15.0))
     # identity is exact
-    assert np.array_equal(warp_image(img, np.eye(2, 3), (60, 40)), img)
+    assert np.array_equal(warp_image(img, Similarity.identity(), (60, 40)), img)
     # a scale about the origin maps the square's centre to twice its coordinates
-    out = warp_image(img, np.array([[2.0, 0, 0], [0, 2.0, 0]]), (60, 40))
+    out = warp_image(img, Similarity(scale=2.0), (60, 40))
     ys, xs = np.nonzero(out[..., 0] > 127)
     assert (xs.mean() + 0.5, ys.mean() + 0.5) == pytest.approx((44.0, 24.0), abs=0.3)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -9,7 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from lipgl.errors import FitError, InputError, TrackError
-from lipgl.model.shape import ShapeModel, format_variance_table, similarity_transform
+from lipgl.model import fit as fit_module
+from lipgl.model.shape import ShapeModel, components_for_variance, format_variance_table
 from lipgl.model.track import Track
 from lipgl.testing import LIP_INDICES, N_LIPS, VOWELS, face_shapes, tiny_baseset
 
@@ -248,17 +251,50 @@ def test_align_undoes_a_similarity_of_the_sample_frame(method):
         assert np.abs(aligned - target).max() < 0.5
 
 
-def test_similarity_transform_recovers_a_known_transform():
-    rng = np.random.default_rng(0)
-    src = rng.uniform(0, 100, size=(10, 2))
-    rot = np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
-    dst = 0.8 * src @ rot.T + np.array([3.0, 4.0])
-    s, r, t = similarity_transform(src, dst)
-    assert np.isclose(s, 0.8) and np.allclose(r, rot) and np.allclose(t, [3, 4])
-    with pytest.raises(FitError, match=r"same place"):
-        similarity_transform(np.ones((4, 2)), dst[:4])
-    with pytest.raises(FitError, match=r"at least 2"):
-        similarity_transform(src[:1], dst[:1])
+def test_align_needs_points_that_fix_a_similarity():
+    model = ShapeModel(SHAPES, k=1, method="joint")
+    idx = np.array(LIP_INDICES[:4])
+    with pytest.raises(FitError, match=r"align=True.*same place"):
+        model.fit(np.full((4, 2), 100.0), idx, align=True)
+    with pytest.raises(FitError, match=r"align=True.*at least 2"):
+        model.fit(SHAPES[0, idx[:1]], idx[:1], align=True)
+
+
+def test_components_for_variance_is_the_cumulative_rule():
+    eig = np.array([6.0, 3.0, 1.0])
+    assert [components_for_variance(eig, f) for f in (0.5, 0.6, 0.9, 0.95, 1.0)] == [1, 1, 2, 3, 3]
+    assert components_for_variance(np.zeros(3), 0.9) == 1
+    assert ShapeModel(SHAPES, k=0.9, method="joint").k == components_for_variance(
+        ShapeModel(SHAPES, method="joint").eigenvalues, 0.9
+    )
+    with pytest.raises(InputError, match=r"fraction must be in \(0, 1\]"):
+        components_for_variance(eig, 0.0)
+
+
+def test_model_methods_are_the_fit_module_functions():
+    model = ShapeModel(SHAPES, k=3, method="paper")
+    for name in (
+        "fit",
+        "fit_track",
+        "fit_noise_gain",
+        "max_fit_components",
+        "default_fit_components",
+    ):
+        assert getattr(ShapeModel, name) is getattr(fit_module, name)
+    assert list(inspect.signature(model.fit).parameters) == [
+        "sample_points",
+        "indices",
+        "align",
+        "ridge",
+        "clamp",
+    ]
+    assert list(inspect.signature(model.fit_track).parameters) == [
+        "track",
+        "smooth",
+        "align",
+        "ridge",
+        "clamp",
+    ]
 
 
 def test_fit_noise_gain_predicts_the_noise_in_the_shape():

@@ -27,7 +27,7 @@ from lipgl import video as vid
 from lipgl.errors import FitError, InputError
 from lipgl.eval import metrics
 from lipgl.eval.baselines import BASELINES, cross_dissolve, nearest_unwarped, nearest_warped
-from lipgl.geometry import apply_similarity, similarity_fit, warp_image
+from lipgl.geometry import Similarity, warp_image
 from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
@@ -109,11 +109,11 @@ def _check_scheme_baseset(baseset, what: str) -> None:
         )
 
 
-def _frame_transform(driver_points, reference, align: str) -> np.ndarray:
+def _frame_transform(driver_points, reference, align: str) -> Similarity:
     if align == "similarity":
         stable = list(lm.STABLE)
-        return similarity_fit(driver_points[stable], reference[stable])
-    return np.eye(2, 3)
+        return Similarity.from_points(driver_points[stable], reference[stable])
+    return Similarity.identity()
 
 
 def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
@@ -230,9 +230,9 @@ def evaluate(
                 break
             if t not in wanted:
                 continue
-            matrix = _frame_transform(tracked.points[t], reference, align)
-            driver = apply_similarity(matrix, tracked.points[t])
-            real = warp_image(frame, matrix, (width, height))
+            to_base = _frame_transform(tracked.points[t], reference, align)
+            driver = to_base(tracked.points[t])
+            real = warp_image(frame, to_base, (width, height))
             try:
                 coeffs = model.fit(driver[fit_idx], fit_idx)
             except FitError as exc:
@@ -412,8 +412,8 @@ def transfer_motion(
     def coefficients(t):
         if source is None:
             return model.fit(targets[t], mouth)
-        matrix = _frame_transform(tracked.points[t], src_ref, "similarity")
-        driver = apply_similarity(matrix, tracked.points[t])
+        to_source = _frame_transform(tracked.points[t], src_ref, "similarity")
+        driver = to_source(tracked.points[t])
         return src_model.transfer(src_model.fit(driver[mouth], mouth), model)
 
     def frames():

@@ -1,6 +1,7 @@
-"""The paper's shape model: PCA of the base shapes (Eq. 1-3), fitting from a
-subset of tracked points (Sec. 3), texture weights (Fig. 1) and transfer of a
-motion onto another person's base set (experiment B).
+"""The paper's shape model: PCA of the base shapes (Eq. 1-3), texture weights
+(Fig. 1) and transfer of a motion onto another person's base set (experiment B).
+Fitting from a subset of tracked points (Sec. 3) is :mod:`lipgl.model.fit`, whose
+functions are also ShapeModel's methods (``model.fit``, ``model.fit_track``, ...).
 
 Every shape is handled internally as a 2n-vector ``z = [x_1 .. x_n, y_1 .. y_n]``
 (all x, then all y) and every model as ``z = mean + A c`` with an orthonormal
@@ -21,22 +22,14 @@ import numbers
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
-from lipgl.errors import FitError, InputError, TrackError
+from lipgl.errors import InputError
+from lipgl.model import fit as _fit
+from lipgl.model.fit import to_points, to_vector
+
+__all__ = ["METHODS", "ShapeModel", "components_for_variance", "format_variance_table"]
 
 METHODS = ("paper", "joint")
-
-
-def _flatten(points: np.ndarray) -> np.ndarray:
-    """(..., n, 2) -> (..., 2n) as [x_1 .. x_n, y_1 .. y_n]."""
-    return np.concatenate([points[..., 0], points[..., 1]], axis=-1)
-
-
-def _unflatten(z: np.ndarray) -> np.ndarray:
-    """(..., 2n) -> (..., n, 2)."""
-    n = z.shape[-1] // 2
-    return np.stack([z[..., :n], z[..., n:]], axis=-1)
 
 
 def _fix_signs(components: np.ndarray) -> np.ndarray:
@@ -47,44 +40,41 @@ def _fix_signs(components: np.ndarray) -> np.ndarray:
     return components * signs
 
 
-def similarity_transform(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """Least-squares similarity (scale, rotation, translation) mapping ``src`` onto ``dst``.
+def components_for_variance(eigenvalues: np.ndarray, fraction: float) -> int:
+    """The smallest number of leading components whose eigenvalues reach ``fraction`` of the sum.
 
-    Umeyama's closed form: minimises ``sum |s R src_i + t - dst_i|^2`` over
-    ``s > 0``, a proper rotation ``R`` (no reflection) and ``t``.
+    The one cumulative-variance rule of lipgl: ``ShapeModel(k=0.95)`` and
+    :func:`lipgl.realface.bases.select_base_frames` both choose k with it.
 
     Parameters
     ----------
-    src, dst : (p, 2) float
+    eigenvalues : (r,) float
+        Non-negative, in descending order.
+    fraction : float
+        In (0, 1].
 
     Returns
     -------
-    scale : float
-    rotation : (2, 2) float64
-    translation : (2,) float64
-        Apply as ``scale * src @ rotation.T + translation``.
+    int
+        In ``1..r``; 1 when the eigenvalues are all zero (no variance to explain).
 
     Raises
     ------
-    FitError
-        Fewer than 2 points, or all ``src`` points at the same place.
+    InputError
+        ``fraction`` outside (0, 1], or no eigenvalues.
     """
-    src = np.asarray(src, dtype=np.float64)
-    dst = np.asarray(dst, dtype=np.float64)
-    if len(src) < 2:
-        raise FitError(f"a similarity alignment needs at least 2 points, got {len(src)}")
-    mu_s, mu_d = src.mean(axis=0), dst.mean(axis=0)
-    xs, yd = src - mu_s, dst - mu_d
-    var_s = float((xs**2).sum()) / len(src)
-    if var_s <= 1e-24 * (1.0 + float(np.abs(src).max()) ** 2):
-        raise FitError("cannot align the sample: all its points are at the same place")
-    cov = yd.T @ xs / len(src)
-    u, s, vt = np.linalg.svd(cov)
-    d = np.array([1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
-    rotation = u @ np.diag(d) @ vt
-    scale = float((s * d).sum()) / var_s
-    translation = mu_d - scale * rotation @ mu_s
-    return scale, rotation, translation
+    eig = np.asarray(eigenvalues, dtype=np.float64)
+    fraction = float(fraction)
+    if not 0.0 < fraction <= 1.0:
+        raise InputError(f"fraction must be in (0, 1], got {fraction}")
+    if eig.ndim != 1 or eig.size == 0:
+        raise InputError(f"eigenvalues must be a non-empty (r,) array, got shape {eig.shape}")
+    total = float(eig.sum())
+    if total == 0.0:
+        return 1
+    cumulative = np.cumsum(eig) / total
+    # the 1e-12 lets a fraction that the sum reaches only up to round-off count as reached
+    return int(min(np.searchsorted(cumulative, fraction - 1e-12) + 1, eig.size))
 
 
 class ShapeModel:
@@ -164,7 +154,7 @@ class ShapeModel:
         self._labels = labels
         self._points = pts.copy()
         self._points.setflags(write=False)
-        z = _flatten(pts)  # (m, 2n)
+        z = to_vector(pts)  # (m, 2n)
         if method == "paper":
             data = np.concatenate([pts[:, :, 0], pts[:, :, 1]], axis=0)  # (2m, n)
             _, s, vt = np.linalg.svd(data, full_matrices=False)
@@ -213,8 +203,7 @@ class ShapeModel:
                 )
             return int(k)
         if isinstance(k, numbers.Real) and 0.0 < float(k) <= 1.0:
-            cumulative = np.cumsum(self._eigenvalues) / self._eigenvalues.sum()
-            return int(min(np.searchsorted(cumulative, float(k) - 1e-12) + 1, r))
+            return components_for_variance(self._eigenvalues, float(k))
         raise InputError(f"k must be an int, a fraction in (0, 1] or None, got {k!r}")
 
     @classmethod
@@ -271,7 +260,7 @@ class ShapeModel:
     @property
     def mean_shape(self) -> np.ndarray:
         """(n, 2) the model's origin: zeros for "paper", the mean base shape for "joint"."""
-        return _unflatten(self._mean)
+        return to_points(self._mean)
 
     @property
     def base_points(self) -> np.ndarray:
@@ -339,7 +328,7 @@ class ShapeModel:
         (n_coeffs,) or (T, n_coeffs) float64
         """
         pts = self._check_shape(points)
-        return (_flatten(pts) - self._mean) @ self._basis
+        return (to_vector(pts) - self._mean) @ self._basis
 
     def reconstruct(self, coeffs: np.ndarray) -> np.ndarray:
         """Shape(s) of coefficient vector(s).
@@ -353,318 +342,16 @@ class ShapeModel:
         (n, 2) or (T, n, 2) float64
         """
         c = self._check_coeffs(coeffs)
-        return _unflatten(self._mean + c @ self._basis.T)
+        return to_points(self._mean + c @ self._basis.T)
 
     # ------------------------------------------------------------------- fit
-    def max_fit_components(self, tracked: int | Sequence[int] | np.ndarray) -> int:
-        """The largest ``k`` that points tracked at ``tracked`` can determine.
-
-        Parameters
-        ----------
-        tracked : int or (p,) int
-            A number of tracked points p (an upper bound: p per axis for
-            "paper", 2p for "joint", at most :attr:`rank`), or their indices
-            (then the exact value for these points: the largest k whose leading
-            components are linearly independent on them).
-
-        Returns
-        -------
-        int
-            A ``k`` for ``ShapeModel(points, k=..., method=self.method)`` (or
-            :meth:`with_k`); 0 if not even one component is determined.
-        """
-        if isinstance(tracked, numbers.Integral) and not isinstance(tracked, bool):
-            p = int(tracked)
-            return max(0, min(p if self._method == "paper" else 2 * p, self.rank))
-        idx = self._check_indices(tracked)
-        comp = self._all_components
-        rows = idx if self._method == "paper" else np.concatenate([idx, idx + self.n])
-        for k in range(min(self.rank, len(rows)), 0, -1):
-            s = np.linalg.svd(comp[rows, :k], compute_uv=False)
-            if s[-1] > 1e-9 * max(s[0], 1.0):
-                return k
-        return 0
-
-    def default_fit_components(
-        self, indices: Sequence[int] | np.ndarray, max_gain: float = 2.0
-    ) -> int:
-        """The ``k`` lipgl uses when none is given: determined, and stable under noise.
-
-        The largest k that the points at ``indices`` determine
-        (:meth:`max_fit_components`) fits the tracked points exactly but can
-        turn a pixel of tracking noise into tens of pixels of error on the
-        untracked points (notably for "paper", whose uncentred components must
-        extrapolate). So take the largest k whose :meth:`fit_noise_gain` is at
-        most ``max_gain`` pixels per pixel of noise, and at least 1.
-
-        Parameters
-        ----------
-        indices : (p,) int
-            The tracked points.
-        max_gain : float
-            Largest acceptable noise gain (RMS px of shape error per px of noise).
-
-        Returns
-        -------
-        int
-            0 only when not even one component is determined.
-        """
-        best = self.max_fit_components(indices)
-        for k in range(best, 1, -1):
-            if self.with_k(k).fit_noise_gain(indices) <= max_gain:
-                return k
-        return min(best, 1)
-
-    def fit_noise_gain(self, indices: Sequence[int] | np.ndarray, ridge: float = 0.0) -> float:
-        """How much tracking noise on ``indices`` moves the fitted full shape.
-
-        With independent noise of standard deviation sigma (px) on each tracked
-        coordinate, the fitted shape's error has root-mean-square point
-        distance ``sigma * gain`` over all n points (in expectation of the
-        squared error). As the basis is orthonormal, ``gain = |M|_F / sqrt(n)``
-        with M the (n_coeffs, 2p) least-squares solver of :meth:`fit`. Use it
-        to choose k: the largest k the points determine
-        (:meth:`max_fit_components`) can amplify noise badly, notably for
-        "paper" whose uncentred components must extrapolate untracked points.
-
-        Parameters
-        ----------
-        indices : (p,) int
-        ridge : float
-            As in :meth:`fit`.
-
-        Returns
-        -------
-        float
-            Pixels of RMS shape error per pixel of tracking noise.
-
-        Raises
-        ------
-        FitError
-            As :meth:`fit`, when the points cannot determine the coefficients.
-        """
-        idx = self._check_indices(indices)
-        ridge, _ = self._check_fit_options(ridge, None)
-        _, solver, _ = self._fitter(idx, ridge)
-        return float(np.linalg.norm(solver) / np.sqrt(self.n))
-
-    def _check_indices(self, indices) -> np.ndarray:
-        idx = np.asarray(indices)
-        if idx.ndim != 1 or idx.size == 0:
-            raise FitError(f"indices must be a non-empty (p,) array, got shape {idx.shape}")
-        if not np.issubdtype(idx.dtype, np.integer):
-            raise FitError(f"indices must be integers (point numbers), got dtype {idx.dtype}")
-        idx = idx.astype(np.int64)
-        bad = np.flatnonzero((idx < 0) | (idx >= self.n))
-        if bad.size:
-            raise FitError(
-                f"tracked column {int(bad[0])} is point index {int(idx[bad[0]])}, out of "
-                f"range 0..{self.n - 1} for a model of {self.n} points"
-            )
-        uniq, first, counts = np.unique(idx, return_index=True, return_counts=True)
-        if (counts > 1).any():
-            dup = int(uniq[counts > 1][0])
-            cols = np.flatnonzero(idx == dup).tolist()
-            raise FitError(
-                f"point index {dup} is tracked twice (columns {cols}); indices must be unique"
-            )
-        return idx
-
-    def _fitter(self, idx: np.ndarray, ridge: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Linear solver for the tracked rows: ``c = M @ (b - mean_rows) + offset``.
-
-        Returns (rows (2p,), M (n_coeffs, 2p), offset (n_coeffs,)).
-        """
-        rows = np.concatenate([idx, idx + self.n])
-        a = self._basis[rows]  # (2p, c)
-        c = self.n_coeffs
-        if ridge == 0.0:
-            s = np.linalg.svd(a, compute_uv=False)
-            if len(rows) < c or s[-1] <= 1e-9 * max(s[0], 1e-300):
-                raise FitError(self._underdetermined(idx))
-            return rows, np.linalg.pinv(a), np.zeros(c)
-        # Tikhonov: minimise |a c - b|^2 + ridge * sum((c - prior_mean)^2 / prior_var),
-        # i.e. least squares on the stacked system [a; sqrt(ridge) W] c = [b; sqrt(ridge) W mu].
-        w = np.sqrt(ridge / self._prior_var)
-        stacked = np.concatenate([a, np.diag(w)], axis=0)
-        pinv = np.linalg.pinv(stacked)
-        return rows, pinv[:, : len(rows)], pinv[:, len(rows) :] @ (w * self._prior_mean)
-
-    def _underdetermined(self, idx: np.ndarray) -> str:
-        p = len(idx)
-        best = self.max_fit_components(idx)
-        if self._method == "paper" and p < self._k:
-            return (
-                f"{p} tracked points give {p} equations per axis, fewer than the model's "
-                f"k={self._k} components per axis (method='paper' shares P^j between x and y); "
-                f"use k <= {best} (ShapeModel.max_fit_components), method='joint', or ridge > 0"
-            )
-        if self._method == "joint" and 2 * p < self._k:
-            return (
-                f"{p} tracked points give {2 * p} equations, fewer than the model's "
-                f"k={self._k} components; use k <= {best}, or ridge > 0"
-            )
-        return (
-            f"the tracked points {idx.tolist()} do not determine all {self._k} components "
-            f"(they barely move in some of them); use k <= {best} "
-            "(ShapeModel.max_fit_components), track other points, or ridge > 0"
-        )
-
-    def _check_fit_options(self, ridge, clamp) -> tuple[float, float | None]:
-        ridge = float(ridge)
-        if not (np.isfinite(ridge) and ridge >= 0.0):
-            raise InputError(f"ridge must be a finite number >= 0, got {ridge}")
-        if clamp is not None:
-            clamp = float(clamp)
-            if not (np.isfinite(clamp) and clamp > 0.0):
-                raise InputError(f"clamp must be a positive number of sigmas or None, got {clamp}")
-        return ridge, clamp
-
-    def _solve(self, sample, rows, solver, offset, align: bool, clamp) -> np.ndarray:
-        if align:
-            target = _flatten(self._points.mean(axis=0))[rows]
-            target = _unflatten(target)
-            coeffs = None
-            for _ in range(100):
-                scale, rot, trans = similarity_transform(sample, target)
-                aligned = scale * sample @ rot.T + trans
-                coeffs = solver @ (_flatten(aligned) - self._mean[rows]) + offset
-                new = _unflatten(self._mean[rows] + self._basis[rows] @ coeffs)
-                if np.abs(new - target).max() < 1e-9 * (1.0 + np.abs(target).max()):
-                    break
-                target = new
-        else:
-            coeffs = solver @ (_flatten(sample) - self._mean[rows]) + offset
-        if clamp is not None:
-            half = clamp * np.sqrt(self._prior_var)
-            coeffs = np.clip(coeffs, self._prior_mean - half, self._prior_mean + half)
-        return coeffs
-
-    def fit(
-        self,
-        sample_points: np.ndarray,
-        indices: Sequence[int] | np.ndarray,
-        align: bool = False,
-        ridge: float = 0.0,
-        clamp: float | None = None,
-    ) -> np.ndarray:
-        """Coefficients from a subset of tracked points (Sec. 3), by least squares.
-
-        Only the rows of the tracked points enter: for "paper" the x and y
-        equations ``P[indices] C^x = x_sample``, ``P[indices] C^y = y_sample`` are
-        solved separately (they share no unknowns); for "joint" the 2p rows
-        together. With the defaults this is exactly the paper's method.
-
-        Parameters
-        ----------
-        sample_points : (p, 2) float
-            Tracked positions, in base-image pixels unless ``align``.
-        indices : (p,) int
-            Which of the n base points each tracked point is (unique).
-        align : bool
-            The sample was filmed at another position, size or in-plane angle:
-            estimate a similarity transform (scale, rotation, translation) from
-            the sample frame to the model frame, Procrustes-style, between the
-            sample points and the model's current estimate of those points
-            (starting from the mean base shape), refit, and repeat until the
-            estimate stops moving (at most 100 rounds). Similarity-like motion
-            of the tracked points (the whole mouth growing, say) is then
-            absorbed by the transform, not by the coefficients. For "paper"
-            the uncentred components hold the mean shape, so the model can
-            itself scale the shape: transform and coefficients share the scale
-            and the alignment is exact only up to that (a fraction of a pixel
-            on face-like data); "joint" has no such overlap.
-        ridge : float
-            Tikhonov regularisation: minimise ``|A c - b|^2 + ridge * sum_i
-            (c_i - mu_i)^2 / s_i^2`` where ``mu_i`` and ``s_i^2`` are the mean and
-            variance of the bases' own coefficients (the prior per component;
-            for "joint" ``s_i^2`` are exactly the eigenvalues). This is the MAP
-            estimate under a Gaussian prior when the tracking noise has variance
-            ``ridge`` px^2. With ``ridge > 0`` too few points are no error.
-        clamp : float or None
-            After solving, limit each coefficient to ``mu_i +- clamp * s_i``
-            (e.g. 3 for +-3 sigma), keeping the shape near the bases' range.
-
-        Returns
-        -------
-        (n_coeffs,) float64
-
-        Raises
-        ------
-        FitError
-            Bad or repeated indices, a point count that does not match, NaN/inf
-            in the sample, or points that cannot determine the coefficients
-            (the message says which k would work).
-        """
-        idx = self._check_indices(indices)
-        sample = np.asarray(sample_points, dtype=np.float64)
-        if sample.shape != (len(idx), 2):
-            raise FitError(
-                f"sample_points have shape {sample.shape}; expected ({len(idx)}, 2) to match "
-                f"the {len(idx)} indices"
-            )
-        bad = np.flatnonzero(~np.isfinite(sample).all(axis=1))
-        if bad.size:
-            raise FitError(
-                f"sample point {int(bad[0])} (base point {int(idx[bad[0]])}) is NaN or inf"
-            )
-        ridge, clamp = self._check_fit_options(ridge, clamp)
-        rows, solver, offset = self._fitter(idx, ridge)
-        return self._solve(sample, rows, solver, offset, bool(align), clamp)
-
-    def fit_track(
-        self,
-        track,
-        smooth: float = 1.0,
-        align: bool = False,
-        ridge: float = 0.0,
-        clamp: float | None = None,
-    ) -> np.ndarray:
-        """Coefficients for every frame of a :class:`lipgl.Track`.
-
-        Each frame is fitted by :meth:`fit` (same options), then the coefficient
-        sequences are smoothed over time by a Gaussian filter of standard
-        deviation ``smooth`` frames (``scipy.ndimage.gaussian_filter1d``,
-        truncated at 4 sigma, edges padded with the end frames). The kernel is
-        symmetric, so the filter is zero-phase: it does not delay the motion.
-        ``smooth=0`` turns it off. A clamp stays honoured, as the filter
-        averages with positive weights.
-
-        Returns
-        -------
-        (T, n_coeffs) float64
-
-        Raises
-        ------
-        TrackError
-            A track index the model does not have (column and index named).
-        FitError
-            As :meth:`fit`.
-        """
-        indices = np.asarray(track.indices)
-        bad = np.flatnonzero((indices < 0) | (indices >= self.n))
-        if bad.size:
-            raise TrackError(
-                f"track column {int(bad[0])} is point index {int(indices[bad[0]])}, but the "
-                f"model has points 0..{self.n - 1}; the track was made for another base set"
-            )
-        smooth = float(smooth)
-        if not (np.isfinite(smooth) and smooth >= 0.0):
-            raise InputError(f"smooth must be a number of frames >= 0, got {smooth}")
-        idx = self._check_indices(indices)
-        ridge, clamp = self._check_fit_options(ridge, clamp)
-        rows, solver, offset = self._fitter(idx, ridge)
-        frames = np.asarray(track.points, dtype=np.float64)
-        coeffs = np.empty((len(frames), self.n_coeffs))
-        for t, sample in enumerate(frames):
-            try:
-                coeffs[t] = self._solve(sample, rows, solver, offset, bool(align), clamp)
-            except FitError as e:
-                raise FitError(f"frame {t}: {e}") from None
-        if smooth > 0.0 and len(coeffs) > 1:
-
-            coeffs = gaussian_filter1d(coeffs, smooth, axis=0, mode="nearest")
-        return coeffs
+    # Sec. 3 lives in lipgl.model.fit as functions of the model; bound here as they are,
+    # so model.fit(...) is lipgl.model.fit.fit(model, ...): one signature, one docstring.
+    max_fit_components = _fit.max_fit_components
+    default_fit_components = _fit.default_fit_components
+    fit_noise_gain = _fit.fit_noise_gain
+    fit = _fit.fit
+    fit_track = _fit.fit_track
 
     # ------------------------------------------------------- texture weights
     def texture_weights(self, coeffs: np.ndarray, power: float = 1.0) -> np.ndarray:
@@ -720,8 +407,8 @@ class ShapeModel:
         -------
         (m,) or (T, m) float64
         """
-        z = _flatten(self.reconstruct(coeffs))
-        bases = _flatten(self._points)  # (m, 2n)
+        z = to_vector(self.reconstruct(coeffs))
+        bases = to_vector(self._points)  # (m, 2n)
         sol = np.linalg.lstsq(bases.T, np.atleast_2d(z).T, rcond=None)[0].T
         return sol[0] if z.ndim == 1 else sol
 

@@ -27,9 +27,21 @@ import numpy as np
 
 from lipgl import video
 from lipgl.errors import InputError, LandmarkError
-from lipgl.geometry import apply_similarity, similarity_fit
+from lipgl.geometry import Similarity
 from lipgl.model.baseset import BaseSet
+from lipgl.model.shape import components_for_variance
 from lipgl.realface import landmarks as lm
+
+__all__ = [
+    "BaseSelection",
+    "align_to_stable",
+    "bases_from_video",
+    "lip_motion",
+    "match_bases",
+    "retarget_mouth",
+    "select_base_frames",
+    "select_bases",
+]
 
 
 def _default_indices(n: int) -> np.ndarray:
@@ -57,8 +69,7 @@ def align_to_stable(points: np.ndarray, reference: np.ndarray | None = None) -> 
     ref = points.mean(axis=0) if reference is None else np.asarray(reference, dtype=np.float64)
     out = np.empty_like(points)
     for t in range(points.shape[0]):
-        matrix = similarity_fit(points[t, stable], ref[stable])
-        out[t] = apply_similarity(matrix, points[t])
+        out[t] = Similarity.from_points(points[t, stable], ref[stable])(points[t])
     return out
 
 
@@ -99,6 +110,8 @@ def select_base_frames(
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 3 or points.shape[2] != 2:
         raise InputError(f"points must be (T, n, 2), got shape {points.shape}")
+    if not 0.0 < float(variance) <= 1.0:
+        raise InputError(f"variance must be a fraction in (0, 1], got {variance!r}")
     count, n = points.shape[:2]
     allowed = np.setdiff1d(np.arange(count), np.asarray(exclude, dtype=np.int64))
     if not 1 <= m <= allowed.size:
@@ -116,14 +129,7 @@ def select_base_frames(
     flat = shapes.reshape(count, -1)
     centred = flat - flat[allowed].mean(axis=0)
     _, sing, vt = np.linalg.svd(centred[allowed], full_matrices=False)
-    eig = sing**2
-    total = float(eig.sum())
-    if total == 0.0:
-        k = 1
-    else:
-        cumulative = np.cumsum(eig) / total
-        k = int(np.searchsorted(cumulative, variance) + 1)
-    k = max(1, min(k, max(m - 1, 1), vt.shape[0]))
+    k = min(components_for_variance(sing**2, variance), max(m - 1, 1))
     coords = centred @ vt[:k].T  # (T, k)
 
     if scheme:
@@ -141,7 +147,6 @@ def select_base_frames(
         chosen.append(nxt)
         dist = np.minimum(dist, np.linalg.norm(coords - coords[nxt], axis=1))
     return np.array(chosen, dtype=np.int64)
-
 
 
 @dataclass(frozen=True)
@@ -309,8 +314,8 @@ def lip_motion(points: np.ndarray) -> np.ndarray:
     aligned = align_to_stable(points)
     mean = aligned.mean(axis=0)
     eyes = list(lm.EYE_OUTER)
-    canonical = similarity_fit(mean[eyes], np.array([[0.0, 0.0], [1.0, 0.0]]))
-    aligned = apply_similarity(canonical, aligned)
+    canonical = Similarity.from_points(mean[eyes], np.array([[0.0, 0.0], [1.0, 0.0]]))
+    aligned = canonical(aligned)
     mouth = aligned[:, list(lm.MOUTH)]
     neutral = mouth[int(np.argmin(lm.mouth_opening(aligned)))]
     return mouth - neutral
@@ -359,4 +364,3 @@ def match_bases(path: str | Path, source: BaseSelection, max_gap: int = 5) -> Ba
         labels=tuple(source.baseset.labels),
     )
     return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
-
