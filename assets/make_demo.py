@@ -1,7 +1,8 @@
 """Make lipgl's embedded demo data: two drawn faces and a "konnichiwa" track.
 
 Run ``python assets/make_demo.py [OUTDIR]`` (default: ``assets/demo`` beside this
-script). Only numpy and Pillow are used, and the output is deterministic: the same
+script). Only numpy, Pillow and lipgl's :class:`~lipgl.model.track.Track` (the one
+writer of the track format) are used, and the output is deterministic: the same
 versions give byte-identical files, other Pillow versions differ by a grey level
 or two where edges are anti-aliased.
 
@@ -37,6 +38,22 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFilter
+
+from lipgl.model.track import Track
+
+# what tests/test_demo_assets.py reads from this script (it also runs main)
+__all__ = [
+    "FACE_A",
+    "FACE_B",
+    "KEYS",
+    "draw",
+    "main",
+    "points_a",
+    "points_b",
+    "track_params",
+    "write_face",
+    "write_track",
+]
 
 SIZE = 512  # output images are SIZE x SIZE
 SS = 2  # supersampling factor: draw at SS * SIZE, then downsample (smooth edges)
@@ -1034,17 +1051,11 @@ def write_track(folder: Path, layers: Layers, full: np.ndarray) -> None:
     params, syllables, visemes = track_params()
     shapes = np.stack([points_a(p) for p in params])
     tracked = shapes[:, list(TRACK_INDICES)]
-    _write_json(
-        folder / "konnichiwa.track.json",
-        {
-            "format": "lipgl-track",
-            "version": 1,
-            "fps": float(FPS),
-            "indices": list(TRACK_INDICES),
-            "frames": _rounded(tracked, TRACK_DECIMALS),
-            "image_size": [SIZE, SIZE],
-        },
-    )
+    track = Track(np.round(tracked, TRACK_DECIMALS), TRACK_INDICES, FPS, (SIZE, SIZE))
+    path = track.save(folder / "konnichiwa.track.json")
+    # Track.save decides what the file holds (one writer of the format) but puts it on
+    # one line; lay it out one frame a line like the other files, so diffs stay short
+    _write_json(path, json.loads(path.read_text()))
     _write_json(
         folder / "konnichiwa.truth.json",
         {
