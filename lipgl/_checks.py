@@ -7,11 +7,17 @@ import numpy as np
 from lipgl.errors import InputError
 
 __all__ = [
+    "FPS_MAX",
+    "FPS_MIN",
     "WEIGHT_SUM_TOL",
+    "check_fps",
     "check_points",
     "check_rgb_image",
     "check_size",
     "check_weights",
+    "json_int",
+    "json_numbers",
+    "json_size",
     "non_finite_rows",
 ]
 
@@ -111,3 +117,74 @@ def check_size(size, what: str = "size") -> tuple[int, int]:
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
             raise InputError(f"{what} must be two positive integers (width, height), got {size!r}")
     return int(w), int(h)
+
+
+# --------------------------------------------------------------------------- JSON values
+
+
+def json_numbers(value: object, where: str, error: type[Exception] = InputError) -> np.ndarray:
+    """A JSON value that must be a number or nested lists of numbers, as float64.
+
+    Booleans, strings, null and objects are refused (``np.asarray`` would read
+    ``true`` as 1.0), as are lists of unequal lengths and numbers beyond float64.
+    """
+    stack = [value]
+    while stack:  # iterative: a deeply nested file must not exhaust the stack
+        item = stack.pop()
+        if isinstance(item, list):
+            stack.extend(item)
+        elif item is not None and (isinstance(item, bool) or not isinstance(item, int | float)):
+            raise error(f"{where} must hold numbers only, found {_short(item)}")
+    try:
+        return np.array(value, dtype=np.float64)
+    except (ValueError, OverflowError) as exc:
+        raise error(
+            f"{where} must be nested lists of the same length, of numbers within float range "
+            f"({exc})"
+        ) from None
+
+
+def json_int(value: object, where: str, error: type[Exception] = InputError) -> int:
+    """A JSON value that must be an integer (``3`` or ``3.0``; never ``true``)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise error(f"{where} must be an integer, found {_short(value)}")
+    if isinstance(value, float | np.floating) and not (np.isfinite(value) and value.is_integer()):
+        raise error(f"{where} must be an integer, found {_short(value)}")
+    if abs(value) >= 2**62:  # past int64 once stored: no image or index is that large
+        raise error(f"{where} is out of range: {_short(value)}")
+    return int(value)
+
+
+def json_size(value: object, where: str, error: type[Exception] = InputError) -> tuple[int, int]:
+    """A JSON ``[W, H]`` of positive integers."""
+    if not isinstance(value, list | tuple | np.ndarray) or len(value) != 2:
+        raise error(f"{where} must be [W, H], two positive integers; found {_short(value)}")
+    w, h = (json_int(v, where, error) for v in value)
+    if w < 1 or h < 1:
+        raise error(f"{where} must be [W, H], two positive integers; found {_short(value)}")
+    return w, h
+
+
+def _short(value: object) -> str:
+    """``repr(value)`` cut to 60 characters, for messages about hostile input."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+#: Frame rates lipgl accepts: slower than a frame in 10 s or faster than 1000 frames/s
+#: is a mistake (a rate in frames per millisecond, a period given as a rate).
+FPS_MIN, FPS_MAX = 0.1, 1000.0
+
+
+def check_fps(fps: object, what: str = "fps", error: type[Exception] = InputError) -> float:
+    """``fps`` as a float in [FPS_MIN, FPS_MAX]; booleans and non-numbers refused."""
+    if isinstance(fps, bool) or not isinstance(fps, int | float | np.integer | np.floating):
+        raise error(f"{what} must be a number of frames per second, got {_short(fps)}")
+    value = float(fps)
+    if not (FPS_MIN <= value <= FPS_MAX):  # NaN fails too
+        raise error(
+            f"{what} must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, got {fps!r}"
+        )
+    return value

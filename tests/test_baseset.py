@@ -266,7 +266,7 @@ def test_load_image_size_mismatch_named(tmp_path):
 def test_load_malformed_image_size(tmp_path):
     _, path, doc = _saved(tmp_path)
     _rewrite(path, {**doc, "image_size": "16x16"})
-    with pytest.raises(BaseSetError, match=r"image_size\" must be \[W, H\] integers"):
+    with pytest.raises(BaseSetError, match=r"image_size\" must be \[W, H\], two positive integers"):
         BaseSet.load(path)
 
 

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from lipgl._checks import check_rgb_image, non_finite_rows
+from lipgl._checks import check_rgb_image, json_numbers, json_size, non_finite_rows
 from lipgl._io import atomic_write, atomic_write_text, inside
 from lipgl.errors import BaseSetError
 from lipgl.model.images import MAX_PIXELS, read_image
@@ -223,12 +223,12 @@ class BaseSet:
         try:
             with open(json_path, encoding="utf-8") as f:
                 doc = json.load(f)
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
             raise BaseSetError(f"{json_path}: cannot read it as JSON ({e})") from e
         where = str(json_path)
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise BaseSetError(f'{where}: not a lipgl base set (expected "format": "{FORMAT}")')
-        if doc.get("version") != VERSION:
+        if type(doc.get("version")) is not int or doc["version"] != VERSION:
             raise BaseSetError(
                 f"{where}: unsupported version {doc.get('version')!r}; this lipgl reads "
                 f"version {VERSION}"
@@ -248,13 +248,8 @@ class BaseSet:
             images.append(read_image(image_path, f"base {label!r}", max_pixels))
             points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
         size = doc.get("image_size")
-        if size is not None and not (
-            isinstance(size, list)
-            and len(size) == 2
-            and all(isinstance(v, int) and not isinstance(v, bool) for v in size)
-        ):
-            raise BaseSetError(f'{where}: "image_size" must be [W, H] integers, got {size!r}')
         if size is not None:
+            size = json_size(size, f'{where}: "image_size"', BaseSetError)
             for label, image, entry in zip(labels, images, bases, strict=True):
                 if list(image.shape[1::-1]) != list(size):
                     raise BaseSetError(
@@ -262,12 +257,15 @@ class BaseSet:
                         f"{image.shape[1]}x{image.shape[0]} but image_size says "
                         f"{size[0]}x{size[1]}"
                     )
+        triangles = doc.get("triangles")
+        if triangles is not None:  # JSON triangles: integers only (true is no index)
+            triangles = json_numbers(triangles, f'{where}: "triangles"', BaseSetError)
         try:
             return cls(
                 _stack_images(images, labels, bases),
                 points,
                 labels,
-                doc.get("triangles"),
+                triangles,
                 doc.get("point_names"),
             )
         except BaseSetError as e:
@@ -508,9 +506,19 @@ def _check_triangles(triangles, n: int) -> np.ndarray | None:
         raise BaseSetError("triangles is empty; pass None for automatic triangulation")
     if tri.ndim != 2 or tri.shape[1] != 3:
         raise BaseSetError(f"triangles have shape {tri.shape}; expected (t, 3) point indices")
+    if tri.dtype == np.bool_ or not np.issubdtype(tri.dtype, np.number):
+        raise BaseSetError(f"triangles must be integer point indices, got dtype {tri.dtype}")
     if not np.issubdtype(tri.dtype, np.integer):
-        if not np.issubdtype(tri.dtype, np.floating) or not np.all(tri == np.round(tri)):
+        finite = np.isfinite(tri).all()
+        if not finite or not np.all(tri == np.round(tri)):
             raise BaseSetError(f"triangles must be integer point indices, got dtype {tri.dtype}")
+    out_of_range = np.argwhere((tri < 0) | (tri >= n))
+    if out_of_range.size:  # before the int64 cast, so 2**63 is not reported as negative
+        t, c = (int(v) for v in out_of_range[0])
+        raise BaseSetError(
+            f"triangle {t} uses point index {tri[t, c]:.0f}, out of range 0..{n - 1} "
+            f"({len(np.unique(out_of_range[:, 0]))} such triangle(s))"
+        )
     tri = tri.astype(np.int64)
     bad = np.argwhere((tri < 0) | (tri >= n))
     if bad.size:
@@ -527,10 +535,7 @@ def _check_triangles(triangles, n: int) -> np.ndarray | None:
 
 # ---------------------------------------------------------------- file I/O
 def _points_array(value, where: str) -> np.ndarray:
-    try:
-        pts = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise BaseSetError(f'{where}: "points" must be a list of [x, y] numbers') from None
+    pts = json_numbers(value, f'{where}: "points"', BaseSetError)
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise BaseSetError(f'{where}: "points" has shape {pts.shape}; expected a list of [x, y]')
     return pts

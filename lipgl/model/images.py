@@ -59,7 +59,13 @@ def read_image(path: Path, what: str, max_pixels: int = MAX_PIXELS) -> np.ndarra
     BaseSetError
         Missing, unreadable or too large, naming the file.
     """
-    if not path.is_file():
+    try:
+        exists = path.is_file()
+    except OSError as e:  # a name too long for the file system, and the like
+        raise BaseSetError(
+            f"{path}: image of {what} cannot be opened ({e.strerror or e})"
+        ) from None
+    if not exists:
         raise BaseSetError(f"{path}: image of {what} is missing")
     try:
         with warnings.catch_warnings():

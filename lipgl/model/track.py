@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lipgl._checks import check_fps, json_int, json_numbers, json_size
 from lipgl._io import atomic_write_text
 from lipgl.errors import TrackError
 
@@ -65,7 +66,7 @@ class Track:
     def __post_init__(self) -> None:
         try:
             pts = np.array(self.points, dtype=np.float64)
-        except (TypeError, ValueError) as e:
+        except (TypeError, ValueError, OverflowError) as e:
             raise TrackError(f"track points are not an array of numbers ({e})") from None
         if pts.ndim != 3 or pts.shape[2] != 2 or pts.shape[0] < 1 or pts.shape[1] < 1:
             raise TrackError(
@@ -79,7 +80,12 @@ class Track:
                 f"frame {t}, point {i}: coordinates {tuple(pts[t, i])} are not finite "
                 f"(NaN or inf; {len(bad)} such value(s)); fill or drop lost frames first"
             )
-        idx = np.array(self.indices)
+        try:
+            idx = np.array(self.indices)
+        except (TypeError, ValueError, OverflowError) as e:
+            raise TrackError(f"indices are not a list of point numbers ({e})") from None
+        if idx.dtype == np.bool_:
+            raise TrackError(f"indices must be integer point numbers, got {idx.tolist()}")
         if idx.ndim != 1 or len(idx) != pts.shape[1]:
             raise TrackError(
                 f"indices have shape {idx.shape}; expected ({pts.shape[1]},), one per tracked point"
@@ -87,6 +93,8 @@ class Track:
         if not np.issubdtype(idx.dtype, np.integer):
             if not np.issubdtype(idx.dtype, np.floating) or not np.all(idx == np.round(idx)):
                 raise TrackError(f"indices must be integer point numbers, got {idx.tolist()}")
+        if idx.size and np.abs(idx).max() >= 2**62:  # beyond int64 once cast: a wrong file
+            raise TrackError(f"point index {idx[np.argmax(np.abs(idx))]!r} is out of range")
         idx = idx.astype(np.int64)
         neg = np.flatnonzero(idx < 0)
         if neg.size:
@@ -98,23 +106,12 @@ class Track:
                 f"point index {dup} appears in columns {np.flatnonzero(idx == dup).tolist()}; "
                 "each base point may be tracked once"
             )
-        try:
-            fps = float(self.fps)
-        except (TypeError, ValueError):
-            raise TrackError(f"fps must be a number, got {self.fps!r}") from None
-        if not (np.isfinite(fps) and fps > 0):
-            raise TrackError(f"fps must be a positive number, got {self.fps!r}")
+        fps = check_fps(self.fps, "fps", TrackError)
         size = self.image_size
         if size is not None:
-            try:
-                size = (int(size[0]), int(size[1]))
-                ok = len(self.image_size) == 2 and size[0] > 0 and size[1] > 0
-            except (TypeError, ValueError, IndexError):
-                ok = False
-            if not ok:
-                raise TrackError(
-                    f"image_size must be (W, H) positive integers, got {self.image_size!r}"
-                )
+            size = json_size(
+                list(size) if isinstance(size, tuple) else size, "image_size", TrackError
+            )
         pts.setflags(write=False)
         idx.setflags(write=False)
         object.__setattr__(self, "points", pts)
@@ -232,11 +229,11 @@ class Track:
                 doc = json.load(f)
         except FileNotFoundError:
             raise TrackError(f"{path}: no such track file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
             raise TrackError(f"{path}: cannot read it as JSON ({e})") from None
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise TrackError(f'{path}: not a lipgl track (expected "format": "{FORMAT}")')
-        if doc.get("version") != VERSION:
+        if type(doc.get("version")) is not int or doc["version"] != VERSION:
             raise TrackError(
                 f"{path}: unsupported version {doc.get('version')!r}; this lipgl reads "
                 f"version {VERSION}"
@@ -245,13 +242,11 @@ class Track:
         if missing:
             raise TrackError(f"{path}: missing {', '.join(missing)}")
         try:
-            frames = np.asarray(doc["frames"], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise TrackError(
-                f'{path}: "frames" must be T lists of p [x, y] pairs of the same length'
-            ) from None
-        try:
-            return cls(frames, np.asarray(doc["indices"]), doc["fps"], doc.get("image_size"))
+            frames = json_numbers(doc["frames"], '"frames"', TrackError)
+            indices = [json_int(i, '"indices"', TrackError) for i in _json_list(doc["indices"])]
+            size = doc.get("image_size")
+            size = None if size is None else json_size(size, '"image_size"', TrackError)
+            return cls(frames, np.array(indices, dtype=np.int64), doc["fps"], size)
         except TrackError as e:
             raise TrackError(f"{path}: {e}") from None
 
@@ -273,3 +268,9 @@ class Track:
         if self.image_size is not None:
             doc["image_size"] = list(self.image_size)
         return atomic_write_text(path, json.dumps(doc) + "\n")
+
+
+def _json_list(value: object) -> list:
+    if not isinstance(value, list):
+        raise TrackError(f'"indices" must be a list of point numbers, got {type(value).__name__}')
+    return value
