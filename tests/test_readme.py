@@ -1,15 +1,82 @@
-"""The README's Python example runs as written, and its quick start stays two commands."""
+"""The README's examples run as written, and its quick start stays two commands.
 
+Every shell block of README.md (```sh, or a block with no language) is run here
+as written, in a temporary folder, except the quick-start blocks that run
+tools/bootstrap.sh: those install into ``.venv`` and are run by .ci/run, which
+holds them verbatim (checked below).
+"""
+
+import importlib.util
+import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+from lipgl.video import probe
+
+try:  # Python 3.11+; the packaging check below is skipped on 3.10
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover
+    tomllib = None
+
+REPO = Path(__file__).resolve().parent.parent
+README = REPO / "README.md"
+CI = REPO / ".ci" / "run"
+
+# The real-face block's clip.mpg and other_clip.mpg: two GRID clips of one speaker (s2).
+REAL_CLIPS = {"clip.mpg": "grid/id2_vcd_swwp2s.mpg", "other_clip.mpg": "grid/pwij3p.mpg"}
+
+
+def _data_dir() -> Path:
+    env = os.environ.get("LIPGL_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+def _fenced() -> list[tuple[str, str]]:
+    """Every fenced block of the README as (language, text); language "" when untagged."""
+    blocks, language, lines = [], None, []
+    for line in README.read_text().splitlines(keepends=True):
+        if language is None:
+            match = re.match(r"^```(\w*)\s*$", line)
+            if match:
+                language, lines = match.group(1), []
+        elif line.rstrip() == "```":
+            blocks.append((language, "".join(lines)))
+            language = None
+        else:
+            lines.append(line)
+    return blocks
 
 
 def _blocks(language: str) -> list[str]:
-    return re.findall(rf"```{language}\n(.*?)```", README.read_text(), flags=re.S)
+    return [text for lang, text in _fenced() if lang == language]
+
+
+def _shell_blocks() -> list[str]:
+    return [text for lang, text in _fenced() if lang in ("sh", "")]
+
+
+def _run_here() -> list[str]:
+    """The shell blocks this file runs: all but the quick start's bootstrap ones."""
+    return [block for block in _shell_blocks() if "tools/bootstrap.sh" not in block]
+
+
+def _run_block(block: str, folder: Path) -> subprocess.CompletedProcess:
+    # As written: bash runs the block's text, with this interpreter's lipgl first on PATH.
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    return subprocess.run(
+        ["bash", "-e", "-o", "pipefail", "-c", block],
+        cwd=folder,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_readme_python_example_runs(tmp_path, monkeypatch):
@@ -19,8 +86,6 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     exec(compile(code, str(README), "exec"), namespace)
     out = tmp_path / "konnichiwa.mp4"
     assert out.is_file() and out.stat().st_size > 0
-    from lipgl.video import probe
-
     info = probe(out)
     assert info["frames"] == namespace["track"].T
     first = namespace["first"]
@@ -34,6 +99,66 @@ def test_quick_start_is_two_commands():
     assert len(commands) == 2
     assert all(len(c.strip().splitlines()) == 1 for c in commands)
     assert "lipgl demo" in commands[0] and "pytest" in commands[1]
-    # CI runs exactly the README's test command.
-    ci = (README.parent / ".ci" / "run").read_text()
-    assert commands[1].strip() in ci
+    # CI runs exactly the README's commands: the test command, and the demo one in a
+    # fresh copy of the tree.
+    ci = CI.read_text()
+    for command in commands:
+        assert command.strip() in ci
+
+
+def test_every_shell_block_is_accounted_for():
+    """Each shell block is either a quick-start bootstrap command (.ci/run) or run here."""
+    ci = CI.read_text()
+    blocks = _shell_blocks()
+    bootstrap = [b for b in blocks if "tools/bootstrap.sh" in b]
+    assert bootstrap and all(b.strip() in ci for b in bootstrap)
+    here = _run_here()
+    assert len(bootstrap) + len(here) == len(blocks)
+    # The real-face block is the one run below; a new block needs a test of its own.
+    assert len(here) == 1 and "lipgl track" in here[0], here
+
+
+@pytest.mark.realdata
+def test_readme_real_face_block_runs(tmp_path):
+    """The "On real faces" commands, as written, on two GRID clips of one speaker."""
+    if importlib.util.find_spec("mediapipe") is None:
+        pytest.skip("the real-face block needs mediapipe: pip install 'lipgl[track]'")
+    data = _data_dir()
+    missing = [str(data / rel) for rel in REAL_CLIPS.values() if not (data / rel).is_file()]
+    if missing:
+        pytest.skip(f"shared clips not found: {', '.join(missing)} (set LIPGL_DATA)")
+    for name, rel in REAL_CLIPS.items():
+        (tmp_path / name).symlink_to(data / rel)
+    (block,) = [b for b in _run_here() if "lipgl track" in b]
+    result = _run_block(block, tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    track = tmp_path / "other.track.json"
+    assert track.is_file() and (tmp_path / "bases" / "baseset.json").is_file()
+    frames = len(json.loads(track.read_text())["frames"])
+    assert probe(tmp_path / "out.mp4")["frames"] == frames
+    assert (tmp_path / "eval.png").stat().st_size > 0
+    assert "PSNR" in result.stdout or "psnr" in result.stdout.lower()
+
+
+def test_packages_list_every_shipped_folder():
+    """pyproject's packages name every folder that ships files (no setuptools warning)."""
+    if tomllib is None:
+        pytest.skip("tomllib needs Python 3.11")
+    config = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    packages = set(config["packages"])
+    code = {
+        ".".join(p.relative_to(REPO).parent.parts)
+        for p in (REPO / "lipgl").rglob("__init__.py")
+        if "__pycache__" not in p.parts
+    }
+    assert code <= packages, sorted(code - packages)
+    roots = {name: REPO / folder for name, folder in config["package-dir"].items()}
+    for name, root in roots.items():
+        data = {
+            ".".join((name, *p.relative_to(root).parts))
+            for p in root.rglob("*")
+            if p.is_dir() and "__pycache__" not in p.parts
+        }
+        assert data <= packages, sorted(data - packages)
+        for package in data | {name}:
+            assert package in config["package-data"], package
