@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from lipgl import _io
 from lipgl.cli import main
@@ -155,26 +156,32 @@ def test_interrupted_atomic_write_keeps_the_previous_file(tmp_path, exc):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.json"]
 
 
-def test_interrupted_baseset_save_keeps_the_previous_json(tmp_path, monkeypatch):
-    bases = BaseSet.load(DEMO / "face_a")
+def test_interrupted_baseset_save_keeps_the_previous_set(tmp_path, monkeypatch):
+    other = BaseSet.load(DEMO / "face_b")
     folder = tmp_path / "bases"
-    bases.save(folder)
-    before = (folder / "baseset.json").read_bytes()
+    BaseSet.load(DEMO / "face_a").save(folder)
+    before = {p.name: p.read_bytes() for p in files_under(folder)}
     calls = []
-    real = _io.atomic_write
+    real = Image.Image.save
 
-    def interrupted(path, write):
-        calls.append(path)
-        if len(calls) == 3:  # after two images: Ctrl-C
+    def interrupted(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:  # Ctrl-C after two images of the new set
             raise KeyboardInterrupt
-        return real(path, write)
+        return real(self, *args, **kwargs)
 
-    # BaseSet.save writes through the name it imported from lipgl._io.
-    monkeypatch.setattr("lipgl.model.baseset.atomic_write", interrupted)
+    # Pillow writes every PNG, whatever BaseSet.save does around it.
+    monkeypatch.setattr(Image.Image, "save", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        bases.save(folder, overwrite=True)
-    assert (folder / "baseset.json").read_bytes() == before
-    assert BaseSet.load(folder) == bases
+        other.save(folder, overwrite=True)
+    monkeypatch.undo()
+    assert len(calls) == 3
+    after = {p.name: p.read_bytes() for p in files_under(folder)}
+    assert sorted(after) == sorted(before) and after["baseset.json"] == before["baseset.json"]
+    for name in after:  # each file whole: the old one, or (file by file) a complete new one
+        if after[name] != before[name]:
+            with Image.open(folder / name) as picture:
+                picture.load()
     assert leftovers(tmp_path) == []
 
 
