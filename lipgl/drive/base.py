@@ -1,0 +1,148 @@
+"""What every driver returns, and the protocol a driver follows.
+
+A *driver* turns some input (tracked points, another person's motion, keyframes,
+later speech) into shape coefficients of a :class:`~lipgl.model.shape.ShapeModel`,
+one row per frame, at a frame rate: a :class:`Motion`. The
+:class:`~lipgl.synth.Synthesizer` renders any Motion with one loop, so a new kind
+of input is a new driver and never a new rendering loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from lipgl.errors import InputError
+from lipgl.model.shape import ShapeModel
+
+__all__ = ["Driver", "Motion", "check_model_for"]
+
+
+def check_model_for(model: ShapeModel, baseset, what: str = "the motion's model") -> None:
+    """Refuse a model that was not built on ``baseset``'s points and labels.
+
+    The texture weights index the model's bases and the renderer the base set's
+    images, in their own orders: a model of another base set (even one with the
+    same m and n) would blend the wrong images without any error.
+
+    Raises
+    ------
+    InputError
+        Other point count, base count, labels or base points.
+    """
+    if (model.m, model.n) != (baseset.m, baseset.n):
+        raise InputError(
+            f"{what} has {model.m} bases of {model.n} points, the base set {baseset.m} of "
+            f"{baseset.n}: build it with ShapeModel.from_baseset(baseset)"
+        )
+    if model.labels is not None and tuple(model.labels) != tuple(baseset.labels):
+        raise InputError(
+            f"{what} has the base labels {list(model.labels)}, the base set "
+            f"{list(baseset.labels)}: build it with ShapeModel.from_baseset(baseset)"
+        )
+    if not np.array_equal(model.base_points, baseset.points):
+        raise InputError(
+            f"{what} was built on other base points than the base set's: build it with "
+            "ShapeModel.from_baseset(baseset)"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """Shape coefficients per frame on one shape model, at a frame rate.
+
+    Parameters
+    ----------
+    model : ShapeModel
+        The model the coefficients belong to; to be rendered it must be built on
+        the rendered base set (``ShapeModel.from_baseset(baseset, ...)``).
+    coeffs : (T, model.n_coeffs) float
+        One row per frame; stored as a read-only float64 copy.
+    fps : float
+        Frames per second (> 0).
+
+    Raises
+    ------
+    InputError
+        Coefficients of the wrong shape or not finite, or a bad ``fps``.
+    """
+
+    model: ShapeModel
+    coeffs: np.ndarray
+    fps: float
+
+    def __post_init__(self) -> None:
+        coeffs = np.array(self.coeffs, dtype=np.float64, copy=True)
+        c = self.model.n_coeffs
+        if coeffs.ndim != 2 or coeffs.shape[1] != c:
+            raise InputError(f"motion coefficients must be (T, {c}), got shape {coeffs.shape}")
+        bad = np.flatnonzero(~np.isfinite(coeffs).all(axis=1))
+        if bad.size:
+            raise InputError(f"motion coefficients of frame {int(bad[0])} are NaN or inf")
+        coeffs.flags.writeable = False  # frozen: a Motion can be shared between renders
+        try:
+            fps = float(self.fps)
+        except (TypeError, ValueError):
+            fps = float("nan")
+        if not (np.isfinite(fps) and fps > 0.0):
+            raise InputError(f"fps must be a finite number > 0, got {self.fps!r}")
+        object.__setattr__(self, "coeffs", coeffs)
+        object.__setattr__(self, "fps", fps)
+
+    @property
+    def T(self) -> int:  # noqa: N802 (the paper's and Track's name for the frame count)
+        """Number of frames."""
+        return int(self.coeffs.shape[0])
+
+    def __len__(self) -> int:
+        return self.T
+
+    @property
+    def duration(self) -> float:
+        """Seconds covered, ``T / fps``."""
+        return self.T / self.fps
+
+    def shapes(self) -> np.ndarray:
+        """The reconstructed points of every frame, ``(T, n, 2)`` float64 (Eq. 3)."""
+        return np.asarray(self.model.reconstruct(self.coeffs), dtype=np.float64)
+
+    def texture_weights(self, power: float = 1.0) -> np.ndarray:
+        """The texture weights of every frame, ``(T, m)`` float64 (Fig. 1)."""
+        return np.asarray(self.model.texture_weights(self.coeffs, power=power), dtype=np.float64)
+
+    def transfer(self, target: ShapeModel) -> Motion:
+        """The same motion on another person's model, matched by base label (experiment B).
+
+        Parameters
+        ----------
+        target : ShapeModel
+            A model with the same set of base labels (``ShapeModel.transfer``).
+
+        Returns
+        -------
+        Motion
+            ``(T, target.n_coeffs)`` coefficients at the same fps.
+        """
+        return Motion(target, self.model.transfer(self.coeffs, target), self.fps)
+
+    def motion(self, baseset) -> Motion:
+        """A Motion is its own driver: itself, once its model is checked against ``baseset``."""
+        check_model_for(self.model, baseset)
+        return self
+
+
+@runtime_checkable
+class Driver(Protocol):
+    """Anything that yields a :class:`Motion` for the base set to be rendered.
+
+    ``motion(baseset)`` returns coefficients on a model built on ``baseset``
+    (``ShapeModel.from_baseset``), so that :meth:`lipgl.synth.Synthesizer.render_motion`
+    can draw them with that base set's images. Drivers fit or interpolate; they
+    never render.
+    """
+
+    def motion(self, baseset) -> Motion:
+        """Per-frame coefficients on a model of ``baseset``."""
+        ...
