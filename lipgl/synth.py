@@ -1,31 +1,70 @@
-"""BaseSet + ShapeModel + Renderer -> frames: the paper's synthesis loop.
+"""BaseSet + Renderer + any driver's coefficients -> frames: the paper's synthesis loop.
 
-Per track (Sec. 3): fit the shape coefficients to the tracked points of every
-frame by least squares (all at once: the fit is tiny, and temporal smoothing
-needs the whole sequence). Per frame: reconstruct the n points (Eq. 3), compute
+A driver (:mod:`lipgl.drive`) turns its input into shape coefficients per frame
+(a :class:`~lipgl.drive.base.Motion`); :meth:`Synthesizer.render_steps` is the
+one loop that draws them: per frame, reconstruct the n points (Eq. 3), compute
 the texture weights, inverse to the distance to each base in PC space (Fig. 1),
 and draw one GL pass. Frames are yielded one at a time, never held together.
+The evaluation, experiment B and the demo render through the same loop.
 
-Experiment B (another person): ``transfer_from=A`` fits the track on base set A's
-model, carries the motion onto this base set by base label
-(:meth:`ShapeModel.transfer`) and renders this base set's images.
+A :class:`~lipgl.model.track.Track` passed to :meth:`Synthesizer.frames` is
+wrapped in a :class:`~lipgl.drive.track.TrackDriver` (Sec. 3, least squares on
+the tracked points) with the Synthesizer's fit options; with ``transfer_from=A``
+(experiment B, another person) in a :class:`~lipgl.drive.transfer.TransferDriver`
+that fits it on base set A's model and carries the motion over by base label.
 """
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Iterator
+from dataclasses import dataclass
 
 import numpy as np
 
 from lipgl._checks import check_points, check_size
-from lipgl.errors import FitError, InputError, LipglWarning, RenderError
+from lipgl.drive.base import Driver, Motion, check_model_for
+from lipgl.drive.track import TrackDriver
+from lipgl.drive.transfer import TransferDriver, check_same_labels
+from lipgl.errors import InputError, RenderError
 from lipgl.gl.renderer import Renderer
 from lipgl.model.shape import ShapeModel
+from lipgl.model.track import Track
+
+__all__ = ["RenderStep", "Synthesizer"]
+
+
+@dataclass(frozen=True, eq=False)
+class RenderStep:
+    """One frame of :meth:`Synthesizer.render_steps`: what was drawn, and from what.
+
+    Attributes
+    ----------
+    index : int
+        Frame index in the motion.
+    coeffs : (c,) float64
+        The frame's shape coefficients.
+    shape : (n, 2) float64
+        The reconstructed points (Eq. 3), in base-image pixels.
+    weights : (m,) float64
+        The texture weights (Fig. 1).
+    frame : (H_out, W_out, 3) uint8
+        The rendered image.
+    """
+
+    index: int
+    coeffs: np.ndarray
+    shape: np.ndarray
+    weights: np.ndarray
+    frame: np.ndarray
 
 
 class Synthesizer:
-    """Synthesise frames of a base set driven by tracked points.
+    """Render any driver's motion of a base set: coefficients in, frames out.
+
+    The Synthesizer holds what rendering needs (the base set, output size,
+    texture-weight power, the renderer). The fit options below only configure
+    the :class:`~lipgl.drive.track.TrackDriver` that wraps a Track passed to
+    :meth:`frames` (and :meth:`coefficients`, :meth:`shapes`, :meth:`weights`).
 
     Parameters
     ----------
@@ -33,10 +72,10 @@ class Synthesizer:
         The base set whose images are rendered (m bases, n points, W x H).
     k : int or float, optional
         Principal components of the shape model (``ShapeModel`` semantics: an int
-        count, or a float in (0, 1] for a share of the variance). Default: the
-        largest k that the track's points determine with a noise gain of at most
-        2 (``ShapeModel.default_fit_components``); with ``ridge > 0`` all components
-        (the prior determines what the points do not).
+        count, or a float in (0, 1] for a share of the variance). Default for a
+        track: the largest k that the track's points determine with a noise gain
+        of at most 2 (``ShapeModel.default_fit_components``); with ``ridge > 0``
+        all components (the prior determines what the points do not).
     method : {"paper", "joint"}
         Shape model variant, see :class:`lipgl.model.shape.ShapeModel`.
     size : (W_out, H_out), optional
@@ -44,7 +83,7 @@ class Synthesizer:
     power : float
         Exponent of the inverse-distance texture weights.
     transfer_from : BaseSet, optional
-        Fit the track on this base set's model and carry the motion onto ``baseset``
+        Fit tracks on this base set's model and carry the motion onto ``baseset``
         by label (experiment B). Tracks then index ``transfer_from``'s points.
     smooth : float
         Temporal smoothing of the coefficients passed to ``ShapeModel.fit_track``.
@@ -58,6 +97,8 @@ class Synthesizer:
     >>> with Synthesizer(baseset) as synth:                 # doctest: +SKIP
     ...     for frame in synth.frames(track):               # (H, W, 3) uint8 each
     ...         writer.write(frame)
+    >>> with Synthesizer(baseset) as synth:                 # doctest: +SKIP
+    ...     frames = synth.frames(KeyframeDriver([(0, "N"), (0.4, "A")], fps=25))
     """
 
     def __init__(
@@ -91,83 +132,68 @@ class Synthesizer:
         self.ridge = ridge
         self.clamp = clamp
         self.backend = backend
-        if self.source is not None and set(self.source.labels) != set(baseset.labels):
-            only_source = sorted(set(self.source.labels) - set(baseset.labels))
-            only_target = sorted(set(baseset.labels) - set(self.source.labels))
-            raise InputError(
-                "transfer_from must have the same base labels as the target base set, since "
-                f"the motion is carried over by label: only in transfer_from {only_source}, "
-                f"only in the target {only_target}"
-            )
-        self._shape_model = ShapeModel
-        self._models: dict = {}  # (which, k) -> ShapeModel, built once each
+        if self.source is not None:
+            check_same_labels(self.source, baseset, what="transfer_from")
         self._renderer = None
         self._closed = False
-        # Build the models now, so a bad k, method or base set fails here, not mid-video.
-        self._model("target", k)
+        # Build the models now, so a bad k, method or base set fails here, not mid-video;
+        # the target model also gives render_shape its default weights.
+        self._target_model = ShapeModel.from_baseset(baseset, k=k, method=method)
         if self.source is not None:
-            self._model("source", k)
+            ShapeModel.from_baseset(self.source, k=k, method=method)
 
-    # ------------------------------------------------------------------ models
+    # ------------------------------------------------------------------ drivers
 
-    def _model(self, which: str, k):
-        """The ShapeModel of "target" (this base set) or "source" with k components."""
-        key = (which, k)
-        if key not in self._models:
-            bs = self.baseset if which == "target" else self.source
-            self._models[key] = self._shape_model.from_baseset(bs, k=k, method=self.method)
-        return self._models[key]
+    def driver(self, track) -> Driver:
+        """The driver of ``track`` with this Synthesizer's fit options.
 
-    def models(self, track):
+        A :class:`~lipgl.drive.track.TrackDriver` on this base set, or with
+        ``transfer_from`` a :class:`~lipgl.drive.transfer.TransferDriver` that fits
+        on the source and renders this base set's model (the user's k, or all
+        components: the carried-over shape is a combination of the target bases,
+        which all components represent exactly).
+        """
+        fit = TrackDriver(
+            track,
+            k=self.k,
+            method=self.method,
+            smooth=self.smooth,
+            align=self.align,
+            ridge=self.ridge,
+            clamp=self.clamp,
+        )
+        if self.source is None:
+            return fit
+        return TransferDriver(self.source, fit, k=self.k, method=self.method)
+
+    def models(self, track) -> tuple[ShapeModel, ShapeModel]:
         """(fit model, render model) for ``track``; one object when not transferring.
 
-        With ``k=None`` the fit model keeps the largest k that the track's points
-        determine with a noise gain of at most 2 (``ShapeModel.default_fit_components``),
-        so a 10-point track works out of the box and tracking noise is not
-        amplified; with ``ridge > 0``, all components. When transferring, the
-        render model keeps the user's k, or all components (the carried-over shape
-        is a combination of the target bases, which all components represent exactly).
+        See :meth:`lipgl.drive.track.TrackDriver.model` for the default k.
         """
-        which = "target" if self.source is None else "source"
-        k = self.k
-        regularised = isinstance(self.ridge, int | float) and self.ridge > 0
-        if k is None and not regularised:  # with ridge > 0 the prior fills in: keep all
-            full = self._model(which, None)
-            indices = np.asarray(track.indices)
-            k = full.default_fit_components(indices)
-            if k == 0:
-                raise FitError(
-                    f"the track's {len(indices)} points determine no shape "
-                    "component of the model; track more points, or pass ridge > 0"
-                )
-            determined = full.max_fit_components(indices)
-            if k < determined:
-                hint = (
-                    "; method='joint' (the centred model) usually does far better from "
-                    "few tracked points"
-                    if self.method == "paper"
-                    else "; pass k= (or ridge > 0) to trade noise for detail"
-                )
-                warnings.warn(
-                    f"the track's {len(indices)} points determine {determined} components of "
-                    f"the {self.method!r} shape model, but only {k} keep tracking noise from "
-                    f"being amplified more than 2x, so lipgl uses k={k}: the untracked points "
-                    f"may follow the motion poorly{hint}",
-                    LipglWarning,
-                    stacklevel=3,
-                )
-            k = None if k == full.k else k
-        fit_model = self._model(which, k)
-        if self.source is None:
-            return fit_model, fit_model
-        return fit_model, self._model("target", self.k)
+        driver = self.driver(track)
+        if isinstance(driver, TransferDriver):
+            fit_model = driver.driver.model(self.source)
+            return fit_model, driver.target_model(self.baseset, self.method)
+        fit_model = driver.model(self.baseset)
+        return fit_model, fit_model
+
+    def motion(self, source) -> Motion:
+        """The motion ``source`` gives this base set: a Track (fitted), a Driver or a Motion."""
+        if isinstance(source, Track):
+            source = self.driver(source)
+        if not isinstance(source, Driver):
+            raise InputError(
+                "expected a Track, a Motion or a driver with a motion(baseset) method, got "
+                f"{type(source).__name__}"
+            )
+        return source.motion(self.baseset)
 
     @property
     def renderer(self):
         """The Renderer, created on first use and reused."""
         self._check_open()
         if self._renderer is None:
-
             self._renderer = Renderer(self.baseset, size=self.size, backend=self.backend)
         return self._renderer
 
@@ -182,53 +208,91 @@ class Synthesizer:
             With ``transfer_from``, the coefficients fitted on the source model and
             transferred onto this base set's model.
         """
-        fit_bs = self.source if self.source is not None else self.baseset
-        track.check_baseset(fit_bs, allow_other_size=bool(self.align))
-        fit_model, render_model = self.models(track)
-        coeffs = fit_model.fit_track(
-            track, smooth=self.smooth, align=self.align, ridge=self.ridge, clamp=self.clamp
-        )
-        if fit_model is not render_model:
-            coeffs = fit_model.transfer(coeffs, render_model)
-        return np.asarray(coeffs, dtype=np.float64)
+        return np.array(self.motion(track).coeffs)
 
     def shapes(self, track) -> np.ndarray:
         """The reconstructed n points of every frame, ``(T, n, 2)`` float64."""
-        coeffs = self.coefficients(track)  # checks the track first
-        _, render_model = self.models(track)
-        return np.asarray(render_model.reconstruct(coeffs), dtype=np.float64)
+        return self.motion(track).shapes()
 
     def weights(self, track) -> np.ndarray:
         """The texture weights of every frame, ``(T, m)`` float64."""
-        coeffs = self.coefficients(track)
-        _, render_model = self.models(track)
-        return np.stack([render_model.texture_weights(c, power=self.power) for c in coeffs])
+        return self.motion(track).texture_weights(self.power)
 
     # ------------------------------------------------------------------ frames
 
-    def frames(self, track) -> Iterator[np.ndarray]:
-        """The synthesised frames of ``track``, one at a time.
+    def frames(self, source) -> Iterator[np.ndarray]:
+        """The synthesised frames of a track or of any driver, one at a time.
 
-        The coefficients of the whole track are fitted (and the renderer made)
-        now, so fit and GL errors surface at this call; each frame is then
-        reconstructed, weighted and rendered only when the caller takes it
-        (nothing holds more than one frame).
+        The coefficients of the whole motion are made (fitted, for a track) and
+        the renderer is created now, so fit and GL errors surface at this call;
+        each frame is then reconstructed, weighted and rendered only when the
+        caller takes it (nothing holds more than one frame).
+
+        Parameters
+        ----------
+        source : Track, Driver or Motion
+            A Track is fitted by :meth:`driver`'s TrackDriver (this Synthesizer's
+            fit options); a Driver's ``motion(baseset)`` is rendered as it is.
 
         Returns
         -------
-        iterator of (H_out, W_out, 3) uint8, ``track.T`` frames
+        iterator of (H_out, W_out, 3) uint8, one per frame of the motion
         """
         self._check_open()
-        coeffs = self.coefficients(track)
-        _, render_model = self.models(track)
+        return self.render_motion(self.motion(source))
+
+    def render_motion(self, motion: Motion) -> Iterator[np.ndarray]:
+        """Render given coefficients: the frames of :meth:`render_steps`.
+
+        Parameters
+        ----------
+        motion : Motion
+            ``(T, c)`` coefficients on a model of this base set.
+
+        Returns
+        -------
+        iterator of T (H_out, W_out, 3) uint8
+        """
+        steps = self.render_steps(motion)
+        return (step.frame for step in steps)
+
+    def render_steps(self, motion: Motion) -> Iterator[RenderStep]:
+        """THE synthesis loop: per frame reconstruct, texture weights, one GL pass.
+
+        Every rendering of coefficients in lipgl (tracks, drivers, the
+        evaluation, experiment B, the demo) goes through here, so they draw
+        identical frames for identical coefficients. The model is checked and
+        the renderer made at the call; frames are drawn as they are taken.
+
+        Parameters
+        ----------
+        motion : Motion
+            ``(T, c)`` coefficients on a model built on this base set.
+
+        Returns
+        -------
+        iterator of T RenderStep (coefficients, shape, weights and frame)
+
+        Raises
+        ------
+        InputError
+            The motion's model was built on another base set.
+        RenderError
+            The Synthesizer is closed.
+        """
+        self._check_open()
+        check_model_for(motion.model, self.baseset)
+        model = motion.model
+        coeffs = motion.coeffs
         renderer = self.renderer
         power = self.power
 
-        def generate() -> Iterator[np.ndarray]:
-            for c in coeffs:
-                points = render_model.reconstruct(c)
-                weights = render_model.texture_weights(c, power=power)
-                yield renderer.render(points, weights)
+        def generate() -> Iterator[RenderStep]:
+            for t, c in enumerate(coeffs):
+                # Frame by frame, not vectorised over T: only one frame is alive at a time.
+                points = model.reconstruct(c)
+                weights = model.texture_weights(c, power=power)
+                yield RenderStep(t, c, points, weights, renderer.render(points, weights))
 
         return generate()
 
@@ -249,8 +313,7 @@ class Synthesizer:
         """
         self._check_open()
         if weights is None:
-
-            model = self._model("target", self.k)
+            model = self._target_model
             coeffs = model.project(check_points(points, self.baseset.n))
             weights = model.texture_weights(coeffs, power=self.power)
         return self.renderer.render(points, weights)

@@ -8,13 +8,14 @@ import warnings
 import numpy as np
 import pytest
 
-from lipgl.errors import FitError, InputError, RenderError, TrackError
+from lipgl.errors import FitError, InputError, LipglWarning, RenderError, TrackError
 from lipgl.gl import renderer as render_mod
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.synth import Synthesizer
 from lipgl.testing import LIP_INDICES, tiny_baseset
+from lipgl.video import probe
 
 
 @pytest.fixture(scope="module")
@@ -255,7 +256,6 @@ def test_readme_example_runs(tmp_path, monkeypatch, face_a):
     exec(compile(README_EXAMPLE, "README example", "exec"), namespace)
     frame = namespace["frame"]
     assert frame.shape == (64, 64, 3) and frame.dtype == np.uint8
-    from lipgl.video import probe
 
     info = probe(tmp_path / "talk.mp4")
     assert info["frames"] == 12 and (info["width"], info["height"]) == (64, 64)
@@ -304,8 +304,6 @@ def test_power_changes_the_weights(face_a):
 
 
 def test_lowered_default_k_is_warned_about():
-    from lipgl.errors import LipglWarning
-
     face = tiny_baseset()
     track = Track.from_shapes(face.points, LIP_INDICES, fps=25.0)
     model = ShapeModel.from_baseset(face)
