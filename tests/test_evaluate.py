@@ -1,17 +1,26 @@
 """Base-frame selection, alignment helpers and the evaluation on constructed data."""
 
+import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from lipgl.cli.parse import parse_at, parse_points
 from lipgl.errors import InputError
+from lipgl.eval import baselines
+from lipgl.eval.baselines import cross_dissolve, nearest_base, nearest_unwarped, nearest_warped
 from lipgl.eval.report import format_table, to_json, write_json, write_sheet
-from lipgl.eval.run import METHODS, EvalResult, evaluate
+from lipgl.eval.run import EvalResult, evaluate, methods
 from lipgl.geometry import Similarity, warp_image
+from lipgl.gl.renderer import Renderer
+from lipgl.model.baseset import BaseSet
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import lip_motion, retarget_mouth, select_base_frames, select_bases
+from lipgl.video import write_video
 
 
 def _latent_clip(rng, n_frames=60):
@@ -100,7 +109,6 @@ def test_parse_at():
 
 
 def test_parse_points():
-
     assert parse_points("MOUTH") == lm.MOUTH
     assert parse_points("outer_lip, 40,40") == (*lm.OUTER_LIP, 40)
     with pytest.raises(InputError, match="groups"):
@@ -141,7 +149,6 @@ def test_warp_image_moves_content_with_the_points():
 
 def _synthetic_baseset():
     """Three 64x48 bases with the scheme's 48 points; base j is tinted j."""
-    from lipgl.model.baseset import BaseSet
 
     rng = np.random.default_rng(7)
     mean = np.column_stack([rng.uniform(8, 56, lm.SCHEME.n), rng.uniform(8, 40, lm.SCHEME.n)])
@@ -151,8 +158,6 @@ def _synthetic_baseset():
 
 
 def test_baselines_on_constructed_bases():
-    from lipgl.eval.baselines import cross_dissolve, nearest_base, nearest_unwarped
-
     bases = _synthetic_baseset()
     weights = np.array([0.2, 0.5, 0.3])
     assert nearest_base(weights) == 1
@@ -165,8 +170,6 @@ def test_baselines_on_constructed_bases():
 
 def test_nearest_warped_is_one_hot_render():
     pytest.importorskip("moderngl")
-    from lipgl.eval.baselines import nearest_warped
-    from lipgl.gl.renderer import Renderer
 
     bases = _synthetic_baseset()
     with Renderer(bases) as renderer:
@@ -176,7 +179,6 @@ def test_nearest_warped_is_one_hot_render():
 
 
 def _fake_result():
-
     scores = {
         name: {
             "mouth_px": 1.0 + i,
@@ -189,7 +191,7 @@ def _fake_result():
             "ssim_frame": 0.95,
             "no_face": 0,
         }
-        for i, name in enumerate(METHODS)
+        for i, name in enumerate(methods())
     }
     img = np.zeros((48, 64, 3), np.uint8)
     return EvalResult(
@@ -198,22 +200,17 @@ def _fake_result():
         skipped={"excluded": (2,), "no_face": ()},
         scores=scores,
         fitted={"mouth_px": 0.5, "mouth_iod": 0.005, "face_px": 1.0, "face_iod": 0.01},
-        per_frame={name: {"mouth_px": [1.0, float("nan")]} for name in METHODS},
+        per_frame={name: {"mouth_px": [1.0, float("nan")]} for name in methods()},
         opening={"real": [1.0, 2.0]},
         settings={"k": None},
-        sheet=((0, {name: img for name in ("real", *METHODS)}),),
+        sheet=((0, {name: img for name in ("real", *methods())}),),
     )
 
 
 def test_table_json_and_sheet(tmp_path):
-    import json
-
-    from PIL import Image
-
-
     result = _fake_result()
     table = format_table(result)
-    for name in METHODS:
+    for name in methods():
         assert name in table
     assert "lipgl fitted shape" in table and "30.00" in table
     assert "lipgl: no face re-detected on output frames 1" in table  # the NaN frame is named
@@ -230,7 +227,6 @@ def test_table_json_and_sheet(tmp_path):
 
 
 def test_retarget_mouth_moves_the_target_lips_like_the_driver():
-
     target = _scheme_mean()
     driver = np.stack([_scheme_mean(), _scheme_mean()])
     up = lm.SCHEME.index("lip_inner_lower_mid")
@@ -243,9 +239,6 @@ def test_retarget_mouth_moves_the_target_lips_like_the_driver():
 
 
 def _data_dir():
-    import os
-    from pathlib import Path
-
     env = os.environ.get("LIPGL_DATA")
     return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -271,7 +264,7 @@ def test_evaluate_end_to_end_on_grid(tmp_path):
         sheet_frames=2,
     )
     assert result.frames == tuple(range(20))
-    for name in METHODS:
+    for name in methods():
         s = result.scores[name]
         assert s["no_face"] == 0
         assert 0 < s["mouth_px"] < 10 and 0 < s["mouth_iod"] < 0.2
@@ -287,7 +280,6 @@ def test_evaluate_end_to_end_on_grid(tmp_path):
 def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
     """A synthetic clip with a black frame (no face): evaluated, and the frame reported."""
     pytest.importorskip("moderngl")
-    from lipgl.video import write_video
 
     bases = _synthetic_baseset()
     mean = bases.points.mean(axis=0)
@@ -303,17 +295,69 @@ def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
     result = evaluate(bases, clip, method="joint", align="none", exclude_frames=[4])
     assert result.skipped == {"excluded": (4,), "no_face": (2,)}
     assert result.frames == (0, 1, 3)
-    for name in METHODS:
+    for name in methods():
         assert result.scores[name]["mouth_px"] == 0.0  # the fake tracker sees the same face
     assert len(result.per_frame["lipgl"]["psnr_mouth"]) == 3
     # flat base images, flat clip: every method's image error is finite (no frame compared
     # against a missing one)
-    assert all(math.isfinite(result.scores[name]["psnr_frame"]) for name in METHODS)
+    assert all(math.isfinite(result.scores[name]["psnr_frame"]) for name in methods())
     assert "no face found in driver frames 2" in format_table(result)
 
 
-def test_lip_motion_ignores_head_pose_and_face_size():
+def test_a_registered_baseline_is_evaluated_tabulated_and_drawn(tmp_path, monkeypatch):
+    """One register_baseline call: the toy baseline is in the table, the JSON and the sheet."""
+    pytest.importorskip("moderngl")
 
+    bases = _synthetic_baseset()
+    mean = bases.points.mean(axis=0)
+    clip = write_video(tmp_path / "clip.mp4", [bases.images[j] for j in (0, 1, 2)], fps=25)
+    monkeypatch.setattr(lm, "_face_mesh", lambda: None)
+    monkeypatch.setattr(lm, "detect_landmarks", lambda image: mean.copy())
+
+    def run(tag):
+        result = evaluate(bases, clip, method="joint", align="none", sheet_frames=2)
+        with Image.open(write_sheet(result, tmp_path / f"{tag}.png", cell_height=40)) as im:
+            return result, im.size
+
+    plain, plain_size = run("plain")
+    assert "toy" not in plain.scores
+    # the registry is copied so that the toy is gone after the test
+    monkeypatch.setattr(baselines, "BASELINES", dict(baselines.BASELINES))
+    seen = []
+
+    def toy(inputs):  # the first base as it is, whatever the frame
+        seen.append(inputs)
+        return inputs.baseset.images[0].copy()
+
+    assert baselines.register_baseline("toy", toy) is toy
+    with pytest.raises(InputError, match="exists"):
+        baselines.register_baseline("toy", toy)
+    with pytest.raises(InputError, match="lipgl"):
+        baselines.register_baseline("lipgl", toy)
+    assert methods()[-1] == "toy"
+
+    result, size = run("toy")
+    assert result.methods == (*plain.methods, "toy")
+    assert len(seen) == 3 and seen[0].shape.shape == (lm.SCHEME.n, 2)
+    assert seen[0].weights.shape == (bases.m,) and seen[0].renderer is not None
+    toy_row = [line for line in format_table(result).splitlines() if line.startswith("toy ")]
+    assert len(toy_row) == 1
+    data = to_json(result)
+    assert data["methods"][-1] == "toy" and "toy" in data["scores"] and "toy" in data["opening"]
+    assert len(data["per_frame"]["toy"]["psnr_mouth"]) == 3
+    # base A against a clip of bases A, B, C: closest on frame 0
+    toy_psnr = result.per_frame["toy"]["psnr_frame"]
+    assert toy_psnr[0] > toy_psnr[1] > toy_psnr[2]
+    assert all(images["toy"].shape == (48, 64, 3) for _, images in result.sheet)
+    # the sheet has one more column, of the same width as the others
+    cell_w = (plain_size[0] - 70) // (1 + len(plain.methods))
+    assert size == (plain_size[0] + cell_w, plain_size[1])
+    # the others' numbers do not move
+    for name in plain.methods:
+        assert result.scores[name] == plain.scores[name]
+
+
+def test_lip_motion_ignores_head_pose_and_face_size():
     rng = np.random.default_rng(8)
     shapes = np.stack([_scheme_mean() for _ in range(4)])
     low = lm.SCHEME.index("lip_inner_lower_mid")

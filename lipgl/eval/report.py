@@ -1,4 +1,9 @@
-"""Output of an evaluation: the text/markdown table, JSON, and the contact sheet."""
+"""Output of an evaluation: the text/markdown table, JSON, and the contact sheet.
+
+Rows and columns come from the methods a result scored (``EvalResult.methods``:
+"lipgl" and every baseline registered in :data:`lipgl.eval.baselines.BASELINES`
+when it ran), never from a list of their own.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +18,7 @@ from PIL import Image, ImageDraw
 from lipgl._io import atomic_write
 from lipgl.errors import InputError
 from lipgl.eval import metrics
-from lipgl.eval.run import METHODS, EvalResult
+from lipgl.eval.run import EvalResult, methods
 from lipgl.realface import landmarks as lm
 
 _COLUMNS = (
@@ -36,7 +41,7 @@ def format_table(result: EvalResult, markdown: bool = False) -> str:
     """
     head = ["method"] + [title for _, title, _ in _COLUMNS]
     rows = []
-    for name in METHODS:
+    for name in result.methods:
         s = result.scores[name]
         rows.append([name] + [fmt.format(s[key]) for key, _, fmt in _COLUMNS])
     fit = result.fitted
@@ -65,7 +70,7 @@ def format_table(result: EvalResult, markdown: bool = False) -> str:
     if result.skipped.get("no_face"):
         frames = ", ".join(str(t) for t in result.skipped["no_face"])
         lines.append(f"no face found in driver frames {frames}: not scored (no ground truth)")
-    for name in METHODS:
+    for name in result.methods:
         failed = [
             t
             for t, v in zip(result.frames, result.per_frame[name]["mouth_px"], strict=True)
@@ -97,6 +102,7 @@ def to_json(result: EvalResult) -> dict:
             "format": "lipgl-eval",
             "version": 1,
             "video": result.video,
+            "methods": list(result.methods),
             "frames": list(result.frames),
             "skipped": result.skipped,
             "scores": result.scores,
@@ -123,7 +129,7 @@ def write_json(result: EvalResult, path: str | Path) -> Path:
 
 def contact_sheet(
     rows: Sequence[tuple[str, dict[str, np.ndarray]]],
-    columns: Sequence[str] = ("real", *METHODS),
+    columns: Sequence[str] | None = None,
     crop: tuple[int, int, int, int] | None = None,
     cell_height: int = 150,
 ) -> np.ndarray:
@@ -132,7 +138,8 @@ def contact_sheet(
     Parameters
     ----------
     rows : sequence of (row title, {column name: (H, W, 3) uint8})
-    columns : column names, in order
+    columns : column names, in order; default ``"real"`` and every method
+        (:func:`lipgl.eval.run.methods`)
     crop : (x0, y0, x1, y1) or None
         Region of each image to show (e.g. the face).
     cell_height : int
@@ -145,6 +152,8 @@ def contact_sheet(
 
     if not rows:
         raise InputError("contact sheet needs at least one row")
+    if columns is None:
+        columns = ("real", *methods())
     title_h, label_w = 16, 70
     first = next(iter(rows[0][1].values()))
     x0, y0, x1, y1 = crop if crop is not None else (0, 0, first.shape[1], first.shape[0])
@@ -204,7 +213,10 @@ def write_sheet(
     first = result.sheet[0][1]["real"]
     crop = face_crop(result, (first.shape[1], first.shape[0]), region=region)
     rows = [(f"frame {t}", images) for t, images in result.sheet]
-    picture = Image.fromarray(contact_sheet(rows, crop=crop, cell_height=cell_height))
+    columns = ("real", *result.methods)
+    picture = Image.fromarray(
+        contact_sheet(rows, columns=columns, crop=crop, cell_height=cell_height)
+    )
     if colors is not None:
         picture = picture.quantize(colors=int(colors), dither=Image.Dither.NONE)
     return atomic_write(_with_folder(path), lambda p: picture.save(p, format="PNG", optimize=True))

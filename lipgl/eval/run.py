@@ -4,7 +4,8 @@
 frame (a similarity transform estimated on the stable points: the head may sit
 differently in another clip), fits the shape model to a subset of the points
 (default: the lip points, like the paper's 10 tracked points), renders lipgl's
-frame and the three baselines of :mod:`lipgl.eval.baselines`, and compares each
+frame through the Synthesizer's one loop and the baselines registered in
+:data:`lipgl.eval.baselines.BASELINES`, and compares each
 with the real frame warped by the same transform: landmark errors measured by
 re-detecting landmarks on every output with the same tracker, PSNR and SSIM on
 the mouth region and the whole frame.
@@ -24,17 +25,28 @@ import numpy as np
 from PIL import Image
 
 from lipgl import video as vid
+from lipgl.drive.base import Motion
 from lipgl.errors import FitError, InputError
-from lipgl.eval import metrics
-from lipgl.eval.baselines import BASELINES, cross_dissolve, nearest_unwarped, nearest_warped
+from lipgl.eval import baselines, metrics
+from lipgl.eval.baselines import BaselineInputs
 from lipgl.geometry import Similarity, warp_image
-from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import retarget_mouth
+from lipgl.synth import Synthesizer
 
-METHODS = ("lipgl", *BASELINES)
+__all__ = ["EvalResult", "TransferResult", "evaluate", "methods", "transfer_motion"]
+
+
+def methods() -> tuple[str, ...]:
+    """The evaluated methods in table order: ``"lipgl"``, then the registered baselines.
+
+    Read from :data:`lipgl.eval.baselines.BASELINES` at call time, so a baseline
+    registered after import is evaluated, tabulated and drawn like the others.
+    """
+    return ("lipgl", *baselines.baseline_names())
+
 
 _SCORES = (
     "mouth_px",
@@ -92,6 +104,11 @@ class EvalResult:
     opening: dict
     settings: dict
     sheet: tuple = field(default=(), repr=False)
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        """The methods this result scored, in table order (``"lipgl"`` first)."""
+        return tuple(self.scores)
 
 
 def _load_baseset(baseset):
@@ -217,34 +234,45 @@ def evaluate(
     if not todo:
         raise InputError(f"no frame of {video} is left to evaluate (all excluded or without face)")
     picks = {todo[i] for i in _sheet_picks(len(todo), sheet_frames)}
-    per_frame = {name: {key: [] for key in _SCORES} for name in METHODS}
+    # One snapshot of the registry for the whole run, so every frame has the same columns.
+    baseline_fns = dict(baselines.BASELINES)
+    names = ("lipgl", *baseline_fns)
+    per_frame = {name: {key: [] for key in _SCORES} for name in names}
     fitted_rows = {key: [] for key in ("mouth_px", "mouth_iod", "face_px", "face_iod")}
-    opening = {name: [] for name in ("real", *METHODS)}
+    opening = {name: [] for name in ("real", *names)}
     sheet = []
     mouth = list(lm.MOUTH)
     wanted = set(todo)
-    with Renderer(bases) as renderer:
+    # Map every evaluated frame into the base frame and fit it (Sec. 3, the fit is
+    # tiny) before rendering, so that lipgl's frames come from the Synthesizer's one
+    # loop, exactly as a track's would.
+    transforms, drivers, coeffs = {}, {}, []
+    for t in todo:
+        to_base = _frame_transform(tracked.points[t], reference, align)
+        transforms[t] = to_base
+        drivers[t] = driver = to_base(tracked.points[t])
+        try:
+            coeffs.append(model.fit(driver[fit_idx], fit_idx))
+        except FitError as exc:
+            raise FitError(f"{video}, frame {t}: {exc}") from exc
+    motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
+    with Synthesizer(bases, k=k, method=method, power=power) as synth:
+        renderer = synth.renderer
         gl_renderer = str(renderer.limits.get("GL_RENDERER", "?"))
+        steps = synth.render_steps(motion)  # one step per frame of todo, in order
         for t, frame in enumerate(vid.read_frames(video)):
             if max_frames is not None and t >= max_frames:
                 break
             if t not in wanted:
                 continue
-            to_base = _frame_transform(tracked.points[t], reference, align)
-            driver = to_base(tracked.points[t])
+            to_base, driver = transforms[t], drivers[t]
             real = warp_image(frame, to_base, (width, height))
-            try:
-                coeffs = model.fit(driver[fit_idx], fit_idx)
-            except FitError as exc:
-                raise FitError(f"{video}, frame {t}: {exc}") from exc
-            shape = model.reconstruct(coeffs)
-            weights = model.texture_weights(coeffs, power=power)
-            outputs = {
-                "lipgl": renderer.render(shape, weights),
-                "nearest": nearest_unwarped(bases, weights),
-                "nearest_warped": nearest_warped(renderer, shape, weights),
-                "dissolve": cross_dissolve(bases, weights),
-            }
+            step = next(steps)
+            shape = step.shape
+            inputs = BaselineInputs(bases, renderer, shape, step.weights)
+            outputs = {"lipgl": step.frame}
+            for name, baseline in baseline_fns.items():
+                outputs[name] = baseline(inputs)
             real_pts = lm.detect_landmarks(real)
             if real_pts is None:  # the warp lost the face: fall back on the mapped track
                 real_pts = driver
@@ -268,7 +296,7 @@ def evaluate(
             if progress is not None:
                 progress(len(opening["real"]), len(todo))
     scores = {}
-    for name in METHODS:
+    for name in names:
         rows = per_frame[name]
         scores[name] = {key: _nanmean(rows[key]) for key in _SCORES}
         scores[name]["no_face"] = int(np.sum(np.isnan(rows["mouth_px"])))
@@ -303,7 +331,6 @@ def _nanmean(values) -> float:
     return float(arr.mean()) if arr.size else math.nan
 
 
-
 @dataclass(frozen=True)
 class TransferResult:
     """One person's motion carried onto another person's base set.
@@ -335,7 +362,6 @@ class TransferResult:
     output_opening: np.ndarray
     correlation: float
     no_face: int
-
 
 
 def _side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -406,7 +432,6 @@ def transfer_motion(
         src = _load_baseset(source)
         _check_scheme_baseset(src, "the source base set")
         src_model = ShapeModel.from_baseset(src, k=k, method=method)
-        model = ShapeModel.from_baseset(bases, k=k, method=method)  # with labels for transfer
         src_ref = np.asarray(src.points, dtype=np.float64).mean(axis=0)
 
     def coefficients(t):
@@ -416,14 +441,14 @@ def transfer_motion(
         driver = to_source(tracked.points[t])
         return src_model.transfer(src_model.fit(driver[mouth], mouth), model)
 
+    # Fitted (and carried over) frame by frame, then drawn by the Synthesizer's one loop.
+    motion = Motion(model, np.stack([coefficients(t) for t in range(tracked.track.T)]), fps)
+
     def frames():
-        with Renderer(bases) as renderer:
-            for t, frame in enumerate(vid.read_frames(video)):
-                if t >= tracked.track.T:
-                    break
-                coeffs = coefficients(t)
-                weights = model.texture_weights(coeffs, power=power)
-                image = renderer.render(model.reconstruct(coeffs), weights)
+        with Synthesizer(bases, k=k, method=method, power=power) as synth:
+            rendered = synth.render_motion(motion)
+            # zip stops at the shorter: the track's T frames, or a clip that decodes fewer
+            for t, (frame, image) in enumerate(zip(vid.read_frames(video), rendered, strict=False)):
                 found = lm.detect_landmarks(image)
                 if found is not None:
                     out_open[t] = lm.mouth_opening(found) / lm.inter_ocular(found)
