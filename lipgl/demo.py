@@ -8,7 +8,8 @@ points per frame, with the full ground-truth shapes and frames beside it.
 :func:`run_demo` re-synthesises the track on face A from its six bases
 (experiment A), carries the same motion onto face B by label (experiment B),
 and writes ground truth | A | B side by side to an MP4, scoring A against the
-ground truth on the way.
+ground truth on the way. The track is fitted once, on face A; experiment B is
+that motion transferred, not a second fit.
 """
 
 from __future__ import annotations
@@ -21,12 +22,16 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from lipgl.drive.track import TrackDriver
+from lipgl.drive.transfer import TransferDriver
 from lipgl.errors import InputError
 from lipgl.eval.metrics import landmark_rmse, psnr
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.synth import Synthesizer
 from lipgl.video import write_video
+
+__all__ = ["CAPTIONS", "DemoResult", "demo_dir", "load_truth", "run_demo"]
 
 CAPTION_HEIGHT = 32
 CAPTIONS = ("ground truth", "A: re-synthesis (6 bases, 10 points)", "B: motion carried to face B")
@@ -118,17 +123,24 @@ def run_demo(
         raise InputError(f"{folder}: the truth has {len(truth_shapes)} frames, the track {track.T}")
 
     scores: list[float] = []
+    # Experiment A: the one fit of the track (Sec. 3) on face A's model. Experiment B
+    # carries that same motion onto face B by label, as transfer_from= would after
+    # fitting the track on face A again.
+    motion_a = TrackDriver(track, k=k, method=method).motion(face_a)
+    motion_b = TransferDriver(face_a, motion_a, k=k, method=method).motion(face_b)
+    rmse = landmark_rmse(motion_a.shapes(), truth_shapes)
     with (
         Synthesizer(face_a, k=k, method=method) as synth_a,
-        Synthesizer(face_b, k=k, method=method, transfer_from=face_a) as synth_b,
+        Synthesizer(face_b, k=k, method=method) as synth_b,
     ):
-        shapes_a = synth_a.shapes(track)
-        rmse = landmark_rmse(shapes_a, truth_shapes)
         caption = _caption_strip(face_a.width)
 
         def frames() -> Iterator[np.ndarray]:
             for truth_path, frame_a, frame_b in zip(
-                truth_paths, synth_a.frames(track), synth_b.frames(track), strict=True
+                truth_paths,
+                synth_a.render_motion(motion_a),
+                synth_b.render_motion(motion_b),
+                strict=True,
             ):
                 truth = np.asarray(Image.open(truth_path).convert("RGB"))
                 scores.append(psnr(frame_a, truth))
