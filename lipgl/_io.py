@@ -15,15 +15,26 @@ over time and then commits or aborts).
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import os
 import secrets
+import shutil
+import signal
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath, PureWindowsPath
 
 from lipgl.errors import InputError
 
-__all__ = ["PendingFile", "atomic_write", "atomic_write_text", "temp_path", "inside"]
+__all__ = [
+    "PendingFile",
+    "atomic_folder",
+    "atomic_write",
+    "atomic_write_text",
+    "inside",
+    "temp_path",
+]
 
 
 def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
@@ -191,3 +202,111 @@ def inside(
             f"{real}); keep the files inside {real_root}"
         )
     return path
+
+
+# --------------------------------------------------------------------------- folders
+
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+_libc = ctypes.CDLL(None, use_errno=True)
+_renameat2 = getattr(_libc, "renameat2", None)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one atomic step (Linux ``renameat2(RENAME_EXCHANGE)``).
+
+    Returns False where the system or file system cannot (then the caller falls
+    back on two renames).
+    """
+    if _renameat2 is None:
+        return False
+    done = _renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    if done == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back for a few system calls that must not be cut apart."""
+    wanted = {signal.SIGINT, signal.SIGTERM}
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, wanted)
+    except (AttributeError, OSError, ValueError):  # no pthread_sigmask here
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def atomic_folder(
+    root: str | os.PathLike,
+    write: Callable[[Path], None],
+    keep: Callable[[str], bool] = lambda name: False,
+) -> Path:
+    """Write a whole folder all-or-nothing: ``write(temp)`` fills a new folder that is swapped in.
+
+    The new folder is made beside ``root`` (hidden, ``.NAME.partial-XXXXXXXX``),
+    filled by ``write``, and then takes ``root``'s place: with one atomic
+    exchange where Linux offers it, else two renames with SIGINT and SIGTERM
+    held back between them. An interruption while writing removes the new
+    folder and leaves ``root`` as it was; after the swap the old folder is
+    removed. Entries of the old folder for which ``keep(name)`` is true (the
+    user's own files beside a base set) are carried into the new one first.
+
+    Parameters
+    ----------
+    root : path
+        The folder to write; its parent must exist.
+    write : callable(Path) -> None
+        Writes every file of the new folder into the folder it is given.
+    keep : callable(str) -> bool
+        Which entries of an existing ``root`` to carry over.
+
+    Returns
+    -------
+    Path
+        ``root``.
+    """
+    root = Path(root)
+    temp = root.with_name(f".{root.name}.partial-{secrets.token_hex(4)}")
+    try:
+        temp.mkdir()  # mode 0o777 & ~umask, like any new folder
+    except OSError as exc:
+        raise InputError(f"cannot write {str(root)!r}: {exc.strerror or exc}") from exc
+    try:
+        write(temp)
+        if root.is_dir():
+            for entry in root.iterdir():
+                if keep(entry.name) and not (temp / entry.name).exists():
+                    _carry(entry, temp / entry.name)
+        _fsync(temp)
+        with _signals_deferred():
+            if not root.exists():
+                os.rename(temp, root)
+            elif not _exchange(temp, root):
+                old = root.with_name(f".{root.name}.old-{secrets.token_hex(4)}")
+                os.rename(root, old)
+                os.rename(temp, root)
+                temp = old
+            shutil.rmtree(temp, ignore_errors=True)  # the old folder, after a swap
+    except BaseException:
+        shutil.rmtree(temp, ignore_errors=True)
+        raise
+    return root
+
+
+def _carry(src: Path, dst: Path) -> None:
+    """Bring ``src`` into the new folder: a hard link (no copy), else a copy."""
+    if src.is_dir() and not src.is_symlink():
+        shutil.copytree(src, dst, symlinks=True)
+        return
+    try:
+        os.link(src, dst, follow_symlinks=False)
+    except OSError:
+        shutil.copy2(src, dst, follow_symlinks=False)

@@ -393,3 +393,34 @@ def test_from_csv_errors_name_line_and_base(tmp_path):
     path.write_text("label,point,x,y\n" + "\n".join(g for g in good if g != "I,7,1.0,2.0"))
     with pytest.raises(BaseSetError, match=r"base 'I' lacks point 7"):
         BaseSet.from_csv(images, path, labels)
+
+
+def test_save_refuses_a_folder_of_other_files(tmp_path):
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    (folder / "B0.png").write_bytes(b"the user's own picture")
+    with pytest.raises(BaseSetError, match="holds files but no baseset.json"):
+        tiny_baseset(3, (16, 16)).save(folder)
+    assert (folder / "B0.png").read_bytes() == b"the user's own picture"
+    with pytest.raises(BaseSetError, match="is not a folder"):
+        tiny_baseset(3, (16, 16)).save(folder / "B0.png")
+
+
+def test_overwrite_keeps_other_files_and_drops_the_old_images(tmp_path):
+    folder = tmp_path / "set"
+    old = BaseSet(
+        tiny_baseset(3, (16, 16)).images, tiny_baseset(3, (16, 16)).points, ["X", "Y", "Z"]
+    )
+    old.save(folder)
+    (folder / "notes.txt").write_text("mine")
+    new = tiny_baseset(3, (16, 16), seed=1)
+    new.save(folder, overwrite=True)
+    assert BaseSet.load(folder) == new
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "A.png",
+        "I.png",
+        "U.png",
+        "baseset.json",
+        "notes.txt",
+    ]
+    assert [p.name for p in tmp_path.iterdir()] == ["set"]  # nothing hidden left beside it

@@ -36,7 +36,7 @@ import numpy as np
 from PIL import Image
 
 from lipgl._checks import check_rgb_image, json_numbers, json_size, non_finite_rows
-from lipgl._io import atomic_write, atomic_write_text, inside
+from lipgl._io import atomic_folder, inside
 from lipgl.errors import BaseSetError
 from lipgl.model.images import MAX_PIXELS, read_image
 from lipgl.model.pointfiles import read_points_csv, read_pts
@@ -272,16 +272,19 @@ class BaseSet:
             raise BaseSetError(f"{where}: {e}") from None
 
     def save(self, folder: str | os.PathLike, overwrite: bool = False) -> Path:
-        """Write the base set as a folder: PNG images and ``baseset.json``.
+        """Write the base set as a folder: PNG images and ``baseset.json``, all or nothing.
 
-        Each file is written under a temporary name in the folder and renamed
-        when complete, the json last, so an interrupted save never leaves a
-        half-written file behind.
+        The images and the json are written into a new hidden folder beside
+        ``folder``, which then takes its place (see :func:`lipgl._io.atomic_folder`):
+        an interrupted save leaves the previous base set, or none, never a mix of
+        old and new images. Other files of the folder (not the old set's images
+        or json) are kept.
 
         Parameters
         ----------
         folder : path
-            Created if missing.
+            Created if missing (parents too). An existing folder must be empty or
+            hold a lipgl base set.
         overwrite : bool
             Replace a different base set already saved there. Saving the same
             base set again is always allowed.
@@ -294,26 +297,14 @@ class BaseSet:
         Raises
         ------
         BaseSetError
-            When the folder holds another base set and ``overwrite`` is False.
+            When the folder holds another base set and ``overwrite`` is False, or
+            holds files but no base set, or is not a folder.
         """
         root = Path(folder)
         json_path = root / JSON_NAME
-        if json_path.exists() and not overwrite:
-            try:
-                same = BaseSet.load(root) == self
-            except BaseSetError:
-                same = False
-            if not same:
-                raise BaseSetError(
-                    f"{json_path}: a different base set is already saved there; choose "
-                    "another folder or pass overwrite=True"
-                )
-        root.mkdir(parents=True, exist_ok=True)
+        old_files = _existing_set_files(root, json_path, overwrite, self)
+        root.parent.mkdir(parents=True, exist_ok=True)
         names = _image_names(self.labels)
-
-        for name, image in zip(names, self.images, strict=True):
-            picture = Image.fromarray(np.ascontiguousarray(image))
-            atomic_write(root / name, lambda p, picture=picture: picture.save(p, format="PNG"))
         doc = {
             "format": FORMAT,
             "version": VERSION,
@@ -326,7 +317,13 @@ class BaseSet:
         }
         if self.point_names is not None:
             doc["point_names"] = list(self.point_names)
-        atomic_write_text(json_path, json.dumps(doc, indent=1) + "\n")
+
+        def write(temp: Path) -> None:
+            for name, image in zip(names, self.images, strict=True):
+                Image.fromarray(np.ascontiguousarray(image)).save(temp / name, format="PNG")
+            (temp / JSON_NAME).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+
+        atomic_folder(root, write, keep=lambda name: name not in old_files)
         return json_path
 
     # -------------------------------------------------------------- importers
@@ -567,6 +564,45 @@ def _images_from(images, labels: list) -> list[np.ndarray]:
         else:
             out.append(np.asarray(image))
     return out
+
+
+def _existing_set_files(root: Path, json_path: Path, overwrite: bool, new: BaseSet) -> set[str]:
+    """The names in ``root`` that belong to the base set saved there (replaced by a save).
+
+    Refuses a folder that is a file, one holding files but no base set, and (without
+    ``overwrite``) one holding a different base set.
+    """
+    if not root.exists():
+        return set()
+    if not root.is_dir():
+        raise BaseSetError(f"{root}: exists and is not a folder; choose another folder")
+    if not json_path.is_file():
+        if any(root.iterdir()):
+            raise BaseSetError(
+                f"{root}: the folder holds files but no {JSON_NAME}; a base set is written "
+                "only into an empty or new folder, or over another base set"
+            )
+        return set()
+    try:
+        old = json.loads(json_path.read_text(encoding="utf-8"))
+        images = {entry["image"] for entry in old["bases"] if isinstance(entry["image"], str)}
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        if not overwrite:
+            raise BaseSetError(
+                f"{json_path}: unreadable ({e}); pass overwrite=True to replace it"
+            ) from None
+        images = set()
+    if not overwrite:
+        try:
+            same = BaseSet.load(root) == new
+        except BaseSetError:
+            same = False
+        if not same:
+            raise BaseSetError(
+                f"{json_path}: a different base set is already saved there; choose "
+                "another folder or pass overwrite=True"
+            )
+    return {JSON_NAME, *images}
 
 
 def _image_names(labels: tuple[str, ...]) -> list[str]:
