@@ -21,6 +21,8 @@ from lipgl.eval import metrics
 from lipgl.eval.run import EvalResult, methods
 from lipgl.realface import landmarks as lm
 
+__all__ = ["contact_sheet", "face_crop", "format_table", "to_json", "write_json", "write_sheet"]
+
 _COLUMNS = (
     ("mouth_px", "mouth px", "{:.2f}"),
     ("mouth_iod", "mouth/IOD", "{:.4f}"),
