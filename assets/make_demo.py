@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFilter
 
+from lipgl._io import atomic_write, atomic_write_text
 from lipgl.model.track import Track
 
 # what tests/test_demo_assets.py reads from this script (it also runs main)
@@ -1010,17 +1010,14 @@ def _dumps(data: dict) -> str:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    """Write JSON via a temporary name in the same folder, then rename."""
-    tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(_dumps(data))
-    os.replace(tmp, path)
+    """Write JSON all-or-nothing, through lipgl's one writer."""
+    atomic_write_text(path, _dumps(data))
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
-    tmp = path.with_name(f".{path.name}.partial.png")
     # zlib level 7: within 4 % of the smallest file, five times faster than 9.
-    Image.fromarray(image).save(tmp, compress_level=7)
-    os.replace(tmp, path)
+    picture = Image.fromarray(image)
+    atomic_write(path, lambda tmp: picture.save(tmp, format="PNG", compress_level=7))
 
 
 def write_face(

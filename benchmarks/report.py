@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
+
+from lipgl._io import atomic_write_text
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -170,17 +170,7 @@ def rewrite(readme: Path, results: Path) -> Path:
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     new = head + BEGIN + "\n\n" + results_markdown(results) + "\n" + END + tail
-    fd, tmp = tempfile.mkstemp(prefix=f".{readme.name}.", suffix=".partial", dir=readme.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(new)
-        os.replace(tmp, readme)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    atomic_write_text(readme, new)
     return readme
 
 

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lipgl._io import atomic_write_text
+
 REPO = Path(__file__).resolve().parent.parent
 A_BASES = "grid/id2_vcd_swwp2s.mpg"
 A_CROSS = "grid/pwij3p.mpg"
@@ -87,11 +89,7 @@ def _beats(result) -> dict[str, bool]:
 
 def _write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".partial-", dir=path.parent)
-    os.chmod(tmp, 0o644)  # mkstemp makes 0600
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    atomic_write_text(path, text)
 
 
 def run(
