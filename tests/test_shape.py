@@ -574,3 +574,73 @@ def test_default_fit_components_bounds_noise_gain():
         assert model.with_k(k).fit_noise_gain(LIP_INDICES) <= 2.0
         if k < model.max_fit_components(LIP_INDICES):
             assert model.with_k(k + 1).fit_noise_gain(LIP_INDICES) > 2.0
+
+
+def _unscaled_texture_weights(model: ShapeModel, coeffs: np.ndarray, power: float) -> np.ndarray:
+    """The texture weights as computed before the scaling: plain distances, (m,)."""
+    d = np.linalg.norm(coeffs - model.base_coeffs, axis=-1)
+    if d.min() <= 1e-9 * model._scale:
+        return np.eye(model.m)[np.argmin(d)]
+    w = (d.min() / d) ** power
+    return w / w.sum()
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("power", [0.5, 1.0, 2.0, 4.0])
+def test_texture_weights_of_ordinary_coefficients_are_unchanged(method, power):
+    """The overflow-proof scaling gives today's weights on ordinary input (to 1e-12)."""
+    model = ShapeModel(SHAPES, method=method)
+    rng = np.random.default_rng(1)
+    for seed in range(20):
+        coeffs = model.project(_convex(SHAPES, seed) + rng.normal(0, 3, SHAPES[0].shape))
+        np.testing.assert_allclose(
+            model.texture_weights(coeffs, power=power),
+            _unscaled_texture_weights(model, coeffs, power),
+            rtol=0,
+            atol=1e-12,
+        )
+    np.testing.assert_array_equal(model.texture_weights(model.base_coeffs, power=power), np.eye(6))
+
+
+@pytest.mark.parametrize("scale", [1e155, 1e200, 1e306, -1e306])
+def test_texture_weights_of_huge_coefficients_are_finite(scale):
+    """Squared distances of 1e200 overflow to inf; the weights must not become NaN."""
+    model = ShapeModel(SHAPES, method="joint")
+    coeffs = model.project(_convex(SHAPES, 3)) * scale
+    w = model.texture_weights(coeffs, power=2.0)
+    assert np.isfinite(w).all() and (w >= 0).all()
+    assert abs(w.sum() - 1.0) <= 1e-9
+    batch = model.texture_weights(np.stack([coeffs, model.base_coeffs[2]]))
+    assert np.isfinite(batch).all()
+    np.testing.assert_array_equal(batch[1], np.eye(6)[2])
+
+
+_MAGNITUDE = st.builds(
+    lambda mantissa, exponent: mantissa * 10.0**exponent,
+    st.floats(-9.99, 9.99, allow_nan=False),
+    st.integers(-300, 299),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    method=st.sampled_from(METHODS),
+    data=st.data(),
+    power=st.floats(0.5, 4.0),
+)
+def test_texture_weights_finite_for_every_finite_input(method, data, power):
+    """Finite coefficients of any magnitude (1e-300 .. 1e300, mixed): valid weights."""
+    model = ShapeModel(SHAPES, method=method)
+    coeffs = np.array(
+        data.draw(
+            st.lists(
+                _MAGNITUDE | st.floats(-1e300, 1e300),
+                min_size=model.n_coeffs,
+                max_size=model.n_coeffs,
+            )
+        )
+    )
+    w = model.texture_weights(coeffs, power=power)
+    assert w.shape == (6,)
+    assert np.isfinite(w).all() and (w >= 0).all()
+    assert abs(w.sum() - 1.0) <= 1e-9

@@ -360,9 +360,14 @@ class ShapeModel:
         ``d_j`` is the Euclidean distance in principal-component space between
         ``coeffs`` and base j's own coefficients; ``w_j`` is proportional to
         ``1 / d_j**power`` and the weights sum to 1. They are computed as
-        ``(d_min / d_j)**power`` (no overflow, no division by zero) and are
-        exactly one-hot when ``d_min`` is within ``1e-9`` of the bases' rms
-        spread in that space, i.e. when the shape coincides with a base.
+        ``(d_min / d_j)**power`` (no division by zero) from distances measured
+        in units of a power of two near the largest coefficient magnitude, so
+        the squared distances cannot overflow for any finite ``coeffs`` (1e-300
+        or 1e300 alike) and, for ordinary input, are the unscaled ones to the
+        last bit (scaling by a power of two is exact).
+        They are exactly one-hot when ``d_min`` is within ``1e-9`` of the
+        bases' rms spread in that space, i.e. when the shape coincides with a
+        base.
 
         Parameters
         ----------
@@ -380,9 +385,17 @@ class ShapeModel:
         power = float(power)
         if not (np.isfinite(power) and power >= 0.0):
             raise InputError(f"power must be a finite number >= 0, got {power}")
-        d = np.linalg.norm(c[..., None, :] - self._base_coeffs, axis=-1)  # (..., m)
+        # The squared distances of huge coefficients overflow (inf / inf is NaN), so
+        # measure them in units of 2**e, e the exponent of the largest magnitude
+        # (per frame): every scaled entry is below 1 and the differences below 2.
+        # A power of two scales exactly, so ordinary input gives the same bits.
+        big = np.maximum(np.abs(c).max(axis=-1), np.abs(self._base_coeffs).max())  # (...,)
+        e = np.frexp(big)[1]  # (...,) int
+        scaled = np.ldexp(c, -e[..., None])  # (..., n_coeffs)
+        scaled_bases = np.ldexp(self._base_coeffs, -e[..., None, None])  # (..., m, n_coeffs)
+        d = np.linalg.norm(scaled[..., None, :] - scaled_bases, axis=-1)  # (..., m), / 2**e
         d_min = d.min(axis=-1, keepdims=True)
-        near = d_min <= 1e-9 * self._scale
+        near = d_min <= np.ldexp(1e-9 * self._scale, -e[..., None])
         with np.errstate(divide="ignore", invalid="ignore"):
             w = np.where(near, 0.0, (d_min / np.where(near, 1.0, d)) ** power)
         nearest = np.argmin(d, axis=-1)
