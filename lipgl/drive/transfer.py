@@ -10,32 +10,12 @@ from __future__ import annotations
 
 from lipgl.drive.base import Driver, Motion
 from lipgl.errors import InputError
-from lipgl.model.shape import ShapeModel
+
+# check_same_labels lives with ShapeModel.transfer (one label check for models and base
+# sets); re-exported here, where the drivers and the Synthesizer import it.
+from lipgl.model.shape import ShapeModel, check_same_labels
 
 __all__ = ["TransferDriver", "check_same_labels"]
-
-
-def check_same_labels(source, target, what: str = "source") -> None:
-    """Refuse base sets whose label sets differ (the motion is carried by label).
-
-    Parameters
-    ----------
-    source, target : BaseSet
-    what : str
-        How the message names the source (the caller's parameter, e.g. ``"transfer_from"``).
-
-    Raises
-    ------
-    InputError
-    """
-    if set(source.labels) != set(target.labels):
-        only_source = sorted(set(source.labels) - set(target.labels))
-        only_target = sorted(set(target.labels) - set(source.labels))
-        raise InputError(
-            f"{what} must have the same base labels as the target base set, since "
-            f"the motion is carried over by label: only in {what} {only_source}, "
-            f"only in the target {only_target}"
-        )
 
 
 class TransferDriver:

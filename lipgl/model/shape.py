@@ -27,7 +27,13 @@ from lipgl.errors import InputError
 from lipgl.model import fit as _fit
 from lipgl.model.fit import to_points, to_vector
 
-__all__ = ["METHODS", "ShapeModel", "components_for_variance", "format_variance_table"]
+__all__ = [
+    "METHODS",
+    "ShapeModel",
+    "check_same_labels",
+    "components_for_variance",
+    "format_variance_table",
+]
 
 METHODS = ("paper", "joint")
 
@@ -75,6 +81,34 @@ def components_for_variance(eigenvalues: np.ndarray, fraction: float) -> int:
     cumulative = np.cumsum(eig) / total
     # the 1e-12 lets a fraction that the sum reaches only up to round-off count as reached
     return int(min(np.searchsorted(cumulative, fraction - 1e-12) + 1, eig.size))
+
+
+def check_same_labels(source, target, what: str = "source") -> None:
+    """Refuse a source whose set of base labels differs from the target's.
+
+    The one label check of a transfer (experiment B carries a motion by base
+    label): :meth:`ShapeModel.transfer` calls it on models,
+    :class:`lipgl.drive.transfer.TransferDriver` and the Synthesizer on base sets.
+
+    Parameters
+    ----------
+    source, target : BaseSet or ShapeModel
+        Anything with a ``labels`` sequence of str.
+    what : str
+        How the message names the source (the caller's parameter, e.g. ``"transfer_from"``).
+
+    Raises
+    ------
+    InputError
+        The label sets differ; the message lists the labels found on one side only.
+    """
+    here, there = set(source.labels), set(target.labels)
+    if here != there:
+        raise InputError(
+            f"{what} must have the same base labels as the target, since the motion is "
+            f"carried over by label (both need the same lip shapes): only in {what} "
+            f"{sorted(here - there)}, only in the target {sorted(there - here)}"
+        )
 
 
 class ShapeModel:
@@ -471,13 +505,7 @@ class ShapeModel:
                 "transfer matches bases by label, but a model has none; build both with "
                 "ShapeModel.from_baseset or pass labels="
             )
-        if set(self._labels) != set(target.labels):
-            only_here = sorted(set(self._labels) - set(target.labels))
-            only_there = sorted(set(target.labels) - set(self._labels))
-            raise InputError(
-                f"the two base sets have different labels: only in the source {only_here}, "
-                f"only in the target {only_there}; both need the same lip shapes"
-            )
+        check_same_labels(self, target, what="the source")
         weights = self.base_weights(coeffs)
         order = [self._labels.index(label) for label in target.labels]
         return target.from_base_weights(weights[..., order])
