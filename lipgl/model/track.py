@@ -209,7 +209,7 @@ class Track:
                 w, h = self.image_size
                 raise TrackError(
                     f"the track was measured in {w}x{h} frames but the base images are "
-                    f"{baseset.width}x{baseset.height}; fit with align=True (--align) to map "
+                    f"{baseset.width}x{baseset.height}; fit with align=True to map "
                     "the sample frame onto the base frame"
                 )
 
