@@ -26,7 +26,7 @@ from lipgl.drive.base import Driver, Motion, check_model_for
 from lipgl.drive.track import TrackDriver
 from lipgl.drive.transfer import TransferDriver, check_same_labels
 from lipgl.errors import InputError, RenderError
-from lipgl.gl.renderer import Renderer
+from lipgl.gl.renderer import Renderer, errors_at
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 
@@ -279,6 +279,11 @@ class Synthesizer:
             The motion's model was built on another base set.
         RenderError
             The Synthesizer is closed.
+        LipglError
+            A frame fails while it is drawn (points that are not finite, invalid
+            weights, a GL error): raised as it was, its message prefixed with the
+            frame index and, for a base set read from a file, the file, e.g.
+            ``"face/baseset.json, frame 17: point 3 is not finite ..."``.
         """
         self._check_open()
         check_model_for(motion.model, self.baseset)
@@ -286,13 +291,17 @@ class Synthesizer:
         coeffs = motion.coeffs
         renderer = self.renderer
         power = self.power
+        source = getattr(self.baseset, "source", None)
 
         def generate() -> Iterator[RenderStep]:
             for t, c in enumerate(coeffs):
-                # Frame by frame, not vectorised over T: only one frame is alive at a time.
-                points = model.reconstruct(c)
-                weights = model.texture_weights(c, power=power)
-                yield RenderStep(t, c, points, weights, renderer.render(points, weights))
+                # A failing frame of a long video names itself (and the base set's file).
+                with errors_at(f"frame {t}" if source is None else f"{source}, frame {t}"):
+                    # Frame by frame, not vectorised over T: only one frame is alive at a time.
+                    points = model.reconstruct(c)
+                    weights = model.texture_weights(c, power=power)
+                    frame = renderer.render(points, weights)
+                yield RenderStep(t, c, points, weights, frame)
 
         return generate()
 

@@ -43,8 +43,10 @@ base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import weakref
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -55,7 +57,31 @@ from lipgl.gl.readback import GilFreeReadback
 from lipgl.gl.shaders import FRAGMENT_SHADER, VERTEX_SHADER, load_shader, with_defines
 from lipgl.model.mesh import build_mesh
 
-__all__ = ["Renderer"]
+__all__ = ["Renderer", "errors_at"]
+
+
+@contextlib.contextmanager
+def errors_at(where: str | None) -> Iterator[None]:
+    """Prefix ``where`` to the message of any lipgl error raised in the block.
+
+    The error keeps its class and traceback, so callers catch what they caught
+    before; only the message gains the place, e.g. ``"face/baseset.json, frame
+    17: point 3 is not finite ..."``. Errors found far from the file they come
+    from (a base set's mesh built at render time, a frame deep in a video) say
+    so this way. Nothing is added when ``where`` is None or empty.
+
+    Parameters
+    ----------
+    where : str or None
+        The place: a file, ``"frame 17"``, or both (``"path, frame 17"``).
+    """
+    try:
+        yield
+    except LipglError as exc:
+        if where:
+            # In place rather than a new instance: subclasses keep any own fields.
+            exc.args = (f"{where}: {exc}",)
+        raise
 
 
 class Renderer:
@@ -86,8 +112,13 @@ class Renderer:
     ------
     GLUnavailableError
         No OpenGL 3.3 context could be made.
+    MeshError
+        The base set's triangles (or its automatic mesh) are invalid; for a
+        base set read from a file (``baseset.source``) the message starts with
+        that file's path.
     RenderError
-        The base set or the output size is beyond the context's limits.
+        The base set or the output size is beyond the context's limits (the
+        message names ``baseset.source`` when there is one).
 
     Examples
     --------
@@ -132,20 +163,25 @@ class Renderer:
             raise InputError(f"clear_color must be (r, g, b) in 0..255, got {clear_color!r}")
         self.clear_color = tuple(float(c) / 255.0 for c in colour)
 
-        if mesh is None:
-            mesh = build_mesh(base_points, (w, h), getattr(baseset, "triangles", None))
-        self.mesh = mesh
-        triangles = np.asarray(mesh.triangles)
-        # Texture coordinates: each base's own vertex positions over (W, H). The
-        # anchors are the same in every base, so they map to themselves.
-        verts = [np.asarray(mesh.vertices(base_points[j]), dtype=np.float64) for j in range(m)]
-        n_vertices = verts[0].shape[0]
-        if not np.array_equal(verts[0][: self.n], base_points[0]):
-            raise RenderError("mesh.vertices(points) must return the n points first, then anchors")
-        if triangles.size == 0 or triangles.min() < 0 or triangles.max() >= n_vertices:
-            raise RenderError(
-                f"mesh triangles index vertices outside 0..{n_vertices - 1}; rebuild the mesh"
-            )
+        # The mesh is built long after the base set was read: name its file in errors.
+        self.source: str | None = getattr(baseset, "source", None)
+        with errors_at(self.source):
+            if mesh is None:
+                mesh = build_mesh(base_points, (w, h), getattr(baseset, "triangles", None))
+            self.mesh = mesh
+            triangles = np.asarray(mesh.triangles)
+            # Texture coordinates: each base's own vertex positions over (W, H). The
+            # anchors are the same in every base, so they map to themselves.
+            verts = [np.asarray(mesh.vertices(base_points[j]), dtype=np.float64) for j in range(m)]
+            n_vertices = verts[0].shape[0]
+            if not np.array_equal(verts[0][: self.n], base_points[0]):
+                raise RenderError(
+                    "mesh.vertices(points) must return the n points first, then anchors"
+                )
+            if triangles.size == 0 or triangles.min() < 0 or triangles.max() >= n_vertices:
+                raise RenderError(
+                    f"mesh triangles index vertices outside 0..{n_vertices - 1}; rebuild the mesh"
+                )
 
         self.backend = choose_backend(backend)
         self._gl.backend = self.backend
@@ -153,7 +189,8 @@ class Renderer:
         try:
             with current(self.ctx, self.backend):
                 self.limits = gl_limits(self.ctx)
-                self._check_limits()
+                with errors_at(self.source):
+                    self._check_limits()
                 self._build(images, verts, triangles)
         except LipglError:
             self._release_all()
@@ -287,31 +324,49 @@ class Renderer:
         Raises
         ------
         InputError
-            Points or weights of the wrong shape or dtype, not finite, negative
-            weights, or weights not summing to 1.
+            Points or weights of the wrong shape or dtype, not finite (points also
+            as 32-bit floats), negative weights, or weights not summing to 1.
         RenderError
-            The renderer is closed.
+            The renderer is closed, or a GL call failed (the driver's message
+            kept).
         """
         if self._closed:
             raise RenderError("this Renderer is closed; create a new one to render more frames")
         self._check_thread()
         pts = check_points(points, self.n)
         w = check_weights(weights, self.labels)
-        self._positions[: self.n] = pts
+        # Finite float64 points beyond float32's range (huge coefficients from a fit)
+        # would become inf vertices and draw garbage: refuse them like NaN.
+        with np.errstate(over="ignore"):
+            self._positions[: self.n] = pts
+        if not np.isfinite(self._positions[: self.n]).all():
+            bad = np.flatnonzero(~np.isfinite(self._positions[: self.n]).all(axis=1))
+            x, y = pts[bad[0]]
+            raise InputError(
+                f"point {bad[0]} is not finite as a 32-bit float, the GL vertex format "
+                f"(({x:.3g}, {y:.3g}); |x| and |y| must stay below 3.4e38; {bad.size} such "
+                "point(s)). Check the fit that produced them"
+            )
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
-        # make our context current (another one may be), restore the previous one after
-        with current(self.ctx, self.backend):
-            self._pos_buffer.write(self._positions)
-            self._weights_uniform.write(w.astype(np.float32))
-            self.texture.use(location=0)
-            self.fbo.use()
-            if self._clear:
-                self.fbo.clear(*self.clear_color, 1.0)
-            self.vao.render()  # the one draw call
-            if self._readback is not None:
-                self._readback(out)  # the GIL is released while the frame is drawn
-            else:
-                self.fbo.read_into(out, components=3, alignment=1)
+        try:
+            # make our context current (another one may be), restore the previous one after
+            with current(self.ctx, self.backend):
+                self._pos_buffer.write(self._positions)
+                self._weights_uniform.write(w.astype(np.float32))
+                self.texture.use(location=0)
+                self.fbo.use()
+                if self._clear:
+                    self.fbo.clear(*self.clear_color, 1.0)
+                self.vao.render()  # the one draw call
+                if self._readback is not None:
+                    self._readback(out)  # the GIL is released while the frame is drawn
+                else:
+                    self.fbo.read_into(out, components=3, alignment=1)
+        except LipglError:
+            raise
+        except Exception as exc:  # moderngl.Error and the like: a lipgl error, so the
+            # Synthesizer's loop can say which frame it was and the CLI reports it plainly
+            raise RenderError(f"the GL draw failed: {type(exc).__name__}: {exc}") from exc
         return out
 
     def close(self) -> None:

@@ -29,7 +29,7 @@ import json
 import os
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -78,6 +78,10 @@ class BaseSet:
         triangulate the mean shape.
     point_names : sequence of n str or None
         Optional names of the points (kept through save/load).
+    source : str or None
+        Where the base set was read from (:meth:`load` sets the ``baseset.json``
+        path), so that errors found later (a mesh, a frame) can name the file.
+        Not part of equality and not saved.
 
     Raises
     ------
@@ -100,6 +104,8 @@ class BaseSet:
     labels: tuple[str, ...]
     triangles: np.ndarray | None = None
     point_names: tuple[str, ...] | None = None
+    # Provenance only: the same images and points are the same base set wherever read.
+    source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         labels = _check_labels(self.labels)
@@ -121,6 +127,12 @@ class BaseSet:
         object.__setattr__(self, "points", _readonly(points))
         object.__setattr__(self, "triangles", None if triangles is None else _readonly(triangles))
         object.__setattr__(self, "point_names", names)
+        source = self.source
+        if isinstance(source, os.PathLike):
+            source = os.fspath(source)
+        if source is not None and not isinstance(source, str):
+            raise BaseSetError(f"source must be a path (str) or None, got {source!r}")
+        object.__setattr__(self, "source", source)
 
     # ----------------------------------------------------------------- shape
     @property
@@ -267,6 +279,7 @@ class BaseSet:
                 labels,
                 triangles,
                 doc.get("point_names"),
+                source=where,
             )
         except BaseSetError as e:
             raise BaseSetError(f"{where}: {e}") from None
