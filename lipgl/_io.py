@@ -11,6 +11,12 @@ Three shapes of the same discipline: :func:`atomic_write` (a callable writes the
 whole file), :func:`temp_path` (a ``with`` block writes it), and
 :class:`PendingFile` (a streaming writer, such as the video encoder, writes it
 over time and then commits or aborts).
+
+All three refuse a target that exists and is not a regular file (a device such
+as ``/dev/null``, a FIFO, a socket, a folder): the rename would replace the node
+itself, which for root means a regular file where ``/dev/null`` was.
+:func:`check_output` adds what only the caller knows: the output must not be one
+of the run's inputs, nor a file inside an input folder (a base set).
 """
 
 from __future__ import annotations
@@ -21,7 +27,8 @@ import os
 import secrets
 import shutil
 import signal
-from collections.abc import Callable, Iterator
+import stat
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath, PureWindowsPath
 
@@ -32,13 +39,123 @@ __all__ = [
     "atomic_folder",
     "atomic_write",
     "atomic_write_text",
+    "check_output",
     "inside",
     "temp_path",
 ]
 
 
+_KINDS = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _not_regular(path: Path) -> str | None:
+    """What ``path`` is (symlinks followed) when it exists and is not a regular file."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):  # missing, a dangling link, a NUL byte: nothing to replace
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    return next((kind for test, kind in _KINDS if test(mode)), "not a regular file")
+
+
+def _refuse_non_regular(path: Path, error: type[Exception], what: str = "output") -> None:
+    kind = _not_regular(path)
+    if kind is not None:
+        raise error(
+            f"cannot write {what} {str(path)!r}: it is {kind}, not a regular file; "
+            "lipgl replaces only regular files: choose a file name"
+        )
+
+
+def _resolved(path: str | os.PathLike, what: str, error: type[Exception]) -> Path:
+    """``path`` with symbolic links followed, or ``error`` naming it."""
+    text = os.fspath(path)
+    if "\x00" in str(text):
+        raise error(f"{what} {text!r} contains a NUL character")
+    try:
+        return Path(text).resolve()
+    except (OSError, RuntimeError, ValueError) as exc:  # RuntimeError: a link loop
+        raise error(f"{what} {text!r} cannot be resolved: {exc}") from exc
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """True when ``a`` and ``b`` name one file (the same path, or a hard link of it)."""
+    if a == b:
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def check_output(
+    path: str | os.PathLike,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    input_folders: Iterable[str | os.PathLike | None] = (),
+    what: str = "output",
+    error: type[Exception] = InputError,
+) -> Path:
+    """Refuse an output that would replace an input of the run or a non-regular file.
+
+    Called before any work: an output resolving (symbolic links followed) to
+    one of ``inputs``, or to anything inside one of ``input_folders``, would
+    destroy what the run reads; one that exists and is not a regular file
+    (device, FIFO, socket, folder) would be replaced by a regular file. An
+    existing unrelated regular file may be replaced.
+
+    Parameters
+    ----------
+    path : path
+        The output to be written.
+    inputs : iterable of path or None
+        The files the run reads (None entries are skipped).
+    input_folders : iterable of path or None
+        Folders the run reads (a base set): nothing inside them may be written.
+    what : str
+        How messages name the output ("output", "--json").
+    error : exception class
+        Raised with one line naming the output and the input it would replace.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    target = _resolved(path, what, error)
+    shown = os.fspath(path)
+    _refuse_non_regular(Path(shown), error, what)
+    for source in inputs:
+        if source is None:
+            continue
+        real = _resolved(source, "input", error)
+        if _same_file(target, real):
+            via = "" if str(real) == os.path.abspath(shown) else f" (through {str(real)!r})"
+            raise error(
+                f"{what} {shown!r} is the input {os.fspath(source)!r}{via}; writing it would "
+                "destroy the input: choose another output name"
+            )
+    for folder in input_folders:
+        if folder is None:
+            continue
+        real = _resolved(folder, "input folder", error)
+        if target == real or target.is_relative_to(real):
+            raise error(
+                f"{what} {shown!r} is inside the input folder {os.fspath(folder)!r}; lipgl "
+                "does not write into a folder it reads: choose an output outside it"
+            )
+    return Path(shown)
+
+
 def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
     """Create an empty, unique file next to ``path`` (``O_EXCL``, mode 0o666 & ~umask)."""
+    _refuse_non_regular(path, error)
     suffix = path.suffix or ".tmp"
     for _ in range(100):
         temp = path.with_name(f".{path.name}.partial-{secrets.token_hex(4)}{suffix}")
@@ -48,7 +165,13 @@ def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
             continue
         except OSError as exc:
             raise error(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
-        os.close(fd)
+        except ValueError as exc:  # an embedded NUL byte
+            raise error(f"cannot write {str(path)!r}: {exc}") from exc
+        try:
+            os.close(fd)
+        except BaseException:  # an interruption here must not leave the file behind
+            temp.unlink(missing_ok=True)
+            raise
         return temp
     raise error(f"cannot create a temporary file next to {str(path)!r}")  # pragma: no cover
 
@@ -76,7 +199,8 @@ class PendingFile:
     path : path
         The target; its folder must exist.
     error : exception class
-        Raised, naming ``path``, when the temporary file cannot be created.
+        Raised, naming ``path``, when the temporary file cannot be created or
+        ``path`` exists and is not a regular file (device, FIFO, socket, folder).
 
     Attributes
     ----------
@@ -89,6 +213,7 @@ class PendingFile:
 
     def __init__(self, path: str | os.PathLike, error: type[Exception] = InputError) -> None:
         self.path = Path(path)
+        self._error = error
         self.temp = _new_temp(self.path, error)
         self._done = False
 
@@ -106,6 +231,8 @@ class PendingFile:
             return self.path
         try:
             _fsync(self.temp)
+            # Checked again: something may have been made at the target meanwhile.
+            _refuse_non_regular(self.path, self._error)
             os.replace(self.temp, self.path)
         except BaseException:
             self.abort()
