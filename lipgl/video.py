@@ -36,10 +36,10 @@ decodes (MPEG-1, VP6, H.264, ...); :func:`probe` describes a video file.
 
 from __future__ import annotations
 
-import math
 import os
 import queue
 import threading
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from fractions import Fraction
 from pathlib import Path
@@ -48,8 +48,9 @@ from typing import Any
 import av
 import numpy as np
 
-from lipgl._io import PendingFile
-from lipgl.errors import VideoError
+from lipgl._checks import check_fps
+from lipgl._io import PendingFile, check_output
+from lipgl.errors import LipglWarning, VideoError
 
 __all__ = [
     "VideoWriter",
@@ -103,7 +104,8 @@ def check_video_output(path: str | os.PathLike[str]) -> Path:
     ------
     VideoError
         The suffix is not one of :data:`VIDEO_SUFFIXES`, the folder is missing or
-        not writable, or ``path`` is a folder.
+        not writable, or ``path`` is a folder or another non-regular file (a
+        device such as ``/dev/null``, a FIFO, a socket).
     """
     path = Path(path)
     folder = path.parent
@@ -133,17 +135,19 @@ def check_video_output(path: str | os.PathLike[str]) -> Path:
             f"cannot write video {str(path)!r}: the folder {str(folder)!r} is not writable; "
             "choose another output path"
         )
+    # A device, FIFO or socket at the path would be replaced by the rename.
+    check_output(path, what="video", error=VideoError)
     return path
 
 
-def _fps_fraction(fps: float) -> Fraction:
-    """``fps`` as an exact fraction (29.97 -> 2997/100) for the stream's time base."""
-    try:
-        value = float(fps)
-    except (TypeError, ValueError):
-        raise VideoError(f"fps must be a positive number, got {fps!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise VideoError(f"fps must be a positive number, got {fps!r}")
+def _fps_fraction(fps: object) -> Fraction:
+    """``fps`` as an exact fraction for the stream's time base (25 -> 25, 29.97 -> 2997/100).
+
+    The rate is checked first (:func:`lipgl._checks.check_fps`): a rate beyond
+    FPS_MIN..FPS_MAX is a mistake, and one near 1e19 would overflow inside the
+    fraction; limit_denominator keeps 30000/1001 (NTSC) exact.
+    """
+    value = check_fps(fps, "fps", VideoError)
     return Fraction(value).limit_denominator(100_000)
 
 
@@ -271,7 +275,7 @@ class VideoWriter:
     ) -> None:
         self.path = Path(path)
         self._rate = _fps_fraction(fps)
-        self.fps = float(fps)
+        self.fps = check_fps(fps, "fps", VideoError)
         if not isinstance(crf, (int, float)) or not 0 <= crf <= 51:
             raise VideoError(f"crf must be a number from 0 to 51, got {crf!r}")
         if preset not in X264_PRESETS:
@@ -484,44 +488,47 @@ def write_video(
     if queue_size < 1:
         raise VideoError(f"queue_size must be at least 1, got {queue_size!r}")
     writer = VideoWriter(path, fps, crf=crf, preset=preset, audio=audio)
-    handoff: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
+    # From here on the temporary file exists: everything, the set-up included, runs
+    # inside the try, so that an interruption at any moment removes it.
+    encoder: threading.Thread | None = None
     stop = threading.Event()  # set by the producer on failure
-    failure: list[BaseException] = []  # the encoder thread's exception, if any
-
-    def encode() -> None:
-        try:
-            while True:
-                try:
-                    item = handoff.get(timeout=0.05)
-                except queue.Empty:
-                    if stop.is_set():
-                        return
-                    continue
-                if item is _END or stop.is_set():
-                    return
-                writer.write(item)
-                if progress is not None:
-                    progress(writer.frames_written)
-        except BaseException as exc:  # handed to the calling thread
-            failure.append(exc)
-
-    encoder = threading.Thread(target=encode, name="lipgl-video-encoder", daemon=True)
-
-    def hand_over(item: Any) -> None:
-        # Block while the queue is full, but notice an encoder that died.
-        while True:
-            if failure:
-                raise failure[0]
-            try:
-                handoff.put(item, timeout=0.05)
-                return
-            except queue.Full:
-                if not encoder.is_alive():
-                    if failure:
-                        raise failure[0] from None
-                    raise VideoError("the video encoder stopped unexpectedly") from None
-
     try:
+        handoff: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
+        failure: list[BaseException] = []  # the encoder thread's exception, if any
+
+        def encode() -> None:
+            try:
+                while True:
+                    try:
+                        item = handoff.get(timeout=0.05)
+                    except queue.Empty:
+                        if stop.is_set():
+                            return
+                        continue
+                    if item is _END or stop.is_set():
+                        return
+                    writer.write(item)
+                    if progress is not None:
+                        progress(writer.frames_written)
+            except BaseException as exc:  # handed to the calling thread
+                failure.append(exc)
+
+        encoder = threading.Thread(target=encode, name="lipgl-video-encoder", daemon=True)
+
+        def hand_over(item: Any) -> None:
+            # Block while the queue is full, but notice an encoder that died.
+            while True:
+                if failure:
+                    raise failure[0]
+                try:
+                    handoff.put(item, timeout=0.05)
+                    return
+                except queue.Full:
+                    if not encoder.is_alive():
+                        if failure:
+                            raise failure[0] from None
+                        raise VideoError("the video encoder stopped unexpectedly") from None
+
         encoder.start()
         for index, frame in enumerate(frames):
             hand_over(np.array(_check_frame(frame, index), copy=True))
@@ -531,8 +538,16 @@ def write_video(
             raise failure[0]
         writer.close()
     except BaseException:
+        # Stop the encoder before the file goes: it may be inside writer.write(), and
+        # closing the container under it would crash FFmpeg. A second interruption
+        # while waiting (a second Ctrl-C) must not skip the clean-up, so it waits on;
+        # the first exception is the one raised.
         stop.set()
-        encoder.join()
+        while encoder is not None and encoder.is_alive():
+            try:
+                encoder.join()
+            except BaseException:  # noqa: S112 - keep waiting, then clean up
+                continue
         writer.abort()
         raise
     return writer.path
@@ -556,6 +571,12 @@ def _open_video(path: str | os.PathLike[str]) -> tuple[Any, Any]:
 def read_frames(path: str | os.PathLike[str]) -> Iterator[np.ndarray]:
     """Yield the frames of a video file, in order.
 
+    A file that ends early (a truncated copy) still yields the frames it holds,
+    and then warns with :class:`~lipgl.errors.LipglWarning` naming how many were
+    read: when the header gives a frame count or duration that decoding fell
+    short of by more than two frames, or when an MPEG program stream's last
+    packet runs past the end of the file (MPEG-PS records no length).
+
     Parameters
     ----------
     path : str or Path
@@ -570,6 +591,8 @@ def read_frames(path: str | os.PathLike[str]) -> Iterator[np.ndarray]:
     stream.thread_type = "AUTO"
     index = 0
     try:
+        expected = _expected_frames(container, stream)
+        is_program_stream = container.format.name == "mpeg"
         for frame in container.decode(stream):
             yield frame.to_ndarray(format="rgb24")
             index += 1
@@ -577,6 +600,77 @@ def read_frames(path: str | os.PathLike[str]) -> Iterator[np.ndarray]:
         raise VideoError(f"{str(path)!r}: decoding failed at frame {index}: {exc}") from exc
     finally:
         container.close()
+    # Reached only when every frame was read (not when the caller stopped early).
+    if expected is not None and index < expected - _SHORT_BY:
+        warnings.warn(
+            f"{str(path)!r}: read {index} frames of the {expected} its header gives; the "
+            "file ends early (a truncated copy?)",
+            LipglWarning,
+            stacklevel=2,
+        )
+    elif is_program_stream and _program_stream_cut(Path(path)):
+        warnings.warn(
+            f"{str(path)!r}: read {index} frames; the file ends early (its last MPEG "
+            "packet is cut off: a truncated copy?)",
+            LipglWarning,
+            stacklevel=2,
+        )
+
+
+# Decoders may drop a frame or two at the end (B-frames, a damaged last picture):
+# only a larger shortfall means the file ends early.
+_SHORT_BY = 2
+
+# Containers whose header records the length (MP4/MOV and AVI count the frames, FLV's
+# onMetaData and Matroska give a duration). For the others (MPEG-PS/TS, raw streams)
+# FFmpeg estimates the duration from the file itself, which shrinks with a cut file.
+_HEADER_DURATION_FORMATS = frozenset(
+    {"flv", "matroska,webm", "mov,mp4,m4a,3gp,3g2,mj2", "avi", "asf"}
+)
+
+
+def _expected_frames(container: Any, stream: Any) -> int | None:
+    """The frame count the file's header promises, or None when it does not say."""
+    if stream.frames:
+        return int(stream.frames)
+    if container.format.name not in _HEADER_DURATION_FORMATS or not container.duration:
+        return None
+    rate = stream.average_rate or stream.guessed_rate
+    if not rate:
+        return None
+    return round(container.duration / av.time_base * float(rate))
+
+
+def _program_stream_cut(path: Path) -> bool:
+    """True when an MPEG program stream's last pack or packet runs past the end of the file.
+
+    Walks the stream by its units' own lengths (pack headers, system headers, PES
+    packets); bytes that are not a unit (padding, an unknown structure) or the
+    program end code end the walk without a verdict (False).
+    """
+    size = path.stat().st_size
+    pos = 0
+    with path.open("rb") as file:
+        while pos < size:
+            file.seek(pos)
+            head = file.read(14)
+            if len(head) < 4 or head[:3] != b"\x00\x00\x01":
+                return False
+            code = head[3]
+            if code == 0xB9:  # program end code
+                return False
+            if code == 0xBA:  # pack header: MPEG-2 (14 bytes + stuffing) or MPEG-1 (12)
+                if len(head) < 14:
+                    return True
+                length = 14 + (head[13] & 0x07) if head[4] >> 6 == 1 else 12
+            elif code >= 0xBB:  # system header or PES packet: a 16-bit length follows
+                if len(head) < 6:
+                    return True
+                length = 6 + int.from_bytes(head[4:6], "big")
+            else:
+                return False
+            pos += length
+    return pos > size
 
 
 def probe(path: str | os.PathLike[str]) -> dict[str, Any]:

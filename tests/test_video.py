@@ -4,15 +4,24 @@ from __future__ import annotations
 
 import threading
 import time
+import warnings
 import wave
+from fractions import Fraction
 from pathlib import Path
 
 import av
 import numpy as np
 import pytest
 
-from lipgl.errors import VideoError
-from lipgl.video import VideoWriter, check_video_output, probe, read_frames, write_video
+from lipgl.errors import LipglWarning, VideoError
+from lipgl.video import (
+    VideoWriter,
+    _fps_fraction,
+    check_video_output,
+    probe,
+    read_frames,
+    write_video,
+)
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -294,8 +303,8 @@ def test_unwritable_paths_are_refused_before_work(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"fps": 0}, "fps must be a positive number"),
-        ({"fps": float("nan")}, "fps must be a positive number"),
+        ({"fps": 0}, "fps must be between 0.1 and 1000 frames per second, got 0"),
+        ({"fps": float("nan")}, "fps must be between 0.1 and 1000"),
         ({"fps": 25, "crf": 60}, "crf must be a number from 0 to 51"),
         ({"fps": 25, "preset": "warp"}, "unknown x264 preset 'warp'"),
     ],
@@ -395,3 +404,88 @@ def test_an_unsupported_suffix_is_refused_before_work(tmp_path: Path, name: str)
         VideoWriter(tmp_path / name, fps=25)
     assert consumed == [] and list(tmp_path.iterdir()) == []
     assert check_video_output(tmp_path / "fine.MKV") == tmp_path / "fine.MKV"
+
+
+# --- frame rates: FPS_MIN..FPS_MAX, exact fractions --------------------------------
+
+
+@pytest.mark.parametrize(
+    "fps",
+    [1e19, 1e300, float("inf"), 1e-9, 0.05, 1001, -25, True, False, "25", None],
+    ids=repr,
+)
+def test_out_of_range_or_non_numeric_fps_is_refused(tmp_path: Path, fps: object) -> None:
+    # 1e19 used to overflow inside Fraction; 1e-9 silently became 24 fps in the file
+    with pytest.raises(VideoError, match="fps must be"):
+        VideoWriter(tmp_path / "out.mp4", fps)
+    with pytest.raises(VideoError, match="fps must be"):
+        write_video(tmp_path / "out.mp4", [pattern(0)], fps=fps, preset="ultrafast")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("fps", "fraction"),
+    [
+        (25, Fraction(25)),
+        (np.float32(25), Fraction(25)),
+        (29.97, Fraction(2997, 100)),
+        (30000 / 1001, Fraction(30000, 1001)),
+        (0.1, Fraction(1, 10)),
+        (1000, Fraction(1000)),
+    ],
+)
+def test_the_frame_rate_fraction_is_exact(fps: float, fraction: Fraction) -> None:
+    assert _fps_fraction(fps) == fraction
+
+
+def test_an_ntsc_rate_reaches_the_file(tmp_path: Path) -> None:
+    out = write_video(tmp_path / "ntsc.mp4", [pattern(i) for i in range(3)], 30000 / 1001)
+    with av.open(str(out)) as container:
+        assert container.streams.video[0].average_rate == Fraction(30000, 1001)
+
+
+# --- a truncated file is read, and says so ----------------------------------------
+
+
+def _truncated_copy(tmp_path: Path, name: str, fraction: float) -> tuple[Path, Path]:
+    source = SHARED_DATA / name
+    if not source.is_file():
+        pytest.skip(f"real clip {source} is absent (the shared data folder is not on this machine)")
+    data = source.read_bytes()
+    cut = tmp_path / f"cut{source.suffix}"
+    cut.write_bytes(data[: int(len(data) * fraction) + 517])  # mid-packet, as a copy stops
+    return source, cut
+
+
+@pytest.mark.realdata
+def test_a_truncated_mpeg_clip_warns_how_many_frames_it_read(tmp_path: Path) -> None:
+    source, cut = _truncated_copy(tmp_path, "grid/id2_vcd_swwp2s.mpg", 0.25)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the whole clip: no note
+        assert len(list(read_frames(source))) == 75
+    with pytest.warns(LipglWarning, match=r"read (\d+) frames; the file ends early") as caught:
+        frames = list(read_frames(cut))
+    assert 10 < len(frames) < 30
+    assert f"read {len(frames)} frames" in str(caught[0].message)
+    assert str(cut) in str(caught[0].message)
+
+
+@pytest.mark.realdata
+def test_a_truncated_flv_clip_warns_against_its_header(tmp_path: Path) -> None:
+    source, cut = _truncated_copy(tmp_path, "cremad/1001_DFA_NEU_XX.flv", 0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert len(list(read_frames(source))) == 61
+    with pytest.warns(LipglWarning, match=r"read \d+ frames of the 61 its header gives") as caught:
+        frames = list(read_frames(cut))
+    assert f"read {len(frames)} frames" in str(caught[0].message)
+
+
+def test_a_reader_that_stops_early_gets_no_warning(tmp_path: Path) -> None:
+    out = write_video(tmp_path / "v.mp4", [pattern(i) for i in range(8)], 25, preset="ultrafast")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        reader = read_frames(out)
+        next(reader)
+        reader.close()
+        assert len(list(read_frames(out))) == 8
