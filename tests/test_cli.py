@@ -3,9 +3,12 @@
 import argparse
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
+import tempfile
+import warnings
 import wave
 from pathlib import Path
 
@@ -17,6 +20,7 @@ from lipgl.cli import main
 from lipgl.cli.main import _PARAMETER_FLAGS, _one_line, build_parser
 from lipgl.demo import demo_dir
 from lipgl.errors import BaseSetError, InputError
+from lipgl.video import read_frames
 
 DEMO = demo_dir()
 
@@ -410,3 +414,160 @@ def test_render_error_names_the_cli_flag(tmp_path):
     result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "o.mp4"))
     assert_one_line_error(result, "--align")
     assert "align=True" not in result.stderr
+
+
+# --- plausible bad paths: one clear line, never "an internal error" ----------------
+
+
+def refused_in_process(capsys, argv: list[str], *needles: str) -> str:
+    assert main(argv) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert "internal error" not in lines[0] and "Errno" not in lines[0], lines[0]
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    ("argv", "name"),
+    [
+        (["render", "a\0b", "t.json", "-o", "x.mp4"], "baseset"),
+        (["render", "B", "a\0b", "-o", "x.mp4"], "track"),
+        (["render", "B", "t.json", "-o", "x\0.mp4"], "--output"),
+        (["render", "B", "t.json", "-o", "x.mp4", "--audio", "a\0"], "--audio"),
+        (["render", "B", "t.json", "-o", "x.mp4", "--transfer-from", "a\0"], "--transfer-from"),
+        (["pca", "a\0b"], "baseset"),
+        (["track", "a\0b", "-o", "x.json"], "video"),
+        (["track", "t.json", "-o", "x\0.json"], "--output"),
+        (["bases", "t.json", "-o", "a\0b"], "--output"),
+        (["eval", "B", "a\0b"], "video"),
+        (["eval", "B", "t.json", "--json", "a\0b"], "--json"),
+        (["eval", "B", "t.json", "--sheet", "a\0b.png"], "--sheet"),
+        (["demo", "-o", "a\0b.mp4"], "--output"),
+    ],
+    ids=lambda v: " ".join(v).replace("\0", "NUL") if isinstance(v, list) else "",
+)
+def test_a_nul_byte_in_a_path_is_one_clear_line(tmp_path, monkeypatch, capsys, argv, name):
+    # argv cannot carry a NUL from a shell; main() called from Python can
+    monkeypatch.chdir(tmp_path)
+    shutil.copytree(DEMO / "face_a", tmp_path / "B")
+    short_track(tmp_path).rename(tmp_path / "t.json")
+    line = refused_in_process(capsys, argv, name, "NUL character")
+    assert line.startswith(f"lipgl {argv[0]}: error: {name} ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["B", "t.json"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "name"),
+    [
+        (["render", "B", "D", "-o", "x.mp4"], "track 'D' is a folder"),
+        (["render", "B", "t.json", "-o", "x.mp4", "--audio", "D"], "--audio 'D' is a folder"),
+        (["track", "D", "-o", "x.json"], "video 'D' is a folder"),
+        (["bases", "D", "-o", "out"], "video 'D' is a folder"),
+        (["eval", "B", "D"], "video 'D' is a folder"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else "",
+)
+def test_a_folder_where_a_file_is_expected(tmp_path, monkeypatch, capsys, argv, name):
+    monkeypatch.chdir(tmp_path)
+    shutil.copytree(DEMO / "face_a", tmp_path / "B")
+    short_track(tmp_path).rename(tmp_path / "t.json")
+    (tmp_path / "D").mkdir()
+    refused_in_process(capsys, argv, name)
+
+
+@pytest.fixture
+def as_another_user():
+    """A folder others can enter, and how to run the CLI there so that mode 000 counts.
+
+    Root reads any file whatever its mode; run as root, the command runs as
+    ``nobody`` through setpriv (in a folder under /tmp: the test's own tmp_path
+    is private).
+    """
+    folder = Path(tempfile.mkdtemp(prefix="lipgl-unreadable-", dir="/tmp"))
+    folder.chmod(0o755)
+    writable = folder / "w"
+    writable.mkdir(mode=0o777)
+    writable.chmod(0o777)
+    prefix: list[str] = []
+    if os.geteuid() == 0:
+        setpriv = shutil.which("setpriv")
+        if setpriv is None:
+            pytest.skip("run as root without setpriv: no way to run the command unprivileged")
+        prefix = [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups"]
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        env = {"PATH": "/usr/bin:/bin", "HOME": str(writable), "MPLCONFIGDIR": str(writable)}
+        return subprocess.run(
+            [*prefix, sys.executable, "-m", "lipgl.cli", *args],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=folder,
+            env=env,
+        )
+
+    try:
+        yield folder, run
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_an_unreadable_input_is_one_clear_line(as_another_user):
+    folder, run = as_another_user
+    shutil.copytree(DEMO / "face_a", folder / "B")
+    short_track(folder).rename(folder / "t.json")
+    shutil.copy(folder / "t.json", folder / "ok.json")
+    (folder / "v.mpg").write_bytes(b"a video nobody may read")
+    (folder / "sound.wav").write_bytes(b"a sound nobody may read")
+    shutil.copytree(DEMO / "face_a", folder / "locked")
+    for path in (folder / "t.json", folder / "v.mpg", folder / "sound.wav"):
+        path.chmod(0o000)
+    (folder / "locked").chmod(0o000)
+    for args, needle in [
+        (["render", "B", "t.json", "-o", "w/x.mp4"], "track 't.json' cannot be read"),
+        (
+            ["render", "B", "ok.json", "-o", "w/x.mp4", "--audio", "sound.wav"],
+            "--audio 'sound.wav' cannot be read",
+        ),
+        (["track", "v.mpg", "-o", "w/x.json"], "video 'v.mpg' cannot be read"),
+        (["eval", "B", "v.mpg"], "video 'v.mpg' cannot be read"),
+        (["bases", "v.mpg", "-o", "w/bases"], "video 'v.mpg' cannot be read"),
+        (["pca", "locked"], "locked/baseset.json: Permission denied"),
+    ]:
+        result = run(*args)
+        assert_one_line_error(result, needle)
+        assert "Errno" not in result.stderr and "internal error" not in result.stderr
+    assert list((folder / "w").iterdir()) == []
+
+
+def test_fps_beyond_the_librarys_range_is_a_usage_error(tmp_path):
+    track = short_track(tmp_path)
+    for fps in ("1e20", "0.01", "1001", "nan", "inf", "fast"):
+        args = ["render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "x.mp4")]
+        result = run_cli(*args, "--fps", fps)
+        assert result.returncode == 2, (fps, result.stderr)
+        assert "--fps must be" in result.stderr and "Traceback" not in result.stderr
+        if fps != "fast":
+            assert "between 0.1 and 1000 frames per second" in result.stderr
+    assert not (tmp_path / "x.mp4").exists()
+
+
+@pytest.mark.realdata
+def test_track_of_a_truncated_clip_notes_the_frames_it_got(tmp_path):
+    pytest.importorskip("mediapipe", reason="lipgl track needs mediapipe: lipgl[track]")
+    clip = Path(__file__).resolve().parents[1].parent / "shared/data/grid/id2_vcd_swwp2s.mpg"
+    if not clip.is_file():
+        pytest.skip(f"real clip {clip} is absent (the shared data folder is not on this machine)")
+    data = clip.read_bytes()
+    cut = tmp_path / "cut.mpg"
+    cut.write_bytes(data[: len(data) // 4 + 517])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        frames = sum(1 for _ in read_frames(cut))
+    out = tmp_path / "cut.track.json"
+    result = run_cli("track", str(cut), "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    assert f"note: '{cut}': read {frames} frames; the file ends early" in result.stderr
+    assert f"({frames} frames," in result.stdout

@@ -2,10 +2,12 @@
 
 A child process saves (or renders) while the test sends SIGINT or SIGTERM at a
 random moment; afterwards the output must be exactly the previous one or
-exactly the new one, and nothing hidden may be left beside it. The child
-handles SIGTERM as the ``lipgl`` command does (an exit that runs the cleanup).
+exactly the new one, and nothing hidden may be left beside it. The base-set
+child handles SIGTERM as the ``lipgl`` command does (an exit that runs the
+clean-up); the render child is the command's own main(), exit 130 or 143.
 """
 
+import json
 import os
 import random
 import signal
@@ -15,10 +17,13 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from lipgl.demo import demo_dir
 from lipgl.model.baseset import BaseSet
 from lipgl.testing import tiny_baseset
+from lipgl.video import probe, write_video
 
 RUNS = int(os.environ.get("LIPGL_INTERRUPT_RUNS", "20"))
 
@@ -46,6 +51,7 @@ def _interrupt(script: str, args: list[str], delay: float, sig: int) -> int:
     time.sleep(delay)
     child.send_signal(sig)
     child.wait(timeout=60)
+    child.stdout.close()
     return child.returncode
 
 
@@ -79,3 +85,64 @@ def test_interrupted_baseset_save_is_old_or_new(tmp_path, sig):
         assert _strays(folder.parent) == [] and _strays(folder) == [], f"run {run}"
     # the random moments must have caught the save on both sides at least once
     assert outcomes["old"] > 0 and outcomes["new"] > 0, outcomes
+
+
+# ``lipgl render`` itself: main() installs the SIGTERM handler, so the child only
+# says when the imports are done (the start-up before main() is not the command's).
+_RENDER = textwrap.dedent(
+    """
+    import sys
+    from lipgl.cli.main import main
+    print("go", flush=True)
+    sys.exit(main(sys.argv[1:]))
+    """
+)
+
+_RENDER_FRAMES = 40
+
+
+def _render_args(tmp_path: Path, out: Path) -> list[str]:
+    data = json.loads((demo_dir() / "konnichiwa.track.json").read_text())
+    data["frames"] = data["frames"][:_RENDER_FRAMES]
+    track = tmp_path / "short.track.json"
+    track.write_text(json.dumps(data))
+    face = str(demo_dir() / "face_a")
+    return ["render", face, str(track), "-o", str(out), "--preset", "ultrafast", "-q"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_lipgl_render_is_old_or_new(tmp_path, sig):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    out = folder / "out.mp4"
+    args = _render_args(tmp_path, out)
+    # One whole run: the time it takes sets the range of the random moments.
+    child = subprocess.Popen(
+        [sys.executable, "-c", _RENDER, *args], stdout=subprocess.PIPE, text=True
+    )
+    assert child.stdout.readline().strip() == "go"
+    started = time.monotonic()
+    assert child.wait(timeout=120) == 0
+    work = time.monotonic() - started
+    child.stdout.close()
+    assert probe(out)["frames"] == _RENDER_FRAMES
+    write_video(out, (np.full((32, 32, 3), 7, np.uint8) for _ in range(3)), fps=25)
+    previous = out.read_bytes()  # the previous output: 3 grey frames
+    code = 130 if sig == signal.SIGINT else 143
+    rng = random.Random(int(sig) + 7)
+    outcomes = {"old": 0, "new": 0}
+    for run in range(RUNS):
+        if out.read_bytes() != previous:
+            out.write_bytes(previous)
+        rc = _interrupt(_RENDER, args, rng.uniform(0.005, 1.2 * work), sig)
+        if out.read_bytes() == previous:
+            outcomes["old"] += 1
+            assert rc == code, f"run {run}: interrupted, yet exit status {rc}"
+        else:
+            outcomes["new"] += 1
+            # complete; a signal after the commit may still give 130/143 (or end the
+            # interpreter after main() returned)
+            assert probe(out)["frames"] == _RENDER_FRAMES, f"run {run}: a partial video"
+            assert rc in (0, code, -sig), f"run {run}: exit status {rc}"
+        assert _strays(folder) == [], f"run {run}"
+    assert outcomes["old"] > 0, outcomes

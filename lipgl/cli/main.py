@@ -3,7 +3,13 @@
 Every command maps onto library calls a Python user can make directly (named in
 each command's help). Exit codes: 0 on success, 2 on a usage error (argparse),
 1 on any other error, reported as one line without a traceback unless
-``--debug`` is given. ``--quiet`` and ``--debug`` go before or after the command.
+``--debug`` is given; 130 on SIGINT (Ctrl-C) and 143 on SIGTERM, after the
+temporary files are removed (the previous output is left as it was).
+``--quiet`` and ``--debug`` go before or after the command.
+
+No output may replace an input of the same run, a file inside an input base
+set, or anything that is not a regular file (``/dev/null``, a FIFO, a folder):
+each command checks its outputs before any work (:func:`lipgl._io.check_output`).
 
 The library's messages name Python parameters ("pass overwrite=True"); the
 one-line error names the command's flags instead ("pass --overwrite"), through
@@ -15,20 +21,33 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import signal
 import sys
 import textwrap
+import threading
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from lipgl import __version__
-from lipgl.cli.parse import int_list, k_value, parse_at, parse_points, positive_float, size_value
+from lipgl._io import check_output
+from lipgl.cli.parse import (
+    fps_value,
+    int_list,
+    k_value,
+    parse_at,
+    parse_points,
+    positive_float,
+    size_value,
+)
+from lipgl.cli.batch import EXAMPLE as BATCH_EXAMPLE
+from lipgl.cli.batch import add_batch_command
 from lipgl.cli.progress import Progress
 from lipgl.demo import demo_dir, run_demo
 from lipgl.errors import InputError, LipglError, LipglWarning, TrackError
 from lipgl.eval.report import format_table, write_json, write_sheet
 from lipgl.eval.run import evaluate
-from lipgl.model.baseset import BaseSet
+from lipgl.model.baseset import JSON_NAME, BaseSet
 from lipgl.model.shape import ShapeModel, format_variance_table
 from lipgl.model.track import Track
 from lipgl.realface.bases import bases_from_video
@@ -45,21 +64,81 @@ EXAMPLES = {
     "track": "lipgl track clip.mpg -o clip.track.json",
     "bases": "lipgl bases clip.mpg -o bases/ --at A=1.04s,I=1.6s,U=2.2s,E=0.4s,O=0.8s,N=0.1s",
     "eval": "lipgl eval bases/ other_clip.mpg --json eval.json --sheet eval.png",
+    "batch": BATCH_EXAMPLE,
 }
 
 
-def _writable_output(path: str | Path) -> Path:
-    """Refuse an output whose folder is missing or not writable, before any work."""
+def _writable_output(
+    path: str | Path,
+    inputs: Sequence[str | None] = (),
+    input_folders: Sequence[str | None] = (),
+    what: str = "output",
+) -> Path:
+    """Refuse, before any work, an output that cannot be written or would replace an input.
 
+    The folder must exist and be writable; the path must not be a folder or other
+    non-regular file, one of ``inputs``, or inside one of ``input_folders``.
+    """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{path}: the folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"{path}: the folder {folder} is not writable")
     if path.is_dir():
-        raise InputError(f"{path}: is a folder, expected a file name")
+        raise InputError(f"{what} {str(path)!r} is a folder; give a file name")
+    if not folder.is_dir():
+        raise InputError(f"{what} {str(path)!r}: the folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{what} {str(path)!r}: the folder {str(folder)!r} is not writable")
+    return check_output(path, inputs, input_folders, what=what)
+
+
+def _same_path(a: str | Path, b: str | Path) -> bool:
+    """True when two outputs name one file (symbolic links followed)."""
+    return Path(a).resolve() == Path(b).resolve()
+
+
+def _input_file(path: str, what: str) -> str:
+    """Refuse an input file that is a folder or cannot be read, in one line naming it."""
+    if os.path.isdir(path):
+        raise InputError(f"{what} {path!r} is a folder; give a file")
+    if os.path.exists(path) and not os.access(path, os.R_OK):
+        raise InputError(f"{what} {path!r} cannot be read (permission denied)")
     return path
+
+
+def _check_bases_output(folder: str, video: str, overwrite: bool) -> None:
+    """``lipgl bases -o DIR``: a new or empty folder, or a base set with --overwrite.
+
+    Checked before the video is tracked (the slow part). The video itself may not
+    be inside DIR: replacing the folder would take it along.
+    """
+    root = Path(folder)
+    if "\x00" in folder:
+        raise InputError(f"--output {folder!r} contains a NUL character")
+    real_video, real_root = Path(video).resolve(), root.resolve()
+    if real_video == real_root:
+        raise InputError(f"--output {folder!r} is the input video; give a folder to write")
+    if real_video.is_relative_to(real_root):
+        raise InputError(
+            f"--output {folder!r} holds the input video {video!r}; write the base set to "
+            "another folder"
+        )
+    if root.exists() and not root.is_dir():
+        raise InputError(
+            f"--output {folder!r} is a file, not a folder; lipgl bases writes a base-set folder"
+        )
+    if not root.is_dir():
+        return  # a new folder
+    if (root / JSON_NAME).is_file():
+        if not overwrite:
+            raise InputError(
+                f"--output {folder!r} holds a lipgl base set already; pass --overwrite to "
+                "replace it, or choose another folder"
+            )
+        return
+    if any(root.iterdir()):
+        raise InputError(
+            f"--output {folder!r} holds files but no lipgl base set ({JSON_NAME}); lipgl bases "
+            "writes only into an empty or new folder, or over a base set with --overwrite"
+        )
 
 
 def _progress(args: argparse.Namespace, total: int, label: str = "rendering") -> Progress:
@@ -76,6 +155,7 @@ def _say(args: argparse.Namespace, text: str) -> None:
 
 def cmd_demo(args: argparse.Namespace) -> None:
     output = check_video_output(args.output)
+    check_output(output, input_folders=[demo_dir()])
     total = Track.load(demo_dir() / "konnichiwa.track.json").T
     bar = _progress(args, total)
     try:
@@ -91,8 +171,16 @@ def cmd_demo(args: argparse.Namespace) -> None:
 
 
 def cmd_render(args: argparse.Namespace) -> None:
-    # The output (folder, suffix) is checked before the bases and track are read.
+    # The output (folder, suffix, not an input) is checked before anything is read.
     output = check_video_output(args.output)
+    check_output(
+        output,
+        inputs=[
+            _input_file(args.track, "track"),
+            _input_file(args.audio, "--audio") if args.audio else None,
+        ],
+        input_folders=[args.baseset, args.transfer_from],
+    )
     baseset = BaseSet.load(args.baseset)
     source = BaseSet.load(args.transfer_from) if args.transfer_from else None
     track = Track.load(args.track)
@@ -142,7 +230,8 @@ def cmd_pca(args: argparse.Namespace) -> None:
 
 
 def cmd_track(args: argparse.Namespace) -> None:
-    output = _writable_output(args.output)
+    video = _input_file(args.video, "video")
+    output = _writable_output(args.output, inputs=[video])
     bar = _progress(args, 0, label="tracking")
     try:
         result = track_video(
@@ -164,20 +253,30 @@ def cmd_track(args: argparse.Namespace) -> None:
 def cmd_bases(args: argparse.Namespace) -> None:
     at = parse_at(args.at) if args.at else None
     labels = args.labels.split(",") if args.labels else None
-    baseset = bases_from_video(args.video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
+    video = _input_file(args.video, "video")
+    _check_bases_output(args.output, video, args.overwrite)
+    replacing = (Path(args.output) / JSON_NAME).is_file()
+    baseset = bases_from_video(video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
     path = baseset.save(args.output, overwrite=args.overwrite)
-    _say(args, f"wrote {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
+    how = "replaced the base set in" if replacing else "wrote"
+    _say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
-    json_out = _writable_output(args.json) if args.json else None
-    sheet_out = _writable_output(args.sheet) if args.sheet else None
+    video = _input_file(args.video, "video")
+    json_out = sheet_out = None
+    if args.json:
+        json_out = _writable_output(args.json, [video], [args.baseset], what="--json")
+    if args.sheet:
+        sheet_out = _writable_output(args.sheet, [video], [args.baseset], what="--sheet")
+    if json_out and sheet_out and _same_path(json_out, sheet_out):
+        raise InputError(f"--json and --sheet are the same file {args.json!r}; give two names")
     baseset = BaseSet.load(args.baseset)
     bar = _progress(args, 0, label="evaluating")
     try:
         result = evaluate(
             baseset,
-            args.video,
+            video,
             fit_indices=parse_points(args.fit_points) if args.fit_points else None,
             exclude_frames=int_list(args.exclude_frames) if args.exclude_frames else (),
             align=args.align,
@@ -280,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("track", help="track JSON (sample points per frame)")
     p.add_argument("-o", "--output", required=True, help="MP4 to write")
     _add_model_options(p)
-    p.add_argument("--fps", type=positive_float, help="frame rate (default: the track's)")
+    p.add_argument("--fps", type=fps_value, help="frame rate (default: the track's)")
     p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
     p.add_argument("--audio", help="sound file to mux in, trimmed or padded to the video")
     p.add_argument(
@@ -388,16 +487,66 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="write the numbers as JSON")
     p.add_argument("--sheet", help="write a contact sheet PNG (real | lipgl | baselines)")
     p.set_defaults(func=cmd_eval)
+    add_batch_command(sub, [common])
     return parser
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread like KeyboardInterrupt so that clean-up runs.
+
+    A BaseException, not an Exception: no ``except Exception`` on the way may
+    swallow it, and every ``finally`` and ``except BaseException`` (the atomic
+    writers' abort, the video encoder's stop) runs as for Ctrl-C.
+    """
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    # Once: a second SIGTERM during the clean-up must not cut it short.
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise _Terminated
+
+
+# Positional arguments that name files; the others are shown as --flags.
+_POSITIONALS = frozenset({"baseset", "track", "video"})
+
+
+def _refuse_nul(args: argparse.Namespace) -> None:
+    """A NUL byte cannot be in a file name: say so for the argument, in one line."""
+    for dest, value in vars(args).items():
+        if isinstance(value, str) and "\x00" in value:
+            name = dest if dest in _POSITIONALS else "--" + dest.replace("_", "-")
+            raise InputError(f"{name} {value!r} contains a NUL character; no file name can")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``lipgl`` command; returns the exit code."""
+    """Run the ``lipgl`` command; returns the exit code.
+
+    SIGTERM is handled like SIGINT while the command runs: the temporary files are
+    removed, the previous output stays, and the exit code is 143 (130 for SIGINT).
+    """
+    # First thing, before the parser: a SIGTERM at any moment after this runs the clean-up.
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    old_handler = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
+    try:
+        return _main(argv)
+    except _Terminated:
+        print("lipgl: terminated", file=sys.stderr)
+        return 143
+    except KeyboardInterrupt:  # during start-up, before the command's own handler
+        print("lipgl: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, old_handler)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", LipglWarning)
+            _refuse_nul(args)
             args.func(args)
         # lipgl's warnings become one "note:" line each, after the command's output,
         # in the CLI's terms like the errors.
@@ -470,6 +619,9 @@ def _cli_terms(text: str, command: str) -> str:
 
 def _one_line(exc: BaseException, command: str = "") -> str:
     text = " ".join(str(exc).split())
+    if isinstance(exc, OSError) and exc.filename is not None and exc.strerror:
+        # "B/baseset.json: Permission denied" rather than "[Errno 13] Permission denied: ..."
+        text = f"{exc.filename}: {exc.strerror}"
     if isinstance(exc, LipglError):
         text = _cli_terms(text, command)
     if not isinstance(exc, (LipglError, OSError)):

@@ -3,10 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import math
 import re
 
+from lipgl._checks import FPS_MAX, FPS_MIN
 from lipgl.errors import InputError
 from lipgl.realface import landmarks as lm
+
+__all__ = [
+    "fps_value",
+    "int_list",
+    "k_value",
+    "parse_at",
+    "parse_points",
+    "positive_float",
+    "size_value",
+]
 
 _AT_ITEM = re.compile(r"^([^=,\s]+)=([0-9]*\.?[0-9]+)s?$")
 
@@ -90,12 +102,28 @@ def size_value(text: str) -> tuple[int, int]:
 
 
 def positive_float(text: str) -> float:
+    """A finite number > 0 (``--power``); ``inf`` and ``nan`` are refused."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, not {text!r}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {text!r}")
+    return value
+
+
+def fps_value(text: str) -> float:
+    """``--fps``: frames per second within the range the library accepts (FPS_MIN..FPS_MAX)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--fps must be a number of frames per second, not {text!r}"
+        ) from None
+    if not FPS_MIN <= value <= FPS_MAX:  # NaN fails too
+        raise argparse.ArgumentTypeError(
+            f"--fps must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, not {text!r}"
+        )
     return value
 
 
