@@ -14,14 +14,8 @@ import numpy as np
 import pytest
 
 from lipgl.errors import LipglWarning, VideoError
-from lipgl.video import (
-    VideoWriter,
-    _fps_fraction,
-    check_video_output,
-    probe,
-    read_frames,
-    write_video,
-)
+from lipgl.video import VideoWriter, check_video_output, probe, read_frames, write_video
+from lipgl.video.write import _fps_fraction
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
