@@ -2,7 +2,7 @@
 # Install what lipgl needs on Debian/Ubuntu and make a virtual environment.
 #
 #   sh tools/bootstrap.sh          # .venv with lipgl installed (for the demo)
-#   sh tools/bootstrap.sh test     # .venv with lipgl editable + test and tracking extras
+#   sh tools/bootstrap.sh test     # .venv with lipgl editable + test, tracking, bench and Ray extras
 #
 # System packages: EGL and Mesa give the headless OpenGL context (llvmpipe on a
 # machine without a GPU); python3-venv gives Debian's python a working venv.
@@ -35,7 +35,7 @@ fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 if [ "${1:-}" = test ]; then
-    .venv/bin/python -m pip install -q -e '.[test,track,bench]'
+    .venv/bin/python -m pip install -q -e '.[test,track,bench,ray]'
 else
     .venv/bin/python -m pip install -q .
 fi

@@ -1,0 +1,315 @@
+"""Running one job in a worker, with the worker's cache of Synthesizers; handing jobs out.
+
+A worker (a local process or a Ray actor) keeps a :class:`JobRunner` for its
+whole life: the Synthesizers it has made (a GL context, the base images uploaded
+as a texture array, the shaders compiled) are reused by every later job on the
+same base set and options, so a clip costs its frames, not the start-up.
+:class:`JobQueue` hands each idle worker the next job of the base set it
+already holds, so jobs stay grouped by base set across workers.
+
+Every job's frames come from the same code whatever runs it (engine, worker
+count, order): the track is fitted and rendered by :class:`~lipgl.synth.Synthesizer`
+and encoded by :func:`~lipgl.video.write_video`, so the same manifest gives the
+same frames.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from collections import OrderedDict, deque
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lipgl.batch.manifest import Job
+from lipgl.errors import LipglError, TrackError
+from lipgl.model.baseset import BaseSet
+from lipgl.model.track import Track
+from lipgl.synth import Synthesizer
+from lipgl.video import write_video
+
+__all__ = [
+    "JobQueue",
+    "JobResult",
+    "JobRunner",
+    "JobStopped",
+    "describe_error",
+    "remove_partials",
+]
+
+
+class JobStopped(BaseException):
+    """A running job was asked to stop (the run is being interrupted); nothing was written.
+
+    A BaseException, like KeyboardInterrupt: it passes every ``except Exception``
+    and the video writer's clean-up removes the temporary file on the way out.
+    """
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """What became of one job; one line of the results file (:meth:`record`).
+
+    Attributes
+    ----------
+    id : str
+        The job's id.
+    line : int
+        Its manifest line.
+    status : {"done", "failed", "skipped"}
+        ``skipped``: the output existed from an earlier run.
+    output : str
+        The video, relative to the output folder.
+    frames : int
+        Frames written (0 unless done).
+    seconds : float
+        Time the worker spent on the job (loading, fitting, rendering, encoding).
+    error : str or None
+        One line: why the job failed.
+    warnings : tuple of str
+        lipgl's warnings while the job ran (e.g. a lowered k), each once.
+    """
+
+    id: str
+    line: int
+    status: str
+    output: str
+    frames: int = 0
+    seconds: float = 0.0
+    error: str | None = None
+    warnings: tuple[str, ...] = ()
+
+    def record(self) -> dict[str, Any]:
+        """The JSON object written to the results file."""
+        out: dict[str, Any] = {
+            "id": self.id,
+            "line": self.line,
+            "status": self.status,
+            "output": self.output,
+            "frames": self.frames,
+            "seconds": round(self.seconds, 4),
+            "error": self.error,
+        }
+        if self.warnings:
+            out["warnings"] = list(self.warnings)
+        out["finished"] = datetime.now(timezone.utc).replace(microsecond=0).isoformat()
+        return out
+
+    @classmethod
+    def failed(cls, job: Job, error: str, seconds: float = 0.0) -> JobResult:
+        """A failed result of ``job`` that no worker could report (a dead worker)."""
+        return cls(job.id, job.line, "failed", job.output, seconds=seconds, error=error)
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line for the results file: lipgl's and the OS's messages as they are, others typed."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, (LipglError, OSError)):
+        return f"{type(exc).__name__}: {text}"
+    return f"{type(exc).__name__}: {text} (an internal error)"
+
+
+class JobRunner:
+    """Run jobs one after another in one process, reusing Synthesizers.
+
+    Parameters
+    ----------
+    outdir : path
+        The folder the jobs' outputs are relative to.
+    cache_size : int
+        Synthesizers (one GL context each) kept alive; the least recently used is
+        closed beyond that. A manifest usually has few base sets, and the queue
+        keeps a worker on one base set as long as it has jobs.
+    backend : str, optional
+        moderngl backend for the renderers.
+    stop : callable() -> bool, optional
+        Asked before every frame; when it returns True the job raises
+        :class:`JobStopped` (a Ray actor's task cannot be interrupted otherwise).
+    """
+
+    def __init__(
+        self,
+        outdir: str | os.PathLike,
+        cache_size: int = 4,
+        backend: str | None = None,
+        stop: Callable[[], bool] | None = None,
+    ) -> None:
+        self.outdir = Path(outdir)
+        self._stop = stop
+        self.cache_size = max(1, int(cache_size))
+        self.backend = backend
+        self._synths: OrderedDict[tuple, Synthesizer] = OrderedDict()
+        self.contexts_made = 0  # how many Synthesizers were built (for tests and stats)
+
+    def _synthesizer(self, job: Job) -> Synthesizer:
+        o = job.options
+        key = (job.bases, o.transfer_from, o.size, o.method, o.k, o.power, o.smooth, o.align)
+        synth = self._synths.get(key)
+        if synth is not None:
+            self._synths.move_to_end(key)
+            return synth
+        baseset = BaseSet.load(job.bases)
+        source = BaseSet.load(o.transfer_from) if o.transfer_from is not None else None
+        synth = Synthesizer(
+            baseset,
+            k=o.k,
+            method=o.method,
+            size=o.size,
+            power=o.power,
+            smooth=o.smooth,
+            align=o.align,
+            transfer_from=source,
+            backend=self.backend,
+        )
+        self._synths[key] = synth
+        self.contexts_made += 1
+        while len(self._synths) > self.cache_size:
+            _, old = self._synths.popitem(last=False)
+            old.close()
+        return synth
+
+    def _drop(self, job: Job) -> None:
+        """Close the Synthesizers of ``job``'s base set: after a failure, start afresh."""
+        for key in [k for k in self._synths if (k[0], k[1]) == job.group]:
+            self._synths.pop(key).close()
+
+    def run(self, job: Job) -> JobResult:
+        """Render ``job`` to its output; any ``Exception`` becomes a failed result.
+
+        KeyboardInterrupt and SystemExit pass through (the video's temporary file
+        is removed on the way: nothing half-written is left).
+        """
+        start = time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                frames = self._render(job)
+            except Exception as exc:  # one failing job never stops the worker
+                self._drop(job)
+                error = describe_error(exc)
+                status, frames = "failed", 0
+            else:
+                error, status = None, "done"
+        notes = tuple(dict.fromkeys(" ".join(str(w.message).split()) for w in caught))
+        return JobResult(
+            job.id,
+            job.line,
+            status,
+            job.output,
+            frames=frames,
+            seconds=time.perf_counter() - start,
+            error=error,
+            warnings=notes,
+        )
+
+    def _render(self, job: Job) -> int:
+        o = job.options
+        synth = self._synthesizer(job)
+        track = Track.load(job.track)
+        try:
+            track.check_baseset(synth.source or synth.baseset, allow_other_size=o.align)
+        except TrackError as exc:
+            raise TrackError(f"{job.track}: {exc}") from None
+        output = self.outdir / job.output
+        output.parent.mkdir(parents=True, exist_ok=True)
+        frames = synth.frames(track)
+        if self._stop is not None:
+            frames = self._stoppable(frames)
+        write_video(
+            output,
+            frames,
+            fps=o.fps or track.fps,
+            crf=o.crf,
+            preset=o.preset,
+            audio=o.audio,
+        )
+        return track.T
+
+    def _stoppable(self, frames: Iterator[np.ndarray]) -> Iterator[np.ndarray]:
+        for frame in frames:
+            if self._stop():
+                raise JobStopped
+            yield frame
+
+    def close(self) -> None:
+        """Close every cached Synthesizer (and its GL context)."""
+        while self._synths:
+            _, synth = self._synths.popitem()
+            synth.close()
+
+
+class JobQueue:
+    """The jobs still to run, handed out so that each worker keeps to one base set.
+
+    A worker asking for work gets the next job of the base set it rendered last;
+    when that set has none left, the first set in manifest order that no other
+    worker is on, else the set with the most jobs left (helping another worker
+    finish). So every worker builds few renderers, and the queue drains evenly.
+
+    Parameters
+    ----------
+    jobs : iterable of Job
+        In manifest order.
+    """
+
+    def __init__(self, jobs: Iterable[Job]) -> None:
+        self._groups: dict[tuple, deque[Job]] = {}
+        for job in jobs:
+            self._groups.setdefault(job.group, deque()).append(job)
+
+    def __len__(self) -> int:
+        return sum(len(q) for q in self._groups.values())
+
+    def take(self, last: tuple | None = None, busy: Iterable[tuple | None] = ()) -> Job | None:
+        """The next job for a worker whose last group was ``last``; None when none are left.
+
+        ``busy`` are the groups other workers are on.
+        """
+        if last in self._groups and self._groups[last]:
+            return self._pop(last)
+        busy = set(busy)
+        free = [g for g, q in self._groups.items() if q and g not in busy]
+        if free:
+            return self._pop(free[0])
+        left = [g for g, q in self._groups.items() if q]
+        if not left:
+            return None
+        return self._pop(max(left, key=lambda g: len(self._groups[g])))
+
+    def _pop(self, group: tuple) -> Job:
+        queue = self._groups[group]
+        job = queue.popleft()
+        if not queue:
+            del self._groups[group]
+        return job
+
+    def put_back(self, job: Job) -> None:
+        """Return a job that could not be handed out; it is the next of its group."""
+        self._groups.setdefault(job.group, deque()).appendleft(job)
+
+    def drain(self) -> list[Job]:
+        """Every job left, removed from the queue."""
+        out = [job for q in self._groups.values() for job in q]
+        self._groups.clear()
+        return out
+
+
+def remove_partials(output: Path) -> None:
+    """Remove the temporary files of ``output`` left by a worker that was killed.
+
+    A worker stopped by a signal removes its own temporary file (lipgl's atomic
+    writer does); one killed outright (SIGKILL, a lost Ray node) cannot. The
+    pattern is lipgl._io's temporary name, ``.NAME.partial-XXXXXXXX.SUFFIX``; only
+    the outputs of jobs that were in flight in this run are looked at.
+    """
+    for temp in output.parent.glob(f".{output.name}.partial-*"):
+        try:
+            temp.unlink()
+        except OSError:
+            pass

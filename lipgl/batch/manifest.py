@@ -1,0 +1,464 @@
+"""The batch manifest: one job per line of a JSON Lines file, checked whole before any work.
+
+A line is a JSON object::
+
+    {"id": "anna-s1", "bases": "faces/anna", "track": "tracks/s1.track.json",
+     "output": "anna/s1.mp4", "options": {"method": "joint", "preset": "veryfast"}}
+
+- ``bases`` (required): a base-set folder (or its ``baseset.json``).
+- one driver: ``track`` (a track file). ``text`` (+ ``lang``), ``audio``
+  (+ ``transcript``), ``cues`` and ``footage`` are reserved for drivers that
+  are not in lipgl yet and are refused with "not supported yet".
+- ``output`` (required): the video to write, a path relative to the output folder
+  (suffix ``.mp4``, ``.m4v``, ``.mov`` or ``.mkv``).
+- ``id`` (optional): the job's name in the results file; default the output path.
+- ``options`` (optional): the ``lipgl render`` flags as JSON values, :data:`OPTIONS`.
+
+Relative paths (``bases``, ``track``, ``options.audio``, ``options.transfer_from``)
+are relative to the manifest's folder. Blank lines and lines starting with ``#``
+are skipped. Every line is checked (JSON, fields, values, that the files exist,
+that ids and outputs are unique) before anything runs; :class:`ManifestError`
+lists every problem with its line number and field.
+"""
+
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path, PurePosixPath, PureWindowsPath
+from typing import Any
+
+from lipgl.errors import InputError
+from lipgl.video import VIDEO_SUFFIXES, X264_PRESETS
+
+__all__ = [
+    "FIELDS",
+    "OPTIONS",
+    "UNSUPPORTED",
+    "Job",
+    "ManifestError",
+    "Options",
+    "Problem",
+    "load_manifest",
+    "parse_options",
+]
+
+#: Fields a manifest line may have.
+FIELDS = ("id", "bases", "track", "output", "options")
+#: Fields reserved for drivers and inputs that later issues add, refused for now.
+UNSUPPORTED = {
+    "text": "text-driven jobs (text + lang) come with the speech driver",
+    "lang": "text-driven jobs (text + lang) come with the speech driver",
+    "audio": "audio-driven jobs (audio + transcript) come with the speech driver; "
+    "to mux a sound into a track's video use options.audio",
+    "transcript": "audio-driven jobs (audio + transcript) come with the speech driver",
+    "cues": "cue-driven jobs come with the speech driver",
+    "footage": "dubbing over footage comes with the dubbing driver",
+}
+#: The render options, named as ``lipgl render``'s flags (``transfer_from`` = ``--transfer-from``).
+OPTIONS = (
+    "fps",
+    "size",
+    "method",
+    "k",
+    "power",
+    "smooth",
+    "align",
+    "crf",
+    "preset",
+    "audio",
+    "transfer_from",
+)
+
+
+class ManifestError(InputError):
+    """A manifest that cannot run: every problem, each naming its line and field.
+
+    Attributes
+    ----------
+    path : Path
+        The manifest.
+    problems : tuple of Problem
+        One per fault, in line order.
+    """
+
+    def __init__(self, path: str | os.PathLike, problems: list[Problem]) -> None:
+        self.path = Path(path)
+        self.problems = tuple(problems)
+        shown = [str(p) for p in self.problems[:20]]
+        if len(self.problems) > 20:
+            shown.append(f"... and {len(self.problems) - 20} more")
+        count = len(self.problems)
+        super().__init__(
+            f"{self.path}: {count} problem{'s' if count != 1 else ''}, nothing was run:\n  "
+            + "\n  ".join(shown)
+        )
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One fault of a manifest: the line (1-based), the field (``""`` for the line) and why."""
+
+    line: int
+    field: str
+    message: str
+
+    def __str__(self) -> str:
+        where = f"line {self.line}" + (f", field {self.field!r}" if self.field else "")
+        return f"{where}: {self.message}"
+
+
+@dataclass(frozen=True)
+class Options:
+    """Render options of one job, as ``lipgl render``'s flags.
+
+    Paths are absolute (resolved against the manifest's folder). ``None`` means
+    the render default: the track's frame rate, the bases' size, no sound, no
+    transfer.
+    """
+
+    fps: float | None = None
+    size: tuple[int, int] | None = None
+    method: str = "paper"
+    k: int | float | None = None
+    power: float = 1.0
+    smooth: float = 1.0
+    align: bool = False
+    crf: float = 18
+    preset: str = "medium"
+    audio: Path | None = None
+    transfer_from: Path | None = None
+
+
+@dataclass(frozen=True)
+class Job:
+    """One line of a manifest, checked: what to render and where.
+
+    Attributes
+    ----------
+    id : str
+        The job's name in the results file.
+    line : int
+        The manifest line it came from (1-based).
+    bases : Path
+        The base set (absolute).
+    track : Path
+        The driving track file (absolute).
+    output : str
+        The video, relative to the output folder (POSIX separators).
+    options : Options
+        Render options.
+    """
+
+    id: str
+    line: int
+    bases: Path
+    track: Path
+    output: str
+    options: Options = field(default_factory=Options)
+
+    @property
+    def group(self) -> tuple[Path, Path | None]:
+        """The base sets the job loads: jobs with equal groups share a worker's renderer."""
+        return (self.bases, self.options.transfer_from)
+
+
+# --------------------------------------------------------------------------- values
+
+
+class _Bad(Exception):
+    """A value's fault; the caller adds line and field."""
+
+
+def _number(value: Any, what: str, low: float, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Bad(f"{what} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value < low or (strict and value == low):
+        raise _Bad(
+            f"{what} must be a finite number {'>' if strict else '>='} {low:g}, got {value!r}"
+        )
+    return value
+
+
+def _size(value: Any) -> tuple[int, int]:
+    if isinstance(value, str):
+        parts = value.lower().split("x")
+        if len(parts) == 2 and all(p.isdigit() for p in parts):
+            value = [int(p) for p in parts]
+    if (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
+    ):
+        return int(value[0]), int(value[1])
+    raise _Bad(f'size must be "WxH" or [W, H] with whole numbers > 0, got {value!r}')
+
+
+def _k(value: Any) -> int | float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Bad(f"k must be a number, got {value!r}")
+    if float(value).is_integer() and value >= 1:
+        return int(value)
+    if 0 < value < 1:
+        return float(value)
+    raise _Bad(
+        f"k must be a whole number of components >= 1 or a variance fraction in (0, 1), "
+        f"got {value!r}"
+    )
+
+
+def _path(value: Any, root: Path, what: str, folder: bool | None) -> Path:
+    """``value`` as a path (relative to ``root``) that exists; ``folder``: must be one."""
+    if not isinstance(value, str) or not value.strip():
+        raise _Bad(f"{what} must be a path (a string), got {value!r}")
+    if "\x00" in value:
+        raise _Bad(f"{what} {value!r} contains a NUL character")
+    path = Path(value)
+    path = path if path.is_absolute() else root / path
+    path = Path(os.path.abspath(path))
+    if not path.exists():
+        raise _Bad(f"{what} {value!r}: no such file or folder ({path})")
+    if folder is True and not path.is_dir():
+        raise _Bad(f"{what} {value!r} is not a folder")
+    if folder is False and path.is_dir():
+        raise _Bad(f"{what} {value!r} is a folder, expected a file")
+    return path
+
+
+def _bases(value: Any, root: Path, what: str) -> Path:
+    path = _path(value, root, what, folder=None)
+    if path.is_dir() and not (path / "baseset.json").is_file():
+        raise _Bad(f"{what} {value!r}: the folder has no baseset.json")
+    return path
+
+
+def _output(value: Any) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise _Bad(f"output must be a path relative to the output folder, got {value!r}")
+    if "\x00" in value:
+        raise _Bad(f"output {value!r} contains a NUL character")
+    text = value.replace("\\", "/")
+    if PurePosixPath(text).is_absolute() or PureWindowsPath(value).drive:
+        raise _Bad(f"output {value!r} is absolute; give a path relative to the output folder")
+    parts = PurePosixPath(text).parts
+    if ".." in parts:
+        raise _Bad(f"output {value!r} leaves the output folder ('..' is refused)")
+    name = PurePosixPath(*parts)
+    if name.suffix.lower() not in VIDEO_SUFFIXES:
+        raise _Bad(
+            f"output {value!r} must end in one of {', '.join(VIDEO_SUFFIXES)} "
+            "(the suffix picks the container)"
+        )
+    return str(name)
+
+
+def _choice(value: Any, what: str, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise _Bad(f"{what} must be one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
+def _option(name: str, value: Any, root: Path) -> Any:
+    if name == "fps":
+        return None if value is None else _number(value, "fps", 0.0, strict=True)
+    if name == "size":
+        return None if value is None else _size(value)
+    if name == "method":
+        return _choice(value, "method", ("paper", "joint"))
+    if name == "k":
+        return _k(value)
+    if name in ("power", "smooth"):
+        return _number(value, name, 0.0)
+    if name == "align":
+        if not isinstance(value, bool):
+            raise _Bad(f"align must be true or false, got {value!r}")
+        return value
+    if name == "crf":
+        crf = _number(value, "crf", 0.0)
+        if crf > 51:
+            raise _Bad(f"crf must be in 0-51, got {value!r}")
+        return crf
+    if name == "preset":
+        return _choice(value, "preset", X264_PRESETS)
+    if name == "audio":
+        return None if value is None else _path(value, root, "audio", folder=False)
+    if name == "transfer_from":
+        return None if value is None else _bases(value, root, "transfer_from")
+    raise AssertionError(name)  # pragma: no cover - the callers check the name
+
+
+def _unknown(name: str, known: tuple[str, ...], also: tuple[str, ...] = ()) -> str:
+    close = difflib.get_close_matches(name, known + also, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown {name!r}{hint}; known: {', '.join(known)}"
+
+
+def parse_options(
+    values: Any, root: str | os.PathLike, base: Options | None = None
+) -> tuple[Options, list[tuple[str, str]]]:
+    """Check a JSON object of render options and merge it over ``base``.
+
+    Parameters
+    ----------
+    values : dict
+        Option names (:data:`OPTIONS`) to JSON values.
+    root : path
+        The folder relative paths (``audio``, ``transfer_from``) are relative to.
+    base : Options, optional
+        The options the given ones override (default: the render defaults).
+
+    Returns
+    -------
+    options : Options
+    problems : list of (option, message)
+        Empty when every option is valid; ``options`` then holds them all.
+    """
+    merged = base or Options()
+    if not isinstance(values, dict):
+        return merged, [("", f"options must be a JSON object, got {type(values).__name__}")]
+    problems: list[tuple[str, str]] = []
+    changes: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in OPTIONS:
+            problems.append((name, _unknown(name, OPTIONS)))
+            continue
+        try:
+            changes[name] = _option(name, value, Path(root))
+        except _Bad as exc:
+            problems.append((name, str(exc)))
+    return replace(merged, **changes), problems
+
+
+# --------------------------------------------------------------------------- lines
+
+
+def _job(data: Any, number: int, root: Path, defaults: Options) -> tuple[Job | None, list[Problem]]:
+    if not isinstance(data, dict):
+        return None, [Problem(number, "", f"expected a JSON object, got {type(data).__name__}")]
+    problems: list[Problem] = []
+
+    def bad(name: str, message: str) -> None:
+        problems.append(Problem(number, name, message))
+
+    for name in data:
+        if name in UNSUPPORTED:
+            bad(name, f"not supported yet: {UNSUPPORTED[name]}")
+        elif name not in FIELDS:
+            bad(name, _unknown(name, FIELDS, tuple(UNSUPPORTED)))
+    values: dict[str, Any] = {}
+    checks = (
+        ("bases", lambda v: _bases(v, root, "bases")),
+        ("track", lambda v: _path(v, root, "track", folder=False)),
+        ("output", _output),
+    )
+    for name, check in checks:
+        if name not in data:
+            if name == "track" and any(d in data for d in ("text", "audio", "cues")):
+                continue  # the driver is refused above
+            what = "the driver: a track file" if name == "track" else "required"
+            bad(name, f"missing ({what})")
+            continue
+        try:
+            values[name] = check(data[name])
+        except _Bad as exc:
+            bad(name, str(exc))
+    job_id = data.get("id", values.get("output"))
+    if "id" in data and (
+        isinstance(job_id, bool) or not isinstance(job_id, (str, int)) or str(job_id) == ""
+    ):
+        bad("id", f"id must be a non-empty string or a number, got {job_id!r}")
+    options, option_problems = parse_options(data.get("options", {}), root, defaults)
+    for name, message in option_problems:
+        bad(f"options.{name}" if name else "options", message)
+    if problems:
+        return None, problems
+    job = Job(
+        id=str(job_id),
+        line=number,
+        bases=values["bases"],
+        track=values["track"],
+        output=values["output"],
+        options=options,
+    )
+    return job, []
+
+
+def load_manifest(
+    path: str | os.PathLike, defaults: Options | dict[str, Any] | None = None
+) -> list[Job]:
+    """Read and check a manifest: every line, before anything runs.
+
+    Parameters
+    ----------
+    path : path
+        The JSON Lines file; relative paths in it are relative to its folder.
+    defaults : Options or dict, optional
+        Options for every job; a line's ``options`` override them. A dict is
+        checked like a line's options (its paths relative to the current folder).
+
+    Returns
+    -------
+    list of Job
+        In manifest order.
+
+    Raises
+    ------
+    ManifestError
+        Any line is not valid JSON, not an object, lacks or misnames a field, has
+        a bad value or a missing file, or repeats another line's id or output;
+        the message lists every problem with its line number and field. Also when
+        the manifest holds no job.
+    InputError
+        The manifest cannot be read.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the manifest {str(path)!r}: {exc}") from exc
+    if isinstance(defaults, dict):
+        defaults, problems = parse_options(defaults, Path.cwd())
+        if problems:
+            faults = "; ".join(f"{name}: {message}" for name, message in problems)
+            raise InputError(f"defaults: {faults}")
+    defaults = defaults or Options()
+    root = Path(os.path.abspath(path)).parent
+    jobs: list[Job] = []
+    problems: list[Problem] = []
+    ids: dict[str, int] = {}
+    outputs: dict[str, int] = {}
+    for number, raw in enumerate(text.splitlines(), start=1):
+        stripped = raw.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        try:
+            data = json.loads(stripped)
+        except json.JSONDecodeError as exc:
+            problems.append(Problem(number, "", f"not valid JSON: {exc.msg} (column {exc.colno})"))
+            continue
+        job, faults = _job(data, number, root, defaults)
+        problems += faults
+        if job is None:
+            continue
+        # Outputs compare case-insensitively: on a case-insensitive file system two
+        # jobs writing A.mp4 and a.mp4 would overwrite each other.
+        for value, seen, name in ((job.id, ids, "id"), (job.output.lower(), outputs, "output")):
+            if value in seen:
+                shown = job.id if name == "id" else job.output
+                problems.append(
+                    Problem(number, name, f"{shown!r} is already line {seen[value]}'s {name}")
+                )
+            else:
+                seen[value] = number
+        jobs.append(job)
+    if not jobs and not problems:
+        problems.append(Problem(0, "", "the manifest holds no job"))
+    if problems:
+        raise ManifestError(path, problems)
+    return jobs

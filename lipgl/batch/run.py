@@ -1,0 +1,290 @@
+"""``lipgl.batch.run``: a manifest's jobs on local worker processes or on Ray, resumably.
+
+The manifest is read and checked whole first (:func:`~lipgl.batch.manifest.load_manifest`);
+then every job whose output already exists is skipped (outputs are written
+atomically, so an existing one is a finished one), and the others run on the
+engine. Every job's outcome is appended to the results file (JSON Lines) the
+moment it is known, so a run that is interrupted, or a machine that dies,
+loses only the jobs that were running; the next run with the same arguments
+carries on.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lipgl._io import check_output
+from lipgl.batch.jobs import JobResult
+from lipgl.batch.local import run_local
+from lipgl.batch.manifest import Job, ManifestError, Options, Problem, load_manifest
+from lipgl.batch.ray_engine import run_ray
+from lipgl.errors import InputError
+
+__all__ = ["ENGINES", "BatchSummary", "default_threads", "run", "usable_cpus"]
+
+#: The engines :func:`run` knows.
+ENGINES = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    """What a :func:`run` did.
+
+    Attributes
+    ----------
+    total, done, failed, skipped : int
+        Jobs in the manifest, and how each ended.
+    seconds : float
+        Wall time of the run (manifest check, engine start-up and shut-down included).
+    startup_seconds : float or None
+        Time until every worker was up (None when nothing had to run).
+    frames : int
+        Frames written by the jobs done.
+    engine : str
+    workers, threads : int
+        Worker processes or actors, and ``LP_NUM_THREADS`` of each (0 when nothing ran).
+    results : Path
+        The results file.
+    failures : tuple of JobResult
+        The failed jobs, in the order they finished.
+    """
+
+    total: int
+    done: int
+    failed: int
+    skipped: int
+    seconds: float
+    startup_seconds: float | None
+    frames: int
+    engine: str
+    workers: int
+    threads: int
+    results: Path
+    failures: tuple[JobResult, ...]
+
+    @property
+    def ok(self) -> bool:
+        """True when no job failed."""
+        return self.failed == 0
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask, else the machine's count)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
+
+
+def default_threads(workers: int, cores: int | None = None) -> int:
+    """llvmpipe threads per worker: ``LP_NUM_THREADS`` if set, else the cores shared out.
+
+    ``max(1, cores // workers)``: N workers each with one thread per core would run
+    N times as many rasteriser threads as there are cores.
+    """
+    text = os.environ.get("LP_NUM_THREADS", "").strip()
+    if text.isdigit() and int(text) > 0:
+        return int(text)
+    return max(1, (cores or usable_cpus()) // max(1, workers))
+
+
+def _positive(value: Any, name: str) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(f"{name} must be a whole number >= 1, got {value!r}")
+    return value
+
+
+def _check_outputs(path: Path, jobs: list[Job], outdir: Path) -> None:
+    """No output may replace an input of any job (a track, a sound, a file in a base set).
+
+    The inputs are resolved once, so that a manifest of 10,000 lines is checked in
+    a moment (``check_output`` per job against every input would be quadratic).
+    """
+    inputs = {p for job in jobs for p in (job.track, job.options.audio) if p is not None}
+    real_inputs = {p.resolve(): p for p in inputs}
+    folders = {p if p.is_dir() else p.parent for job in jobs for p in job.group if p is not None}
+    real_folders = {p.resolve(): p for p in folders}
+    problems = []
+    for job in jobs:
+        target = outdir / job.output
+        try:
+            check_output(target)  # a device, FIFO or folder where the video would go
+        except InputError as exc:
+            problems.append(Problem(job.line, "output", str(exc)))
+            continue
+        real = target.resolve()
+        if real in real_inputs:
+            problems.append(
+                Problem(
+                    job.line, "output", f"{str(target)!r} is the input {str(real_inputs[real])!r}"
+                )
+            )
+            continue
+        folder = next((real_folders[f] for f in real.parents if f in real_folders), None)
+        if folder is not None:
+            problems.append(
+                Problem(
+                    job.line, "output", f"{str(target)!r} is inside the base set {str(folder)!r}"
+                )
+            )
+    if problems:
+        raise ManifestError(path, problems)
+
+
+def _append(results: Path, result: JobResult) -> None:
+    # One write() of one whole line, in append mode: concurrent readers (and a
+    # crash) see complete lines only; the file is a log, never rewritten.
+    line = json.dumps(result.record(), ensure_ascii=False) + "\n"
+    fd = os.open(results, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        os.write(fd, line.encode("utf-8"))
+    finally:
+        os.close(fd)
+
+
+def run(
+    manifest: str | os.PathLike,
+    outdir: str | os.PathLike,
+    *,
+    jobs: int | None = None,
+    engine: str = "local",
+    address: str | None = None,
+    threads: int | None = None,
+    options: Options | dict[str, Any] | None = None,
+    results: str | os.PathLike | None = None,
+    overwrite: bool = False,
+    backend: str | None = None,
+    on_result: Callable[[JobResult], None] | None = None,
+    on_start: Callable[[int, int, int], None] | None = None,
+) -> BatchSummary:
+    """Render every job of a manifest into ``outdir``.
+
+    Parameters
+    ----------
+    manifest : path
+        JSON Lines, one job per line (see :mod:`lipgl.batch.manifest`).
+    outdir : path
+        Where the outputs go (made if missing); the manifest's ``output`` paths are
+        relative to it.
+    jobs : int, optional
+        Worker processes (``engine="local"``) or Ray actors. Default: the CPUs of
+        this machine, or of the Ray cluster at ``address``.
+    engine : {"local", "ray"}
+        ``"local"``: worker processes on this machine. ``"ray"``: Ray actors, on a
+        local Ray started for the run or on the cluster at ``address`` (extra
+        ``lipgl[ray]``).
+    address : str, optional
+        The Ray cluster to use (with ``engine="ray"``).
+    threads : int, optional
+        llvmpipe threads per worker (``LP_NUM_THREADS``, set in each worker before
+        its GL context is made). Default: ``LP_NUM_THREADS`` if set, else this
+        machine's CPUs divided among the workers (at least 1); 1 on a cluster.
+    options : Options or dict, optional
+        Render options for every job (as ``lipgl render``'s flags: fps, size,
+        method, k, power, smooth, align, crf, preset, audio, transfer_from); a
+        line's own ``options`` override them.
+    results : path, optional
+        The results file, appended to (default ``outdir / "results.jsonl"``).
+    overwrite : bool
+        Render every job again, even those whose output exists.
+    backend : str, optional
+        moderngl backend of the workers' renderers.
+    on_result : callable(JobResult), optional
+        Called in this process as each job ends (skipped ones first).
+    on_start : callable(workers, threads, pending), optional
+        Called when the workers are up, with the number of jobs they will run.
+
+    Returns
+    -------
+    BatchSummary
+
+    Raises
+    ------
+    ManifestError
+        The manifest has bad lines (every one is listed); nothing was run.
+    InputError
+        A bad argument, or Ray missing or unreachable.
+    KeyboardInterrupt
+        The run was interrupted: the running jobs were stopped and their
+        temporary files removed; finished outputs and the results file stay, and
+        the next run carries on.
+    """
+    started = time.monotonic()
+    if engine not in ENGINES:
+        raise InputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if address and engine != "ray":
+        raise InputError(f"address={address!r} needs engine='ray'")
+    jobs = _positive(jobs, "jobs")
+    threads = _positive(threads, "threads")
+    manifest = Path(manifest)
+    todo_all = load_manifest(manifest, options)
+    outdir = Path(outdir)
+    if outdir.exists() and not outdir.is_dir():
+        raise InputError(f"outdir {str(outdir)!r} exists and is not a folder")
+    _check_outputs(manifest, todo_all, outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    results = Path(results) if results is not None else outdir / "results.jsonl"
+    check_output(results, inputs=[manifest], what="results")
+    counts = {"done": 0, "failed": 0, "skipped": 0}
+    frames = 0
+    failures: list[JobResult] = []
+    used = {"workers": 0, "threads": 0, "startup": None}
+
+    def record(result: JobResult) -> None:
+        nonlocal frames
+        _append(results, result)
+        counts[result.status] += 1
+        frames += result.frames
+        if result.status == "failed":
+            failures.append(result)
+        if on_result is not None:
+            on_result(result)
+
+    def ready(workers: int, threads: int) -> None:
+        used.update(workers=workers, threads=threads, startup=time.monotonic() - started)
+        if on_start is not None:
+            on_start(workers, threads, len(todo))
+
+    todo = []
+    for job in todo_all:
+        if not overwrite and (outdir / job.output).is_file():
+            record(JobResult(job.id, job.line, "skipped", job.output))
+        else:
+            todo.append(job)
+    if todo:
+        if engine == "local":
+            workers = min(jobs or usable_cpus(), len(todo))
+            run_local(
+                todo,
+                outdir,
+                workers,
+                threads or default_threads(workers),
+                record,
+                backend=backend,
+                on_ready=ready,
+            )
+        else:
+            if threads is None and not address:
+                threads = default_threads(min(jobs or usable_cpus(), len(todo)))
+            run_ray(todo, outdir, jobs, threads, record, address, backend, on_ready=ready)
+    return BatchSummary(
+        total=len(todo_all),
+        done=counts["done"],
+        failed=counts["failed"],
+        skipped=counts["skipped"],
+        seconds=time.monotonic() - started,
+        startup_seconds=used["startup"],
+        frames=frames,
+        engine=engine,
+        workers=used["workers"],
+        threads=used["threads"],
+        results=results,
+        failures=tuple(failures),
+    )

@@ -1,0 +1,251 @@
+"""``lipgl batch``: a manifest's clips on local worker processes or Ray, thin over lipgl.batch.run.
+
+:func:`add_batch_command` adds the command to ``lipgl``'s parser; the command
+prints a progress bar over the jobs (done, failed, rate, ETA), then a summary,
+and exits with 1 when any job failed (each failure is listed, and every job's
+outcome is in the results file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from collections.abc import Sequence
+
+from lipgl.batch.jobs import JobResult
+from lipgl.batch.manifest import ManifestError
+from lipgl.batch.run import ENGINES, BatchSummary, run
+from lipgl.cli.parse import k_value, positive_float, size_value
+from lipgl.cli.progress import Progress, format_duration
+from lipgl.errors import LipglError
+from lipgl.video import X264_PRESETS
+
+__all__ = ["EXAMPLE", "add_batch_command", "cmd_batch"]
+
+EXAMPLE = "lipgl batch jobs.jsonl -o clips/ --jobs 2"
+
+_DESCRIPTION = """\
+render every job of a manifest (JSON Lines, one clip per line), on local worker
+processes or a Ray cluster; resumable
+
+Each line: {"bases": "faces/anna", "track": "s1.track.json", "output": "anna/s1.mp4",
+"options": {"method": "joint"}} -- paths relative to the manifest's folder, output
+relative to OUTDIR, options as render's flags (fps, size, method, k, power, smooth,
+align, crf, preset, audio, transfer_from). Every line is checked before anything
+runs. Clips whose output exists are skipped (rerun to resume); each job's outcome
+is appended to OUTDIR/results.jsonl. The render flags below apply to every line
+that does not set its own.
+
+Python: lipgl.batch.run(manifest, outdir, jobs=N, engine="local")"""
+
+# Library parameter -> this command's flag, in messages (valued parameters only).
+_FLAGS = {
+    "jobs": "--jobs",
+    "engine": "--engine",
+    "address": "--address",
+    "threads": "--threads",
+    "results": "--results",
+    "outdir": "--outdir",
+}
+
+
+def _cli_terms(text: str) -> str:
+    for name, flag in _FLAGS.items():
+        text = re.sub(
+            rf"\b{name}=(?:'([^']*)'|([^\s,;:()']+))?",
+            lambda m, flag=flag: f"{flag} {m.group(1) or m.group(2) or ''}".rstrip(),
+            text,
+        )
+    return text
+
+
+def add_batch_command(
+    sub: argparse._SubParsersAction, parents: Sequence[argparse.ArgumentParser] = ()
+) -> argparse.ArgumentParser:
+    """Add ``batch`` to ``lipgl``'s subcommands; returns its parser.
+
+    Parameters
+    ----------
+    sub : the ``add_subparsers()`` object of ``lipgl``'s parser
+    parents : parsers whose options the command shares (``--quiet``, ``--debug``)
+    """
+    p = sub.add_parser(
+        "batch",
+        parents=list(parents),
+        help="render a manifest of clips on local workers or a Ray cluster (resumable)",
+        description=_DESCRIPTION,
+        epilog=f"example:\n  {EXAMPLE}\n  lipgl batch jobs.jsonl -o clips/ --engine ray "
+        "--address ray://head:10001",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("manifest", help="JSON Lines file, one job per line")
+    p.add_argument("-o", "--outdir", required=True, help="folder the outputs are written to")
+    p.add_argument(
+        "--jobs",
+        "-j",
+        type=int,
+        metavar="N",
+        help="worker processes or Ray actors (default: the CPUs of this machine or cluster)",
+    )
+    p.add_argument("--engine", choices=ENGINES, default="local", help="default local")
+    p.add_argument(
+        "--address", help="Ray cluster to run on (with --engine ray), e.g. ray://head:10001"
+    )
+    p.add_argument(
+        "--threads",
+        type=int,
+        metavar="N",
+        help="llvmpipe threads per worker, LP_NUM_THREADS (default: $LP_NUM_THREADS, else "
+        "the CPUs divided among the workers; 1 on a cluster)",
+    )
+    p.add_argument("--results", help="results file to append to (default OUTDIR/results.jsonl)")
+    p.add_argument("--overwrite", action="store_true", help="render finished clips again")
+    p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
+    g = p.add_argument_group("render options for every line that does not set its own")
+    g.add_argument("--k", type=k_value, help="principal components, count or fraction")
+    g.add_argument("--method", choices=("paper", "joint"), help="shape model (default paper)")
+    g.add_argument("--fps", type=positive_float, help="frame rate (default: the track's)")
+    g.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
+    g.add_argument("--audio", help="sound file to mux into every clip")
+    g.add_argument("--transfer-from", metavar="BASESET", help="experiment B: the tracks' person")
+    g.add_argument("--power", type=positive_float, help="texture weight 1/d^power (default 1)")
+    g.add_argument("--smooth", type=float, help="temporal smoothing, sigma in frames")
+    g.add_argument("--align", action="store_true", default=None, help="fit a similarity")
+    g.add_argument("--crf", type=float, help="x264 quality, 0-51 (default 18)")
+    g.add_argument("--preset", choices=X264_PRESETS, help="x264 preset (default medium)")
+    p.set_defaults(func=cmd_batch)
+    return p
+
+
+_OPTION_FLAGS = (
+    "k",
+    "method",
+    "fps",
+    "size",
+    "audio",
+    "transfer_from",
+    "power",
+    "smooth",
+    "align",
+    "crf",
+    "preset",
+)
+
+
+class _JobBar(Progress):
+    """The progress bar over jobs: clips done and failed, clips per second, ETA."""
+
+    failed = 0
+
+    def line(self, done: int, now: float) -> str:
+        fraction = min(done / self.total, 1.0)
+        filled = int(round(fraction * 30))
+        rate = self.rate(done, now)
+        elapsed = format_duration(now - self._start)
+        if done >= self.total:
+            timing = f"{elapsed} elapsed"
+        elif rate:
+            timing = f"{elapsed} elapsed, ETA {format_duration((self.total - done) / rate)}"
+        else:
+            timing = f"{elapsed} elapsed, ETA --:--"
+        speed = f"{rate:.2f} clips/s" if rate else "--- clips/s"
+        failed = f" ({self.failed} failed)" if self.failed else ""
+        return (
+            f"{self.label} [{'#' * filled}{'.' * (30 - filled)}] {done}/{self.total} clips"
+            f"{failed}, {speed}, {timing}"
+        )
+
+
+def _summary_line(s: BatchSummary) -> str:
+    ran = s.done + s.failed
+    rate = f", {ran / s.seconds:.2f} clips/s" if ran and s.seconds > 0 else ""
+    where = f" on {s.workers} {s.engine} worker{'s' if s.workers != 1 else ''}" if ran else ""
+    threads = f" ({s.threads} llvmpipe thread{'s' if s.threads != 1 else ''} each)" if ran else ""
+    return (
+        f"{s.done} done, {s.failed} failed, {s.skipped} skipped (already there) of {s.total} "
+        f"jobs in {s.seconds:.1f} s{rate}{where}{threads}; results in {s.results}"
+    )
+
+
+def cmd_batch(args: argparse.Namespace) -> None:
+    """Run ``lipgl batch``; raises LipglError (exit code 1) when a job failed."""
+    quiet = getattr(args, "quiet", False)
+    options = {name: getattr(args, name) for name in _OPTION_FLAGS}
+    options = {name: value for name, value in options.items() if value is not None}
+    if "size" in options:
+        options["size"] = list(options["size"])
+    bar: _JobBar | None = None
+    counts = {"done": 0, "failed": 0, "skipped": 0}
+    notes: dict[str, None] = {}
+
+    def started(workers: int, threads: int, pending: int) -> None:
+        nonlocal bar
+        bar = _JobBar(pending, label="batch", enabled=not quiet)
+
+    def finished(result: JobResult) -> None:
+        counts[result.status] += 1
+        notes.update(dict.fromkeys(result.warnings))
+        if result.status == "skipped" or bar is None:
+            return
+        bar.failed = counts["failed"]
+        bar(counts["done"] + counts["failed"])
+
+    try:
+        summary = run(
+            args.manifest,
+            args.outdir,
+            jobs=args.jobs,
+            engine=args.engine,
+            address=args.address,
+            threads=args.threads,
+            options=options,
+            results=args.results,
+            overwrite=args.overwrite,
+            backend=args.backend,
+            on_result=finished,
+            on_start=started,
+        )
+    except ManifestError as exc:
+        for problem in exc.problems:
+            print(f"lipgl batch: {exc.path}: {problem}", file=sys.stderr)
+        count = len(exc.problems)
+        raise LipglError(
+            f"{exc.path}: {count} problem{'s' if count != 1 else ''} (listed above); "
+            "nothing was run"
+        ) from None
+    except LipglError as exc:
+        raise type(exc)(_cli_terms(str(exc))) from exc.__cause__
+    except BaseException as exc:
+        if isinstance(exc, Exception):
+            raise
+        # Ctrl-C, or SIGTERM (lipgl's main raises it as a BaseException): the engine
+        # has stopped the workers; say how to carry on.
+        if bar is not None:
+            bar.close()
+        print(
+            f"lipgl batch: interrupted after {counts['done']} done and {counts['failed']} "
+            "failed; running clips were stopped (none half-written); run the same command "
+            "again to carry on",
+            file=sys.stderr,
+        )
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
+    if not quiet:
+        print(_summary_line(summary))
+    for failure in summary.failures[:10]:
+        print(
+            f"failed: {failure.id} (line {failure.line}): {failure.error}",
+            file=sys.stderr,
+        )
+    if len(summary.failures) > 10:
+        print(f"failed: ... and {len(summary.failures) - 10} more", file=sys.stderr)
+    if summary.failed:
+        raise LipglError(
+            f"{summary.failed} of {summary.total} jobs failed (see {summary.results}); run the "
+            "same command again to retry them (finished clips are skipped)"
+        )
