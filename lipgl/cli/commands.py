@@ -1,0 +1,265 @@
+"""The commands of ``lipgl``: each one reads its arguments, calls the library, reports.
+
+Every output is checked before any work (:func:`lipgl._io.check_output`): never
+an input of the same run, a file inside an input base set, or anything that is
+not a regular file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+from lipgl._io import check_output
+from lipgl.cli.parse import (
+    int_list,
+    parse_at,
+    parse_points,
+)
+from lipgl.cli.progress import Progress
+from lipgl.demo import demo_dir, run_demo
+from lipgl.errors import InputError, TrackError
+from lipgl.eval.report import format_table, write_json, write_sheet
+from lipgl.eval.run import evaluate
+from lipgl.model.baseset import JSON_NAME, BaseSet
+from lipgl.model.shape import ShapeModel, format_variance_table
+from lipgl.model.track import Track
+from lipgl.realface.bases import bases_from_video
+from lipgl.realface.landmarks import track_video
+from lipgl.synth import Synthesizer
+from lipgl.video import check_video_output, write_video
+
+__all__ = ["cmd_bases", "cmd_demo", "cmd_eval", "cmd_pca", "cmd_render", "cmd_track"]
+
+
+def _writable_output(
+    path: str | Path,
+    inputs: Sequence[str | None] = (),
+    input_folders: Sequence[str | None] = (),
+    what: str = "output",
+) -> Path:
+    """Refuse, before any work, an output that cannot be written or would replace an input.
+
+    The folder must exist and be writable; the path must not be a folder or other
+    non-regular file, one of ``inputs``, or inside one of ``input_folders``.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InputError(f"{what} {str(path)!r} is a folder; give a file name")
+    if not folder.is_dir():
+        raise InputError(f"{what} {str(path)!r}: the folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(f"{what} {str(path)!r}: the folder {str(folder)!r} is not writable")
+    return check_output(path, inputs, input_folders, what=what)
+
+
+def _same_path(a: str | Path, b: str | Path) -> bool:
+    """True when two outputs name one file (symbolic links followed)."""
+    return Path(a).resolve() == Path(b).resolve()
+
+
+def _input_file(path: str, what: str) -> str:
+    """Refuse an input file that is a folder or cannot be read, in one line naming it."""
+    if os.path.isdir(path):
+        raise InputError(f"{what} {path!r} is a folder; give a file")
+    if os.path.exists(path) and not os.access(path, os.R_OK):
+        raise InputError(f"{what} {path!r} cannot be read (permission denied)")
+    return path
+
+
+def _check_bases_output(folder: str, video: str, overwrite: bool) -> None:
+    """``lipgl bases -o DIR``: a new or empty folder, or a base set with --overwrite.
+
+    Checked before the video is tracked (the slow part). The video itself may not
+    be inside DIR: replacing the folder would take it along.
+    """
+    root = Path(folder)
+    if "\x00" in folder:
+        raise InputError(f"--output {folder!r} contains a NUL character")
+    real_video, real_root = Path(video).resolve(), root.resolve()
+    if real_video == real_root:
+        raise InputError(f"--output {folder!r} is the input video; give a folder to write")
+    if real_video.is_relative_to(real_root):
+        raise InputError(
+            f"--output {folder!r} holds the input video {video!r}; write the base set to "
+            "another folder"
+        )
+    if root.exists() and not root.is_dir():
+        raise InputError(
+            f"--output {folder!r} is a file, not a folder; lipgl bases writes a base-set folder"
+        )
+    if not root.is_dir():
+        return  # a new folder
+    if (root / JSON_NAME).is_file():
+        if not overwrite:
+            raise InputError(
+                f"--output {folder!r} holds a lipgl base set already; pass --overwrite to "
+                "replace it, or choose another folder"
+            )
+        return
+    if any(root.iterdir()):
+        raise InputError(
+            f"--output {folder!r} holds files but no lipgl base set ({JSON_NAME}); lipgl bases "
+            "writes only into an empty or new folder, or over a base set with --overwrite"
+        )
+
+
+def _progress(args: argparse.Namespace, total: int, label: str = "rendering") -> Progress:
+    return Progress(total, label=label, enabled=not args.quiet)
+
+
+def _say(args: argparse.Namespace, text: str) -> None:
+    if not args.quiet:
+        print(text)
+
+
+# --- commands --------------------------------------------------------------
+
+
+def cmd_demo(args: argparse.Namespace) -> None:
+    output = check_video_output(args.output)
+    check_output(output, input_folders=[demo_dir()])
+    total = Track.load(demo_dir() / "konnichiwa.track.json").T
+    bar = _progress(args, total)
+    try:
+        result = run_demo(output, crf=args.crf, preset=args.preset, progress=bar)
+    finally:
+        bar.close()
+    print(f"wrote {result.path} ({result.frames} frames: ground truth | experiment A | B)")
+    print(f"experiment A landmark RMS error: {result.landmark_rmse:.3f} px (all points)")
+    print(
+        f"experiment A mean PSNR vs ground truth: {result.mean_psnr:.2f} dB "
+        f"({result.identical} of {result.frames} frames pixel-identical, left out of the mean)"
+    )
+
+
+def cmd_render(args: argparse.Namespace) -> None:
+    # The output (folder, suffix, not an input) is checked before anything is read.
+    output = check_video_output(args.output)
+    check_output(
+        output,
+        inputs=[
+            _input_file(args.track, "track"),
+            _input_file(args.audio, "--audio") if args.audio else None,
+        ],
+        input_folders=[args.baseset, args.transfer_from],
+    )
+    baseset = BaseSet.load(args.baseset)
+    source = BaseSet.load(args.transfer_from) if args.transfer_from else None
+    track = Track.load(args.track)
+    try:
+        track.check_baseset(source or baseset, allow_other_size=args.align)
+    except TrackError as exc:
+        raise TrackError(f"{args.track}: {exc}") from None
+    fps = args.fps if args.fps else track.fps
+    with Synthesizer(
+        baseset,
+        k=args.k,
+        method=args.method,
+        size=args.size,
+        power=args.power,
+        smooth=args.smooth,
+        align=args.align,
+        transfer_from=source,
+        backend=args.backend,
+    ) as synth:
+        bar = _progress(args, track.T)
+        try:
+            path = write_video(
+                output,
+                synth.frames(track),
+                fps=fps,
+                crf=args.crf,
+                preset=args.preset,
+                audio=args.audio,
+                progress=bar,
+            )
+        finally:
+            bar.close()
+    _say(args, f"wrote {path} ({track.T} frames at {fps:g} fps)")
+    width, height = args.size or baseset.size
+    if width % 2 or height % 2:
+        _say(
+            args,
+            f"note: H.264 in yuv420p needs even sizes, so {width}x{height} was padded to "
+            f"{width + width % 2}x{height + height % 2} by repeating the last column/row",
+        )
+
+
+def cmd_pca(args: argparse.Namespace) -> None:
+    baseset = BaseSet.load(args.baseset)
+    model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method)
+    print(format_variance_table(model.variance_table()))
+
+
+def cmd_track(args: argparse.Namespace) -> None:
+    video = _input_file(args.video, "video")
+    output = _writable_output(args.output, inputs=[video])
+    bar = _progress(args, 0, label="tracking")
+    try:
+        result = track_video(
+            args.video,
+            max_gap=args.max_gap,
+            step=args.step,
+            max_frames=args.max_frames,
+            progress=bar,
+        )
+    finally:
+        bar.close()
+    result.track.save(output)
+    if result.missing:
+        frames = ", ".join(str(i) for i in result.missing)
+        print(f"no face found in {len(result.missing)} frame(s), interpolated: {frames}")
+    _say(args, f"wrote {output} ({result.track.T} frames, {result.track.p} points)")
+
+
+def cmd_bases(args: argparse.Namespace) -> None:
+    at = parse_at(args.at) if args.at else None
+    labels = args.labels.split(",") if args.labels else None
+    video = _input_file(args.video, "video")
+    _check_bases_output(args.output, video, args.overwrite)
+    replacing = (Path(args.output) / JSON_NAME).is_file()
+    baseset = bases_from_video(video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
+    path = baseset.save(args.output, overwrite=args.overwrite)
+    how = "replaced the base set in" if replacing else "wrote"
+    _say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
+
+
+def cmd_eval(args: argparse.Namespace) -> None:
+    video = _input_file(args.video, "video")
+    json_out = sheet_out = None
+    if args.json:
+        json_out = _writable_output(args.json, [video], [args.baseset], what="--json")
+    if args.sheet:
+        sheet_out = _writable_output(args.sheet, [video], [args.baseset], what="--sheet")
+    if json_out and sheet_out and _same_path(json_out, sheet_out):
+        raise InputError(f"--json and --sheet are the same file {args.json!r}; give two names")
+    baseset = BaseSet.load(args.baseset)
+    bar = _progress(args, 0, label="evaluating")
+    try:
+        result = evaluate(
+            baseset,
+            video,
+            fit_indices=parse_points(args.fit_points) if args.fit_points else None,
+            exclude_frames=int_list(args.exclude_frames) if args.exclude_frames else (),
+            align=args.align,
+            k=args.k,
+            method=args.method,
+            power=args.power,
+            max_frames=args.max_frames,
+            sheet_frames=args.sheet_frames,
+            mouth_pad=args.mouth_pad,
+            progress=bar,
+        )
+    finally:
+        bar.close()
+    print(format_table(result))
+    if json_out:
+        write_json(result, json_out)
+        _say(args, f"wrote {json_out}")
+    if sheet_out:
+        write_sheet(result, sheet_out)
+        _say(args, f"wrote {sheet_out}")

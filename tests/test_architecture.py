@@ -1,0 +1,162 @@
+"""docs/architecture.md cannot drift from the code, and the tree keeps its layers.
+
+- Every public name in the doc's module table is importable where the doc says.
+- Every module of lipgl has ``__all__``, and every name in it exists.
+- No module passes ~600 lines.
+- Imports sit at the top of a module, except the optional or GL start-up ones.
+- A layer imports only from itself and the layers listed before it.
+"""
+
+import ast
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "lipgl"
+DOC = ROOT / "docs" / "architecture.md"
+
+MAX_LINES = 600
+#: imported inside functions on purpose: GL start-up and the optional tracking and Ray extras
+LAZY_IMPORTS = {"moderngl", "mediapipe", "ray"}
+
+#: the doc's layer table, in order: a module may import from its own layer and earlier ones
+LAYERS = [
+    {"lipgl.errors", "lipgl._checks", "lipgl._io", "lipgl.geometry"},
+    {"lipgl.model"},
+    {"lipgl.gl"},
+    {"lipgl.drive"},
+    {"lipgl.synth", "lipgl.video"},
+    {"lipgl.realface"},
+    {"lipgl.eval"},
+    {"lipgl.demo", "lipgl.batch", "lipgl.cli", "lipgl.testing"},
+    {"lipgl"},  # the package itself: the public API over every layer (imported lazily)
+]
+
+
+def _modules() -> list[str]:
+    names = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        if parts[-1] == "__main__":
+            continue
+        names.append(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    return names
+
+
+def _path(module: str) -> Path:
+    base = ROOT.joinpath(*module.split("."))
+    return base / "__init__.py" if base.is_dir() else base.with_suffix(".py")
+
+
+def _is_module(name: str) -> bool:
+    base = ROOT.joinpath(*name.split("."))
+    return base.is_dir() or base.with_suffix(".py").is_file()
+
+
+def _layer(module: str) -> int:
+    if module == "lipgl":
+        return len(LAYERS) - 1
+    for rank, layer in enumerate(LAYERS):
+        if any(module == top or module.startswith(top + ".") for top in layer):
+            return rank
+    raise AssertionError(f"{module} is in no layer of LAYERS: add it to the doc and the test")
+
+
+def _doc_table() -> list[tuple[str, list[str]]]:
+    text = DOC.read_text(encoding="utf-8")
+    section = text[text.index("## Modules") :]
+    section = section[: section.index("\n## ", 3)]
+    rows = []
+    for line in section.splitlines():
+        match = re.match(r"^\| `(lipgl[\w.]*)` \|[^|]*\| (.*) \|$", line)
+        if match:
+            rows.append((match.group(1), re.findall(r"`(\w+)`", match.group(2))))
+    return rows
+
+
+def test_doc_lists_every_module():
+    listed = {module for module, _ in _doc_table()}
+    # packages whose __init__ only groups modules need no row of their own
+    groups = {"lipgl.model", "lipgl.gl", "lipgl.realface", "lipgl.eval"}
+    missing = sorted(set(_modules()) - listed - groups)
+    assert not missing, f"docs/architecture.md's module table lacks {missing}"
+
+
+@pytest.mark.parametrize("module,names", _doc_table(), ids=lambda v: str(v)[:40])
+def test_doc_names_are_importable_where_it_says(module, names):
+    mod = importlib.import_module(module)
+    assert names, f"{module}: the doc row names nothing"
+    for name in names:
+        assert hasattr(mod, name), f"docs/architecture.md: {module} has no {name}"
+
+
+@pytest.mark.parametrize("module", _modules())
+def test_every_module_declares_its_public_names(module):
+    mod = importlib.import_module(module)
+    assert hasattr(mod, "__all__"), f"{module} has no __all__"
+    for name in mod.__all__:
+        assert hasattr(mod, name), f"{module}.__all__ names {name}, which is not there"
+
+
+@pytest.mark.parametrize("module", _modules())
+def test_modules_stay_small(module):
+    lines = _path(module).read_text(encoding="utf-8").count("\n")
+    assert lines <= MAX_LINES, f"{module} has {lines} lines (limit {MAX_LINES}): split it"
+
+
+def _imports(tree: ast.Module):
+    """(node, at module level?) for every import; TYPE_CHECKING blocks count as top level."""
+    top = set()
+    for node in tree.body:
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            top.add(node)
+        elif isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            top.update(n for n in node.body if isinstance(n, ast.Import | ast.ImportFrom))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            yield node, node in top
+
+
+def _imported(node) -> list[str]:
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names]
+    if node.level:  # relative imports are not used in lipgl
+        return ["." * node.level + (node.module or "")]
+    base = node.module or ""
+    if base == "lipgl":  # from lipgl import video -> lipgl.video; __version__ -> lipgl
+        return [
+            f"lipgl.{alias.name}" if _is_module(f"lipgl.{alias.name}") else "lipgl"
+            for alias in node.names
+        ]
+    return [base]
+
+
+@pytest.mark.parametrize("module", _modules())
+def test_imports_are_at_the_top(module):
+    tree = ast.parse(_path(module).read_text(encoding="utf-8"))
+    for node, at_top in _imports(tree):
+        names = _imported(node)
+        assert not any(n.startswith(".") for n in names), f"{module}: relative import"
+        if not at_top:
+            roots = {n.split(".")[0] for n in names}
+            assert roots <= LAZY_IMPORTS, (
+                f"{module}, line {node.lineno}: import of {names} inside a function; only "
+                f"{sorted(LAZY_IMPORTS)} may be imported lazily"
+            )
+
+
+@pytest.mark.parametrize("module", _modules())
+def test_layers_import_only_downwards(module):
+    rank = _layer(module)
+    tree = ast.parse(_path(module).read_text(encoding="utf-8"))
+    for node, _ in _imports(tree):
+        for name in _imported(node):
+            if not name.startswith("lipgl.") or module == "lipgl":
+                continue
+            assert _layer(name) <= rank, (
+                f"{module} (layer {rank}) imports {name} (layer {_layer(name)}), a layer "
+                "built on it; move the shared code down"
+            )
