@@ -55,6 +55,15 @@ EXAMPLES = {
 # --- parser ----------------------------------------------------------------
 
 
+def _add_max_gap(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--max-gap",
+        type=int,
+        default=5,
+        help="longest run of frames without a face to interpolate (default 5)",
+    )
+
+
 def _add_model_options(parser: argparse.ArgumentParser, method: str = "paper") -> None:
     parser.add_argument(
         "--k",
@@ -174,12 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("video", help="video file")
     p.add_argument("-o", "--output", required=True, help="track JSON to write")
-    p.add_argument(
-        "--max-gap",
-        type=int,
-        default=5,
-        help="longest run of frames without a face to interpolate (default 5)",
-    )
+    _add_max_gap(p)
     p.add_argument("--step", type=int, default=1, help="track every STEP-th frame (default 1)")
     p.add_argument("--max-frames", type=int, help="track only the first N (tracked) frames")
     p.set_defaults(func=cmd_track)
@@ -195,12 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at", help="frames named by label and time instead: A=1.04s,I=2.0s,...")
     p.add_argument("--labels", help="labels for the PCA-chosen bases, comma separated")
     p.add_argument("--overwrite", action="store_true", help="replace an existing base set")
-    p.add_argument(
-        "--max-gap",
-        type=int,
-        default=5,
-        help="longest run of frames without a face to interpolate (default 5)",
-    )
+    _add_max_gap(p)
     p.set_defaults(func=cmd_bases)
 
     p = command(

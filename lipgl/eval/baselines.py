@@ -134,14 +134,8 @@ def nearest_warped(renderer, points: np.ndarray, weights: np.ndarray) -> np.ndar
 def cross_dissolve(baseset, weights: np.ndarray) -> np.ndarray:
     """Baseline 3: the base images blended with the texture weights, not warped.
 
-    Parameters
-    ----------
-    baseset : BaseSet
-    weights : (m,) float
-
-    Returns
-    -------
-    (H, W, 3) uint8, ``round(sum_j w_j B_j)``
+    Takes what :func:`nearest_unwarped` takes; returns ``round(sum_j w_j B_j)``,
+    ``(H, W, 3)`` uint8.
     """
     w = _weights(weights, baseset.m)
     blend = np.tensordot(w, baseset.images.astype(np.float64), axes=(0, 0))
