@@ -408,3 +408,31 @@ def test_a_script_without_a_main_guard_is_told_why(work, tmp_path):
     assert proc.returncode != 0
     assert "if __name__ ==" in proc.stderr.splitlines()[-1]
     assert not (tmp_path / "o" / "results.jsonl").exists()
+
+
+def test_the_readme_batch_block_runs_as_written(tmp_path):
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Many clips at once", 1)[1].split("\n## ", 1)[0]
+    (block,) = [b for b in section.split("```sh\n")[1:]]
+    block = block.split("```", 1)[0]
+    # The block's files: two faces and two tracks, from the demo.
+    (tmp_path / "faces").mkdir()
+    (tmp_path / "faces" / "anna").symlink_to(demo_dir() / "face_a", target_is_directory=True)
+    (tmp_path / "faces" / "ben").symlink_to(demo_dir() / "face_b", target_is_directory=True)
+    (tmp_path / "tracks").mkdir()
+    track = Track.load(demo_dir() / "konnichiwa.track.json")
+    slice_track(track, 0, 12).save(tmp_path / "tracks" / "hello.track.json")
+    slice_track(track, 20, 12).save(tmp_path / "tracks" / "thanks.track.json")
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    proc = subprocess.run(
+        ["bash", "-e", "-o", "pipefail", "-c", block],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "3 done, 0 failed" in proc.stdout
+    for name in ("anna/hello.mp4", "anna/thanks.mp4", "ben/hello.mp4"):
+        assert len(frames_of(tmp_path / "clips" / name)) == 12, name

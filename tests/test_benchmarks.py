@@ -152,3 +152,20 @@ def test_renderer_readback_without_gil_matches_moderngl():
             r._readback = saved
         assert fast.shape == slow.shape == ((out_size or size)[1], (out_size or size)[0], 3)
         assert np.array_equal(fast, slow), size
+
+
+def test_batch_quick(tmp_path):
+    # One process per clip against lipgl batch, local only (Ray's start-up would
+    # be most of the test's time; tests/test_batch.py covers the Ray engine).
+    out = run_script("batch.py", "--quick", "--no-ray", "--json", str(tmp_path / "b.json"))
+    assert "one `lipgl render` process per clip" in out
+    data = json.loads((tmp_path / "b.json").read_text())
+    assert data["benchmark"] == "batch" and data["quick"] is True
+    settings = data["settings"]
+    assert {"per_process", "batch_jobs1", "batch_jobs2", "pinned_jobs1", "pinned_jobs2"} <= set(
+        settings
+    )
+    for name, s in settings.items():
+        assert s["clips"] == data["config"]["clips"] and s["rate"] > 0, name
+    assert settings["pinned_jobs2"]["threads"] == 1 and settings["batch_jobs1"]["workers"] == 1
+    assert data["targets"]["clips_10000_hours"] > 0

@@ -44,6 +44,9 @@ class BatchSummary:
         Wall time of the run (manifest check, engine start-up and shut-down included).
     startup_seconds : float or None
         Time until every worker was up (None when nothing had to run).
+    running_seconds : float or None
+        From every worker up to the last job's end: the rate without start-up and
+        shut-down is ``(done + failed) / running_seconds``.
     frames : int
         Frames written by the jobs done.
     engine : str
@@ -61,6 +64,7 @@ class BatchSummary:
     skipped: int
     seconds: float
     startup_seconds: float | None
+    running_seconds: float | None
     frames: int
     engine: str
     workers: int
@@ -235,7 +239,7 @@ def run(
     counts = {"done": 0, "failed": 0, "skipped": 0}
     frames = 0
     failures: list[JobResult] = []
-    used = {"workers": 0, "threads": 0, "startup": None}
+    used = {"workers": 0, "threads": 0, "startup": None, "last": None}
 
     def record(result: JobResult) -> None:
         nonlocal frames
@@ -244,6 +248,8 @@ def run(
         frames += result.frames
         if result.status == "failed":
             failures.append(result)
+        if result.status != "skipped":
+            used["last"] = time.monotonic() - started
         if on_result is not None:
             on_result(result)
 
@@ -281,6 +287,11 @@ def run(
         skipped=counts["skipped"],
         seconds=time.monotonic() - started,
         startup_seconds=used["startup"],
+        running_seconds=(
+            used["last"] - used["startup"]
+            if used["last"] is not None and used["startup"] is not None
+            else None
+        ),
         frames=frames,
         engine=engine,
         workers=used["workers"],
