@@ -114,8 +114,9 @@ def test_every_shell_block_is_accounted_for():
     assert bootstrap and all(b.strip() in ci for b in bootstrap)
     here = _run_here()
     assert len(bootstrap) + len(here) == len(blocks)
-    # The real-face block is the one run below; a new block needs a test of its own.
-    assert len(here) == 1 and "lipgl track" in here[0], here
+    # The real-face block is the one run below, the batch block is run by
+    # tests/test_batch.py; a new block needs a test of its own.
+    assert len(here) == 2 and "lipgl track" in here[0] and "lipgl batch" in here[1], here
 
 
 @pytest.mark.realdata
