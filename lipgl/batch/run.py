@@ -101,7 +101,7 @@ def _positive(value: Any, name: str) -> int | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise InputError(f"{name} must be a whole number >= 1, got {value!r}")
+        raise InputError(f"{name}={value!r}: give a whole number >= 1")
     return value
 
 
