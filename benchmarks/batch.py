@@ -238,7 +238,9 @@ def _worker(spec: str, manifest: str, out: str) -> None:
 def targets(settings: dict) -> dict:
     per = settings["per_process"]["rate"]
     batch = {k: v for k, v in settings.items() if k != "per_process"}
-    best_name = max(batch, key=lambda k: batch[k]["rate"])
+    # The best setting of lipgl batch itself (the core rows are two runs side by side).
+    runs = [k for k in batch if not k.startswith("core")]
+    best_name = max(runs, key=lambda k: batch[k]["rate"])
     out = {
         "best": best_name,
         "best_over_per_process": batch[best_name]["rate"] / per,
@@ -371,7 +373,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     out_path = args.json or RESULTS / "batch.json"
     if args.report:
-        rewrite_readme(HERE / "README.md", json.loads(out_path.read_text()))
+        data = json.loads(out_path.read_text())
+        data["targets"] = targets(data["settings"])
+        write_json_atomic(out_path, data)
+        rewrite_readme(HERE / "README.md", data)
         return 0
     if args.quick:
         args.clips, args.frames, args.size = 6, 5, args.size or "128x128"
