@@ -176,13 +176,15 @@ def render_scene(scene: dict, backend: str | None = None) -> np.ndarray:
 def main() -> int:
     from PIL import Image
 
+    from lipgl._io import atomic_write
+
     GOLDEN_DIR.mkdir(exist_ok=True)
     for name, scene in golden_scenes().items():
         frame = render_scene(scene)
         path = GOLDEN_DIR / f"{name}.png"
-        tmp = path.with_suffix(".png.partial")
-        Image.fromarray(frame).save(tmp, format="PNG")
-        tmp.replace(path)  # never leave a half-written golden
+        picture = Image.fromarray(frame)
+        # never leave a half-written golden
+        atomic_write(path, lambda tmp, picture=picture: picture.save(tmp, format="PNG"))
         print(f"wrote {path} {frame.shape}")
     return 0
 
