@@ -20,7 +20,7 @@ DOC = ROOT / "docs" / "architecture.md"
 
 MAX_LINES = 600
 #: imported inside functions on purpose: GL start-up and the optional tracking and Ray extras
-LAZY_IMPORTS = {"moderngl", "mediapipe", "ray"}
+LAZY_IMPORTS = {"moderngl", "mediapipe", "ray", "pocketsphinx"}
 
 #: the doc's layer table, in order: a module may import from its own layer and earlier ones
 LAYERS = [
@@ -30,6 +30,7 @@ LAYERS = [
     {"lipgl.drive"},
     {"lipgl.synth", "lipgl.video"},
     {"lipgl.realface"},
+    {"lipgl.speech"},
     {"lipgl.eval"},
     {"lipgl.demo", "lipgl.batch", "lipgl.cli", "lipgl.testing"},
     {"lipgl"},  # the package itself: the public API over every layer (imported lazily)

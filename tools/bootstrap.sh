@@ -2,10 +2,11 @@
 # Install what lipgl needs on Debian/Ubuntu and make a virtual environment.
 #
 #   sh tools/bootstrap.sh          # .venv with lipgl installed (for the demo)
-#   sh tools/bootstrap.sh test     # .venv with lipgl editable + test, tracking, bench and Ray extras
+#   sh tools/bootstrap.sh test     # .venv, lipgl editable + test, track, bench, ray, speech extras
 #
 # System packages: EGL and Mesa give the headless OpenGL context (llvmpipe on a
-# machine without a GPU); python3-venv gives Debian's python a working venv.
+# machine without a GPU); python3-venv gives Debian's python a working venv;
+# espeak-ng (test mode) makes speech from text for lipgl speak --text.
 # They are installed only when missing, with sudo when not root.
 set -eu
 cd "$(dirname "$0")/.."
@@ -15,6 +16,9 @@ need=""
 for pkg in libegl1 libgl1-mesa-dri libgl1; do
     dpkg -s "$pkg" >/dev/null 2>&1 || need="$need $pkg"
 done
+if [ "${1:-}" = test ] && ! command -v espeak-ng >/dev/null 2>&1; then
+    need="$need espeak-ng"
+fi
 if ! "$PYTHON" -c 'import ensurepip, venv' >/dev/null 2>&1; then
     ver=$("$PYTHON" -c 'import sys; print(f"{sys.version_info[0]}.{sys.version_info[1]}")')
     need="$need python$ver-venv"
@@ -35,7 +39,7 @@ fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 if [ "${1:-}" = test ]; then
-    .venv/bin/python -m pip install -q -e '.[test,track,bench,ray]'
+    .venv/bin/python -m pip install -q -e '.[test,track,bench,ray,speech]'
 else
     .venv/bin/python -m pip install -q .
 fi

@@ -26,7 +26,7 @@ from lipgl.eval.run import evaluate
 from lipgl.model.baseset import JSON_NAME, BaseSet
 from lipgl.model.shape import ShapeModel, format_variance_table
 from lipgl.model.track import Track
-from lipgl.realface.bases import bases_from_video
+from lipgl.realface.bases import bases_from_images, bases_from_video
 from lipgl.realface.landmarks import track_video
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
@@ -216,7 +216,34 @@ def cmd_track(args: argparse.Namespace) -> None:
     _say(args, f"wrote {output} ({result.track.T} frames, {result.track.p} points)")
 
 
+def _bases_from_images(args: argparse.Namespace) -> None:
+    if args.video or args.at or args.labels:
+        raise InputError(
+            "--images names the photos and their labels: give no video, --at or --labels"
+        )
+    photos = {}
+    for item in args.images.split(","):
+        label, sep, path = item.partition("=")
+        if not sep or not label.strip() or not path.strip():
+            raise InputError(f"--images wants LABEL=FILE items, got {item!r}")
+        if label.strip() in photos:
+            raise InputError(f"--images names the label {label.strip()!r} twice")
+        photos[label.strip()] = _input_file(path.strip(), f"--images {label.strip()}")
+    for path in photos.values():
+        _check_bases_output(args.output, path, args.overwrite)
+    replacing = (Path(args.output) / JSON_NAME).is_file()
+    baseset = bases_from_images(photos)
+    path = baseset.save(args.output, overwrite=args.overwrite)
+    how = "replaced the base set in" if replacing else "wrote"
+    _say(args, f"{how} {path} ({baseset.m} bases from photos: {' '.join(baseset.labels)})")
+
+
 def cmd_bases(args: argparse.Namespace) -> None:
+    if args.images:
+        _bases_from_images(args)
+        return
+    if not args.video:
+        raise InputError("give a video, or photos with --images A=a.jpg,...")
     at = parse_at(args.at) if args.at else None
     labels = args.labels.split(",") if args.labels else None
     video = _input_file(args.video, "video")

@@ -37,6 +37,8 @@ from lipgl.cli.parse import (
     positive_float,
     size_value,
 )
+from lipgl.cli.speak import EXAMPLES as SPEECH_EXAMPLES
+from lipgl.cli.speak import add_speech_commands
 from lipgl.errors import InputError, LipglError, LipglWarning
 
 __all__ = ["main", "build_parser", "EXAMPLES"]
@@ -49,6 +51,7 @@ EXAMPLES = {
     "bases": "lipgl bases clip.mpg -o bases/ --at A=1.04s,I=1.6s,U=2.2s,E=0.4s,O=0.8s,N=0.1s",
     "eval": "lipgl eval bases/ other_clip.mpg --json eval.json --sheet eval.png",
     "batch": BATCH_EXAMPLE,
+    **SPEECH_EXAMPLES,
 }
 
 
@@ -193,7 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
         "pick base frames from a video and write a base set (needs lipgl[track])",
         "lipgl.realface.bases.bases_from_video(path, m, at)",
     )
-    p.add_argument("video", help="video file")
+    p.add_argument("video", nargs="?", help="video file (or --images)")
+    p.add_argument(
+        "--images", help="photos by label instead of a video: A=a.jpg,I=i.jpg,...,N=n.jpg"
+    )
     p.add_argument("-o", "--output", required=True, help="base-set folder to write")
     p.add_argument("--m", type=int, default=6, help="number of bases chosen by PCA (default 6)")
     p.add_argument("--at", help="frames named by label and time instead: A=1.04s,I=2.0s,...")
@@ -240,6 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sheet", help="write a contact sheet PNG (real | lipgl | baselines)")
     p.set_defaults(func=cmd_eval)
     add_batch_command(sub, [common])
+    add_speech_commands(sub, [common])
     return parser
 
 
@@ -259,7 +266,7 @@ def _on_sigterm(signum: int, frame: object) -> None:
 
 
 # Positional arguments that name files; the others are shown as --flags.
-_POSITIONALS = frozenset({"baseset", "track", "video"})
+_POSITIONALS = frozenset({"baseset", "track", "video", "clip", "audio"})
 
 
 def _refuse_nul(args: argparse.Namespace) -> None:

@@ -83,6 +83,10 @@ class BaseSet:
         Where the base set was read from (:meth:`load` sets the ``baseset.json``
         path), so that errors found later (a mesh, a frame) can name the file.
         Not part of equality and not saved.
+    scheme : str or None
+        The landmark scheme the points follow (``"mediapipe48"`` for the base sets
+        of :mod:`lipgl.realface`), saved in ``baseset.json``, so that points of
+        another scheme can be refused instead of driving the wrong points.
 
     Raises
     ------
@@ -107,6 +111,7 @@ class BaseSet:
     point_names: tuple[str, ...] | None = None
     # Provenance only: the same images and points are the same base set wherever read.
     source: str | None = field(default=None, compare=False)
+    scheme: str | None = None
 
     def __post_init__(self) -> None:
         labels = check_labels(self.labels)
@@ -133,6 +138,8 @@ class BaseSet:
             source = os.fspath(source)
         if source is not None and not isinstance(source, str):
             raise BaseSetError(f"source must be a path (str) or None, got {source!r}")
+        if self.scheme is not None and (not isinstance(self.scheme, str) or not self.scheme):
+            raise BaseSetError(f"scheme must be a non-empty str or None, got {self.scheme!r}")
         object.__setattr__(self, "source", source)
 
     # ----------------------------------------------------------------- shape
@@ -281,6 +288,7 @@ class BaseSet:
                 triangles,
                 doc.get("point_names"),
                 source=where,
+                scheme=doc.get("scheme"),
             )
         except BaseSetError as e:
             raise BaseSetError(f"{where}: {e}") from None
@@ -331,6 +339,8 @@ class BaseSet:
         }
         if self.point_names is not None:
             doc["point_names"] = list(self.point_names)
+        if self.scheme is not None:
+            doc["scheme"] = self.scheme
 
         def write(temp: Path) -> None:
             for name, image in zip(names, self.images, strict=True):

@@ -27,14 +27,17 @@ import numpy as np
 
 from lipgl import video
 from lipgl.errors import InputError, LandmarkError
-from lipgl.geometry import Similarity
+from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
+from lipgl.model.images import read_image
 from lipgl.model.shape import components_for_variance
 from lipgl.realface import landmarks as lm
 
 __all__ = [
     "BaseSelection",
     "align_to_stable",
+    "bases_from_images",
+    "check_scheme",
     "bases_from_video",
     "lip_motion",
     "match_bases",
@@ -247,6 +250,7 @@ def select_bases(
         images=np.stack([images[f] for f in frames]),
         points=np.stack([points[f] for f in frames]),
         labels=tuple(names),
+        scheme=lm.SCHEME_NAME,
     )
     return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
 
@@ -265,6 +269,80 @@ def bases_from_video(
     lipgl.model.baseset.BaseSet
     """
     return select_bases(path, m=m, at=at, labels=labels, max_gap=max_gap).baseset
+
+
+def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
+    """A base set from photos, one per label, aligned to each other on the stable points.
+
+    Each photo is read upright (EXIF orientation applied), its scheme points are
+    detected, and it is warped by the similarity that maps its STABLE points
+    (eye corners, nose bridge) onto the first photo's: hand-held photos differ by
+    a small shift, rotation and scale, which would otherwise move the whole head
+    in the synthesis.
+
+    Parameters
+    ----------
+    images : dict of label -> path
+        At least two photos of one face; the first sets the frame and size.
+
+    Returns
+    -------
+    BaseSet
+        ``(m, H, W, 3)`` images, ``(m, N, 2)`` scheme points, ``scheme`` recorded.
+
+    Raises
+    ------
+    InputError
+        Fewer than two photos.
+    LandmarkError
+        No face found in a photo (named), or points that leave the frame after
+        alignment.
+    """
+    if not isinstance(images, Mapping) or len(images) < 2:
+        raise InputError("images must map at least two labels to photo files, e.g. A=a.jpg,N=n.jpg")
+    labels, frames, points = [], [], []
+    stable = list(lm.STABLE)
+    for label, path in images.items():
+        image = read_image(Path(path), f"photo {label!r}")
+        found = lm.detect_landmarks(image)
+        if found is None:
+            raise LandmarkError(f"photo {label!r} ({path}): no face found")
+        if frames:
+            height, width = frames[0].shape[:2]
+            move = Similarity.from_points(found[stable], points[0][stable])
+            image = warp_image(image, move, (width, height))
+            found = move(found)
+            outside = (found < 0).any(axis=1) | (found > [width, height]).any(axis=1)
+            if outside.any():
+                raise LandmarkError(
+                    f"photo {label!r} ({path}): once aligned to the first photo, point "
+                    f"{int(np.flatnonzero(outside)[0])} leaves the frame; frame the face alike"
+                )
+        labels.append(str(label))
+        frames.append(image)
+        points.append(np.asarray(found, dtype=np.float64))
+    return BaseSet(np.stack(frames), np.stack(points), tuple(labels), scheme=lm.SCHEME_NAME)
+
+
+def check_scheme(baseset: BaseSet, what: str = "the tracked points") -> None:
+    """Refuse a base set recorded with another landmark scheme than the tracker's.
+
+    Raises
+    ------
+    InputError
+        ``baseset.scheme`` is set and is not :data:`~lipgl.realface.landmarks.SCHEME_NAME`,
+        or the base set's point count is not the scheme's.
+    """
+    if baseset.scheme is not None and baseset.scheme != lm.SCHEME_NAME:
+        raise InputError(
+            f"the base set's points follow the scheme {baseset.scheme!r}, {what} "
+            f"{lm.SCHEME_NAME!r}: make the base set with lipgl bases"
+        )
+    if baseset.n != lm.SCHEME.n:
+        raise InputError(
+            f"the base set has {baseset.n} points, {what} follow the {lm.SCHEME.n}-point "
+            f"scheme {lm.SCHEME_NAME!r}: make the base set with lipgl bases"
+        )
 
 
 def retarget_mouth(

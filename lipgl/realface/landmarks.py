@@ -46,6 +46,7 @@ from lipgl.model.track import Track
 
 __all__ = [
     "SCHEME",
+    "SCHEME_NAME",
     "LandmarkScheme",
     "MOUTH",
     "OUTER_LIP",
@@ -194,6 +195,8 @@ def _build_scheme() -> LandmarkScheme:
 
 
 SCHEME = _build_scheme()
+#: The scheme's name, recorded in baseset.json (``BaseSet.scheme``) and visemes.json.
+SCHEME_NAME = "lipgl-mediapipe-48"
 """The lipgl landmark scheme (48 points; see :class:`LandmarkScheme`)."""
 
 MOUTH = SCHEME.groups["MOUTH"]

@@ -1,0 +1,166 @@
+"""The speech commands: ``lipgl speak``, ``lipgl cues`` and ``lipgl visemes`` (lipgl[speech]).
+
+Each is thin over :mod:`lipgl.speech`: a driver from text, audio or cues, rendered
+by :class:`lipgl.synth.Synthesizer` and written with its sound by
+:func:`lipgl.video.write_video`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+from lipgl._io import check_output
+from lipgl.cli.parse import fps_value, size_value
+from lipgl.cli.progress import Progress
+from lipgl.errors import InputError
+from lipgl.model.baseset import BaseSet
+from lipgl.speech.align import align, recognise
+from lipgl.speech.audio import read_audio
+from lipgl.speech.cues import phones_to_cues, write_cues
+from lipgl.speech.inputs import from_audio, from_cues, from_text
+from lipgl.speech.learn import learn_visemes
+from lipgl.speech.phones import read_transcript
+from lipgl.speech.visemes import VISEMES_JSON, load_map, save_visemes
+from lipgl.synth import Synthesizer
+from lipgl.video import check_video_output, write_video
+
+__all__ = ["add_speech_commands", "cmd_speak", "cmd_cues", "cmd_visemes", "EXAMPLES"]
+
+EXAMPLES = {
+    "speak": 'lipgl speak assets/demo/face_a --text "hello, how are you" -o hello.mp4',
+    "cues": 'lipgl cues talk.wav --transcript "hello, how are you" -o talk.tsv',
+    "visemes": 'lipgl visemes clip.mpg --bases bases/ --transcript "set white with p two soon"',
+}
+
+
+def add_speech_commands(sub, parents) -> None:
+    """Add ``speak``, ``cues`` and ``visemes`` to the ``lipgl`` subparsers."""
+
+    def command(name: str, summary: str, api: str) -> argparse.ArgumentParser:
+        return sub.add_parser(
+            name,
+            parents=parents,
+            help=summary,
+            description=f"{summary}\n\nPython: {api}",
+            epilog=f"example:\n  {EXAMPLES[name]}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+
+    p = command(
+        "speak",
+        "make a base set say text, audio or mouth cues, to an MP4 with the sound "
+        "(needs lipgl[speech])",
+        "lipgl.speech.from_text / from_audio / from_cues, then Synthesizer(baseset).frames(driver)",
+    )
+    p.add_argument("baseset", help="base-set folder (labels A I U E O N, or a visemes.json)")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--text", help="text to say, made into speech by espeak-ng")
+    what.add_argument("--cues", help="mouth cues: Rhubarb TSV/JSON or 'start end label' TSV")
+    p.add_argument("--audio", help="speech audio (any file with sound); with --cues, its sound")
+    p.add_argument("--transcript", help="the words of --audio: text or a text file")
+    p.add_argument(
+        "--lang", choices=("en", "ja"), default="en", help="--text language (ja: romaji)"
+    )
+    p.add_argument("-o", "--output", required=True, help="MP4 to write")
+    p.add_argument("--fps", type=fps_value, default=25.0, help="frame rate (default 25)")
+    p.add_argument("--map", help="JSON phone -> viseme map (default: onto A I U E O N)")
+    p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
+    p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
+    p.add_argument("--preset", default="veryfast", help="x264 preset (default veryfast)")
+    p.set_defaults(func=cmd_speak)
+
+    p = command(
+        "cues",
+        "export mouth cues of speech audio for animation tools (needs lipgl[speech])",
+        "lipgl.speech.cues.write_cues(path, phones_to_cues(align(read_audio(audio), text)[0]))",
+    )
+    p.add_argument("audio", help="speech audio (any file with sound)")
+    p.add_argument("--transcript", help="the words said: text or a text file")
+    p.add_argument("-o", "--output", required=True, help="cues.tsv (Rhubarb TSV) or cues.json")
+    p.add_argument("--labels", choices=("rhubarb", "lipgl"), default="rhubarb", help="cue labels")
+    p.set_defaults(func=cmd_cues)
+
+    p = command(
+        "visemes",
+        f"learn a base set's viseme shapes from a clip of the same person ({VISEMES_JSON})",
+        "lipgl.speech.learn.learn_visemes(clip, baseset, transcript)",
+    )
+    p.add_argument("clip", help="video of the same person talking, with its sound")
+    p.add_argument("--bases", required=True, help="base-set folder (made by lipgl bases)")
+    p.add_argument("--transcript", help="the clip's words: text or a text file")
+    p.set_defaults(func=cmd_visemes)
+
+
+def _inputs(args) -> list[str]:
+    return [x for x in (args.audio, getattr(args, "cues", None), args.map) if x]
+
+
+def cmd_speak(args: argparse.Namespace) -> None:
+    if args.text is not None and (args.audio or args.transcript):
+        raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
+    if args.text is None and not args.cues and not args.audio:
+        raise InputError("say what: give --text, --audio [--transcript] or --cues [--audio]")
+    if args.transcript and not args.audio:
+        raise InputError("--transcript goes with --audio")
+    output = check_video_output(args.output)
+    check_output(output, inputs=_inputs(args), input_folders=[args.baseset])
+    baseset = BaseSet.load(args.baseset)
+    options = {"fps": args.fps}
+    if args.map:
+        options["mapping"] = load_map(args.map)
+    with tempfile.TemporaryDirectory(prefix="lipgl-speak-") as work:
+        if args.text is not None:
+            driver = from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
+        elif args.cues:
+            driver = from_cues(args.cues, audio=args.audio, **options)
+        else:
+            transcript = read_transcript(args.transcript) if args.transcript else None
+            driver = from_audio(args.audio, transcript, **options)
+        with Synthesizer(baseset, size=args.size) as synth:
+            frames = synth.frames(driver)
+            bar = Progress(driver.frame_count, label="rendering", enabled=not args.quiet)
+            try:
+                path = write_video(
+                    output,
+                    frames,
+                    fps=args.fps,
+                    crf=args.crf,
+                    preset=args.preset,
+                    audio=driver.audio,
+                    progress=bar,
+                )
+            finally:
+                bar.close()
+    if not args.quiet:
+        frames = driver.frame_count
+        print(f"wrote {path} ({frames} frames at {args.fps:g} fps, {driver.duration:.2f} s)")
+
+
+def cmd_cues(args: argparse.Namespace) -> None:
+    inputs = [args.audio] + (
+        [args.transcript] if args.transcript and Path(args.transcript).is_file() else []
+    )
+    output = check_output(args.output, inputs=inputs)
+    samples = read_audio(args.audio)
+    if args.transcript:
+        phones = align(samples, read_transcript(args.transcript))[0]
+    else:
+        phones = recognise(samples)
+    path = write_cues(output, phones_to_cues(phones, args.labels))
+    if not args.quiet:
+        print(f"wrote {path} ({args.labels} cues)")
+
+
+def cmd_visemes(args: argparse.Namespace) -> None:
+    baseset = BaseSet.load(args.bases)
+    transcript = read_transcript(args.transcript) if args.transcript else None
+    bar = Progress(0, label="tracking", enabled=not args.quiet)
+    try:
+        shapes = learn_visemes(args.clip, baseset, transcript, progress=bar)
+    finally:
+        bar.close()
+    path = save_visemes(args.bases, shapes, scheme=baseset.scheme, source=str(args.clip))
+    if not args.quiet:
+        print(f"wrote {path} ({' '.join(shapes)})")

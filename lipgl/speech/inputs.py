@@ -1,0 +1,115 @@
+"""Speech inputs -> a SpeechDriver: text, audio (with or without transcript), cue files.
+
+These are the Python API of ``lipgl speak``::
+
+    driver = from_text("hello, how are you", "hello.wav")
+    with Synthesizer(baseset) as synth:
+        write_video("hello.mp4", synth.frames(driver), fps=driver.fps, audio=driver.audio)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from lipgl.speech.align import align, recognise
+from lipgl.speech.audio import RATE, read_audio, voiced_span
+from lipgl.speech.cues import check_cue_labels, read_cues
+from lipgl.speech.driver import SpeechDriver
+from lipgl.speech.phones import SpeechError
+from lipgl.speech.romaji import romaji_phones
+from lipgl.speech.tts import synthesize
+from lipgl.speech.visemes import RHUBARB_MAP, RHUBARB_SHAPES
+
+__all__ = ["from_text", "from_audio", "from_cues", "speak_frames"]
+
+
+def from_audio(
+    audio: str | os.PathLike[str],
+    transcript: str | None = None,
+    fps: float = 25.0,
+    **options,
+) -> SpeechDriver:
+    """A driver from speech audio: aligned to ``transcript``, or phones recognised.
+
+    Parameters
+    ----------
+    audio : path
+        Any file with an audio stream.
+    transcript : str or None
+        The words said (None: audio only, phone recognition).
+    fps : float
+    **options
+        Passed to :class:`SpeechDriver` (``mapping``, ``visemes``, ``model``, ``k``).
+    """
+    samples = read_audio(audio)
+    phones = align(samples, transcript)[0] if transcript is not None else recognise(samples)
+    return SpeechDriver(phones, fps, duration=len(samples) / RATE, audio=Path(audio), **options)
+
+
+def from_text(
+    text: str,
+    wav: str | os.PathLike[str],
+    lang: str = "en",
+    fps: float = 25.0,
+    **options,
+) -> SpeechDriver:
+    """A driver from text, its speech made by espeak-ng into ``wav`` (the video's sound).
+
+    English is timed by aligning the WAV to the text; Japanese romaji by the
+    mora timing model over the WAV's voiced span.
+    """
+    path = synthesize(text, wav, lang=lang)
+    samples = read_audio(path)
+    duration = len(samples) / RATE
+    if lang == "ja":
+        start, end = voiced_span(samples)
+        phones = romaji_phones(text, start, end)
+        if end < duration:
+            phones.append(type(phones[0])("SIL", end, duration))
+        if start > 0:
+            phones.insert(0, type(phones[0])("SIL", 0.0, start))
+    else:
+        phones = align(samples, text)[0]
+    return SpeechDriver(phones, fps, duration=duration, audio=path, **options)
+
+
+def from_cues(
+    cues: str | os.PathLike[str],
+    audio: str | os.PathLike[str] | None = None,
+    fps: float = 25.0,
+    mapping: Mapping[str, object] | None = None,
+    **options,
+) -> SpeechDriver:
+    """A driver from a cue file (Rhubarb TSV/JSON or plain TSV).
+
+    Rhubarb's shapes map by :data:`~lipgl.speech.visemes.RHUBARB_MAP` unless
+    ``mapping`` is given; a plain TSV of lipgl labels maps each label to itself.
+    """
+    phones, fmt = read_cues(cues)
+    if mapping is None:
+        labels = {p.label for p in phones}
+        if fmt != "tsv" or labels <= set(RHUBARB_SHAPES):
+            mapping = RHUBARB_MAP
+        else:
+            mapping = {label: label for label in labels}
+    check_cue_labels(phones, mapping, f"cue file {cues}")
+    duration = phones[-1].end
+    if audio is not None:
+        duration = max(duration, len(read_audio(audio)) / RATE)
+    return SpeechDriver(phones, fps, duration=duration, mapping=mapping, audio=audio, **options)
+
+
+def speak_frames(synth, driver: SpeechDriver) -> Iterator[np.ndarray]:
+    """The frames of a speech driver on ``synth``'s base set, as ``Synthesizer.frames``.
+
+    Returns
+    -------
+    iterator of (H, W, 3) uint8, ``driver.frame_count`` frames
+    """
+    if not isinstance(driver, SpeechDriver):
+        raise SpeechError(f"driver must be a SpeechDriver, got {type(driver).__name__}")
+    return synth.frames(driver)

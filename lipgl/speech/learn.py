@@ -1,0 +1,117 @@
+"""Viseme shapes for any base set, learned from a clip of the same person with its sound.
+
+Align the clip's speech (:mod:`lipgl.speech.align`), track its landmarks
+(:func:`lipgl.realface.landmarks.track_video`), bring every frame into the
+bases' frame on the stable points, and average the shapes of the frames in the
+middle half of each viseme's phones. A viseme the clip never says is made from
+its neighbours (``O`` from ``A`` and ``U``, ...), with a warning.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from lipgl.errors import LipglWarning
+from lipgl.realface.bases import align_to_stable, check_scheme
+from lipgl.realface.landmarks import track_video
+from lipgl.speech.align import align, recognise
+from lipgl.speech.audio import RATE, read_audio
+from lipgl.speech.phones import Phone, SpeechError
+from lipgl.speech.visemes import DEFAULT_MAP, VISEMES
+
+__all__ = ["learn_visemes", "shapes_by_viseme", "FALLBACKS"]
+
+#: A viseme missing from the clip, as the mean of two it has (rounded-open O from A and U...).
+FALLBACKS = {"O": ("A", "U"), "U": ("O", "N"), "E": ("A", "I"), "I": ("E", "N"), "A": ("E", "O")}
+
+
+def shapes_by_viseme(
+    phones: list[Phone],
+    points: np.ndarray,
+    fps: float,
+    mapping: Mapping[str, object] = DEFAULT_MAP,
+) -> dict[str, np.ndarray]:
+    """Mean shape of the frames inside the middle half of each viseme's phones.
+
+    Parameters
+    ----------
+    phones : list of Phone
+    points : (T, n, 2) float
+        Per-frame points, already in the bases' frame.
+    fps : float
+
+    Returns
+    -------
+    dict of label -> (n, 2) float64, for the labels the clip says.
+    """
+    times = np.arange(len(points)) / fps
+    frames: dict[str, list[int]] = {}
+    for phone in phones:
+        label = mapping.get(phone.label)
+        if not isinstance(label, str):
+            continue
+        quarter = 0.25 * phone.duration
+        inside = np.flatnonzero((times >= phone.start + quarter) & (times <= phone.end - quarter))
+        if not inside.size:
+            inside = [int(np.clip(round(phone.centre * fps), 0, len(points) - 1))]
+        frames.setdefault(label, []).extend(int(i) for i in inside)
+    return {label: points[sorted(set(idx))].mean(axis=0) for label, idx in frames.items()}
+
+
+def learn_visemes(
+    clip: str | os.PathLike[str],
+    baseset,
+    transcript: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    max_gap: int = 5,
+) -> dict[str, np.ndarray]:
+    """The six visemes' shapes of ``baseset``'s person, from a clip with sound.
+
+    Parameters
+    ----------
+    clip : path
+        A video of the same person talking, with its audio.
+    baseset : BaseSet
+        Points of the tracker's scheme (``lipgl bases``); the shapes are put in its frame.
+    transcript : str or None
+        The clip's words (None: phones recognised from the audio alone).
+
+    Returns
+    -------
+    dict of label -> (n, 2) float64 points, one per label of :data:`VISEMES`.
+
+    Raises
+    ------
+    InputError
+        A base set of another landmark scheme; SpeechError for audio problems.
+    """
+    check_scheme(baseset, "the clip's tracked points")
+    samples = read_audio(clip)
+    phones = align(samples, transcript)[0] if transcript is not None else recognise(samples)
+    tracked = track_video(Path(clip), max_gap=max_gap, progress=progress)
+    reference = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
+    points = align_to_stable(tracked.points, reference=reference)
+    fps = float(tracked.track.fps)
+    if abs(len(points) / fps - len(samples) / RATE) > 1.0:
+        raise SpeechError(f"{clip}: its video and audio differ by more than 1 s in length")
+    shapes = shapes_by_viseme(phones, points, fps)
+    for label in VISEMES:
+        if label in shapes:
+            continue
+        pair = [shapes[x] for x in FALLBACKS.get(label, ()) if x in shapes]
+        if not pair:
+            raise SpeechError(
+                f"{clip}: the speech has no phone of viseme {label!r} nor its neighbours"
+            )
+        shapes[label] = np.mean(pair, axis=0)
+        warnings.warn(
+            f"{clip} has no phone of viseme {label!r}: made from {FALLBACKS[label]}",
+            LipglWarning,
+            stacklevel=2,
+        )
+    return {label: shapes[label] for label in VISEMES}
