@@ -91,6 +91,13 @@ class Synthesizer:
         Fit options passed to ``ShapeModel.fit_track``.
     backend : str, optional
         moderngl backend of the renderer (default ``LIPGL_GL_BACKEND`` or ``"egl"``).
+    region : {None, "auto"}
+        None (default): every frame is drawn whole. ``"auto"``: for talking heads
+        with a static camera, the first frame is drawn whole and kept as a still
+        background, and every later frame draws only the face region (the mesh
+        triangles between feature points, not those reaching the frame's border
+        anchors) over it (``Renderer.render_region``). Inside the region the pixels
+        equal the whole-frame render's; outside it they are the first frame's.
 
     Examples
     --------
@@ -114,7 +121,11 @@ class Synthesizer:
         ridge: float = 0.0,
         clamp=None,
         backend: str | None = None,
+        region: str | None = None,
     ) -> None:
+        if region not in (None, "auto"):
+            raise InputError(f'region must be None or "auto", got {region!r}')
+        self.region = region
 
         self.baseset = baseset
         self.source = transfer_from
@@ -293,6 +304,8 @@ class Synthesizer:
         power = self.power
         source = getattr(self.baseset, "source", None)
 
+        draw = renderer.render if self.region is None else _RegionDraw(renderer)
+
         def generate() -> Iterator[RenderStep]:
             for t, c in enumerate(coeffs):
                 # A failing frame of a long video names itself (and the base set's file).
@@ -300,7 +313,7 @@ class Synthesizer:
                     # Frame by frame, not vectorised over T: only one frame is alive at a time.
                     points = model.reconstruct(c)
                     weights = model.texture_weights(c, power=power)
-                    frame = renderer.render(points, weights)
+                    frame = draw(points, weights)
                 yield RenderStep(t, c, points, weights, frame)
 
         return generate()
@@ -345,3 +358,27 @@ class Synthesizer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _RegionDraw:
+    """``region="auto"``: the first frame whole, later frames only the face region over it."""
+
+    def __init__(self, renderer: Renderer) -> None:
+        self.renderer = renderer
+        tri = np.asarray(renderer.mesh.triangles)
+        # Triangles between feature points only: those reaching a border anchor span
+        # the (static) background, and are what makes a whole frame expensive.
+        inner = tri[(tri < renderer.n).all(axis=1)]
+        self.region = renderer.region(inner) if len(inner) else None
+        self.background: np.ndarray | None = None
+
+    def __call__(self, points: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        if self.background is None or self.region is None:
+            frame = self.renderer.render(points, weights)
+            self.background = frame
+            return frame.copy()
+        rgba, (x0, y0, x1, y1) = self.renderer.render_region(points, weights, self.region)
+        frame = self.background.copy()
+        covered = rgba[..., 3] > 0  # alpha is 1 on every region triangle, 0 off them
+        frame[y0:y1, x0:x1][covered] = rgba[..., :3][covered]
+        return frame

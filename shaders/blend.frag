@@ -8,6 +8,7 @@ uniform sampler2DArray u_bases;  // layer j = base image j, RGBA8, linear, clamp
 uniform float u_weights[M];      // texture weights, >= 0, summing to 1 (checked on the CPU)
 
 in vec4 v_uv[PAIRS];
+in float v_alpha;  // the feather of a region, linear across each triangle; 1 for whole frames
 
 out vec4 f_color;
 
@@ -24,5 +25,6 @@ void main() {
             color += w * textureLod(u_bases, vec3(uv, float(j)), 0.0).rgb;
         }
     }
-    f_color = vec4(color, 1.0);
+    // Whole frames read back RGB only; a region reads the alpha too and blends on the CPU.
+    f_color = vec4(color, v_alpha);
 }

@@ -57,7 +57,7 @@ from lipgl.gl.readback import GilFreeReadback
 from lipgl.gl.shaders import FRAGMENT_SHADER, VERTEX_SHADER, load_shader, with_defines
 from lipgl.model.mesh import build_mesh
 
-__all__ = ["Renderer", "errors_at"]
+__all__ = ["RenderRegion", "Renderer", "errors_at"]
 
 
 @contextlib.contextmanager
@@ -257,8 +257,11 @@ class Renderer:
         self._uv_buffer = self._own(ctx.buffer(uv.reshape(n_vertices, 4 * pairs).tobytes()))
 
         # Positions: the anchors never move, so they are written once into this
-        # staging array; a frame copies its n points into the first rows.
-        self._positions = verts[0].astype(np.float32)
+        # staging array; a frame copies its n points into the first rows. Column 2
+        # is the vertex alpha (1 for whole frames, a region's feather otherwise).
+        self._positions = np.ones((n_vertices, 3), dtype=np.float32)
+        self._positions[:, :2] = verts[0]
+        self._alpha_is_one = True
         self._pos_buffer = self._own(ctx.buffer(self._positions.tobytes(), dynamic=True))
         index = np.ascontiguousarray(triangles, dtype=np.int32)
         self._index_buffer = self._own(ctx.buffer(index.tobytes()))
@@ -267,7 +270,7 @@ class Renderer:
             ctx.vertex_array(
                 self.program,
                 [
-                    (self._pos_buffer, "2f", "a_pos"),
+                    (self._pos_buffer, "3f", "a_pos"),
                     # a_uv is an array of `pairs` vec4 attributes: moderngl binds it
                     # from one "(4*pairs)f" group over consecutive locations.
                     (self._uv_buffer, f"{4 * pairs}f", "a_uv"),
@@ -305,6 +308,133 @@ class Renderer:
     def closed(self) -> bool:
         return self._closed
 
+    def region(self, triangles, alpha=None) -> RenderRegion:
+        """A region to draw with :meth:`render_region`: some of the mesh's triangles.
+
+        Parameters
+        ----------
+        triangles : (t, 3) int
+            Rows of ``mesh.triangles`` (or any triangles over the mesh's vertices).
+        alpha : (n_vertices,) float in [0, 1], optional
+            Blend alpha per mesh vertex, interpolated linearly across each triangle
+            (a feather); default 1 everywhere.
+
+        Returns
+        -------
+        RenderRegion
+            Belongs to this Renderer (and its thread); freed with it.
+        """
+        if self._closed:
+            raise RenderError("this Renderer is closed; create a new one to render more frames")
+        self._check_thread()
+        n_vertices = self._positions.shape[0]
+        tri = np.asarray(triangles)
+        if tri.ndim != 2 or tri.shape[1] != 3 or tri.shape[0] == 0:
+            raise InputError(f"triangles must be a non-empty (t, 3) array, got {tri.shape}")
+        if not np.issubdtype(tri.dtype, np.integer) or tri.min() < 0 or tri.max() >= n_vertices:
+            raise InputError(f"triangles must index vertices 0..{n_vertices - 1}")
+        a = np.ones(n_vertices) if alpha is None else np.asarray(alpha, dtype=np.float64)
+        if a.shape != (n_vertices,) or not (np.isfinite(a).all() and (a >= 0).all()):
+            raise InputError(f"alpha must be ({n_vertices},) finite values in [0, 1]")
+        if (a > 1).any():
+            raise InputError(f"alpha must be ({n_vertices},) finite values in [0, 1]")
+        tri = np.ascontiguousarray(tri, dtype=np.int32)
+        with current(self.ctx, self.backend):
+            index = self._own(self.ctx.buffer(tri.tobytes()))
+            vao = self._own(
+                self.ctx.vertex_array(
+                    self.program,
+                    [
+                        (self._pos_buffer, "3f", "a_pos"),
+                        (self._uv_buffer, f"{4 * ((self.m + 1) // 2)}f", "a_uv"),
+                    ],
+                    index_buffer=index,
+                    index_element_size=4,
+                )
+            )
+        used = np.unique(tri)
+        return RenderRegion(tri, a.astype(np.float32), used, vao, self)
+
+    def render_region(self, points, weights, region: RenderRegion) -> tuple[np.ndarray, tuple]:
+        """Draw only ``region``'s triangles and read back only their bounding box.
+
+        The same pass as :meth:`render` (same transform, same shaders), limited by a
+        scissor to the box: inside it every pixel a region triangle covers equals
+        the whole-frame render's pixel exactly, so the cost follows the region.
+
+        Parameters
+        ----------
+        points, weights :
+            As for :meth:`render`.
+        region : RenderRegion
+            From :meth:`region` of this Renderer.
+
+        Returns
+        -------
+        rgba : (h, w, 4) uint8
+            The box; alpha is the region's interpolated vertex alpha where a
+            triangle covers the pixel, 0 where none does (colour 0 there too).
+        box : (x0, y0, x1, y1) int
+            The box in output pixels (columns x0..x1-1, rows y0..y1-1), clipped to
+            the frame; empty (x1 == x0 or y1 == y0) when the region is off-frame.
+        """
+        if not isinstance(region, RenderRegion) or region.renderer is not self:
+            raise InputError("region must come from this Renderer's region()")
+        self._set_points(points)
+        w = check_weights(weights, self.labels)
+        self._positions[:, 2] = region.alpha
+        self._alpha_is_one = False
+        sx = self.size[0] / self.base_size[0]
+        sy = self.size[1] / self.base_size[1]
+        used = self._positions[region.vertices, :2].astype(np.float64)
+        x0 = int(np.clip(np.floor(used[:, 0].min() * sx), 0, self.size[0]))
+        x1 = int(np.clip(np.ceil(used[:, 0].max() * sx), 0, self.size[0]))
+        y0 = int(np.clip(np.floor(used[:, 1].min() * sy), 0, self.size[1]))
+        y1 = int(np.clip(np.ceil(used[:, 1].max() * sy), 0, self.size[1]))
+        box = (x0, y0, max(x0, x1), max(y0, y1))
+        out = np.zeros((box[3] - y0, box[2] - x0, 4), dtype=np.uint8)
+        if out.size == 0:
+            return out, box
+        viewport = (x0, y0, box[2] - x0, box[3] - y0)
+        try:
+            with current(self.ctx, self.backend):
+                self._pos_buffer.write(self._positions)
+                self._weights_uniform.write(w.astype(np.float32))
+                self.texture.use(location=0)
+                self.fbo.use()
+                # Row 0 of the framebuffer is image row 0, so the box needs no flip.
+                self.fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=viewport)
+                self.fbo.scissor = viewport
+                try:
+                    region.vao.render()  # the one draw call, only the region's triangles
+                finally:
+                    self.fbo.scissor = None
+                self.fbo.read_into(out, viewport=viewport, components=4, alignment=1)
+        except LipglError:
+            raise
+        except Exception as exc:
+            raise RenderError(f"the GL draw failed: {type(exc).__name__}: {exc}") from exc
+        return out, box
+
+    def _set_points(self, points) -> None:
+        """Check the points and copy them into the staging array (``render``'s checks)."""
+        if self._closed:
+            raise RenderError("this Renderer is closed; create a new one to render more frames")
+        self._check_thread()
+        pts = check_points(points, self.n)
+        # Finite float64 points beyond float32's range (huge coefficients from a fit)
+        # would become inf vertices and draw garbage: refuse them like NaN.
+        with np.errstate(over="ignore"):
+            self._positions[: self.n, :2] = pts
+        if not np.isfinite(self._positions[: self.n]).all():
+            bad = np.flatnonzero(~np.isfinite(self._positions[: self.n]).all(axis=1))
+            x, y = pts[bad[0]]
+            raise InputError(
+                f"point {bad[0]} is not finite as a 32-bit float, the GL vertex format "
+                f"(({x:.3g}, {y:.3g}); |x| and |y| must stay below 3.4e38; {bad.size} such "
+                "point(s)). Check the fit that produced them"
+            )
+
     def render(self, points, weights) -> np.ndarray:
         """Draw one frame.
 
@@ -330,23 +460,11 @@ class Renderer:
             The renderer is closed, or a GL call failed (the driver's message
             kept).
         """
-        if self._closed:
-            raise RenderError("this Renderer is closed; create a new one to render more frames")
-        self._check_thread()
-        pts = check_points(points, self.n)
+        self._set_points(points)
         w = check_weights(weights, self.labels)
-        # Finite float64 points beyond float32's range (huge coefficients from a fit)
-        # would become inf vertices and draw garbage: refuse them like NaN.
-        with np.errstate(over="ignore"):
-            self._positions[: self.n] = pts
-        if not np.isfinite(self._positions[: self.n]).all():
-            bad = np.flatnonzero(~np.isfinite(self._positions[: self.n]).all(axis=1))
-            x, y = pts[bad[0]]
-            raise InputError(
-                f"point {bad[0]} is not finite as a 32-bit float, the GL vertex format "
-                f"(({x:.3g}, {y:.3g}); |x| and |y| must stay below 3.4e38; {bad.size} such "
-                "point(s)). Check the fit that produced them"
-            )
+        if not self._alpha_is_one:  # a region render left its feather in the buffer
+            self._positions[:, 2] = 1.0
+            self._alpha_is_one = True
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
         try:
             # make our context current (another one may be), restore the previous one after
@@ -395,6 +513,28 @@ class Renderer:
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"
         return f"Renderer(m={self.m}, n={self.n}, size={self.size}, {state})"
+
+
+class RenderRegion:
+    """Some of a Renderer's triangles with a per-vertex alpha (see :meth:`Renderer.region`).
+
+    Attributes
+    ----------
+    triangles : (t, 3) int32
+    alpha : (n_vertices,) float32
+    vertices : (u,) int
+        The vertices the triangles use (they decide the bounding box).
+    """
+
+    def __init__(self, triangles, alpha, vertices, vao, renderer) -> None:
+        self.triangles = triangles
+        self.alpha = alpha
+        self.vertices = vertices
+        self.vao = vao
+        self.renderer = renderer
+
+    def __repr__(self) -> str:
+        return f"RenderRegion({len(self.triangles)} triangles)"
 
 
 class _GLState:
