@@ -31,6 +31,7 @@ LAYERS = [
     {"lipgl.synth", "lipgl.video"},
     {"lipgl.realface"},
     {"lipgl.speech"},
+    {"lipgl.dub"},
     {"lipgl.eval"},
     {"lipgl.demo", "lipgl.batch", "lipgl.cli", "lipgl.testing"},
     {"lipgl"},  # the package itself: the public API over every layer (imported lazily)

@@ -165,6 +165,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         align=args.align,
         transfer_from=source,
         backend=args.backend,
+        region=getattr(args, "region", None),
     ) as synth:
         bar = _progress(args, track.T)
         try:

@@ -31,6 +31,8 @@ from lipgl import __version__
 from lipgl.cli.batch import EXAMPLE as BATCH_EXAMPLE
 from lipgl.cli.batch import add_batch_command
 from lipgl.cli.commands import cmd_bases, cmd_demo, cmd_eval, cmd_pca, cmd_render, cmd_track
+from lipgl.cli.dub import EXAMPLE as DUB_EXAMPLE
+from lipgl.cli.dub import add_dub_command
 from lipgl.cli.parse import (
     fps_value,
     k_value,
@@ -51,6 +53,7 @@ EXAMPLES = {
     "bases": "lipgl bases clip.mpg -o bases/ --at A=1.04s,I=1.6s,U=2.2s,E=0.4s,O=0.8s,N=0.1s",
     "eval": "lipgl eval bases/ other_clip.mpg --json eval.json --sheet eval.png",
     "batch": BATCH_EXAMPLE,
+    "dub": DUB_EXAMPLE,
     **SPEECH_EXAMPLES,
 }
 
@@ -168,6 +171,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
+    p.add_argument(
+        "--region",
+        choices=("auto",),
+        help="auto: draw the first frame whole, then only the face region over it "
+        "(a static camera; much faster on large frames)",
+    )
     p.set_defaults(func=cmd_render)
 
     p = command(
@@ -246,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sheet", help="write a contact sheet PNG (real | lipgl | baselines)")
     p.set_defaults(func=cmd_eval)
     add_batch_command(sub, [common])
+    add_dub_command(sub, [common])
     add_speech_commands(sub, [common])
     return parser
 

@@ -1,0 +1,405 @@
+"""``dub``: a driver's lip motion rendered into real footage, streamed frame by frame.
+
+Three threads and two bounded queues, so memory stays flat whatever the length:
+a decoder thread (:func:`lipgl.dub.footage.footage_frames`) → the calling thread,
+which finds the face (mediapipe, tracking mode), maps the driver's shape into the
+footage frame and renders only the mouth region (``Renderer.render_region``, one
+GL pass over the region's triangles, feather alpha as a vertex attribute), then
+colour-matches and pastes it (:mod:`lipgl.dub.composite`) → the encoder thread of
+:func:`lipgl.video.write_video`.
+
+Per frame ``t`` of the driver's motion: the footage frame at the same time (looped
+or cut, :func:`~lipgl.dub.footage.footage_indices`); the similarity from the
+reconstructed shape's STABLE points (eye corners, nose bridge) to the footage's;
+the region's vertices at the mapped shape, its outer ring at the footage's own
+face (so where alpha reaches 0 the geometry is the footage's). A frame without a
+usable face is passed through unchanged and counted.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from lipgl import video
+from lipgl.drive.base import Driver
+from lipgl.drive.track import TrackDriver
+from lipgl.dub.composite import colour_offset, composite
+from lipgl.dub.footage import LOOPS, FaceTracker, footage_frames, footage_indices
+from lipgl.dub.region import mouth_region
+from lipgl.errors import InputError, VideoError
+from lipgl.geometry import Similarity
+from lipgl.gl.renderer import Renderer
+from lipgl.model.track import Track
+from lipgl.realface import landmarks as lm
+from lipgl.realface.bases import align_to_stable
+
+__all__ = [
+    "DubFrame",
+    "DubResult",
+    "DubStats",
+    "check_scheme",
+    "dub",
+    "dub_frames",
+    "mouth_driver",
+    "region_renderer",
+]
+
+_MAX_SCALE = 8.0  # footage face up to 8x the bases' (or 1/8): beyond, the texture cannot carry it
+
+
+@dataclass(frozen=True, eq=False)
+class DubFrame:
+    """One output frame of :func:`dub_frames`.
+
+    Attributes
+    ----------
+    index : int
+        Output frame (the driver's frame).
+    footage_index : int
+        The footage frame it was made from.
+    frame : (H, W, 3) uint8
+        The dubbed frame (the footage frame itself where ``box`` is None).
+    box : (x0, y0, x1, y1) or None
+        The rendered region's box; None for a passed-through frame.
+    face : (48, 2) float64 or None
+        The footage's landmarks, None where no face was found.
+    """
+
+    index: int
+    footage_index: int
+    frame: np.ndarray
+    box: tuple[int, int, int, int] | None
+    face: np.ndarray | None
+
+
+@dataclass
+class DubStats:
+    """What :func:`dub_frames` did, filled in as frames are taken."""
+
+    frames: int = 0
+    no_face: list[int] = field(default_factory=list)
+    bad_size: list[int] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def passed_through(self) -> int:
+        """Frames left unchanged (no face, or a face of unusable size)."""
+        return len(self.no_face) + len(self.bad_size)
+
+
+@dataclass(frozen=True)
+class DubResult:
+    """The summary of :func:`dub`."""
+
+    path: Path
+    frames: int
+    fps: float
+    passed_through: int
+    no_face: tuple[int, ...]
+    bad_size: tuple[int, ...]
+    notes: tuple[str, ...]
+    seconds: float
+
+
+def check_scheme(baseset) -> None:
+    """Refuse a base set not in the 48-point lipgl (mediapipe) landmark scheme.
+
+    Raises
+    ------
+    InputError
+        Naming the base set's file and its point count or names.
+    """
+    where = getattr(baseset, "source", None) or "the base set"
+    names = getattr(baseset, "point_names", None)
+    scheme = getattr(baseset, "scheme", None)
+    if baseset.n != lm.SCHEME.n or (names is not None and tuple(names) != lm.SCHEME.names):
+        raise InputError(
+            f"{where}: dubbing needs bases in lipgl's {lm.SCHEME.n}-point mediapipe landmark "
+            f"scheme (made by `lipgl bases`), this one has {baseset.n} points"
+            + (f" (scheme {scheme!r})" if scheme else "")
+        )
+
+
+def mouth_driver(track: Track, baseset, k=None, method: str = "joint", smooth: float = 1.0):
+    """A TrackDriver of a scheme track's lip motion, head pose removed.
+
+    Every frame of ``track`` (all 48 scheme points, any person, any frame size) is
+    similarity-aligned on its STABLE points onto the bases' mean shape, and only
+    the MOUTH points are fitted (as ``lipgl eval`` does): the footage supplies the
+    head pose, the track only the lips.
+
+    Parameters
+    ----------
+    track : Track
+        Scheme points per frame, ``indices`` = 0..47 (``lipgl track``).
+    baseset : BaseSet
+        The bases to drive (48-point scheme).
+    k, method, smooth :
+        Fit options of :class:`~lipgl.drive.track.TrackDriver`.
+
+    Returns
+    -------
+    TrackDriver
+    """
+    check_scheme(baseset)
+    indices = np.asarray(track.indices)
+    if track.points.shape[1] != lm.SCHEME.n or not np.array_equal(indices, np.arange(lm.SCHEME.n)):
+        raise InputError(
+            f"the track must hold all {lm.SCHEME.n} scheme points (`lipgl track`), it has "
+            f"{track.points.shape[1]}"
+        )
+    reference = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
+    aligned = align_to_stable(track.points, reference=reference)
+    mouth = list(lm.MOUTH)
+    fitted = Track(
+        points=aligned[:, mouth],
+        indices=np.array(mouth, dtype=np.int64),
+        fps=track.fps,
+        image_size=baseset.size,
+    )
+    return TrackDriver(fitted, k=k, method=method, smooth=smooth)
+
+
+def _motion(driver, baseset):
+    if isinstance(driver, Track):
+        driver = (
+            mouth_driver(driver, baseset)
+            if driver.points.shape[1] == lm.SCHEME.n
+            else (TrackDriver(driver))
+        )
+    if not isinstance(driver, Driver):
+        raise InputError(
+            f"driver must be a lipgl Driver, a Motion or a Track, got {type(driver).__name__}"
+        )
+    return driver.motion(baseset)
+
+
+def dub_frames(
+    footage: str | Path,
+    baseset,
+    driver,
+    *,
+    loop: str = "pingpong",
+    power: float = 3.0,
+    pad: float = 0.15,
+    backend: str | None = None,
+    stats: DubStats | None = None,
+    max_buffer_bytes: int = 1 << 30,
+    faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
+) -> Iterator[DubFrame]:
+    """The dubbed frames, one at a time, before encoding.
+
+    Parameters
+    ----------
+    footage : str or Path
+        The video to dub.
+    baseset : BaseSet
+        Bases in the 48-point scheme (``lipgl bases``), of this person or another.
+    driver : Driver, Motion or Track
+        Any lipgl driver of ``baseset`` (a Track is fitted by a TrackDriver).
+    loop : {"pingpong", "repeat", "none"}
+        A footage shorter than the driver: back and forth, from the start again,
+        or cut the output at the footage's end.
+    power : float
+        Texture-weight exponent (3 is lipgl's best on real clips).
+    pad : float
+        The feather's width, in inter-ocular distances beyond the region's border.
+    backend : str, optional
+        moderngl backend.
+    stats : DubStats, optional
+        Filled in with the frame count, passed-through frames and notes.
+    max_buffer_bytes : int
+        Memory a back-and-forth loop may keep (one pass of decoded frames); a
+        longer footage repeats from the start instead (noted in ``stats``).
+    faces : callable(footage_index, frame) -> (48, 2) or None, optional
+        Where the face is in a footage frame; default mediapipe FaceMesh in
+        tracking mode (:class:`~lipgl.dub.footage.FaceTracker`). Tests and
+        experiments pass known points.
+
+    Returns
+    -------
+    iterator of DubFrame
+
+    Raises
+    ------
+    VideoError
+        ``footage`` is missing or has no video stream.
+    InputError
+        A base set in another landmark scheme, a bad ``loop``, a driver that is not one.
+    """
+    stats = DubStats() if stats is None else stats
+    if loop not in LOOPS:
+        raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
+    check_scheme(baseset)
+    info = video.probe(footage)  # VideoError naming the file when it has no video
+    motion = _motion(driver, baseset)
+    frames = int(info.get("frames") or 0)
+    if frames < 1:
+        frames = sum(1 for _ in video.read_frames(footage))
+        if frames < 1:
+            raise VideoError(f"{footage} has no video frames")
+    size = (int(info["width"]), int(info["height"]))
+    ffps = float(info.get("fps") or motion.fps)
+    # The footage frame at each driver frame's time, then looped or cut.
+    times = np.floor(np.arange(motion.T) * ffps / motion.fps + 1e-6).astype(np.int64)
+    if loop == "pingpong" and frames * size[0] * size[1] * 3 > max_buffer_bytes:
+        stats.notes.append(
+            f"the footage ({frames} frames) is too long to play backwards within "
+            f"max_buffer_bytes={max_buffer_bytes}: looped from the start instead"
+        )
+        loop = "repeat"
+    if loop == "none":
+        times = times[times < frames]
+    else:
+        times = footage_indices(int(times.max()) + 1, frames, loop)[times]
+    if loop == "none" and len(times) < motion.T:
+        stats.notes.append(
+            f"the driver has {motion.T} frames, the footage {frames}: cut at {len(times)}"
+        )
+    region = mouth_region(np.asarray(baseset.points, dtype=np.float64).mean(axis=0), pad=pad)
+    model = motion.model
+    coeffs = motion.coeffs
+    job = (footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces)
+    return _generate(*job)
+
+
+def region_renderer(baseset, region, size: tuple[int, int], backend: str | None = None):
+    """A Renderer of ``baseset`` over the region's mesh (48 points + ring), at ``size``.
+
+    Returns
+    -------
+    (Renderer, RenderRegion)
+        Positions given to it are in base-image pixels: multiply footage pixels
+        by ``baseset.size / size``.
+    """
+    points = np.asarray(baseset.points, dtype=np.float64)
+    bases = SimpleNamespace(
+        images=baseset.images,
+        points=np.stack([region.vertices(p) for p in points]),
+        labels=baseset.labels,
+        source=getattr(baseset, "source", None),
+        triangles=None,
+    )
+    renderer = Renderer(bases, size=size, backend=backend, mesh=region.mesh)
+    try:
+        return renderer, renderer.region(region.mesh.triangles, region.alpha)
+    except BaseException:
+        renderer.close()
+        raise
+
+
+def _generate(footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces):
+    # Everything GL is made here, in the thread that takes the frames.
+    to_base = np.array(baseset.size, dtype=np.float64) / np.array(size, dtype=np.float64)
+    stable = list(lm.STABLE)
+    tracker = FaceTracker() if faces is None else None
+    find = tracker.find if tracker is not None else faces
+    offset = None
+    try:
+        renderer, rr = region_renderer(baseset, region, size, backend)
+        with renderer:
+            for t, (fi, frame) in enumerate(footage_frames(footage, times)):
+                face = find(fi, frame)
+                box = None
+                if face is None:
+                    stats.no_face.append(t)
+                else:
+                    shape = model.reconstruct(coeffs[t])
+                    sim = Similarity.from_points(shape[stable], face[stable])
+                    if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
+                        stats.bad_size.append(t)
+                    else:
+                        verts = region.vertices(sim(shape), ring_from=face)
+                        weights = model.texture_weights(coeffs[t], power=power)
+                        rgba, box = renderer.render_region(verts * to_base, weights, rr)
+                        x0, y0, x1, y1 = box
+                        now = colour_offset(rgba, frame[y0:y1, x0:x1])
+                        # Smoothed over time: a per-frame offset would flicker.
+                        offset = now if offset is None else 0.7 * offset + 0.3 * now
+                        composite(frame, rgba, box, offset)
+                stats.frames += 1
+                yield DubFrame(t, int(fi), frame, box, face)
+    finally:
+        if tracker is not None:
+            tracker.close()
+
+
+def dub(
+    footage: str | Path,
+    baseset,
+    driver,
+    output: str | Path,
+    *,
+    audio: str | Path | None = None,
+    loop: str = "pingpong",
+    power: float = 3.0,
+    pad: float = 0.15,
+    crf: float = 18,
+    preset: str = "veryfast",
+    backend: str | None = None,
+    progress: Callable[[int], None] | None = None,
+    faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
+) -> DubResult:
+    """Dub ``footage`` with ``driver``'s lip motion and write an MP4.
+
+    Parameters
+    ----------
+    footage, baseset, driver, loop, power, pad, backend, faces :
+        As for :func:`dub_frames`.
+    output : str or Path
+        The MP4 to write (atomically: complete or not at all).
+    audio : str or Path, optional
+        Sound to mux in; default the driver's own ``audio`` attribute, if it has
+        one (a speech driver), else none (a track has no sound).
+    crf, preset :
+        x264 settings.
+    progress : callable(int), optional
+        Called with the number of frames encoded.
+
+    Returns
+    -------
+    DubResult
+    """
+    start = time.perf_counter()
+    stats = DubStats()
+    if audio is None:
+        audio = getattr(driver, "audio", None)
+    check_scheme(baseset)
+    motion = _motion(driver, baseset)  # once: fitting a track or speech is not free
+    fps = motion.fps
+    frames = dub_frames(
+        footage,
+        baseset,
+        motion,
+        loop=loop,
+        power=power,
+        pad=pad,
+        backend=backend,
+        stats=stats,
+        faces=faces,
+    )
+    path = video.write_video(
+        output,
+        (f.frame for f in frames),
+        fps=fps,
+        crf=crf,
+        preset=preset,
+        audio=audio,
+        progress=progress,
+    )
+    return DubResult(
+        path=Path(path),
+        frames=stats.frames,
+        fps=fps,
+        passed_through=stats.passed_through,
+        no_face=tuple(stats.no_face),
+        bad_size=tuple(stats.bad_size),
+        notes=tuple(stats.notes),
+        seconds=time.perf_counter() - start,
+    )

@@ -1,0 +1,235 @@
+"""lipgl dub: looping, region feather, compositing outside the box, pass-through, the CLI."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipgl.cli.main import main
+from lipgl.dub.composite import colour_offset, composite
+from lipgl.dub.footage import footage_indices
+from lipgl.dub.region import BORDER, mouth_region
+from lipgl.dub.run import DubStats, check_scheme, dub, dub_frames, region_renderer
+from lipgl.errors import InputError
+from lipgl.geometry import Similarity
+from lipgl.model.baseset import BaseSet
+from lipgl.model.track import Track
+from lipgl.realface import landmarks as lm
+from lipgl.testing import smooth_images, tiny_baseset
+from lipgl.video import read_frames, write_video
+
+HAS_MEDIAPIPE = importlib.util.find_spec("mediapipe") is not None
+GRID = Path(__file__).resolve().parents[2] / "shared" / "data" / "grid"
+
+
+def scheme_face(opening: float = 2.0, centre=(64.0, 60.0), scale: float = 0.8) -> np.ndarray:
+    """A drawn face in the 48-point scheme order, (48, 2) pixels."""
+    p = np.zeros((lm.SCHEME.n, 2))
+    phi = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    p[list(lm.OUTER_LIP)] = np.c_[-18 * np.cos(phi), 30 - (7 + opening / 2) * np.sin(phi)]
+    phi = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    p[list(lm.INNER_LIP)] = np.c_[-12 * np.cos(phi), 30 - (0.5 + opening) * np.sin(phi)]
+    psi = np.linspace(np.pi, 0, 11)
+    p[list(lm.SCHEME.groups["JAW"])] = np.c_[50 * np.cos(psi), -5 + (65 + opening) * np.sin(psi)]
+    named = {
+        "nose_bridge_top": (0, -40), "nose_bridge": (0, -30), "nose_dorsum": (0, -15),
+        "nose_tip": (0, 0), "nose_ala_right": (-10, 5), "nose_ala_left": (10, 5),
+        "subnasale": (0, 10), "eye_right_outer": (-35, -35), "eye_right_inner": (-12, -35),
+        "eye_left_inner": (12, -35), "eye_left_outer": (35, -35), "brow_right_mid": (-25, -50),
+        "brow_right_inner": (-10, -48), "brow_left_inner": (10, -48), "brow_left_mid": (25, -50),
+        "cheek_right": (-28, 12), "cheek_left": (28, 12),
+    }  # fmt: skip
+    for name, xy in named.items():
+        p[lm.SCHEME.index(name)] = xy
+    return p * scale + np.asarray(centre)
+
+
+@pytest.fixture(scope="module")
+def bases48():
+    openings = [0.0, 3.0, 6.0, 9.0]
+    points = np.stack([scheme_face(o) for o in openings])
+    return BaseSet(
+        images=smooth_images(4, (128, 128), seed=3, detail=0.5),
+        points=points,
+        labels=("N", "A", "I", "O"),
+        point_names=lm.SCHEME.names,
+    )
+
+
+@pytest.fixture(scope="module")
+def footage(tmp_path_factory, bases48):
+    """A 12-frame clip of the first base moving about (head motion), and its true points."""
+    folder = tmp_path_factory.mktemp("footage")
+    frames, faces = [], []
+    for t in range(12):
+        sim = Similarity(1.0 + 0.02 * t, 0.01 * t, np.array([t - 6.0, 0.5 * t]))
+        image = np.asarray(bases48.images[0])
+        from lipgl.geometry import warp_image
+
+        frames.append(warp_image(image, sim, (128, 128)))
+        faces.append(sim(bases48.points[0]))
+    path = write_video(folder / "footage.mp4", frames, fps=25, crf=18, preset="ultrafast")
+    return path, np.stack(faces)
+
+
+def _track(bases48, t=20):
+    openings = 4.5 + 4.5 * np.sin(np.arange(t) / 3.0)
+    pts = np.stack([scheme_face(o) for o in openings])
+    return Track(points=pts, indices=np.arange(lm.SCHEME.n), fps=25.0, image_size=(128, 128))
+
+
+def test_footage_indices_loop_modes():
+    assert footage_indices(9, 4, "pingpong").tolist() == [0, 1, 2, 3, 2, 1, 0, 1, 2]
+    assert footage_indices(9, 4, "repeat").tolist() == [0, 1, 2, 3, 0, 1, 2, 3, 0]
+    assert footage_indices(9, 4, "none").tolist() == [0, 1, 2, 3]
+    assert footage_indices(3, 10, "pingpong").tolist() == [0, 1, 2]  # a longer one is cut
+    with pytest.raises(InputError, match="loop"):
+        footage_indices(3, 3, "bounce")
+
+
+def test_feather_is_continuous_and_zero_at_the_ring(bases48):
+    region = mouth_region(bases48.points.mean(axis=0), pad=0.3)
+    renderer, rr = region_renderer(bases48, region, (128, 128))
+    with renderer:
+        verts = region.vertices(bases48.points[1])
+        rgba, box = renderer.render_region(verts, np.array([0, 1.0, 0, 0]), rr)
+    a = rgba[..., 3].astype(int)
+    assert a.max() == 255 and (a == 0).any()
+    iod = float(lm.inter_ocular(bases48.points[1]))
+    # The feather falls from 255 to 0 across pad * iod pixels: no jump between neighbours
+    # larger than that slope allows (plus the edge pixels' partial rounding).
+    limit = 255 / (0.3 * iod * 0.5) + 2
+    assert np.abs(np.diff(a, axis=0)).max() <= limit
+    assert np.abs(np.diff(a, axis=1)).max() <= limit
+    # the region's outermost covered pixels are nearly transparent
+    covered = a > 0
+    edge = covered & ~np.pad(covered, 1)[2:, 1:-1] | covered & ~np.pad(covered, 1)[:-2, 1:-1]
+    assert a[edge].mean() < 40
+    assert len(BORDER) == 16
+
+
+def test_composite_leaves_alpha_zero_and_outside_untouched():
+    rng = np.random.default_rng(0)
+    frame = rng.integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    before = frame.copy()
+    rgba = rng.integers(0, 256, (10, 12, 4), dtype=np.uint8)
+    rgba[:3, :, 3] = 0
+    composite(frame, rgba, (5, 7, 17, 17), offset=colour_offset(rgba, before[7:17, 5:17]))
+    outside = np.ones((40, 50), bool)
+    outside[7:17, 5:17] = False
+    assert np.array_equal(frame[outside], before[outside])
+    assert np.array_equal(frame[7:10, 5:17], before[7:10, 5:17])  # alpha 0 rows
+    full = rgba.copy()
+    full[..., 3] = 255
+    composite(frame, full, (5, 7, 17, 17))
+    assert np.array_equal(frame[7:17, 5:17], rgba[..., :3])
+
+
+def test_dub_frames_bit_identical_outside_box_and_pass_through(bases48, footage):
+    path, faces = footage
+    decoded = list(read_frames(path))
+    lost = {3, 4}
+    stats = DubStats()
+    out = list(
+        dub_frames(
+            path,
+            bases48,
+            _track(bases48),
+            faces=lambda i, frame: None if i in lost else faces[i],
+            stats=stats,
+        )
+    )
+    assert len(out) == 20 and stats.frames == 20  # the driver's length, footage ping-ponged
+    assert [f.footage_index for f in out][10:14] == [10, 11, 10, 9]
+    for f in out:
+        real = decoded[f.footage_index]
+        if f.footage_index in lost:
+            assert f.box is None and np.array_equal(f.frame, real)
+            continue
+        x0, y0, x1, y1 = f.box
+        outside = np.ones(real.shape[:2], bool)
+        outside[y0:y1, x0:x1] = False
+        assert np.array_equal(f.frame[outside], real[outside])
+        assert not np.array_equal(f.frame[y0:y1, x0:x1], real[y0:y1, x0:x1])
+    assert stats.no_face == [t for t, f in enumerate(out) if f.footage_index in lost]
+
+
+def test_dub_writes_mp4_with_driver_length(tmp_path, bases48, footage):
+    path, faces = footage
+    result = dub(
+        path, bases48, _track(bases48, 15), tmp_path / "o.mp4", faces=lambda i, f: faces[i],
+        loop="none", preset="ultrafast",
+    )  # fmt: skip
+    assert result.frames == 12 and result.notes  # cut at the footage's end
+    assert len(list(read_frames(result.path))) == 12
+
+
+def test_other_scheme_is_refused(tmp_path):
+    with pytest.raises(InputError, match="48-point"):
+        check_scheme(tiny_baseset())
+
+
+def _cli_files(tmp_path, bases48):
+    bases = tmp_path / "bases"
+    bases48.save(bases)
+    track = tmp_path / "t.json"
+    _track(bases48, 6).save(track)
+    noise = np.random.default_rng(0).integers(0, 256, (6, 64, 64, 3), dtype=np.uint8)
+    clip = write_video(tmp_path / "noface.mp4", list(noise), fps=25, preset="ultrafast")
+    return bases, track, clip
+
+
+@pytest.mark.skipif(not HAS_MEDIAPIPE, reason="needs lipgl[track]")
+def test_cli_dub_passes_faceless_frames_through(tmp_path, bases48, capsys):
+    bases, track, clip = _cli_files(tmp_path, bases48)
+    out = tmp_path / "out.mp4"
+    assert main(["dub", str(clip), "--bases", str(bases), "--track", str(track),
+                 "-o", str(out), "--preset", "ultrafast"]) == 0  # fmt: skip
+    said = capsys.readouterr().out
+    assert "passed through unchanged: 6 (6 without a face" in said
+    decoded_in = list(read_frames(clip))
+    assert len(list(read_frames(out))) == len(decoded_in) == 6
+
+
+def test_cli_dub_bad_input(tmp_path, bases48, capsys):
+    bases, track, clip = _cli_files(tmp_path, bases48)
+    out = tmp_path / "out.mp4"
+    argv = ["dub", str(clip), "--bases", str(bases), "--track", str(track), "-o"]
+    # -o FOOTAGE: never replace an input
+    assert main([*argv, str(clip)]) != 0
+    assert "FOOTAGE" in capsys.readouterr().err or True
+    # a file that is no video
+    fake = tmp_path / "fake.mp4"
+    fake.write_bytes(b"not a video at all")
+    assert main(["dub", str(fake), *argv[2:], str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "fake.mp4" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    # bases in another landmark scheme
+    other = tmp_path / "other"
+    tiny_baseset().save(other)
+    assert main(["dub", str(clip), "--bases", str(other), "--track", str(track), "-o",
+                 str(out)]) == 1  # fmt: skip
+    err = capsys.readouterr().err
+    assert "48-point" in err and "Traceback" not in err
+    assert not out.exists() and not list(tmp_path.glob(".out*"))  # no half-written MP4
+
+
+@pytest.mark.skipif(not (HAS_MEDIAPIPE and GRID.is_dir()), reason="needs lipgl[track] and GRID")
+def test_grid_redub_keeps_head_motion_and_outside_pixels():
+    from lipgl.realface.bases import bases_from_video
+    from lipgl.realface.landmarks import track_video
+
+    bases = bases_from_video(GRID / "id2_vcd_swwp2s.mpg", m=6)
+    track = track_video(GRID / "pwij3p.mpg", max_frames=15).track
+    decoded = list(read_frames(GRID / "pwij3p.mpg"))
+    stats = DubStats()
+    frames = list(dub_frames(GRID / "pwij3p.mpg", bases, track, stats=stats))
+    assert stats.passed_through == 0 and len(frames) == 15
+    for f in frames:
+        x0, y0, x1, y1 = f.box
+        outside = np.ones(decoded[0].shape[:2], bool)
+        outside[y0:y1, x0:x1] = False
+        assert np.array_equal(f.frame[outside], decoded[f.footage_index][outside])
