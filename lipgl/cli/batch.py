@@ -17,7 +17,7 @@ from lipgl.batch.jobs import JobResult
 from lipgl.batch.manifest import ManifestError
 from lipgl.batch.run import ENGINES, BatchSummary, run
 from lipgl.cli.parse import k_value, positive_float, size_value
-from lipgl.cli.progress import Progress, format_duration
+from lipgl.cli.progress import Progress
 from lipgl.errors import LipglError
 from lipgl.video import X264_PRESETS
 
@@ -138,23 +138,13 @@ class _JobBar(Progress):
 
     failed = 0
 
-    def line(self, done: int, now: float) -> str:
-        fraction = min(done / self.total, 1.0)
-        filled = int(round(fraction * 30))
-        rate = self.rate(done, now)
-        elapsed = format_duration(now - self._start)
-        if done >= self.total:
-            timing = f"{elapsed} elapsed"
-        elif rate:
-            timing = f"{elapsed} elapsed, ETA {format_duration((self.total - done) / rate)}"
-        else:
-            timing = f"{elapsed} elapsed, ETA --:--"
-        speed = f"{rate:.2f} clips/s" if rate else "--- clips/s"
-        failed = f" ({self.failed} failed)" if self.failed else ""
-        return (
-            f"{self.label} [{'#' * filled}{'.' * (30 - filled)}] {done}/{self.total} clips"
-            f"{failed}, {speed}, {timing}"
-        )
+    unit = "clips"
+
+    def speed(self, rate: float | None) -> str:
+        return f"{rate:.2f} clips/s" if rate else "--- clips/s"
+
+    def note(self) -> str:
+        return f" ({self.failed} failed)" if self.failed else ""
 
 
 def _summary_line(s: BatchSummary) -> str:

@@ -78,6 +78,17 @@ class Progress:
             return None
         return (done - first_done) / (now - first_time)
 
+    #: what the items are, and how their rate is shown (a subclass may count clips)
+    unit = "frames"
+
+    def speed(self, rate: float | None) -> str:
+        """The rate as shown on the bar."""
+        return f"{rate:5.1f} fps" if rate else "  --- fps"
+
+    def note(self) -> str:
+        """Text after the count, e.g. how many items failed; none by default."""
+        return ""
+
     def line(self, done: int, now: float) -> str:
         """The bar's text for ``done`` items at clock time ``now`` (without the ``\\r``)."""
         fraction = min(done / self.total, 1.0)
@@ -91,10 +102,9 @@ class Progress:
             timing = f"{elapsed} elapsed, ETA {format_duration((self.total - done) / rate)}"
         else:
             timing = f"{elapsed} elapsed, ETA --:--"
-        speed = f"{rate:5.1f} fps" if rate else "  --- fps"
         return (
             f"{self.label} [{'#' * filled}{'.' * (width - filled)}] "
-            f"{done}/{self.total} frames, {speed}, {timing}"
+            f"{done}/{self.total} {self.unit}{self.note()}, {self.speed(rate)}, {timing}"
         )
 
     def __call__(self, done: int, total: int | None = None) -> None:
