@@ -80,7 +80,9 @@ def align(samples: np.ndarray, transcript: str) -> tuple[list[Phone], list[Word]
         transcript the audio does not fit (the aligner finds no path).
     """
     words = normalise_text(transcript)
-    _, decoder = _decoder(bestpath=False)
+    # Wide beams: the forced alignment has one word path, and the default beams lose it
+    # on sentences of 5 s and more ("no word path" on speech that does fit its text).
+    _, decoder = _decoder(bestpath=False, beam=1e-80, wbeam=1e-60, pbeam=1e-80)
     unknown = [w for w in words if decoder.lookup_word(w) is None]
     if unknown:
         raise SpeechError(

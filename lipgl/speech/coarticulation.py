@@ -12,8 +12,9 @@ Phones without a target of their own (most consonants) add no term, so the lips
 move between their neighbours' vowels. Two rules keep the model honest where a
 blend would not: a bilabial (M B P) has a high dominance, and the frame nearest
 its centre (and every frame inside its middle half) is set exactly to the closed
-target — a blend only approaches the target and the lips must meet. Silences
-are the rest pose N.
+target — a blend only approaches the target and the lips must meet; and the
+rest pose's dominance grows inside a silence with the distance to the nearest
+speech, so a pause settles on N.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Segment", "DOMINANCE", "dominance_curve", "step_curve"]
+__all__ = ["Segment", "DOMINANCE", "SILENCE_GROWTH", "dominance_curve", "step_curve"]
 
 
 @dataclass(frozen=True)
@@ -33,18 +34,31 @@ class Segment:
     start: float
     end: float
     target: int
-    kind: str  # "vowel", "closure", "silence" or "consonant"
+    kind: str  # a key of DOMINANCE: "vowel", "closure", "silence", "consonant", "weak"
 
 
-#: Per class: (alpha, anticipation rate 1/s, carry-over rate 1/s). Vowels reach ~80 ms
-#: ahead (the lips round before an "oo"), closures stay local and win inside their span,
-#: consonants with a weak target pull the jaw up a little between vowels.
+#: Per class: (alpha, anticipation rate 1/s, carry-over rate 1/s). Chosen on the clips
+#: the visemes are learnt from (each driven by its own audio, scored on its tracked
+#: points; experiments/speech.py scores other clips): vowels reach ~40 ms ahead (the
+#: lips round before an "oo"), consonants of a learned class pull as much as a vowel
+#: but only within ~20 ms, closures are local and win inside their span, silences
+#: weigh half.
 DOMINANCE = {
-    "vowel": (1.0, 12.0, 18.0),
+    "vowel": (1.0, 24.0, 36.0),
     "closure": (6.0, 30.0, 40.0),
-    "silence": (1.0, 20.0, 20.0),
-    "consonant": (0.35, 25.0, 25.0),
+    "silence": (0.5, 20.0, 20.0),
+    "consonant": (1.0, 50.0, 50.0),
+    "weak": (0.35, 25.0, 25.0),  # a consonant without a learned shape: the jaw rises a little
 }
+
+
+#: Growth of the rest pose's dominance inside a silence, per second from the nearest speech.
+SILENCE_GROWTH = 40.0
+
+
+def _distance(times: np.ndarray, seg: Segment) -> np.ndarray:
+    """Seconds from each time to the segment's span (0 inside)."""
+    return np.where(times < seg.start, seg.start - times, np.maximum(times - seg.end, 0.0))
 
 
 def dominance_curve(
@@ -69,11 +83,18 @@ def dominance_curve(
     times = np.asarray(times, dtype=np.float64)
     targets = np.asarray(targets, dtype=np.float64)
     weights = np.zeros((len(times), len(targets)))
+    speech = [seg for seg in segments if seg.kind != "silence"]
     for seg in segments:
         alpha, before, after = DOMINANCE[seg.kind]
-        distance = np.where(times < seg.start, seg.start - times, np.maximum(times - seg.end, 0.0))
+        distance = _distance(times, seg)
         rate = np.where(times < seg.start, before, after)
-        weights[:, seg.target] += alpha * np.exp(-rate * distance)
+        dominance = alpha * np.exp(-rate * distance)
+        if seg.kind == "silence" and speech:
+            # A pause lets the lips settle: inside it, the rest pose gains weight with
+            # the distance to the nearest speech, so a long pause reaches N.
+            depth = np.min([_distance(times, other) for other in speech], axis=0)
+            dominance *= np.where(distance == 0.0, 1.0 + SILENCE_GROWTH * depth, 1.0)
+        weights[:, seg.target] += dominance
     total = weights.sum(axis=1, keepdims=True)
     out = (weights / np.maximum(total, 1e-300)) @ targets
     for seg in segments:

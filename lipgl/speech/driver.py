@@ -19,7 +19,14 @@ from lipgl.drive.keyframe import KeyframeDriver, frame_times
 from lipgl.model.shape import ShapeModel
 from lipgl.speech.coarticulation import Segment, dominance_curve, step_curve
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, check_phones
-from lipgl.speech.visemes import BILABIALS, DEFAULT_MAP, target_keys, viseme_of
+from lipgl.speech.visemes import (
+    BILABIALS,
+    CONSONANT_CLASSES,
+    learned_map,
+    load_visemes,
+    target_keys,
+    viseme_of,
+)
 
 __all__ = ["SpeechDriver", "MODELS", "segments_for"]
 
@@ -64,12 +71,14 @@ def segments_for(
                 j = min(near, key=lambda j: abs(phones[j].centre - phone.centre))
                 segments.append(Segment(phone.start, phone.end, index(mapped[j]), "vowel"))
             elif rest is not None:
-                segments.append(Segment(phone.start, phone.end, rest, "consonant"))
+                segments.append(Segment(phone.start, phone.end, rest, "weak"))
             continue
         if phone.label == SILENCE:
             kind = "silence"
         elif phone.label in BILABIALS or phone.label == "NN":
             kind = "closure"
+        elif phone.label in CONSONANT_CLASSES:
+            kind = "consonant"
         else:
             kind = "vowel"
         segments.append(Segment(phone.start, phone.end, index(value), kind))
@@ -128,7 +137,9 @@ class SpeechDriver:
         if not (math.isfinite(self.fps) and self.fps > 0):
             raise SpeechError(f"fps must be a finite number > 0, got {fps!r}")
         self.duration = float(self.phones[-1].end if duration is None else duration)
-        self.mapping = dict(DEFAULT_MAP if mapping is None else mapping)
+        # No map given: the default, with the consonant classes of the learned shapes.
+        self._default_map = mapping is None
+        self.mapping = learned_map(visemes) if mapping is None else dict(mapping)
         if model not in MODELS:
             raise SpeechError(f"model must be one of {list(MODELS)}, got {model!r}")
         self.model = model
@@ -167,6 +178,12 @@ class SpeechDriver:
 
     def motion(self, baseset) -> Motion:
         """The speech motion on ``baseset``'s model: ``frame_count`` frames at ``fps``."""
+        if self._default_map and self.visemes is None:
+            # the base set's own visemes.json may hold consonant classes: use them
+            stored = load_visemes(baseset)
+            if stored:
+                self.mapping = learned_map(stored)
+                self.segments, self.targets = segments_for(self.phones, self.mapping, self.model)
         shape_model = ShapeModel.from_baseset(baseset, k=self.k, method=self.method)
         targets = self.target_coefficients(shape_model, baseset)
         times = frame_times(self.fps, self.duration)[: self.frame_count]

@@ -18,11 +18,11 @@ import numpy as np
 
 from lipgl.errors import LipglWarning
 from lipgl.realface.bases import align_to_stable, check_scheme
-from lipgl.realface.landmarks import track_video
+from lipgl.realface.landmarks import mouth_opening, track_video
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio
-from lipgl.speech.phones import Phone, SpeechError
-from lipgl.speech.visemes import DEFAULT_MAP, VISEMES
+from lipgl.speech.phones import SILENCE, Phone, SpeechError
+from lipgl.speech.visemes import BILABIALS, CONSONANT_CLASSES, DEFAULT_MAP, VISEMES
 
 __all__ = ["learn_visemes", "shapes_by_viseme", "FALLBACKS"]
 
@@ -51,16 +51,50 @@ def shapes_by_viseme(
     """
     times = np.arange(len(points)) / fps
     frames: dict[str, list[int]] = {}
+    closures = _closure_frames(phones, points, times)
     for phone in phones:
         label = mapping.get(phone.label)
-        if not isinstance(label, str):
+        if not isinstance(label, str) or (closures and phone.label == SILENCE):
             continue
+        if phone.label in BILABIALS:
+            continue  # the closed shape is the closure frames' (below), not a phone average
         quarter = 0.25 * phone.duration
         inside = np.flatnonzero((times >= phone.start + quarter) & (times <= phone.end - quarter))
         if not inside.size:
             inside = [int(np.clip(round(phone.centre * fps), 0, len(points) - 1))]
         frames.setdefault(label, []).extend(int(i) for i in inside)
-    return {label: points[sorted(set(idx))].mean(axis=0) for label, idx in frames.items()}
+    shapes = {label: points[sorted(set(idx))].mean(axis=0) for label, idx in frames.items()}
+    if closures:
+        shapes[mapping.get("M", "N")] = points[closures].mean(axis=0)
+    return shapes
+
+
+def _closure_frames(phones: list[Phone], points: np.ndarray, times: np.ndarray) -> list[int]:
+    """The most closed frame of each bilabial phone (the lips meet there), one per phone.
+
+    A phone's frames also hold its neighbours' transition, so a mean over the span
+    is a half-open mouth; the instant of closure is its least open frame. Without
+    bilabials, the least open quarter of the silent frames stands for the closed mouth.
+    """
+    opening = mouth_opening(points)
+    picks: list[int] = []
+    for phone in phones:
+        if phone.label not in BILABIALS:
+            continue
+        span = np.flatnonzero((times >= phone.start - 0.02) & (times <= phone.end + 0.02))
+        if span.size:
+            picks.append(int(span[np.argmin(opening[span])]))
+    if picks:
+        return picks
+    silent = [
+        i for p in phones if p.label == SILENCE
+        for i in np.flatnonzero((times >= p.start) & (times <= p.end))
+    ]  # fmt: skip
+    if not silent:
+        return []
+    silent = np.array(silent)
+    keep = opening[silent] <= np.percentile(opening[silent], 25)
+    return [int(i) for i in silent[keep]]
 
 
 def learn_visemes(
@@ -83,7 +117,8 @@ def learn_visemes(
 
     Returns
     -------
-    dict of label -> (n, 2) float64 points, one per label of :data:`VISEMES`.
+    dict of label -> (n, 2) float64 points: one per label of :data:`VISEMES`, and one
+    per consonant class of :data:`~lipgl.speech.visemes.CONSONANT_CLASSES` the clip says.
 
     Raises
     ------
@@ -99,7 +134,7 @@ def learn_visemes(
     fps = float(tracked.track.fps)
     if abs(len(points) / fps - len(samples) / RATE) > 1.0:
         raise SpeechError(f"{clip}: its video and audio differ by more than 1 s in length")
-    shapes = shapes_by_viseme(phones, points, fps)
+    shapes = shapes_by_viseme(phones, points, fps, {**DEFAULT_MAP, **CONSONANT_CLASSES})
     for label in VISEMES:
         if label in shapes:
             continue
@@ -114,4 +149,4 @@ def learn_visemes(
             LipglWarning,
             stacklevel=2,
         )
-    return {label: shapes[label] for label in VISEMES}
+    return {label: shapes[label] for label in (*VISEMES, *sorted(set(shapes) - set(VISEMES)))}

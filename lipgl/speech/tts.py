@@ -13,7 +13,7 @@ import subprocess
 from pathlib import Path
 
 from lipgl._io import atomic_write
-from lipgl.speech.phones import SpeechError
+from lipgl.speech.phones import SpeechError, normalise_text
 from lipgl.speech.romaji import to_kana
 
 __all__ = ["LANGUAGES", "synthesize", "espeak_path"]
@@ -53,9 +53,11 @@ def synthesize(
     """
     if lang not in LANGUAGES:
         raise SpeechError(f"lang must be one of {sorted(LANGUAGES)}, got {lang!r}")
-    if not text or not text.strip():
-        raise SpeechError("the text is empty: nothing to say")
-    spoken = to_kana(text) if lang == "ja" else text
+    if lang == "ja":
+        spoken = to_kana(text)  # refuses text without morae
+    else:
+        normalise_text(text)  # refuses text without words, before espeak-ng says nothing
+        spoken = text
     program = espeak_path()
 
     def write(temp: Path) -> None:

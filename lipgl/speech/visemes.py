@@ -23,6 +23,8 @@ from lipgl.speech.phones import SILENCE, SpeechError
 
 __all__ = [
     "BILABIALS",
+    "CONSONANT_CLASSES",
+    "learned_map",
     "DEFAULT_MAP",
     "RHUBARB_MAP",
     "RHUBARB_SHAPES",
@@ -62,6 +64,28 @@ DEFAULT_MAP: dict[str, object] = {
     SILENCE: "N",
     "NN": "N",  # Japanese moraic nasal (romaji "n"): the paper's closed N
 }  # fmt: skip
+
+#: Consonant classes by place of articulation: a base set's learned table (``lipgl
+#: visemes``) holds a shape for each class its clip says, and the consonants then take
+#: it (with a lower dominance than vowels) instead of only their neighbours' shapes.
+CONSONANT_CLASSES = {
+    **{c: "c-alveolar" for c in ("T", "D", "S", "Z", "N", "L")},
+    **{c: "c-velar" for c in ("K", "G", "NG", "HH")},
+    **{c: "c-labiodental" for c in ("F", "V")},
+    **{c: "c-dental" for c in ("TH", "DH")},
+    **{c: "c-postalveolar" for c in ("SH", "ZH", "CH", "JH")},
+    "R": "c-r",
+}
+
+
+def learned_map(visemes: Mapping[str, object] | None) -> dict[str, object]:
+    """:data:`DEFAULT_MAP` with each consonant sent to its class where ``visemes`` has it."""
+    mapping = dict(DEFAULT_MAP)
+    for phone, label in CONSONANT_CLASSES.items():
+        if visemes is not None and label in visemes:
+            mapping[phone] = label
+    return mapping
+
 
 #: Rhubarb's shapes as mixes of the six (its documented meaning of each shape).
 RHUBARB_MAP: dict[str, object] = {

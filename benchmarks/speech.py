@@ -1,0 +1,60 @@
+"""Speech -> MP4 speed: text (espeak-ng, alignment) and audio + transcript, 512x512.
+
+Times the whole of ``lipgl speak`` in-process (speech made and aligned, motion,
+one GL pass per frame, H.264 + AAC) against the speech's own length; the
+acceptance target is >= 2x faster than real time on the 2-core machine.
+
+    flock /tmp/lipgl-bench.lock .venv/bin/python benchmarks/speech.py
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from lipgl._io import atomic_write_text
+from lipgl.model.baseset import BaseSet
+from lipgl.speech.inputs import from_audio, from_text
+from lipgl.synth import Synthesizer
+from lipgl.video import write_video
+
+ROOT = Path(__file__).resolve().parents[1]
+TEXT = "hello, how are you? I am a face made of six photographs, and I can say anything you type."
+
+
+def _render(baseset, driver, out: Path) -> None:
+    with Synthesizer(baseset, size=(512, 512)) as synth:
+        write_video(
+            out, synth.frames(driver), fps=driver.fps, audio=driver.audio, preset="veryfast"
+        )
+
+
+def main() -> int:
+    baseset = BaseSet.load(ROOT / "assets/demo/face_a")
+    results = {"load_average": os.getloadavg()}
+    with tempfile.TemporaryDirectory() as work:
+        work = Path(work)
+        start = time.perf_counter()
+        driver = from_text(TEXT, work / "speech.wav")
+        _render(baseset, driver, work / "text.mp4")
+        seconds = time.perf_counter() - start
+        results["text"] = {"speech_s": driver.duration, "wall_s": seconds,
+                           "x_real_time": driver.duration / seconds}  # fmt: skip
+        start = time.perf_counter()
+        driver = from_audio(work / "speech.wav", TEXT)
+        _render(baseset, driver, work / "audio.mp4")
+        seconds = time.perf_counter() - start
+        results["audio+transcript"] = {"speech_s": driver.duration, "wall_s": seconds,
+                                       "x_real_time": driver.duration / seconds}  # fmt: skip
+    text = json.dumps(results, indent=1)
+    print(text)
+    atomic_write_text(ROOT / "benchmarks/results/speech.json", text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

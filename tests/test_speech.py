@@ -1,0 +1,199 @@
+"""lipgl.speech: maps, coarticulation, cues, romaji, errors, and `lipgl speak` end to end."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipgl.cli.main import main
+from lipgl.model.baseset import BaseSet
+from lipgl.speech import Phone, SpeechDriver, SpeechError
+from lipgl.speech.coarticulation import Segment, dominance_curve
+from lipgl.speech.cues import phones_to_cues, read_cues, write_cues
+from lipgl.speech.phones import normalise_text
+from lipgl.speech.romaji import morae, romaji_phones
+from lipgl.speech.visemes import load_map, target_keys, viseme_of
+
+ROOT = Path(__file__).resolve().parents[1]
+FACE = ROOT / "assets" / "demo" / "face_a"
+GRID = ROOT.parent / "shared" / "data" / "grid"
+
+
+def _phones(*spec):
+    out, t = [], 0.0
+    for label, length in spec:
+        out.append(Phone(label, t, t + length))
+        t += length
+    return out
+
+
+def test_default_map_vowels_closures_and_neighbours():
+    assert viseme_of("AA") == "A" and viseme_of("IY") == "I" and viseme_of("UW") == "U"
+    assert viseme_of("EH") == "E" and viseme_of("OW") == "O"
+    assert all(viseme_of(p) == "N" for p in ("M", "B", "P", "SIL"))
+    assert viseme_of("T") is None and viseme_of("S") is None  # neighbours' shapes
+    with pytest.raises(SpeechError, match="no entry for 'QQ'"):
+        viseme_of("QQ")
+
+
+def test_map_file_and_missing_labels(tmp_path):
+    path = tmp_path / "map.json"
+    path.write_text(json.dumps({"AA": "X1", "M": None}))
+    assert load_map(path) == {"AA": "X1", "M": None}
+    path.write_text(json.dumps({"AA": 3}))
+    with pytest.raises(SpeechError, match="'AA' maps to 3"):
+        load_map(path)
+    baseset = BaseSet.load(FACE)
+    with pytest.raises(SpeechError, match=r"no base labelled \['X1'\].*lipgl visemes"):
+        target_keys(baseset, {"AA": "X1"})
+
+
+def test_coarticulation_is_continuous_and_closures_close():
+    targets = np.array([[0.0], [10.0], [5.0]])  # N (closed), A (open), U
+    segments = [
+        Segment(0.0, 0.2, 0, "silence"),
+        Segment(0.2, 0.4, 1, "vowel"),
+        Segment(0.4, 0.46, 0, "closure"),
+        Segment(0.46, 0.7, 2, "vowel"),
+        Segment(0.7, 1.0, 0, "silence"),
+    ]
+    times = np.arange(0, 1.0, 0.01)
+    curve = dominance_curve(segments, targets, times)[:, 0]
+    assert np.abs(np.diff(curve)).max() < 2.5  # no jumps at 100 fps
+    assert curve[np.argmin(np.abs(times - 0.43))] == 0.0  # the lips meet
+    assert curve[np.argmin(np.abs(times - 0.3))] > 6.0  # the vowel is approached (undershoot)
+    assert curve[np.argmin(np.abs(times - 0.95))] < 0.5  # rest pose in the silence
+    # anticipation: the open vowel shows before it starts
+    assert curve[np.argmin(np.abs(times - 0.17))] > 0.5
+
+
+def test_speech_driver_on_the_demo_face():
+    baseset = BaseSet.load(FACE)
+    phones = _phones(
+        ("SIL", 0.2), ("HH", 0.05), ("AA", 0.2), ("M", 0.08), ("IY", 0.2), ("SIL", 0.3)
+    )
+    motion = SpeechDriver(phones, fps=25.0).motion(baseset)
+    assert motion.T == round(phones[-1].end * 25)
+    closed = motion.model.from_base_weights(np.eye(baseset.m)[baseset.index("N")])
+    centre = int(round(phones[3].centre * 25))
+    assert np.allclose(motion.coeffs[centre], closed)
+    step = SpeechDriver(phones, fps=25.0, model="step").motion(baseset)
+    assert step.T == motion.T
+
+
+def test_rhubarb_round_trip(tmp_path):
+    phones = _phones(("SIL", 0.2), ("M", 0.1), ("AA", 0.2), ("UW", 0.2), ("SIL", 0.1))
+    cues = phones_to_cues(phones, "rhubarb")
+    assert [c.label for c in cues] == ["X", "A", "D", "F", "X"]
+    for name, fmt in (("c.tsv", "rhubarb-tsv"), ("c.json", "rhubarb-json")):
+        write_cues(tmp_path / name, cues)
+        back, found = read_cues(tmp_path / name)
+        assert found == fmt
+        assert [c.label for c in back] == [c.label for c in cues]
+        assert np.allclose([c.start for c in back], [c.start for c in cues], atol=0.006)
+    lipgl_cues = phones_to_cues(_phones(("SIL", 0.1), ("T", 0.1), ("AA", 0.2)), "lipgl")
+    assert [c.label for c in lipgl_cues] == ["N", "A"]
+
+
+def test_bad_cue_files(tmp_path):
+    path = tmp_path / "bad.tsv"
+    path.write_text("0.00\tX\n0.50\tA\n0.30\tD\n")
+    with pytest.raises(SpeechError, match="out of order"):
+        read_cues(path)
+    path.write_text("0.00\tQ\n0.50\tX\n")
+    out = tmp_path / "o.mp4"
+    assert main(["speak", str(FACE), "--cues", str(path), "-o", str(out), "-q"]) == 1
+    assert not out.exists()
+
+
+def test_text_normalisation_and_romaji():
+    assert normalise_text("Hello, 42 cats! Don't.") == ["hello", "forty", "two", "cats", "don't"]
+    with pytest.raises(SpeechError, match="empty"):
+        normalise_text(" ,.! ")
+    assert morae("konnichiwa") == ["ko", "n", "ni", "chi", "wa"]
+    phones = romaji_phones("konnichiwa", 0.0, 1.0)
+    assert phones[-1].end == pytest.approx(1.0) and "NN" in [p.label for p in phones]
+    with pytest.raises(SpeechError, match="not a romaji mora"):
+        morae("xq")
+
+
+def test_cues_drive_a_silent_video(tmp_path):
+    path = tmp_path / "cues.tsv"
+    path.write_text("0.0 0.2 N\n0.2 0.5 A\n0.5 0.8 O\n")
+    out = tmp_path / "cues.mp4"
+    assert main(["speak", str(FACE), "--cues", str(path), "-o", str(out), "-q"]) == 0
+    assert out.stat().st_size > 0
+
+
+needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng missing")
+pytest.importorskip("pocketsphinx", reason="the speech extra (pocketsphinx) is not installed")
+
+
+@needs_espeak
+@pytest.mark.parametrize(
+    "args", [["--text", "hello, how are you"], ["--text", "konnichiwa", "--lang", "ja"]]
+)
+def test_speak_text_end_to_end(tmp_path, args):
+    from lipgl.video import probe
+
+    out = tmp_path / "say.mp4"
+    assert main(["speak", str(FACE), *args, "-o", str(out), "-q"]) == 0
+    info = probe(out)
+    assert info["codec"] == "h264" and info["audio_codec"] == "aac"
+    assert abs(info["audio_duration"] - info["duration"]) <= 1.0 / info["fps"] + 1e-6
+
+
+def test_bad_speech_inputs(tmp_path, capsys):
+    silent = tmp_path / "silent.wav"
+    import wave
+
+    with wave.open(str(silent), "wb") as w:
+        w.setnchannels(1), w.setsampwidth(2), w.setframerate(16000)
+        w.writeframes(b"\0\0" * 16000)
+    out = tmp_path / "o.mp4"
+    assert main(["speak", str(FACE), "--audio", str(silent), "-o", str(out)]) == 1
+    assert "is silent" in capsys.readouterr().err
+    assert main(["speak", str(FACE), "--text", " ... ", "-o", str(out)]) == 1
+    assert "empty" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clip to align")
+def test_alignment_matches_grid_align_file():
+    from lipgl.speech.align import align
+    from lipgl.speech.audio import read_audio
+
+    samples = read_audio(GRID / "id2_vcd_swwp2s.mpg")
+    _, words = align(samples, "set white with p two soon")
+    truth = []
+    for line in (GRID / "swwp2s.align").read_text().split("\n"):
+        if line.strip() and line.split()[2] != "sil":
+            start, end, word = line.split()
+            truth.append((word, int(start) / 25000.0, int(end) / 25000.0))
+    assert [w for w, _, _ in words] == [w for w, _, _ in truth]
+    for (_, s, e), (_, ts, te) in zip(words, truth, strict=True):
+        assert abs(s - ts) < 0.08 and abs(e - te) < 0.08
+    with pytest.raises(SpeechError, match="not in the pronouncing dictionary"):
+        align(samples, "set white zqxjv")
+
+
+def test_visemes_refuse_another_landmark_scheme():
+    from lipgl.speech.learn import learn_visemes
+
+    # the demo face has its own 30-point scheme: learning mediapipe shapes for it is refused
+    with pytest.raises(Exception, match="scheme"):
+        learn_visemes(FACE / "A.png", BaseSet.load(FACE))
+
+
+@pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clip to align")
+def test_a_transcript_that_does_not_fit_is_refused():
+    from lipgl.speech.align import align
+    from lipgl.speech.audio import read_audio
+
+    samples = read_audio(GRID / "id2_vcd_swwp2s.mpg")
+    with pytest.raises(SpeechError, match="does not match the audio.*audio alone"):
+        align(samples, "the quick brown fox jumps over the lazy dog again and again and again")

@@ -1,0 +1,108 @@
+"""The README's two speech journeys, run as written on real frames and clips (GRID s2).
+
+Photos + text: six frames of one GRID clip saved as JPEG photos (one turned by its
+EXIF orientation, one shifted and rotated like a hand-held shot). Video + new
+audio: bases and visemes from one clip, driven by the other clip's sound.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import shutil
+import subprocess
+import sys
+import wave
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from lipgl.cli.main import main
+from lipgl.model.baseset import BaseSet
+from lipgl.realface.landmarks import SCHEME_NAME
+from lipgl.video import probe, read_frames
+
+ROOT = Path(__file__).resolve().parents[1]
+GRID = ROOT.parent / "shared" / "data" / "grid"
+
+pytestmark = [
+    pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clips"),
+    pytest.mark.skipif(
+        importlib.util.find_spec("mediapipe") is None, reason="needs lipgl[track] (mediapipe)"
+    ),
+    pytest.mark.skipif(
+        importlib.util.find_spec("pocketsphinx") is None, reason="needs lipgl[speech]"
+    ),
+]
+
+
+def _speech_blocks() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Speech drives the face") :]
+    section = section[: section.index("\n## ", 3)]
+    return re.findall(r"```console\n(.*?)```", section, flags=re.S)
+
+
+def _run(block: str, folder: Path) -> subprocess.CompletedProcess:
+    env = {"PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin"}
+    return subprocess.run(
+        ["bash", "-e", "-c", block], cwd=folder, env=env, capture_output=True, text=True,
+        timeout=300,
+    )  # fmt: skip
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng missing")
+def test_photos_and_text_journey(tmp_path):
+    frames = list(read_frames(GRID / "id2_vcd_swwp2s.mpg"))
+    picks = {"a": 22, "i": 33, "u": 54, "e": 16, "o": 47, "n": 5}
+    for name, index in picks.items():
+        image = Image.fromarray(frames[index])
+        exif = None
+        if name == "i":  # stored on its side, upright by its EXIF orientation (6: turn 90 CW)
+            image = image.transpose(Image.Transpose.ROTATE_90)
+            exif = Image.Exif()
+            exif[0x0112] = 6
+        if name == "u":  # a hand-held shot: a little shift and rotation
+            image = image.rotate(4, translate=(5, -3), resample=Image.Resampling.BILINEAR)
+        image.save(tmp_path / f"{name}.jpg", quality=95, exif=exif or Image.Exif())
+    photos, _ = _speech_blocks()
+    result = _run(photos, tmp_path)
+    assert result.returncode == 0, result.stderr
+    baseset = BaseSet.load(tmp_path / "me")
+    assert baseset.scheme == SCHEME_NAME and baseset.labels == ("A", "I", "U", "E", "O", "N")
+    assert baseset.images.shape[1:3] == frames[0].shape[:2]  # upright, the first photo's frame
+    # aligned on the stable points: the eyes sit where the first photo's do
+    from lipgl.realface.landmarks import STABLE
+
+    spread = np.ptp(baseset.points[:, list(STABLE)], axis=0).max()
+    assert spread < 3.0
+    for name in ("hello.mp4", "konnichiwa.mp4"):
+        info = probe(tmp_path / name)
+        assert info["codec"] == "h264" and info["audio_codec"] == "aac"
+        assert abs(info["audio_duration"] - info["duration"]) <= 1 / info["fps"] + 1e-6
+
+
+def test_video_and_new_audio_journey(tmp_path):
+    from lipgl.speech.audio import RATE, read_audio
+
+    (tmp_path / "clip.mpg").symlink_to(GRID / "id2_vcd_swwp2s.mpg")
+    samples = read_audio(GRID / "pwij3p.mpg")
+    with wave.open(str(tmp_path / "new.wav"), "wb") as out:
+        out.setnchannels(1)
+        out.setsampwidth(2)
+        out.setframerate(RATE)
+        out.writeframes(samples.tobytes())
+    _, journey = _speech_blocks()
+    result = _run(journey, tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "bases" / "visemes.json").is_file()
+    for name in ("new.mp4", "new_audio_only.mp4"):
+        info = probe(tmp_path / name)
+        assert abs(info["duration"] - len(samples) / RATE) <= 1 / info["fps"] + 1e-6
+    # a base set of automatic labels and no visemes.json is refused, saying what to do
+    (tmp_path / "bases" / "visemes.json").unlink()
+    code = main(["speak", str(tmp_path / "bases"), "--audio", str(tmp_path / "new.wav"),
+                 "-o", str(tmp_path / "x.mp4"), "-q"])  # fmt: skip
+    assert code == 1 and not (tmp_path / "x.mp4").exists()
