@@ -379,6 +379,6 @@ class _RegionDraw:
             return frame.copy()
         rgba, (x0, y0, x1, y1) = self.renderer.render_region(points, weights, self.region)
         frame = self.background.copy()
-        covered = rgba[..., 3] > 0  # alpha is 1 on every region triangle, 0 off them
-        frame[y0:y1, x0:x1][covered] = rgba[..., :3][covered]
+        # alpha is 1 on every region triangle, 0 off them: copy only the covered pixels
+        np.copyto(frame[y0:y1, x0:x1], rgba[..., :3], where=rgba[..., 3:4] > 0)
         return frame

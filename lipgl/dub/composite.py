@@ -34,11 +34,14 @@ def colour_offset(
     (3,) float32
         Zero when the band is empty.
     """
-    a = rgba[..., 3]
+    # Every other row and column: a mean over thousands of pixels needs no more, and the
+    # offset is taken every frame.
+    a = rgba[::2, ::2, 3]
     band = (a >= low) & (a <= high)
     if not band.any():
         return np.zeros(3, dtype=np.float32)
-    diff = footage[band].astype(np.float32) - rgba[..., :3][band].astype(np.float32)
+    foot = footage[::2, ::2][band].astype(np.float32)
+    diff = foot - rgba[::2, ::2, :3][band].astype(np.float32)
     return diff.mean(axis=0)
 
 
@@ -67,13 +70,21 @@ def composite(
     if x1 <= x0 or y1 <= y0:
         return frame
     target = frame[y0:y1, x0:x1]
-    a = rgba[..., 3:4].astype(np.float32) * np.float32(1.0 / 255.0)
-    r = rgba[..., :3].astype(np.float32)
+    # Rows without any alpha are skipped (the box's corners outside the region).
+    rows = np.flatnonzero(rgba[..., 3].any(axis=1))
+    if rows.size == 0:
+        return frame
+    r0, r1 = int(rows[0]), int(rows[-1]) + 1
+    target = target[r0:r1]
+    a = rgba[r0:r1, :, 3:4].astype(np.float32)
+    a *= np.float32(1.0 / 255.0)
+    out = np.subtract(rgba[r0:r1, :, :3], target, dtype=np.float32)
     if offset is not None:
-        r += np.asarray(offset, dtype=np.float32)
-    f = target.astype(np.float32)
-    out = f + a * (r - f)
+        out += np.asarray(offset, dtype=np.float32)
+    out *= a
+    out += target
+    out += np.float32(0.5)  # round half up, then truncate: one pass instead of rint
     np.clip(out, 0.0, 255.0, out=out)
-    # Where alpha is 0 this is f exactly (an integer in float32), so those pixels stay.
-    target[...] = np.rint(out).astype(np.uint8)
+    # Where alpha is 0 this is f + 0.5 truncated, f exactly: those pixels stay.
+    target[...] = out.astype(np.uint8)
     return frame

@@ -165,7 +165,9 @@ def footage_frames(
                 kept.append(current)
         if kept is not None and position == frames - 1:
             source = None  # a pass is complete: the rest plays from `kept`
-        yield want, current.copy()
+        # A frame kept for playing backwards is copied (the caller may change it);
+        # otherwise the decoder's fresh array is handed over as it is.
+        yield want, current.copy() if kept is not None else current
     if source is not None:
         source.close()
 

@@ -59,6 +59,8 @@ from lipgl.model.mesh import build_mesh
 
 __all__ = ["RenderRegion", "Renderer", "errors_at"]
 
+_GL_RGBA, _GL_UNSIGNED_BYTE, _GL_PACK_ALIGNMENT = 0x1908, 0x1401, 0x0D05
+
 
 @contextlib.contextmanager
 def errors_at(where: str | None) -> Iterator[None]:
@@ -409,7 +411,14 @@ class Renderer:
                     region.vao.render()  # the one draw call, only the region's triangles
                 finally:
                     self.fbo.scissor = None
-                self.fbo.read_into(out, viewport=viewport, components=4, alignment=1)
+                if self._readback is not None:
+                    # The checked ctypes glReadPixels of whole frames, for the box in RGBA:
+                    # the GIL is released while the region is drawn (decoder and encoder
+                    # threads run meanwhile).
+                    self._readback._store(_GL_PACK_ALIGNMENT, 1)
+                    self._readback._read(*viewport, _GL_RGBA, _GL_UNSIGNED_BYTE, out.ctypes.data)
+                else:
+                    self.fbo.read_into(out, viewport=viewport, components=4, alignment=1)
         except LipglError:
             raise
         except Exception as exc:

@@ -1,0 +1,244 @@
+"""Benchmark of ``lipgl dub`` and region rendering, ratios taken in one run.
+
+At 512x512 and 1920x1080 footage (GRID s2 ``pwij3p`` upscaled: the face scaled
+with the frame, the sides padded at 1080p so the face is a realistic share of a
+wide frame), on the 2-core machine:
+
+- ``region / whole``: the mouth region of :func:`lipgl.dub.dub` drawn by
+  ``Renderer.render_region`` against the whole frame drawn by ``Renderer.render``
+  (today's ``lipgl render``) at the same output size (target >= 5x at 1080p);
+- ``dub / transcode``: ``lipgl.dub.dub`` end to end (decode, landmarks, region
+  render, composite, x264 ``veryfast``) against merely decoding and re-encoding the
+  same footage with the same preset (target >= 0.75);
+- ``region="auto" / whole``: whole-frame synthesis frames per second with
+  ``Synthesizer(region="auto")`` against the default (target >= 4x at 1080p);
+- peak memory (VmHWM, each run in its own process) of dubbing a 10-second footage
+  and a longer one (60 s by default, 10 minutes with ``--long``): flat means the
+  long run's peak within 10 % of the short one's.
+
+Run it as ``flock /tmp/lipgl-bench.lock .venv/bin/python benchmarks/dub.py``;
+results go to ``benchmarks/results/dub.json`` (``--json`` elsewhere). Needs
+``../shared/data/grid`` (GRID clips) and ``lipgl[track]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from common import RESULTS, loadavg, machine_info, now_iso, table, write_json_atomic  # noqa: E402
+
+from lipgl.drive.base import Motion  # noqa: E402
+from lipgl.dub.region import mouth_region  # noqa: E402
+from lipgl.dub.run import dub, mouth_driver, region_renderer  # noqa: E402
+from lipgl.geometry import Similarity  # noqa: E402
+from lipgl.gl.renderer import Renderer  # noqa: E402
+from lipgl.realface import landmarks as lm  # noqa: E402
+from lipgl.realface.bases import bases_from_video  # noqa: E402
+from lipgl.realface.landmarks import track_video  # noqa: E402
+from lipgl.synth import Synthesizer  # noqa: E402
+from lipgl.video import read_frames, write_video  # noqa: E402
+
+GRID = HERE.parent.parent / "shared" / "data" / "grid"
+BASES_CLIP = GRID / "id2_vcd_swwp2s.mpg"
+FOOTAGE_CLIP = GRID / "pwij3p.mpg"
+SIZES = {"512x512": (512, 512), "1920x1080": (1920, 1080)}
+PRESET = "veryfast"
+TAG = "DUB-RESULT "
+
+
+def _upscale(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    w, h = size
+    fh, fw = frame.shape[:2]
+    if w == h:  # the central square, scaled
+        x0 = (fw - fh) // 2
+        return np.asarray(Image.fromarray(frame[:, x0 : x0 + fh]).resize(size, Image.BILINEAR))
+    sw = round(fw * h / fh)
+    scaled = np.asarray(Image.fromarray(frame).resize((sw, h), Image.BILINEAR))
+    left = (w - sw) // 2
+    return np.pad(scaled, ((0, 0), (left, w - sw - left), (0, 0)), mode="edge")
+
+
+def make_footage(path: Path, size: tuple[int, int], frames: int) -> Path:
+    """The GRID clip upscaled to ``size``, played back and forth to ``frames`` frames."""
+    clip = [_upscale(f, size) for f in read_frames(FOOTAGE_CLIP)]
+    period = 2 * len(clip) - 2
+
+    def gen():
+        for t in range(frames):
+            p = t % period
+            yield clip[p if p < len(clip) else period - p]
+
+    return write_video(path, gen(), fps=25, crf=20, preset="ultrafast")
+
+
+def _median_ms(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e3)
+
+
+def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> dict:
+    footage = make_footage(folder / f"footage_{name}.mp4", size, frames)
+    driver = mouth_driver(track, bases)
+    motion = driver.motion(bases)
+    # Region against whole frame, the same frame: the dub's region at the footage's face.
+    face = lm.detect_landmarks(next(iter(read_frames(footage))))
+    shape = motion.model.reconstruct(motion.coeffs[10])
+    weights = motion.model.texture_weights(motion.coeffs[10], power=3.0)
+    sim = Similarity.from_points(shape[list(lm.STABLE)], face[list(lm.STABLE)])
+    region = mouth_region(np.asarray(bases.points).mean(axis=0))
+    to_base = np.array(bases.size) / np.array(size)
+    verts = region.vertices(sim(shape), ring_from=face) * to_base
+    renderer, rr = region_renderer(bases, region, size)
+    with renderer, Renderer(bases, size=size) as whole:
+        renderer.render_region(verts, weights, rr)
+        whole.render(shape, weights)
+        region_ms = _median_ms(lambda: renderer.render_region(verts, weights, rr), 40)
+        whole_ms = _median_ms(lambda: whole.render(shape, weights), 20)
+        _, box = renderer.render_region(verts, weights, rr)
+    # Whole-frame synthesis, default against region="auto" (rendering only).
+    rates = {}
+    for region_mode in (None, "auto"):
+        with Synthesizer(bases, size=size, power=3.0, region=region_mode) as synth:
+            steps = synth.render_motion(motion)
+            t0 = time.perf_counter()
+            count = sum(1 for _ in steps)
+            rates[str(region_mode)] = count / (time.perf_counter() - t0)
+    # dub end to end against a transcode with the same preset.
+    out = folder / f"out_{name}.mp4"
+    t0 = time.perf_counter()
+    write_video(out, read_frames(footage), fps=25, crf=18, preset=PRESET)
+    transcode_fps = frames / (time.perf_counter() - t0)
+    long_motion = Motion(
+        motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25
+    )
+    t0 = time.perf_counter()
+    result = dub(footage, bases, long_motion, out, preset=PRESET, loop="none")
+    dub_fps = result.frames / (time.perf_counter() - t0)
+    return {
+        "size": list(size),
+        "frames": frames,
+        "region_box": list(box),
+        "region_ms": region_ms,
+        "whole_ms": whole_ms,
+        "region_speedup": whole_ms / region_ms,
+        "synth_fps": rates["None"],
+        "synth_region_auto_fps": rates["auto"],
+        "region_auto_speedup": rates["auto"] / rates["None"],
+        "transcode_fps": transcode_fps,
+        "dub_fps": dub_fps,
+        "dub_over_transcode": dub_fps / transcode_fps,
+        "passed_through": result.passed_through,
+    }
+
+
+def memory_child(footage: str, frames: int, bases_dir: str, track_path: str) -> None:
+    """One dub in this process; prints its peak RSS (VmHWM)."""
+    from lipgl.model.baseset import BaseSet
+    from lipgl.model.track import Track
+
+    bases = BaseSet.load(bases_dir)
+    motion = mouth_driver(Track.load(track_path), bases).motion(bases)
+    long_motion = Motion(
+        motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25
+    )
+    out = Path(footage).with_suffix(".out.mp4")
+    t0 = time.perf_counter()
+    result = dub(footage, bases, long_motion, out, preset=PRESET, loop="none")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(TAG + json.dumps({"frames": result.frames, "peak_rss_mb": peak,
+                            "fps": result.frames / (time.perf_counter() - t0)}))  # fmt: skip
+
+
+def measure_memory(folder: Path, bases_dir: Path, track_path: Path, long_frames: int) -> dict:
+    rows = {}
+    for label, frames in (("10 s", 250), (f"{long_frames / 25:g} s", long_frames)):
+        footage = make_footage(folder / f"mem_{frames}.mp4", (1920, 1080), frames)
+        cmd = [sys.executable, __file__, "--memory-child", str(footage), str(frames),
+               str(bases_dir), str(track_path)]  # fmt: skip
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode:
+            raise SystemExit(f"memory run failed: {proc.stderr.strip()[-2000:]}")
+        line = next(x for x in proc.stdout.splitlines() if x.startswith(TAG))
+        rows[label] = json.loads(line[len(TAG) :])
+        footage.unlink()
+    short, long = rows.values()
+    return {"runs": rows, "long_over_short": long["peak_rss_mb"] / short["peak_rss_mb"]}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--json", type=Path, default=RESULTS / "dub.json")
+    parser.add_argument("--long", action="store_true", help="memory: a 10-minute footage")
+    parser.add_argument("--quick", action="store_true", help="tiny smoke run (no JSON)")
+    parser.add_argument("--memory-child", nargs=4, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_child:
+        footage, frames, bases_dir, track_path = args.memory_child
+        memory_child(footage, int(frames), bases_dir, track_path)
+        return
+    if not GRID.is_dir():
+        raise SystemExit(f"needs the GRID clips in {GRID}")
+    start_load = loadavg()
+    bases = bases_from_video(BASES_CLIP, m=6)
+    track = track_video(FOOTAGE_CLIP).track
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        frames = 30 if args.quick else 150
+        for name, size in SIZES.items():
+            results[name] = measure_size(name, size, bases, track, folder, frames)
+            print(f"{name}: {json.dumps(results[name])}", flush=True)
+        memory = None
+        if not args.quick:
+            bases.save(folder / "bases")
+            track.save(folder / "track.json")
+            memory = measure_memory(folder, folder / "bases", folder / "track.json",
+                                    15000 if args.long else 1500)  # fmt: skip
+    rows = [
+        [name, r["whole_ms"], r["region_ms"], r["region_speedup"], r["synth_fps"],
+         r["synth_region_auto_fps"], r["region_auto_speedup"], r["transcode_fps"], r["dub_fps"],
+         r["dub_over_transcode"]]
+        for name, r in results.items()
+    ]  # fmt: skip
+    print(table(["footage", "whole ms", "region ms", "region x", "synth fps", "auto fps",
+                 "auto x", "transcode fps", "dub fps", "dub/transcode"], rows))  # fmt: skip
+    if memory is not None:
+        for label, r in memory["runs"].items():
+            print(f"memory, {label} of 1080p footage: peak RSS {r['peak_rss_mb']:.0f} MiB "
+                  f"({r['frames']} frames, {r['fps']:.1f} fps)")  # fmt: skip
+        print(f"long / short peak: {memory['long_over_short']:.3f}")
+    if args.quick:
+        return
+    with Renderer(bases) as r:
+        gl = dict(r.limits)
+    data = {
+        "date": now_iso(),
+        "command": " ".join(sys.argv),
+        "preset": PRESET,
+        "sizes": results,
+        "memory": memory,
+        "machine": machine_info(gl, start_load),
+    }
+    write_json_atomic(args.json, data)
+    print(f"wrote {args.json} (load average at start {start_load}, at end {loadavg()})")
+
+
+if __name__ == "__main__":
+    main()
