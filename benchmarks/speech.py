@@ -23,7 +23,10 @@ from lipgl.synth import Synthesizer
 from lipgl.video import write_video
 
 ROOT = Path(__file__).resolve().parents[1]
-TEXT = "hello, how are you? I am a face made of six photographs, and I can say anything you type."
+TEXT = (
+    "hello, how are you? I am a face made of six photographs, and I can say anything you "
+    "type. The lips close on every m, b and p, and rest when I pause."
+)
 
 
 def _render(baseset, driver, out: Path) -> None:
@@ -35,21 +38,24 @@ def _render(baseset, driver, out: Path) -> None:
 
 def main() -> int:
     baseset = BaseSet.load(ROOT / "assets/demo/face_a")
-    results = {"load_average": os.getloadavg()}
+    results = {"load_average_before": os.getloadavg(), "runs": []}
     with tempfile.TemporaryDirectory() as work:
         work = Path(work)
-        start = time.perf_counter()
-        driver = from_text(TEXT, work / "speech.wav")
-        _render(baseset, driver, work / "text.mp4")
-        seconds = time.perf_counter() - start
-        results["text"] = {"speech_s": driver.duration, "wall_s": seconds,
-                           "x_real_time": driver.duration / seconds}  # fmt: skip
-        start = time.perf_counter()
-        driver = from_audio(work / "speech.wav", TEXT)
-        _render(baseset, driver, work / "audio.mp4")
-        seconds = time.perf_counter() - start
-        results["audio+transcript"] = {"speech_s": driver.duration, "wall_s": seconds,
-                                       "x_real_time": driver.duration / seconds}  # fmt: skip
+        # The first run pays the process's start-up (EGL context, the acoustic model read
+        # from disk); the next ones are what a long-running service or lipgl batch sees.
+        for run in ("text, first in process", "text, warm", "audio + transcript, warm"):
+            start = time.perf_counter()
+            if run.startswith("text"):
+                driver = from_text(TEXT, work / f"speech{len(results['runs'])}.wav")
+            else:
+                driver = from_audio(work / "speech0.wav", TEXT)
+            _render(baseset, driver, work / f"out{len(results['runs'])}.mp4")
+            seconds = time.perf_counter() - start
+            results["runs"].append({
+                "run": run, "speech_s": round(driver.duration, 3), "wall_s": round(seconds, 3),
+                "x_real_time": round(driver.duration / seconds, 2),
+            })  # fmt: skip
+    results["load_average_after"] = os.getloadavg()
     text = json.dumps(results, indent=1)
     print(text)
     atomic_write_text(ROOT / "benchmarks/results/speech.json", text + "\n")

@@ -84,7 +84,7 @@ def test_photos_and_text_journey(tmp_path):
         assert abs(info["audio_duration"] - info["duration"]) <= 1 / info["fps"] + 1e-6
 
 
-def test_video_and_new_audio_journey(tmp_path):
+def test_video_and_new_audio_journey(tmp_path, capsys):
     from lipgl.speech.audio import RATE, read_audio
 
     (tmp_path / "clip.mpg").symlink_to(GRID / "id2_vcd_swwp2s.mpg")
@@ -106,3 +106,24 @@ def test_video_and_new_audio_journey(tmp_path):
     code = main(["speak", str(tmp_path / "bases"), "--audio", str(tmp_path / "new.wav"),
                  "-o", str(tmp_path / "x.mp4"), "-q"])  # fmt: skip
     assert code == 1 and not (tmp_path / "x.mp4").exists()
+    err = capsys.readouterr().err
+    assert "lipgl visemes" in err and "--map" in err and "mapping=" not in err
+
+
+def test_cues_export(tmp_path):
+    from lipgl.speech.cues import read_cues
+
+    clip = GRID / "id2_vcd_swwp2s.mpg"
+    for name, labels in (("c.tsv", "rhubarb"), ("c.json", "lipgl")):
+        out = tmp_path / name
+        args = ["cues", str(clip), "--transcript", "set white with p two soon", "-o", str(out)]
+        assert main([*args, "--labels", labels, "-q"]) == 0
+        cues, fmt = read_cues(out)
+        assert fmt == ("rhubarb-tsv" if name.endswith("tsv") else "rhubarb-json")
+        shapes = {c.label for c in cues}
+        assert shapes <= (set("ABCDEFGHX") if labels == "rhubarb" else set("AIUEON"))
+        closed = "A" if labels == "rhubarb" else "N"
+        p_word = [c for c in cues if 1.25 <= c.start < 1.45]  # "p" at 1.25-1.45 s
+        assert any(c.label == closed for c in p_word)
+    # the output may not replace the input
+    assert main(["cues", str(clip), "-o", str(clip), "-q"]) == 1

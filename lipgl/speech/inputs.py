@@ -19,9 +19,9 @@ from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio, voiced_span
 from lipgl.speech.cues import check_cue_labels, read_cues
 from lipgl.speech.driver import SpeechDriver
-from lipgl.speech.phones import SpeechError
+from lipgl.speech.phones import SILENCE, Phone, SpeechError
 from lipgl.speech.romaji import romaji_phones
-from lipgl.speech.tts import synthesize
+from lipgl.speech.tts import synthesize_timed
 from lipgl.speech.visemes import RHUBARB_MAP, RHUBARB_SHAPES
 
 __all__ = ["from_text", "from_audio", "from_cues", "speak_frames"]
@@ -55,24 +55,32 @@ def from_text(
     wav: str | os.PathLike[str],
     lang: str = "en",
     fps: float = 25.0,
+    timing: str = "espeak",
     **options,
 ) -> SpeechDriver:
     """A driver from text, its speech made by espeak-ng into ``wav`` (the video's sound).
 
-    English is timed by aligning the WAV to the text; Japanese romaji by the
-    mora timing model over the WAV's voiced span.
+    Parameters
+    ----------
+    timing : {"espeak", "align"}
+        English phone times from the synthesiser's own phoneme events (exact, and no
+        alignment to pay), or from aligning the WAV to the text with pocketsphinx.
+        Japanese romaji is always timed by the mora model over the WAV's voiced span
+        (its moraic ``n`` is the paper's closed N, which espeak-ng's phonemes lose).
     """
-    path = synthesize(text, wav, lang=lang)
+    if timing not in ("espeak", "align"):
+        raise SpeechError(f"timing must be 'espeak' or 'align', got {timing!r}")
+    path, phones = synthesize_timed(text, wav, lang=lang)
     samples = read_audio(path)
     duration = len(samples) / RATE
     if lang == "ja":
         start, end = voiced_span(samples)
         phones = romaji_phones(text, start, end)
         if end < duration:
-            phones.append(type(phones[0])("SIL", end, duration))
+            phones.append(Phone(SILENCE, end, duration))
         if start > 0:
-            phones.insert(0, type(phones[0])("SIL", 0.0, start))
-    else:
+            phones.insert(0, Phone(SILENCE, 0.0, start))
+    elif timing == "align":
         phones = align(samples, text)[0]
     return SpeechDriver(phones, fps, duration=duration, audio=path, **options)
 

@@ -264,7 +264,7 @@ def target_keys(
         raise SpeechError(
             f"the base set has no base labelled {missing} (its labels are "
             f"{list(baseset.labels)}) and no {VISEMES_JSON} with them: learn them from a clip "
-            "of the same person with `lipgl visemes CLIP --bases DIR`, or give a map= "
+            "of the same person with `lipgl visemes CLIP --bases DIR`, or give a mapping= "
             "onto its labels"
         )
     return keys
