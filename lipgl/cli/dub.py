@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -55,13 +56,26 @@ def add_dub_command(
     )
     p.add_argument("footage", help="the video to dub")
     p.add_argument("--bases", required=True, help="base-set folder in the 48-point scheme")
-    p.add_argument(
+    what = p.add_mutually_exclusive_group()
+    what.add_argument(
         "--track",
-        required=True,
         help="track JSON of all 48 scheme points (`lipgl track`), of any person: its lip motion",
     )
+    what.add_argument("--text", help="text to say, made into speech by espeak-ng (lipgl[speech])")
+    what.add_argument("--cues", help="mouth cues: Rhubarb TSV/JSON or 'start end label' TSV")
+    p.add_argument(
+        "--audio",
+        help="speech audio that drives the mouth (lipgl[speech]); with --track or --cues, only "
+        "the sound muxed in",
+    )
+    p.add_argument("--transcript", help="the words of --audio: text or a text file")
+    p.add_argument("--lang", default="en", help="language of --text: en or ja (romaji)")
+    p.add_argument(
+        "--retarget",
+        action="store_true",
+        help="the --track is another person's: carry its lip displacements, not its lip shapes",
+    )
     p.add_argument("-o", "--output", required=True, help="MP4 to write")
-    p.add_argument("--audio", help="sound file to mux in (default: none for a track)")
     p.add_argument("--loop", choices=LOOPS, default="pingpong", help="default pingpong")
     p.add_argument("--power", type=float, default=3.0, help="texture weight 1/d^power (default 3)")
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
@@ -79,32 +93,60 @@ def _readable(path: str, flag: str) -> str:
     return path
 
 
+def _speech_driver(args: argparse.Namespace, work: str):
+    """The driver of --text, --cues or --audio, through lipgl.speech's public API."""
+    from lipgl.speech import from_audio, from_cues, from_text  # the lipgl[speech] extra
+    from lipgl.speech.phones import read_transcript
+
+    if args.text is not None:
+        if args.audio or args.transcript:
+            raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
+        return from_text(args.text, Path(work) / "speech.wav", lang=args.lang)
+    if args.cues:
+        return from_cues(_readable(args.cues, "--cues"), audio=args.audio)
+    transcript = read_transcript(args.transcript) if args.transcript else None
+    return from_audio(args.audio, transcript)
+
+
 def cmd_dub(args: argparse.Namespace) -> None:
     """Run ``lipgl dub``: check every output first, then stream the footage."""
+    if not (args.track or args.text is not None or args.cues or args.audio):
+        raise InputError("say what drives the mouth: --track, --text, --cues or --audio")
+    if args.transcript and (args.track or args.cues or not args.audio):
+        raise InputError("--transcript goes with --audio (without --track or --cues)")
     output = check_video_output(args.output)
     check_output(
         output,
         inputs=[
             _readable(args.footage, "FOOTAGE"),
-            _readable(args.track, "--track"),
+            _readable(args.track, "--track") if args.track else None,
+            _readable(args.cues, "--cues") if args.cues else None,
             _readable(args.audio, "--audio") if args.audio else None,
         ],
         input_folders=[args.bases],
     )
-    info = probe(args.footage)  # one line naming the file when it has no video stream
+    probe(args.footage)  # one line naming the file when it has no video stream
     baseset = BaseSet.load(args.bases)
     check_scheme(baseset)
-    track = Track.load(args.track)
-    driver = mouth_driver(track, baseset)
-    frames = track.T if args.loop != "none" else min(track.T, int(info.get("frames") or track.T))
-    bar = Progress(frames, label="dubbing", enabled=not args.quiet)
+    with tempfile.TemporaryDirectory(prefix="lipgl-dub-") as work:
+        if args.track:
+            driver = mouth_driver(Track.load(args.track), baseset, retarget=args.retarget)
+            audio = args.audio
+        else:
+            driver = _speech_driver(args, work)
+            audio = getattr(driver, "audio", None)
+        _run(args, baseset, driver, output, audio)
+
+
+def _run(args: argparse.Namespace, baseset, driver, output, audio) -> None:
+    bar = Progress(0, label="dubbing", enabled=not args.quiet)
     try:
         result = dub(
             args.footage,
             baseset,
             driver,
             output,
-            audio=args.audio,
+            audio=audio,
             loop=args.loop,
             power=args.power,
             crf=args.crf,

@@ -37,7 +37,7 @@ from lipgl.geometry import Similarity
 from lipgl.gl.renderer import Renderer
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import align_to_stable
+from lipgl.realface.bases import align_to_stable, retarget_mouth
 
 __all__ = [
     "DubFrame",
@@ -69,6 +69,8 @@ class DubFrame:
         The rendered region's box; None for a passed-through frame.
     face : (48, 2) float64 or None
         The footage's landmarks, None where no face was found.
+    alpha : (h, w) uint8 or None
+        The feather alpha over ``box`` (0 where the footage was kept as it was).
     """
 
     index: int
@@ -76,6 +78,7 @@ class DubFrame:
     frame: np.ndarray
     box: tuple[int, int, int, int] | None
     face: np.ndarray | None
+    alpha: np.ndarray | None = None
 
 
 @dataclass
@@ -126,7 +129,14 @@ def check_scheme(baseset) -> None:
         )
 
 
-def mouth_driver(track: Track, baseset, k=None, method: str = "joint", smooth: float = 1.0):
+def mouth_driver(
+    track: Track,
+    baseset,
+    k=None,
+    method: str = "joint",
+    smooth: float = 1.0,
+    retarget: bool = False,
+):
     """A TrackDriver of a scheme track's lip motion, head pose removed.
 
     Every frame of ``track`` (all 48 scheme points, any person, any frame size) is
@@ -142,6 +152,10 @@ def mouth_driver(track: Track, baseset, k=None, method: str = "joint", smooth: f
         The bases to drive (48-point scheme).
     k, method, smooth :
         Fit options of :class:`~lipgl.drive.track.TrackDriver`.
+    retarget : bool
+        The track is another person's: carry its lip *displacements* from its most
+        closed mouth onto the bases' most closed mouth
+        (:func:`~lipgl.realface.bases.retarget_mouth`), not its lip shapes.
 
     Returns
     -------
@@ -155,10 +169,15 @@ def mouth_driver(track: Track, baseset, k=None, method: str = "joint", smooth: f
             f"{track.points.shape[1]}"
         )
     reference = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
-    aligned = align_to_stable(track.points, reference=reference)
     mouth = list(lm.MOUTH)
+    if retarget:
+        bases = np.asarray(baseset.points, dtype=np.float64)
+        neutral = bases[int(np.argmin(lm.mouth_opening(bases)))]
+        lips = retarget_mouth(track.points, reference, neutral)
+    else:
+        lips = align_to_stable(track.points, reference=reference)[:, mouth]
     fitted = Track(
-        points=aligned[:, mouth],
+        points=lips,
         indices=np.array(mouth, dtype=np.int64),
         fps=track.fps,
         image_size=baseset.size,
@@ -306,7 +325,7 @@ def _generate(footage, baseset, region, model, coeffs, times, size, power, backe
         with renderer:
             for t, (fi, frame) in enumerate(footage_frames(footage, times)):
                 face = find(fi, frame)
-                box = None
+                box = alpha = None
                 if face is None:
                     stats.no_face.append(t)
                 else:
@@ -323,8 +342,9 @@ def _generate(footage, baseset, region, model, coeffs, times, size, power, backe
                         # Smoothed over time: a per-frame offset would flicker.
                         offset = now if offset is None else 0.7 * offset + 0.3 * now
                         composite(frame, rgba, box, offset)
+                        alpha = rgba[..., 3]
                 stats.frames += 1
-                yield DubFrame(t, int(fi), frame, box, face)
+                yield DubFrame(t, int(fi), frame, box, face, alpha)
     finally:
         if tracker is not None:
             tracker.close()

@@ -1,0 +1,377 @@
+"""Dubbing real footage: scores, seam, head motion, contact sheets -> docs/dub.md.
+
+Run: ``.venv/bin/python experiments/dub.py`` (needs ``../shared/data`` and
+``lipgl[track]``; the new-speech part needs ``lipgl[speech]`` and is skipped, said
+so on the page, without it). Scored against real frames that are not bases: the
+bases come from GRID s2 ``id2_vcd_swwp2s``, the footage is s2 ``pwij3p``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from lipgl._io import atomic_write, atomic_write_text
+from lipgl.cli.main import main as lipgl_main
+from lipgl.dub.composite import colour_offset, composite
+from lipgl.dub.footage import footage_indices
+from lipgl.dub.run import DubStats, dub_frames, mouth_driver
+from lipgl.eval import metrics
+from lipgl.eval.report import contact_sheet
+from lipgl.geometry import Similarity, warp_image
+from lipgl.realface import landmarks as lm
+from lipgl.realface.bases import bases_from_video
+from lipgl.realface.landmarks import detect_landmarks, track_video
+from lipgl.synth import Synthesizer
+from lipgl.video import probe, read_frames
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data"
+GRID = DATA / "grid"
+BASES = GRID / "id2_vcd_swwp2s.mpg"
+FOOTAGE = GRID / "pwij3p.mpg"
+OTHER = GRID / "bbaf2n.mpg"
+BASES_WORDS = "set white with p two soon"
+DOC = ROOT / "docs" / "dub.md"
+FIG = ROOT / "docs" / "figures"
+MOUTH = list(lm.MOUTH)
+STABLE = list(lm.STABLE)
+POWER = 3.0
+
+
+def _gradient(image: np.ndarray) -> np.ndarray:
+    grey = image.astype(np.float64) @ np.array([0.299, 0.587, 0.114])
+    gy, gx = np.gradient(grey)
+    return np.hypot(gx, gy)
+
+
+def _ring(shape: tuple[int, int], box, alpha: np.ndarray) -> np.ndarray:
+    """The region's border: the outer quarter of the feather, grown by one pixel outward."""
+    x0, y0, x1, y1 = box
+    full = np.zeros(shape, dtype=np.uint8)
+    full[y0:y1, x0:x1] = alpha
+    band = (full >= 1) & (full <= 64)
+    grown = band.copy()
+    grown[1:] |= band[:-1]
+    grown[:-1] |= band[1:]
+    grown[:, 1:] |= band[:, :-1]
+    grown[:, :-1] |= band[:, 1:]
+    return grown
+
+
+def _opening(points) -> float:
+    return math.nan if points is None else float(lm.mouth_opening(points) / lm.inter_ocular(points))
+
+
+def _head(points) -> np.ndarray | None:
+    return None if points is None else points[STABLE].mean(axis=0)
+
+
+def same_person(bases, track) -> dict:
+    real = list(read_frames(FOOTAGE))
+    size = (real[0].shape[1], real[0].shape[0])
+    stats = DubStats()
+    dubbed = list(dub_frames(FOOTAGE, bases, track, stats=stats, power=POWER))
+    motion = mouth_driver(track, bases).motion(bases)
+    names = ("lipgl dub", "nearest base, similarity paste", "lipgl render (whole frame)",
+             "footage unchanged")  # fmt: skip
+    rows = {n: {"psnr": [], "ssim": [], "mouth": [], "seam": [], "lost": 0} for n in names}
+    sheet = []
+    picks = {15, 37, 60}
+    outside_identical = True
+    with Synthesizer(bases, method="joint", power=POWER) as synth:
+        whole = list(synth.render_motion(motion))
+    for d in dubbed:
+        t = d.index
+        truth = real[d.footage_index]
+        x0, y0, x1, y1 = d.box
+        outside = np.ones(truth.shape[:2], bool)
+        outside[y0:y1, x0:x1] = False
+        outside_identical &= bool(np.array_equal(d.frame[outside], truth[outside]))
+        real_pts = detect_landmarks(truth)
+        if real_pts is None:
+            continue
+        iod = float(lm.inter_ocular(real_pts))
+        mbox = metrics.points_box(real_pts[MOUTH], size, pad=0.25)
+        # Baseline: the nearest base (largest weight), similarity-warped by the stable
+        # points, pasted with the same feather and colour match as the dub.
+        weights = motion.model.texture_weights(motion.coeffs[t], power=POWER)
+        j = int(np.argmax(weights))
+        sim = Similarity.from_points(bases.points[j][STABLE], d.face[STABLE])
+        warped = warp_image(np.asarray(bases.images[j]), sim, size)
+        rgba = np.concatenate([warped[y0:y1, x0:x1], d.alpha[..., None]], axis=2)
+        nearest = truth.copy()
+        composite(nearest, rgba, d.box, colour_offset(rgba, truth[y0:y1, x0:x1]))
+        outputs = dict(zip(names, (d.frame, nearest, whole[t], truth), strict=True))
+        ring = _ring(truth.shape[:2], d.box, d.alpha)
+        real_grad = float(_gradient(truth)[ring].mean())
+        for name, image in outputs.items():
+            rows[name]["psnr"].append(metrics.psnr(image, truth, box=mbox))
+            rows[name]["ssim"].append(metrics.ssim(image, truth, box=mbox))
+            rows[name]["seam"].append(float(_gradient(image)[ring].mean()) / real_grad)
+            pts = detect_landmarks(image)
+            if pts is None:
+                rows[name]["lost"] += 1
+            else:
+                rows[name]["mouth"].append(
+                    100 * metrics.mean_point_error(pts, real_pts, indices=MOUTH) / iod
+                )
+        if t in picks:
+            sheet.append((f"frame {t}", {"real": truth, **outputs}))
+    table = {
+        name: {
+            "psnr": float(np.mean([v for v in r["psnr"] if np.isfinite(v)] or [math.inf])),
+            "ssim": float(np.mean(r["ssim"])),
+            "mouth": float(np.mean(r["mouth"])) if r["mouth"] else math.nan,
+            "seam": float(np.mean(r["seam"])),
+            "lost": r["lost"],
+            "frames": len(r["ssim"]),
+        }
+        for name, r in rows.items()
+    }
+    return {"table": table, "sheet": sheet, "identical": outside_identical, "stats": stats,
+            "box": dubbed[0].box}  # fmt: skip
+
+
+def other_person(bases, footage_track) -> dict:
+    driver_track = track_video(OTHER).track
+    frames = list(
+        dub_frames(FOOTAGE, bases, mouth_driver(driver_track, bases, retarget=True), power=POWER)
+    )
+    real = list(read_frames(FOOTAGE))
+    out_open, drv_open, head = [], [], []
+    for d in frames:
+        pts = detect_landmarks(d.frame)
+        ref = detect_landmarks(real[d.footage_index])
+        out_open.append(_opening(pts))
+        drv_open.append(_opening(driver_track.points[d.index]))
+        if pts is not None and ref is not None:
+            head.append(float(np.linalg.norm(_head(pts) - _head(ref))))
+    ok = np.isfinite(out_open)
+    r = metrics.correlation(np.asarray(out_open)[ok], np.asarray(drv_open)[ok])
+    return {"r": r, "head": float(np.mean(head)), "frames": len(frames),
+            "sheet": frames[30].frame}  # fmt: skip
+
+
+def new_speech(bases) -> dict | str:
+    try:
+        from lipgl.model.baseset import BaseSet
+        from lipgl.speech import from_audio
+        from lipgl.speech.learn import learn_visemes
+        from lipgl.speech.visemes import save_visemes
+    except ImportError as exc:
+        return f"not run: lipgl[speech] is missing ({exc})"
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            folder = Path(tmp) / "bases"
+            bases.save(folder)
+            shapes = learn_visemes(BASES, bases, BASES_WORDS)
+            save_visemes(folder, shapes, source=str(BASES))
+            with_visemes = BaseSet.load(folder)
+            driver = from_audio(BASES, BASES_WORDS)
+            frames = list(dub_frames(FOOTAGE, with_visemes, driver, power=POWER))
+    except Exception as exc:  # the speech tools (pocketsphinx, espeak-ng) are optional
+        return f"not run: {type(exc).__name__}: {exc}"
+    truth = track_video(BASES).track.points
+    out_open = [_opening(detect_landmarks(d.frame)) for d in frames]
+    real_open = [_opening(truth[min(d.index, len(truth) - 1)]) for d in frames]
+    ok = np.isfinite(out_open)
+    r = metrics.correlation(np.asarray(out_open)[ok], np.asarray(real_open)[ok])
+    return {"r": r, "frames": len(frames)}
+
+
+def every_clip(track_path: Path, tmp: Path) -> list[dict]:
+    """`lipgl bases` and `lipgl dub` as a user runs them, on every shared clip."""
+    rows = []
+    clips = sorted(GRID.glob("*.mpg")) + sorted((DATA / "cremad").glob("*.flv"))
+    for clip in clips:
+        bases_dir = tmp / f"bases_{clip.stem}"
+        out = tmp / f"{clip.stem}.dub.mp4"
+        t0 = time.perf_counter()
+        rc = lipgl_main(["-q", "bases", str(clip), "-o", str(bases_dir)])
+        other = [] if clip.name in ("pwij3p.mpg", BASES.name) else ["--retarget"]
+        rc = rc or lipgl_main(["-q", "dub", str(clip), "--bases", str(bases_dir), *other,
+                               "--track", str(track_path), "-o", str(out)])  # fmt: skip
+        seconds = time.perf_counter() - t0
+        row = {"clip": clip.name, "rc": rc, "seconds": seconds, "head": math.nan}
+        if rc == 0:
+            foot = list(read_frames(clip))
+            diffs = []
+            # The footage frame each output frame came from: the dub's own mapping
+            # (same time at the footage's frame rate, then back and forth).
+            ffps = float(probe(clip)["fps"])
+            times = np.floor(np.arange(75) * ffps / 25.0 + 1e-6).astype(np.int64)
+            index = footage_indices(int(times.max()) + 1, len(foot), "pingpong")[times]
+            for t, frame in enumerate(read_frames(out)):
+                src = foot[index[t]]
+                a, b = detect_landmarks(frame), detect_landmarks(src)
+                if a is not None and b is not None:
+                    diffs.append(float(np.linalg.norm(_head(a) - _head(b))))
+            row["head"] = float(np.mean(diffs)) if diffs else math.nan
+            row["frames"] = t + 1
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
+def _save_png(path: Path, image: np.ndarray, colors: int = 128) -> None:
+    img = Image.fromarray(image).quantize(colors=colors, method=Image.Quantize.MEDIANCUT)
+    atomic_write(path, lambda p: img.save(p, format="PNG", optimize=True))
+
+
+def main() -> int:
+    if not GRID.is_dir():
+        print(f"skipped: {GRID} is missing", file=sys.stderr)
+        return 0
+    start = time.perf_counter()
+    bases = bases_from_video(BASES, m=6)
+    footage_track = track_video(FOOTAGE).track
+    same = same_person(bases, footage_track)
+    other = other_person(bases, footage_track)
+    speech = new_speech(bases)
+    with tempfile.TemporaryDirectory() as tmp:
+        track_path = Path(tmp) / "pwij3p.track.json"
+        footage_track.save(track_path)
+        clips = every_clip(track_path, Path(tmp))
+    # Contact sheets: full frame, and the mouth close-up.
+    columns = ["real", "lipgl dub", "nearest base, similarity paste", "lipgl render (whole frame)"]
+    full = contact_sheet(same["sheet"], columns=columns, cell_height=170)
+    x0, y0, x1, y1 = same["box"]
+    close = contact_sheet(same["sheet"], columns=columns, crop=(x0, y0 + 20, x1, y1),
+                          cell_height=150)  # fmt: skip
+    _save_png(FIG / "dub_sheet.png", full)
+    _save_png(FIG / "dub_mouth.png", close)
+    real0, dub0 = same["sheet"][1][1]["real"], same["sheet"][1][1]["lipgl dub"]
+    crop = (slice(40, 288), slice(60, 300))
+    pic = np.concatenate(
+        [
+            real0[crop],
+            np.full((248, 4, 3), 255, np.uint8),
+            dub0[crop],
+            np.full((248, 4, 3), 255, np.uint8),
+            other["sheet"][crop],
+        ],
+        axis=1,
+    )
+    _save_png(FIG / "dub_readme.png", pic)
+    write_doc(same, other, speech, clips, time.perf_counter() - start)
+    print(f"wrote {DOC}")
+    return 0
+
+
+def _fmt(v: float, digits: int = 2) -> str:
+    return "inf" if v == math.inf else ("–" if not np.isfinite(v) else f"{v:.{digits}f}")
+
+
+def write_doc(same, other, speech, clips, seconds: float) -> None:
+    t = same["table"]
+    dub, near, whole = (
+        t["lipgl dub"],
+        t["nearest base, similarity paste"],
+        t["lipgl render (whole frame)"],
+    )
+    beats = dub["psnr"] > max(near["psnr"], whole["psnr"]) and dub["mouth"] < min(
+        near["mouth"], whole["mouth"]
+    )
+    seam_ok = abs(dub["seam"] - 1.0) <= 0.2
+    lines = [
+        "# Dubbing real footage (`lipgl dub`)",
+        "",
+        "Made by `.venv/bin/python experiments/dub.py` (this page and `docs/figures/dub_*.png`),",
+        f"{seconds:.0f} s on the 2-core machine. GRID clips: Cooke et al. 2006, CC BY 4.0.",
+        "",
+        "The command a user runs (bases from the footage itself are the common case):",
+        "",
+        "```sh",
+        "lipgl bases footage.mpg -o bases/",
+        "lipgl track other.mpg -o other.track.json",
+        "lipgl dub footage.mpg --bases bases/ --track other.track.json -o dubbed.mp4",
+        "```",
+        "",
+        "## Same person, own motion (a ground truth exists)",
+        "",
+        "Bases: 6 frames of s2 `id2_vcd_swwp2s` (automatic). Footage: s2 `pwij3p` (75 frames, none",
+        "of them a base), dubbed with its own tracked lip motion; every frame is scored against",
+        "the real frame: mouth PSNR / SSIM in the box of the real mouth landmarks (padded 25 %),",
+        "mouth landmark error = mean distance of the 20 lip points re-detected (mediapipe) on the",
+        "output to those of the real frame, % of the inter-ocular distance; seam = mean gradient",
+        "magnitude on the region's border ring (outer quarter of the feather, grown by a pixel)",
+        "over the same ring of the real frame (1.00 = no seam added).",
+        "",
+        "| method | mouth PSNR dB | mouth SSIM | mouth error % IOD | seam / real | faces lost |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in t.items():
+        lines.append(f"| {name} | {_fmt(r['psnr'])} | {_fmt(r['ssim'], 3)} | {_fmt(r['mouth'])} "
+                     f"| {_fmt(r['seam'], 3)} | {r['lost']} of {r['frames']} |")  # fmt: skip
+    lines += [
+        "",
+        "- Nearest base, similarity paste: the base with the largest texture weight, warped by the",
+        "  similarity of its stable points onto the footage's, pasted with the dub's own feather",
+        "  and colour match (so only the warp differs). lipgl render: today's whole-frame output",
+        "  from the bases, as a user gets it (the bases' head pose, not the footage's).",
+        "  Footage unchanged is the real frame: the seam's floor, not a competitor.",
+        f"- Beats both non-trivial baselines on mouth PSNR and mouth landmark error: "
+        f"**{'met' if beats else 'not met'}**. Seam within 20 % of the real frame's: "
+        f"**{'met' if seam_ok else 'not met'}** ({dub['seam']:.2f}).",
+        f"- Pixels outside the region's bounding box bit-identical to the decoded footage frame "
+        f"(before encoding, every frame): **{'yes' if same['identical'] else 'NO'}**.",
+        "",
+        "![full frames](figures/dub_sheet.png)",
+        "",
+        "![mouth close-up](figures/dub_mouth.png)",
+        "",
+        "## Another person's motion",
+        "",
+        "s2 footage `pwij3p` driven by another GRID speaker's track (`bbaf2n`), its lip",
+        "displacements retargeted onto s2's closed mouth (`realface.bases.retarget_mouth`).",
+        "",
+        "| opening correlation with the driver | head-centre difference output vs footage, px |",
+        "|---|---|",
+        f"| {other['r']:.3f} | {other['head']:.3f} |",
+        "",
+        "## New speech onto footage",
+        "",
+    ]
+    if isinstance(speech, str):
+        lines.append(f"s2 footage with the audio of `id2_vcd_swwp2s`: {speech}.")
+    else:
+        lines += [
+            's2 footage `pwij3p` dubbed with the audio of `id2_vcd_swwp2s` ("set white with p two',
+            'soon", aligned by `lipgl.speech.from_audio`, visemes learnt from that clip); opening',
+            "correlation of the output (re-detected) with the real mouth of that sentence, as in",
+            "`docs/speech.md`:",
+            "",
+            "| frames | opening correlation with the real speaker |",
+            "|---|---|",
+            f"| {speech['frames']} | {speech['r']:.3f} |",
+        ]
+    lines += [
+        "",
+        "## Every shared clip",
+        "",
+        "`lipgl bases CLIP -o bases/`, then",
+        "`lipgl dub CLIP --bases bases/ --track pwij3p.track.json`",
+        "(the driver: s2's `pwij3p` track, 75 frames, with `--retarget` on other people's footage;",
+        "shorter footage plays back and forth, other frame rates are resampled by time). Head",
+        "motion: the mean distance between the stable points' centre re-detected on each output",
+        "frame and on the footage frame it came from (target < 0.5 px).",
+        "",
+        "| clip | exit | frames | seconds (bases + dub) | head-centre difference px |",
+        "|---|---|---|---|---|",
+    ]
+    for row in clips:
+        lines.append(f"| {row['clip']} | {row['rc']} | {row.get('frames', '–')} | "
+                     f"{row['seconds']:.1f} | {_fmt(row['head'], 3)} |")  # fmt: skip
+    lines.append("")
+    atomic_write_text(DOC, "\n".join(lines))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
