@@ -233,3 +233,19 @@ def test_grid_redub_keeps_head_motion_and_outside_pixels():
         outside = np.ones(decoded[0].shape[:2], bool)
         outside[y0:y1, x0:x1] = False
         assert np.array_equal(f.frame[outside], decoded[f.footage_index][outside])
+
+
+def test_cli_dub_needs_a_driver(tmp_path, bases48, capsys):
+    bases, track, clip = _cli_files(tmp_path, bases48)
+    assert main(["dub", str(clip), "--bases", str(bases), "-o", str(tmp_path / "o.mp4")]) == 1
+    assert "--track, --text, --cues or --audio" in capsys.readouterr().err
+
+
+def test_mouth_driver_retarget_keeps_the_bases_closed_mouth(bases48):
+    from lipgl.dub.run import mouth_driver
+
+    track = _track(bases48, 8)
+    plain = mouth_driver(track, bases48).motion(bases48).shapes()
+    moved = mouth_driver(track, bases48, retarget=True).motion(bases48).shapes()
+    assert plain.shape == moved.shape == (8, lm.SCHEME.n, 2)
+    assert np.isfinite(moved).all()

@@ -15,6 +15,8 @@ from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.speech import from_audio, from_cues, from_text
+from lipgl.speech.phones import read_transcript
 from lipgl.video import check_video_output, probe
 
 __all__ = ["EXAMPLE", "add_dub_command", "cmd_dub"]
@@ -95,9 +97,6 @@ def _readable(path: str, flag: str) -> str:
 
 def _speech_driver(args: argparse.Namespace, work: str):
     """The driver of --text, --cues or --audio, through lipgl.speech's public API."""
-    from lipgl.speech import from_audio, from_cues, from_text  # the lipgl[speech] extra
-    from lipgl.speech.phones import read_transcript
-
     if args.text is not None:
         if args.audio or args.transcript:
             raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
