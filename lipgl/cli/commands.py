@@ -230,6 +230,8 @@ def _bases_from_images(args: argparse.Namespace) -> None:
         if label.strip() in photos:
             raise InputError(f"--images names the label {label.strip()!r} twice")
         photos[label.strip()] = _input_file(path.strip(), f"--images {label.strip()}")
+    if len(photos) < 2:
+        raise InputError("--images needs at least two photos, e.g. A=a.jpg,N=n.jpg")
     for path in photos.values():
         _check_bases_output(args.output, path, args.overwrite)
     replacing = (Path(args.output) / JSON_NAME).is_file()

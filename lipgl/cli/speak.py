@@ -94,7 +94,8 @@ def add_speech_commands(sub, parents) -> None:
 
 
 def _inputs(args) -> list[str]:
-    return [x for x in (args.audio, getattr(args, "cues", None), args.map) if x]
+    transcript = args.transcript if args.transcript and Path(args.transcript).is_file() else None
+    return [x for x in (args.audio, getattr(args, "cues", None), args.map, transcript) if x]
 
 
 def cmd_speak(args: argparse.Namespace) -> None:
@@ -102,8 +103,8 @@ def cmd_speak(args: argparse.Namespace) -> None:
         raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
     if args.text is None and not args.cues and not args.audio:
         raise InputError("say what: give --text, --audio [--transcript] or --cues [--audio]")
-    if args.transcript and not args.audio:
-        raise InputError("--transcript goes with --audio")
+    if args.transcript and (not args.audio or args.cues):
+        raise InputError("--transcript goes with --audio (and not with --cues, which are timed)")
     output = check_video_output(args.output)
     check_output(output, inputs=_inputs(args), input_folders=[args.baseset])
     baseset = BaseSet.load(args.baseset)
