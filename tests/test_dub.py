@@ -249,3 +249,27 @@ def test_mouth_driver_retarget_keeps_the_bases_closed_mouth(bases48):
     moved = mouth_driver(track, bases48, retarget=True).motion(bases48).shapes()
     assert plain.shape == moved.shape == (8, lm.SCHEME.n, 2)
     assert np.isfinite(moved).all()
+
+
+def test_very_different_face_sizes_pass_through(bases48, footage):
+    path, faces = footage
+    stats = DubStats()
+    tiny = faces * 0.1  # a face a tenth of the bases' size: beyond the 1/8 the texture carries
+    out = list(dub_frames(path, bases48, _track(bases48, 4), faces=lambda i, f: tiny[i],
+                          stats=stats))  # fmt: skip
+    assert stats.bad_size == [0, 1, 2, 3] and all(f.box is None for f in out)
+
+
+def test_cli_dub_footage_without_video_stream(tmp_path, bases48, capsys):
+    import wave
+
+    bases, track, _ = _cli_files(tmp_path, bases48)
+    sound = tmp_path / "speech.wav"
+    with wave.open(str(sound), "wb") as w:
+        w.setnchannels(1), w.setsampwidth(2), w.setframerate(16000)
+        w.writeframes(np.zeros(16000, np.int16).tobytes())
+    out = tmp_path / "o.mp4"
+    assert main(["dub", str(sound), "--bases", str(bases), "--track", str(track),
+                 "-o", str(out)]) == 1  # fmt: skip
+    err = capsys.readouterr().err
+    assert "no video stream" in err and "Traceback" not in err and not out.exists()
