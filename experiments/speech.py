@@ -10,7 +10,9 @@ the mouth tracked on the real clip.
 
 from __future__ import annotations
 
+import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -29,6 +31,7 @@ from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio, rms_envelope
 from lipgl.speech.driver import SpeechDriver
 from lipgl.speech.learn import learn_visemes
+from lipgl.speech.tts import synthesize_timed
 from lipgl.speech.visemes import BILABIALS
 from lipgl.synth import Synthesizer
 
@@ -67,6 +70,13 @@ tracked on the real second clip, frame by frame.
 - The dominance constants (`lipgl/speech/coarticulation.py`) were chosen on the
   learning clips (each driven by its own audio, scored on its tracked points), never
   on the scored clips."""
+
+
+BENCHMARK = """## Speed
+
+`benchmarks/speech.py` (its numbers: `benchmarks/results/speech.json`) times speech ->
+MP4 at 512x512 on the demo face, everything included (speech made and timed, motion,
+one GL pass per frame, H.264 + AAC), against the length of the speech."""
 
 
 def _measures(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -156,14 +166,21 @@ def run_drive(name, learn_clip, learn_text, clip, text):
         real_frames.append(frame)
         if i + 1 >= count:
             break
-    return rows, 100 * real_closed, (real_frames, sheets), len(samples) / RATE
+    # The sheet shows the lower face: the box of the real clip's mean jaw, lips and nose.
+    mean = real.mean(axis=0)
+    (x0, y0), (x1, y1) = mean.min(axis=0), mean.max(axis=0)
+    pad = 0.15 * (x1 - x0)
+    box = (int(max(x0 - pad, 0)), int(max(y0 - pad, 0)), int(x1 + pad), int(y1 + pad))
+    return rows, 100 * real_closed, (real_frames, sheets, box), len(samples) / RATE
 
 
-def _sheet(name, real_frames, sheets, picks=4) -> np.ndarray:
+def _sheet(name, real_frames, sheets, box, picks=4) -> np.ndarray:
     idx = np.linspace(len(real_frames) * 0.2, len(real_frames) * 0.8, picks).astype(int)
     rows = []
+    x0, y0, x1, y1 = box
     for i in idx:
         tiles = [real_frames[i], sheets["speech + transcript"][i], sheets["video-driven"][i]]
+        tiles = [t[y0:y1, x0:x1] for t in tiles]
         h = min(t.shape[0] for t in tiles)
         rows.append(
             np.hstack(
@@ -175,6 +192,54 @@ def _sheet(name, real_frames, sheets, picks=4) -> np.ndarray:
         )
     w = min(r.shape[1] for r in rows)
     return np.vstack([r[:, :w] for r in rows])
+
+
+SENTENCES = [
+    "hello, how are you",
+    "place white in j three please",
+    "don't forget a jacket",
+    "I am a face made of six photographs, and I can say anything you type.",
+]
+
+
+def _text_timing() -> list[str]:
+    """How far a pocketsphinx alignment of espeak-ng's WAV falls from espeak-ng's own times."""
+    lines = [
+        "## Text: espeak-ng's own phone times or an alignment of its WAV",
+        "",
+        "espeak-ng's phoneme events give the times of the phones it synthesised, exactly;",
+        "aligning the same WAV to the text with pocketsphinx gives other times. Per",
+        "sentence: the distance from each aligned phone boundary to the nearest espeak-ng",
+        "boundary (ms). `lipgl speak --text` uses espeak-ng's times (no alignment to pay).",
+        "",
+        "| sentence | boundaries | mean ms | median ms | 90th pct ms |",
+        "|---|---|---|---|---|",
+    ]
+    with tempfile.TemporaryDirectory() as work:
+        for i, sentence in enumerate(SENTENCES):
+            path, events = synthesize_timed(sentence, Path(work) / f"{i}.wav")
+            aligned, _ = align(read_audio(path), sentence)
+            ours = np.array([p.start for p in events[1:]])
+            theirs = np.array([p.start for p in aligned[1:]])
+            gaps = 1000 * np.min(np.abs(theirs[:, None] - ours[None, :]), axis=1)
+            lines.append(
+                f"| {sentence} | {len(theirs)} | {gaps.mean():.0f} | {np.median(gaps):.0f} | "
+                f"{np.percentile(gaps, 90):.0f} |"
+            )
+    return lines + [""]
+
+
+def _benchmark_table() -> list[str]:
+    path = ROOT / "benchmarks/results/speech.json"
+    if not path.is_file():
+        return ["(no benchmark results yet: run benchmarks/speech.py)", ""]
+    doc = json.loads(path.read_text())
+    lines = ["| run | speech s | wall s | x real time |", "|---|---|---|---|"]
+    for run in doc["runs"]:
+        speech, wall, rate = run["speech_s"], run["wall_s"], run["x_real_time"]
+        lines.append(f"| {run['run']} | {speech:.2f} | {wall:.2f} | {rate:.2f} |")
+    load = ", ".join(f"{x:.2f}" for x in doc["load_average_before"])
+    return lines + ["", f"Load average before the run: {load} (2 cores, shared).", ""]
 
 
 def _acceptance(means, per_drive) -> list[str]:
@@ -224,7 +289,7 @@ def main() -> int:
     means = {m: [] for m in METHODS}
     per_drive = []
     for name, learn_clip, learn_text, clip, text in DRIVES:
-        rows, real_closed, (real_frames, sheets), seconds = run_drive(
+        rows, real_closed, (real_frames, sheets, box), seconds = run_drive(
             name, learn_clip, learn_text, clip, text
         )
         lines += [
@@ -241,7 +306,7 @@ def main() -> int:
             means[method].append((o, w, c))
         lines.append("")
         per_drive.append((name, rows))
-        sheet_parts.append(_sheet(name, real_frames, sheets))
+        sheet_parts.append(_sheet(name, real_frames, sheets, box))
     lines += [
         "## Means over the drives",
         "",
@@ -253,8 +318,13 @@ def main() -> int:
         lines.append(f"| {method} | {o:.3f} | {w:.3f} | {c:.0f} |")
     lines.append("")
     lines += _acceptance(means, per_drive)
-    width = min(p.shape[1] for p in sheet_parts)
-    sheet = np.vstack([p[:, :width] for p in sheet_parts])
+    lines += _text_timing()
+    lines += BENCHMARK.splitlines() + [""] + _benchmark_table()
+    width = min(p.shape[1] for p in sheet_parts)  # each drive's rows scaled to one width
+    sheet = np.vstack([
+        np.asarray(Image.fromarray(p).resize((width, p.shape[0] * width // p.shape[1])))
+        for p in sheet_parts
+    ])  # fmt: skip
     atomic_write(
         ROOT / "docs/speech_sheet.png", lambda t: Image.fromarray(sheet).save(t, format="PNG")
     )

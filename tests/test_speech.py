@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import shutil
 from pathlib import Path
@@ -130,10 +131,14 @@ def test_cues_drive_a_silent_video(tmp_path):
 
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng missing")
-pytest.importorskip("pocketsphinx", reason="the speech extra (pocketsphinx) is not installed")
+needs_speech = pytest.mark.skipif(
+    importlib.util.find_spec("pocketsphinx") is None,
+    reason="the speech extra (pocketsphinx) is not installed",
+)
 
 
 @needs_espeak
+@needs_speech
 @pytest.mark.parametrize(
     "args", [["--text", "hello, how are you"], ["--text", "konnichiwa", "--lang", "ja"]]
 )
@@ -147,6 +152,7 @@ def test_speak_text_end_to_end(tmp_path, args):
     assert abs(info["audio_duration"] - info["duration"]) <= 1.0 / info["fps"] + 1e-6
 
 
+@needs_speech
 def test_bad_speech_inputs(tmp_path, capsys):
     silent = tmp_path / "silent.wav"
     import wave
@@ -162,6 +168,7 @@ def test_bad_speech_inputs(tmp_path, capsys):
     assert not out.exists()
 
 
+@needs_speech
 @pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clip to align")
 def test_alignment_matches_grid_align_file():
     from lipgl.speech.align import align
@@ -189,6 +196,7 @@ def test_visemes_refuse_another_landmark_scheme():
         learn_visemes(FACE / "A.png", BaseSet.load(FACE))
 
 
+@needs_speech
 @pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clip to align")
 def test_a_transcript_that_does_not_fit_is_refused():
     from lipgl.speech.align import align
