@@ -11,7 +11,8 @@ wide frame), on the 2-core machine:
   render, composite, x264 ``veryfast``) against merely decoding and re-encoding the
   same footage with the same preset (target >= 0.75);
 - ``region="auto" / whole``: whole-frame synthesis frames per second with
-  ``Synthesizer(region="auto")`` against the default (target >= 4x at 1080p);
+  ``Synthesizer(region="auto")`` against the default (target >= 4x at 1080p),
+  rendering only, the first two frames (set-up) untimed;
 - peak memory (VmHWM, each run in its own process) of dubbing a 10-second footage
   and a longer one (60 s by default, 10 minutes with ``--long``): flat means the
   long run's peak within 10 % of the short one's.
@@ -113,10 +114,16 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
         whole_ms = _median_ms(lambda: whole.render(shape, weights), 20)
         _, box = renderer.render_region(verts, weights, rr)
     # Whole-frame synthesis, default against region="auto" (rendering only).
+    # Set-up excluded, as in pipeline.py: the first two frames (the whole first frame,
+    # and the first region draw, where llvmpipe compiles the scissored variant) untimed.
     rates = {}
+    synth_motion = Motion(
+        motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25
+    )
     for region_mode in (None, "auto"):
         with Synthesizer(bases, size=size, power=3.0, region=region_mode) as synth:
-            steps = synth.render_motion(motion)
+            steps = synth.render_motion(synth_motion)
+            next(steps), next(steps)
             t0 = time.perf_counter()
             count = sum(1 for _ in steps)
             rates[str(region_mode)] = count / (time.perf_counter() - t0)

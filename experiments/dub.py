@@ -369,8 +369,47 @@ def write_doc(same, other, speech, clips, seconds: float) -> None:
     for row in clips:
         lines.append(f"| {row['clip']} | {row['rc']} | {row.get('frames', '–')} | "
                      f"{row['seconds']:.1f} | {_fmt(row['head'], 3)} |")  # fmt: skip
-    lines.append("")
+    lines += ["", *_speed_lines()]
     atomic_write_text(DOC, "\n".join(lines))
+
+
+def _speed_lines() -> list[str]:
+    """The speed section, from the last `benchmarks/dub.py` run (its JSON)."""
+    import json
+
+    path = ROOT / "benchmarks" / "results" / "dub.json"
+    if not path.is_file():
+        return ["## Speed", "", "`benchmarks/dub.py` has not been run yet.", ""]
+    data = json.loads(path.read_text())
+    machine = data["machine"]
+    lines = [
+        "## Speed",
+        "",
+        f"From `{data['command']}` ({data['date']}, x264 `{data['preset']}`, load average "
+        f"{machine['loadavg_at_start']} at the start and {machine['loadavg_at_end']} at the end",
+        "on the shared 2-core machine: other engineers' work ran beside it, so single figures",
+        "move by tens of percent between runs; each ratio is taken within one run).",
+        "",
+        "| footage | whole frame ms | region ms | region x (target >= 5 at 1080p) | "
+        "synth fps | region='auto' fps | auto x (target >= 4 at 1080p) | transcode fps | "
+        "dub fps | dub / transcode (target >= 0.75) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in data["sizes"].items():
+        lines.append(
+            f"| {name} | {r['whole_ms']:.1f} | {r['region_ms']:.2f} | {r['region_speedup']:.1f} | "
+            f"{r['synth_fps']:.1f} | {r['synth_region_auto_fps']:.1f} | "
+            f"{r['region_auto_speedup']:.2f} | {r['transcode_fps']:.1f} | {r['dub_fps']:.1f} | "
+            f"{r['dub_over_transcode']:.2f} |"
+        )
+    memory = data.get("memory")
+    if memory:
+        lines += ["", "| 1080p footage dubbed | frames | peak RSS MiB |", "|---|---|---|"]
+        for label, r in memory["runs"].items():
+            lines.append(f"| {label} | {r['frames']} | {r['peak_rss_mb']:.0f} |")
+        lines += ["", f"Long over short peak: {memory['long_over_short']:.3f} (flat: <= 1.10)."]
+    lines.append("")
+    return lines
 
 
 if __name__ == "__main__":

@@ -96,3 +96,24 @@ def test_synthesizer_region_auto(baseset):
 def test_synthesizer_region_bad_value(baseset):
     with pytest.raises(InputError, match="region"):
         Synthesizer(baseset, region="face")
+
+
+def test_cli_render_region_auto(tmp_path):
+    import json
+
+    from lipgl.cli.main import main
+    from lipgl.demo import demo_dir
+    from lipgl.video import read_frames
+
+    data = json.loads((demo_dir() / "konnichiwa.track.json").read_text())
+    data["frames"] = data["frames"][:5]
+    track = tmp_path / "t.json"
+    track.write_text(json.dumps(data))
+    out, ref = tmp_path / "auto.mp4", tmp_path / "whole.mp4"
+    face = str(demo_dir() / "face_a")
+    assert main(["-q", "render", face, str(track), "-o", str(out), "--region", "auto"]) == 0
+    assert main(["-q", "render", face, str(track), "-o", str(ref)]) == 0
+    a, b = list(read_frames(out)), list(read_frames(ref))
+    assert len(a) == len(b) == 5
+    # The same pictures up to x264 (whose rate control looks ahead at the other frames).
+    assert max(np.abs(x.astype(int) - y).mean() for x, y in zip(a, b, strict=True)) < 2.0
