@@ -3,7 +3,8 @@
 Align the clip's speech (:mod:`lipgl.speech.align`), track its landmarks
 (:func:`lipgl.realface.landmarks.track_video`), bring every frame into the
 bases' frame on the stable points, and average the shapes of the frames in the
-middle half of each viseme's phones. A viseme the clip never says is made from
+middle half of each viseme's phones (and of each consonant class and each phone, for
+the most specific shape at speech time). A viseme the clip never says is made from
 its neighbours (``O`` from ``A`` and ``U``, ...), with a warning.
 """
 
@@ -22,7 +23,7 @@ from lipgl.realface.landmarks import mouth_opening, track_video
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio
 from lipgl.speech.phones import SILENCE, Phone, SpeechError
-from lipgl.speech.visemes import BILABIALS, CONSONANT_CLASSES, DEFAULT_MAP, VISEMES
+from lipgl.speech.visemes import BILABIALS, CONSONANT_CLASSES, DEFAULT_MAP, PHONE_PREFIX, VISEMES
 
 __all__ = ["learn_visemes", "shapes_by_viseme", "FALLBACKS"]
 
@@ -117,8 +118,9 @@ def learn_visemes(
 
     Returns
     -------
-    dict of label -> (n, 2) float64 points: one per label of :data:`VISEMES`, and one
-    per consonant class of :data:`~lipgl.speech.visemes.CONSONANT_CLASSES` the clip says.
+    dict of label -> (n, 2) float64 points: one per label of :data:`VISEMES`, one per
+    consonant class of :data:`~lipgl.speech.visemes.CONSONANT_CLASSES` and one per
+    phone (``"p-IY"``) the clip says.
 
     Raises
     ------
@@ -135,6 +137,10 @@ def learn_visemes(
     if abs(len(points) / fps - len(samples) / RATE) > 1.0:
         raise SpeechError(f"{clip}: its video and audio differ by more than 1 s in length")
     shapes = shapes_by_viseme(phones, points, fps, {**DEFAULT_MAP, **CONSONANT_CLASSES})
+    # The phones the clip says get shapes of their own too (a "ee" is not an "ih"):
+    # speak uses the most specific shape it has (lipgl.speech.visemes.learned_map).
+    own = {p: PHONE_PREFIX + p for p in DEFAULT_MAP if p not in BILABIALS and p != SILENCE}
+    by_phone = shapes_by_viseme(phones, points, fps, own)
     for label in VISEMES:
         if label in shapes:
             continue
@@ -149,4 +155,5 @@ def learn_visemes(
             LipglWarning,
             stacklevel=2,
         )
+    shapes.update(by_phone)
     return {label: shapes[label] for label in (*VISEMES, *sorted(set(shapes) - set(VISEMES)))}

@@ -24,6 +24,7 @@ from lipgl.speech.phones import SILENCE, SpeechError
 __all__ = [
     "BILABIALS",
     "CONSONANT_CLASSES",
+    "PHONE_PREFIX",
     "learned_map",
     "DEFAULT_MAP",
     "RHUBARB_MAP",
@@ -78,12 +79,27 @@ CONSONANT_CLASSES = {
 }
 
 
+#: Prefix of a learned table's per-phone shapes (``"p-IY"``: the clip's own "ee").
+PHONE_PREFIX = "p-"
+
+
 def learned_map(visemes: Mapping[str, object] | None) -> dict[str, object]:
-    """:data:`DEFAULT_MAP` with each consonant sent to its class where ``visemes`` has it."""
+    """:data:`DEFAULT_MAP`, each phone sent to the most specific shape ``visemes`` holds.
+
+    A phone the learning clip said has its own shape (``"p-IY"``); else a consonant
+    takes its class's (``"c-alveolar"``); else the default (a vowel's viseme, or
+    none). Closures and silence keep N, the clip's closed mouth.
+    """
     mapping = dict(DEFAULT_MAP)
-    for phone, label in CONSONANT_CLASSES.items():
-        if visemes is not None and label in visemes:
-            mapping[phone] = label
+    if not visemes:
+        return mapping
+    for phone in DEFAULT_MAP:
+        if phone in BILABIALS or phone in (SILENCE, "NN"):
+            continue
+        if PHONE_PREFIX + phone in visemes:
+            mapping[phone] = PHONE_PREFIX + phone
+        elif CONSONANT_CLASSES.get(phone) in visemes:
+            mapping[phone] = CONSONANT_CLASSES[phone]
     return mapping
 
 
