@@ -53,7 +53,7 @@ Made by `.venv/bin/python experiments/speech.py` (this page and `docs/speech_she
 
 Same person, new sentence. Bases (6, chosen automatically: labels B0..B5) and the
 viseme shapes (`lipgl visemes`: the clip's speech aligned to its transcript, its
-lips tracked, shapes averaged per viseme and consonant class) are learnt from the
+lips tracked, shapes averaged per viseme, consonant class and phone) are learnt from the
 first clip; the face is then driven by the audio of a *different* clip of the same
 person, so no scored frame is a base frame or a frame the visemes came from. The
 mouth is re-detected (mediapipe) on the rendered output and compared with the mouth
@@ -70,6 +70,18 @@ tracked on the real second clip, frame by frame.
 - The dominance constants (`lipgl/speech/coarticulation.py`) were chosen on the
   learning clips (each driven by its own audio, scored on its tracked points), never
   on the scored clips."""
+
+
+LIMITS = """What holds the scores back, as far as measured: the motion is a blend of shapes
+averaged over a 2-3 s learning clip (a phone said once gives its shape from one or two
+frames), so an expression the learning clip lacks (CREMA-D's happy smile, driven from
+its neutral clip) cannot appear, and the same viseme is the same shape in every word.
+Even the learning clips' own speech, driven through the same model and scored on their
+own tracked points (how the dominance constants were chosen), reaches only opening r
+~0.68 and width r ~0.83 on the points, so more tuning of the constants would not close
+the gap; longer learning clips (more phones, said more than once) or a learned mapping
+from audio to shape might. Audio-only drives lose where the
+phone recogniser misses phones (it has no words to constrain it)."""
 
 
 BENCHMARK = """## Speed
@@ -229,6 +241,10 @@ def _text_timing() -> list[str]:
     return lines + [""]
 
 
+def _share(value: float) -> str:
+    return "n/a (no M/B/P)" if not np.isfinite(value) else f"{value:.0f}"
+
+
 def _benchmark_table() -> list[str]:
     path = ROOT / "benchmarks/results/speech.json"
     if not path.is_file():
@@ -296,13 +312,13 @@ def main() -> int:
             f"## {name}: learn from `{learn_clip.name}`, drive from the audio of `{clip.name}`",
             "",
             f'Transcript: "{text}" ({seconds:.2f} s). The real clip\'s own mouth is closed at '
-            f"{real_closed:.0f} % of its bilabials by the same test.",
+            f"{_share(real_closed)} % of its bilabials by the same test.",
             "",
             "| method | opening r | width r | mouth error % IOD | bilabials closed % | fps |",
             "|---|---|---|---|---|---|",
         ]
         for method, (o, w, e, c, f) in rows.items():
-            lines.append(f"| {method} | {o:.3f} | {w:.3f} | {e:.2f} | {c:.0f} | {f:.0f} |")
+            lines.append(f"| {method} | {o:.3f} | {w:.3f} | {e:.2f} | {_share(c)} | {f:.0f} |")
             means[method].append((o, w, c))
         lines.append("")
         per_drive.append((name, rows))
@@ -315,9 +331,10 @@ def main() -> int:
     ]
     for method, values in means.items():
         o, w, c = np.nanmean(np.array(values), axis=0)
-        lines.append(f"| {method} | {o:.3f} | {w:.3f} | {c:.0f} |")
+        lines.append(f"| {method} | {o:.3f} | {w:.3f} | {_share(c)} |")
     lines.append("")
     lines += _acceptance(means, per_drive)
+    lines += LIMITS.splitlines() + [""]
     lines += _text_timing()
     lines += BENCHMARK.splitlines() + [""] + _benchmark_table()
     width = min(p.shape[1] for p in sheet_parts)  # each drive's rows scaled to one width
