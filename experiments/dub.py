@@ -317,6 +317,10 @@ def write_doc(same, other, speech, clips, seconds: float) -> None:
         "  and colour match (so only the warp differs). lipgl render: today's whole-frame output",
         "  from the bases, as a user gets it (the bases' head pose, not the footage's).",
         "  Footage unchanged is the real frame: the seam's floor, not a competitor.",
+        "- The seam measure is a weak discriminator here: the three outputs score alike, the",
+        "  border ring lying on smooth skin, neck and backdrop in any of them. Below 1 means no",
+        "  edge was added (the pasted border is a little smoother than the real frame, from the",
+        "  texture filtering); a visible seam would show as a ratio above 1.",
         f"- Beats both non-trivial baselines on mouth PSNR and mouth landmark error: "
         f"**{'met' if beats else 'not met'}**. Seam within 20 % of the real frame's: "
         f"**{'met' if seam_ok else 'not met'}** ({dub['seam']:.2f}).",

@@ -36,7 +36,15 @@ Limits (see :func:`gl_limits`): the number of bases m is at most
         MAX_FRAGMENT_UNIFORM_COMPONENTS - 16)      # the weight array, some slack
 
 which is 30 on Mesa llvmpipe and on NVIDIA (16 vertex attributes); GL 3.3
-guarantees at least 16 attributes, so m = 30 wherever lipgl runs. Output sizes are
+guarantees at least 16 attributes, so m = 30 wherever lipgl runs. The region
+feather's alpha adds no attribute (it is ``a_pos.z``) but one varying: a context
+with fewer than 16 varying vectors blends at most ``2 * (MAX_VARYING_VECTORS - 1)``
+(checked at construction; llvmpipe and NVIDIA have 32).
+
+Regions (:meth:`Renderer.region`, :meth:`Renderer.render_region`): the same pass
+over some of the triangles, with a per-vertex alpha, under a scissor of their
+bounding box, and only the box read back (RGBA): inside the box, every covered
+pixel equals the whole-frame render's exactly. Output sizes are
 limited by MAX_RENDERBUFFER_SIZE, MAX_VIEWPORT_DIMS and MAX_FRAMEBUFFER_WIDTH/HEIGHT,
 base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
 """
@@ -219,6 +227,15 @@ class Renderer:
                 f"renders at most {lim['max_bases']} in one pass (vertex attributes "
                 f"{lim['GL_MAX_VERTEX_ATTRIBS']}, varying vectors {lim['GL_MAX_VARYING_VECTORS']}, "
                 f"texture layers {lim['GL_MAX_ARRAY_TEXTURE_LAYERS']}); use fewer base images"
+            )
+        # One vec4 varying per two bases, plus the region feather's alpha (a float, but
+        # a varying vector of its own): binding only where fewer than 32 vectors exist.
+        varyings = int(lim.get("GL_MAX_VARYING_VECTORS", 32) or 32)
+        if (self.m + 1) // 2 + 1 > varyings:
+            raise RenderError(
+                f"the base set has {self.m} bases; this OpenGL context ({lim['GL_RENDERER']}) "
+                f"has {varyings} varying vectors, so it blends at most {2 * (varyings - 1)} "
+                "in one pass; use fewer base images"
             )
         tex = lim["max_texture_size"]
         if max(self.base_size) > tex:
