@@ -276,7 +276,7 @@ def _on_sigterm(signum: int, frame: object) -> None:
 
 
 # Positional arguments that name files; the others are shown as --flags.
-_POSITIONALS = frozenset({"baseset", "track", "video", "clip", "audio"})
+_POSITIONALS = frozenset({"baseset", "track", "video", "clip", "speech"})
 
 
 def _refuse_nul(args: argparse.Namespace) -> None:

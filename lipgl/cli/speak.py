@@ -76,7 +76,7 @@ def add_speech_commands(sub, parents) -> None:
         "export mouth cues of speech audio for animation tools (needs lipgl[speech])",
         "lipgl.speech.cues.write_cues(path, phones_to_cues(align(read_audio(audio), text)[0]))",
     )
-    p.add_argument("audio", help="speech audio (any file with sound)")
+    p.add_argument("speech", metavar="AUDIO", help="speech audio (any file with sound)")
     p.add_argument("--transcript", help="the words said: text or a text file")
     p.add_argument("-o", "--output", required=True, help="cues.tsv (Rhubarb TSV) or cues.json")
     p.add_argument("--labels", choices=("rhubarb", "lipgl"), default="rhubarb", help="cue labels")
@@ -140,11 +140,11 @@ def cmd_speak(args: argparse.Namespace) -> None:
 
 
 def cmd_cues(args: argparse.Namespace) -> None:
-    inputs = [args.audio] + (
+    inputs = [args.speech] + (
         [args.transcript] if args.transcript and Path(args.transcript).is_file() else []
     )
     output = check_output(args.output, inputs=inputs)
-    samples = read_audio(args.audio)
+    samples = read_audio(args.speech)
     if args.transcript:
         phones = align(samples, read_transcript(args.transcript))[0]
     else:
