@@ -412,6 +412,31 @@ def _speed_lines() -> list[str]:
         for label, r in memory["runs"].items():
             lines.append(f"| {label} | {r['frames']} | {r['peak_rss_mb']:.0f} |")
         lines += ["", f"Long over short peak: {memory['long_over_short']:.3f} (flat: <= 1.10)."]
+    hd, sd = data["sizes"]["1920x1080"], data["sizes"]["512x512"]
+
+    def verdict(ok: bool) -> str:
+        return "**met**" if ok else "**not met**"
+
+    lines += [
+        "",
+        f"- Region rendering >= 5x whole-frame at 1080p: {verdict(hd['region_speedup'] >= 5)} "
+        f"({hd['region_speedup']:.1f}x).",
+        f'- `region="auto"` synthesis >= 4x at 1080p: '
+        f"{verdict(hd['region_auto_speedup'] >= 4)} ({hd['region_auto_speedup']:.2f}x).",
+        f"- `lipgl dub` >= 0.75x a transcode: {verdict(hd['dub_over_transcode'] >= 0.75)} at "
+        f"1080p in this run ({hd['dub_over_transcode']:.2f}; the two runs before it gave 0.86 and",
+        "  1.00 under the same kind of load, `benchmarks/README.md`: not reliably met), and",
+        f"  {verdict(sd['dub_over_transcode'] >= 0.75)} at 512x512 "
+        f"({sd['dub_over_transcode']:.2f}):",
+        "  there a transcode alone runs at 55-100 fps, and mediapipe's ~5 ms a frame (tracking",
+        "  mode; static-image mode is 7.5 ms) plus the region render (~2 ms) and the composite",
+        "  already cost more than a third of it.",
+    ]
+    if memory:
+        lines.append(
+            f"- Peak memory flat: {verdict(memory['long_over_short'] <= 1.10)} "
+            f"({memory['long_over_short']:.3f})."
+        )
     lines.append("")
     return lines
 
