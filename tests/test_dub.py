@@ -273,3 +273,15 @@ def test_cli_dub_footage_without_video_stream(tmp_path, bases48, capsys):
                  "-o", str(out)]) == 1  # fmt: skip
     err = capsys.readouterr().err
     assert "no video stream" in err and "Traceback" not in err and not out.exists()
+
+
+def test_footage_frames_repeat_and_pingpong_decode_the_right_frames(footage):
+    from lipgl.dub.footage import footage_frames
+
+    path, _ = footage
+    decoded = list(read_frames(path))
+    for loop in ("repeat", "pingpong"):
+        idx = footage_indices(30, len(decoded), loop)
+        got = list(footage_frames(path, idx))
+        assert [i for i, _ in got] == idx.tolist()
+        assert all(np.array_equal(f, decoded[i]) for i, f in got)

@@ -149,6 +149,8 @@ def footage_frames(
             yield want, kept[want].copy()
             continue
         if source is None or want < position:
+            if source is not None:
+                source.close()  # stops and joins the previous pass's decoder thread
             source = _passes(path, queue_size)
             position = -1
         while position < want:
@@ -163,8 +165,9 @@ def footage_frames(
                 kept = []  # the caller checked that a pass fits (see run.dub_frames)
             if kept is not None and len(kept) == position:
                 kept.append(current)
-        if kept is not None and position == frames - 1:
-            source = None  # a pass is complete: the rest plays from `kept`
+        if kept is not None and position == frames - 1 and source is not None:
+            source.close()  # a pass is complete: the rest plays from `kept`
+            source = None
         # A frame kept for playing backwards is copied (the caller may change it);
         # otherwise the decoder's fresh array is handed over as it is.
         yield want, current.copy() if kept is not None else current
