@@ -454,7 +454,15 @@ def write_video(
     encoder: threading.Thread | None = None
     stop = threading.Event()  # set by the producer on failure
     try:
-        handoff: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
+        # Two C-level SimpleQueues instead of one bounded queue.Queue: a Ctrl-C lands
+        # between Python bytecodes, and inside queue.Queue's Python-level `with lock:`
+        # it could leave the lock held and the encoder waiting on it for ever. Free
+        # slots bound the frames in flight; a SimpleQueue's get/put hold no lock
+        # that an interruption can strand.
+        handoff: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        slots: queue.SimpleQueue[None] = queue.SimpleQueue()
+        for _ in range(queue_size):
+            slots.put(None)
         failure: list[BaseException] = []  # the encoder thread's exception, if any
 
         def encode() -> None:
@@ -469,6 +477,7 @@ def write_video(
                     if item is _END or stop.is_set():
                         return
                     writer.write(item)
+                    slots.put(None)
                     if progress is not None:
                         progress(writer.frames_written)
             except BaseException as exc:  # handed to the calling thread
@@ -477,18 +486,20 @@ def write_video(
         encoder = threading.Thread(target=encode, name="lipgl-video-encoder", daemon=True)
 
         def hand_over(item: Any) -> None:
-            # Block while the queue is full, but notice an encoder that died.
+            # Wait for a free slot, but notice an encoder that died.
             while True:
                 if failure:
                     raise failure[0]
                 try:
-                    handoff.put(item, timeout=0.05)
-                    return
-                except queue.Full:
+                    slots.get(timeout=0.05)
+                except queue.Empty:
                     if not encoder.is_alive():
                         if failure:
                             raise failure[0] from None
                         raise VideoError("the video encoder stopped unexpectedly") from None
+                    continue
+                handoff.put(item)
+                return
 
         encoder.start()
         for index, frame in enumerate(frames):
