@@ -9,7 +9,6 @@ outcome is in the results file).
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from collections.abc import Sequence
 
@@ -38,27 +37,6 @@ is appended to OUTDIR/results.jsonl. The render flags below apply to every line
 that does not set its own.
 
 Python: lipgl.batch.run(manifest, outdir, jobs=N, engine="local")"""
-
-# Library parameter -> this command's flag, in messages (valued parameters only).
-_FLAGS = {
-    "jobs": "--jobs",
-    "engine": "--engine",
-    "address": "--address",
-    "threads": "--threads",
-    "results": "--results",
-    "outdir": "--outdir",
-}
-
-
-def _cli_terms(text: str) -> str:
-    for name, flag in _FLAGS.items():
-        text = re.sub(
-            rf"\b{name}=(?:'([^']*)'|([^\s,;:()']+))?",
-            lambda m, flag=flag: f"{flag} {m.group(1) or m.group(2) or ''}".rstrip(),
-            text,
-        )
-    return text
-
 
 def add_batch_command(
     sub: argparse._SubParsersAction, parents: Sequence[argparse.ArgumentParser] = ()
@@ -204,8 +182,6 @@ def cmd_batch(args: argparse.Namespace) -> None:
             f"{exc.path}: {count} problem{'s' if count != 1 else ''} (listed above); "
             "nothing was run"
         ) from None
-    except LipglError as exc:
-        raise type(exc)(_cli_terms(str(exc))) from exc.__cause__
     except BaseException as exc:
         if isinstance(exc, Exception):
             raise

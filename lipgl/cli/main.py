@@ -346,7 +346,13 @@ def _main(argv: Sequence[str] | None) -> int:
 # A boolean reads "overwrite=True" -> "--overwrite"; a valued one reads
 # "method='joint'" -> "--method joint" and a bare "k=" -> "--k".
 _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
-    ("overwrite", "--overwrite", True, frozenset({"bases"})),
+    ("overwrite", "--overwrite", True, frozenset({"bases", "batch"})),
+    ("jobs", "--jobs", False, frozenset({"batch"})),
+    ("engine", "--engine", False, frozenset({"batch"})),
+    ("address", "--address", False, frozenset({"batch"})),
+    ("threads", "--threads", False, frozenset({"batch"})),
+    ("results", "--results", False, frozenset({"batch"})),
+    ("outdir", "--outdir", False, frozenset({"batch"})),
     ("align", "--align", True, frozenset({"render"})),
     ("align", "--align", False, frozenset({"eval"})),
     ("transfer_from", "--transfer-from", False, frozenset({"render"})),
