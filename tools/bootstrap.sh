@@ -39,7 +39,9 @@ fi
 [ -x .venv/bin/python ] || "$PYTHON" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 if [ "${1:-}" = test ]; then
-    .venv/bin/python -m pip install -q -e '.[test,track,bench,ray,speech]'
+    # setuptools warns (as a UserWarning, ten lines) on every editable install that a
+    # folder named like the package may shadow it: here that folder IS the package.
+    PYTHONWARNINGS=ignore::UserWarning .venv/bin/python -m pip install -q -e '.[test,track,bench,ray,speech]'
 else
     .venv/bin/python -m pip install -q .
 fi
