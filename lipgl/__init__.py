@@ -76,7 +76,27 @@ if TYPE_CHECKING:  # what the lazy __getattr__ below returns, for IDEs and type 
     from lipgl.video import VideoWriter, probe, read_frames, write_video
 
 
+#: subpackages reachable as attributes after ``import lipgl`` (``lipgl.speech.from_text``)
+_SUBMODULES = (
+    "batch",
+    "demo",
+    "drive",
+    "dub",
+    "eval",
+    "geometry",
+    "gl",
+    "model",
+    "realface",
+    "speech",
+    "synth",
+    "testing",
+    "video",
+)
+
+
 def __getattr__(name: str):
+    if name in _SUBMODULES:
+        return import_module(f"lipgl.{name}")  # the import binds it in this namespace
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'lipgl' has no attribute {name!r}")
@@ -86,4 +106,4 @@ def __getattr__(name: str):
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))
