@@ -1,5 +1,6 @@
 """Base images load as a viewer shows them: EXIF orientation, 16-bit scaling, size limits."""
 
+import os
 import tracemalloc
 import zlib
 
@@ -90,3 +91,18 @@ def test_baseset_load_passes_the_limit(tmp_path):
     with pytest.raises(BaseSetError, match="max_pixels="):
         BaseSet.load(tmp_path / "set", max_pixels=10)
     assert BaseSet.load(tmp_path / "set") == bases
+
+
+def test_unreadable_image_says_why_in_one_line(tmp_path):
+    path = tmp_path / "a.png"
+    Image.fromarray(np.zeros((4, 4, 3), np.uint8)).save(path)
+    path.chmod(0)
+    try:
+        if os.access(path, os.R_OK):  # root reads anything: make it unreadable another way
+            path.chmod(0o644)
+            path.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 10)
+        with pytest.raises(BaseSetError, match=r"a\.png: image of base 'A' is unreadable") as err:
+            read_image(path, "base 'A'")
+        assert "[Errno" not in str(err.value)
+    finally:
+        path.chmod(0o644)

@@ -80,7 +80,9 @@ def read_image(path: Path, what: str, max_pixels: int = MAX_PIXELS) -> np.ndarra
             f"{path}: image of {what} declares more pixels than an image can sensibly have ({e})"
         ) from None
     except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as e:
-        raise BaseSetError(f"{path}: image of {what} is unreadable ({e})") from e
+        # an OSError's own text repeats the path and an "[Errno N]"; its reason is enough
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else e
+        raise BaseSetError(f"{path}: image of {what} is unreadable ({reason})") from e
 
 
 def _check_pixels(path: Path, what: str, width: int, height: int, max_pixels: int) -> None:
