@@ -41,13 +41,7 @@ Python: lipgl.dub.dub(footage, baseset, driver, output)"""
 def add_dub_command(
     sub: argparse._SubParsersAction, parents: Sequence[argparse.ArgumentParser] = ()
 ) -> argparse.ArgumentParser:
-    """Add ``dub`` to ``lipgl``'s subcommands; returns its parser.
-
-    Parameters
-    ----------
-    sub : the ``add_subparsers()`` object of ``lipgl``'s parser
-    parents : parsers whose options the command shares (``--quiet``, ``--debug``)
-    """
+    """Add ``dub`` to ``lipgl``'s subcommands and return its parser (arguments as for batch)."""
     p = sub.add_parser(
         "dub",
         parents=list(parents),
