@@ -4,15 +4,23 @@ import math
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from lipgl.errors import InputError
 from lipgl.eval.metrics import (
     correlation,
+    darkness_error,
+    gmsd,
+    gradient_magnitude,
     landmark_rmse,
+    luma,
     mean_point_error,
     point_distances,
     points_box,
+    polygon_mask,
     psnr,
+    sharpness,
+    sharpness_ratio,
     ssim,
 )
 
@@ -124,3 +132,111 @@ def test_correlation():
     assert math.isnan(correlation(np.ones(5), np.arange(5)))
     with pytest.raises(InputError):
         correlation(np.ones(5), np.ones(4))
+
+
+# ---------------------------------------------------------------- blur-aware scores
+
+_MOUTH_BOX = (8, 12, 56, 40)
+_INNER_LIP = np.array([[14.0, 26.0], [32.0, 18.0], [50.0, 26.0], [32.0, 34.0]])
+
+
+def _mouth(shift: int = 0) -> np.ndarray:
+    """A drawn open mouth: skin, a dark cavity (the inner-lip diamond), two white teeth."""
+    img = np.full((48, 64, 3), (200, 150, 130), np.uint8)
+    inside = polygon_mask(_INNER_LIP + [shift, 0], (48, 64))
+    img[inside] = (25, 10, 10)
+    img[19:24, 26 + shift : 31 + shift] = 245  # teeth: sharp edges inside the cavity
+    img[19:24, 33 + shift : 38 + shift] = 245
+    return img
+
+
+def _blurred(img: np.ndarray, sigma: float) -> np.ndarray:
+    out = ndimage.gaussian_filter(img.astype(float), sigma=(sigma, sigma, 0))
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def test_luma_and_gradient_magnitude_of_known_images():
+    assert luma(np.full((2, 2, 3), (100, 100, 100), np.uint8)) == pytest.approx(
+        np.full((2, 2), 100)
+    )
+    assert luma(np.array([[[255, 0, 0]]], np.uint8))[0, 0] == pytest.approx(0.299 * 255)
+    step = np.zeros((9, 9))
+    step[:, 5:] = 90.0
+    g = gradient_magnitude(step)
+    # Prewitt / 3 on a step of 90: the central difference, 90 on the two columns beside it
+    assert g[4, 4] == pytest.approx(90.0) and g[4, 5] == pytest.approx(90.0)
+    assert g[4, 0] == 0.0 and g[4, 8] == 0.0
+
+
+def test_identical_images_score_perfect():
+    img = _mouth()
+    assert gmsd(img, img) == 0.0
+    assert gmsd(img, img, box=_MOUTH_BOX) == 0.0
+    assert sharpness_ratio(img, img, box=_MOUTH_BOX) == pytest.approx(1.0)
+    assert darkness_error(img, img, _INNER_LIP) == 0.0
+
+
+def test_blur_scores_worse_the_more_it_blurs():
+    sharp = _mouth()
+    soft, softer = _blurred(sharp, 1.0), _blurred(sharp, 2.0)
+    assert (
+        sharpness(softer, _MOUTH_BOX) < sharpness(soft, _MOUTH_BOX) < sharpness(sharp, _MOUTH_BOX)
+    )
+    assert sharpness_ratio(softer, sharp, _MOUTH_BOX) < sharpness_ratio(soft, sharp, _MOUTH_BOX)
+    assert sharpness_ratio(soft, sharp, _MOUTH_BOX) < 0.85
+    assert 0.0 < gmsd(soft, sharp, _MOUTH_BOX) < gmsd(softer, sharp, _MOUTH_BOX)
+    # blur greys the cavity between the teeth and the lips
+    assert 0.0 < darkness_error(soft, sharp, _INNER_LIP) < darkness_error(softer, sharp, _INNER_LIP)
+
+
+def test_shifted_mouth_scores_worse():
+    real = _mouth()
+    shifted = _mouth(shift=3)
+    assert gmsd(shifted, real, _MOUTH_BOX) > 0.05
+    assert gmsd(shifted, real, _MOUTH_BOX) > gmsd(_mouth(shift=1), real, _MOUTH_BOX)
+    assert darkness_error(shifted, real, _INNER_LIP) > 5.0
+    # equally sharp, just in the wrong place: the sharpness ratio alone cannot tell
+    assert sharpness_ratio(shifted, real, _MOUTH_BOX) == pytest.approx(1.0, abs=0.05)
+
+
+def test_blending_two_mouths_loses_to_the_right_one_on_gmsd_not_on_psnr():
+    # The issue's case: the average of two disagreeing mouths beats a sharp but shifted
+    # one on PSNR; GMSD and the sharpness ratio see the blend's double, softened edges.
+    real = _mouth()
+    other = _mouth(shift=4)
+    blend = ((real.astype(float) + other) / 2).round().astype(np.uint8)
+    near_miss = _mouth(shift=1)
+    assert gmsd(near_miss, real, _MOUTH_BOX) < gmsd(blend, real, _MOUTH_BOX)
+    assert sharpness_ratio(_blurred(blend, 1.0), real, _MOUTH_BOX) < 0.85
+
+
+def test_polygon_mask_tests_pixel_centres():
+    square = np.array([[2.0, 1.0], [6.0, 1.0], [6.0, 4.0], [2.0, 4.0]])
+    mask = polygon_mask(square, (8, 10))
+    # centres (c + 0.5, r + 0.5) with 2 < x < 6 and 1 < y < 4: columns 2..5, rows 1..3
+    expected = np.zeros((8, 10), bool)
+    expected[1:4, 2:6] = True
+    assert np.array_equal(mask, expected)
+    # off the image: empty, not an error
+    assert not polygon_mask(square + 100, (8, 10)).any()
+    with pytest.raises(InputError, match="at least 3"):
+        polygon_mask(square[:2], (8, 10))
+
+
+def test_darkness_error_is_nan_for_a_closed_mouth():
+    img = _mouth()
+    closed = np.array([[14.0, 26.0], [32.0, 25.8], [50.0, 26.0], [32.0, 26.2]])
+    assert math.isnan(darkness_error(img, 255 - img, closed))
+    # a grey cavity (the issue's symptom) is its grey-level difference, on the real contour
+    grey = img.copy()
+    grey[polygon_mask(_INNER_LIP, (48, 64))] = 100
+    inside = polygon_mask(_INNER_LIP, (48, 64))
+    expected = np.abs(luma(grey)[inside] - luma(img)[inside]).mean()
+    assert darkness_error(grey, img, _INNER_LIP) == pytest.approx(expected)
+    assert expected > 40
+
+
+def test_sharpness_ratio_of_a_flat_real_box_is_nan():
+    flat = np.full((20, 20, 3), 90, np.uint8)
+    assert sharpness(flat) == 0.0
+    assert math.isnan(sharpness_ratio(_image(8, (20, 20, 3)), flat))

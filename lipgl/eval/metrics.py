@@ -1,4 +1,4 @@
-"""Objective evaluation: landmark errors, PSNR, SSIM, mouth boxes, correlation.
+"""Objective evaluation: landmark errors, PSNR, SSIM, blur-aware scores, mouth boxes, correlation.
 
 The paper's discussion asks for "objective evaluation methods ... such as
 calculating the errors of 2D coordinates of feature points between the
@@ -8,6 +8,19 @@ functions over numpy arrays used by :mod:`lipgl.eval.run`.
 Conventions: points are (..., n, 2) float (x, y) pixels; images are (H, W, 3)
 uint8 (or float in [0, 255]); a box is ``(x0, y0, x1, y1)`` in integer pixel
 columns/rows, half-open, so ``image[y0:y1, x0:x1]`` is the region.
+
+Why blur-aware scores next to PSNR/SSIM: a blend of several base images that
+disagree (the mouth cavity dark in one, teeth in another) is their average, and
+the mean squared error of an average is never worse than that of a sharp but
+slightly wrong guess, so PSNR rewards the blur a viewer sees as a grey, ghosted
+mouth. Three scores that blur cannot win:
+
+- :func:`gmsd` (gradient magnitude similarity deviation): the fidelity score
+  that ranks methods; blurred edges and misplaced edges both raise it;
+- :func:`sharpness` and :func:`sharpness_ratio`: the output's gradient energy
+  over the real frame's (1 = as sharp as real), to say *how* blurred;
+- :func:`darkness_error`: the luminance error inside the real inner-lip
+  contour, where a greyed cavity shows first.
 """
 
 from __future__ import annotations
@@ -25,6 +38,13 @@ __all__ = [
     "landmark_rmse",
     "psnr",
     "ssim",
+    "luma",
+    "gradient_magnitude",
+    "sharpness",
+    "sharpness_ratio",
+    "gmsd",
+    "polygon_mask",
+    "darkness_error",
     "points_box",
     "correlation",
 ]
@@ -202,6 +222,204 @@ def ssim(a: np.ndarray, b: np.ndarray, box=None, data_range: float = 255.0) -> f
         s = ((2 * mx * my + c1) * (2 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2))
         values.append(s[radius:-radius, radius:-radius].mean())
     return float(np.mean(values))
+
+
+def luma(image: np.ndarray) -> np.ndarray:
+    """Grey level (ITU-R BT.601 luma, ``0.299 R + 0.587 G + 0.114 B``) of an image.
+
+    Parameters
+    ----------
+    image : (H, W, 3) or (H, W) uint8 or float
+
+    Returns
+    -------
+    (H, W) float64 in the image's range (0..255 for uint8).
+    """
+    a = _as_image(image, "image")
+    if a.ndim == 2:
+        return a
+    if a.shape[2] != 3:
+        raise InputError(f"image must have 3 channels (RGB), got shape {a.shape}")
+    return a @ np.array([0.299, 0.587, 0.114])
+
+
+def _crop(a: np.ndarray, box) -> np.ndarray:
+    if box is None:
+        return a
+    x0, y0, x1, y1 = (int(v) for v in box)
+    if not (0 <= x0 < x1 <= a.shape[1] and 0 <= y0 < y1 <= a.shape[0]):
+        raise InputError(f"box {box} is empty or outside the {a.shape[1]}x{a.shape[0]} image")
+    return a[y0:y1, x0:x1]
+
+
+def gradient_magnitude(grey: np.ndarray) -> np.ndarray:
+    """Gradient magnitude by Prewitt filters (each divided by 3), as GMSD uses.
+
+    Parameters
+    ----------
+    grey : (H, W) float
+
+    Returns
+    -------
+    (H, W) float64: ``sqrt(gx^2 + gy^2)``, in grey levels per pixel (a step of
+    height h gives h on its edge). The border uses reflected pixels.
+    """
+    g = np.asarray(grey, dtype=np.float64)
+    gx = ndimage.prewitt(g, axis=1, mode="reflect") / 3.0
+    gy = ndimage.prewitt(g, axis=0, mode="reflect") / 3.0
+    return np.hypot(gx, gy)
+
+
+def sharpness(image: np.ndarray, box=None) -> float:
+    """Gradient energy: the mean squared gradient magnitude of the grey image in a box.
+
+    Blur spreads an edge over more pixels at a lower slope, which lowers the
+    *squared* gradient summed over it (a step of height h blurred over s pixels
+    keeps ``sum |g| = h`` but ``sum g^2 ~ h^2 / s``), so the energy falls as an
+    image is blurred. Gradient energy rather than the variance of the Laplacian:
+    a second derivative mostly measures the clips' compression noise and
+    grain, while the first follows the edges (lips, teeth, cavity) a viewer
+    judges. The gradient is taken on the whole grey image, then cropped, so the
+    box's border sees its real neighbours.
+
+    Parameters
+    ----------
+    image : (H, W, 3) or (H, W) uint8 or float
+    box : (x0, y0, x1, y1) or None
+        Measure only this region (e.g. the mouth box).
+
+    Returns
+    -------
+    float >= 0, in (grey levels / px)^2; 0 for a flat image.
+    """
+    g = _crop(gradient_magnitude(luma(image)), box)
+    return float(np.mean(g**2))
+
+
+def sharpness_ratio(out: np.ndarray, real: np.ndarray, box=None) -> float:
+    """:func:`sharpness` of an output over that of the real frame, on the same box.
+
+    1 = as sharp as the real frame; below 1 blurred (0.5: half the gradient
+    energy); above 1 more edges than real (noise, ghost edges, a doubled
+    contour). Not a fidelity score on its own (a sharp image of the wrong mouth
+    scores 1): read it with :func:`gmsd`.
+
+    Parameters
+    ----------
+    out, real : (H, W, 3) or (H, W), the same shape
+    box : (x0, y0, x1, y1) or None
+
+    Returns
+    -------
+    float >= 0; NaN when the real box is flat (no edges to compare with).
+    """
+    out_a, real_a = _crop_pair(out, real, None)
+    den = sharpness(real_a, box)
+    if den == 0.0:
+        return math.nan
+    return sharpness(out_a, box) / den
+
+
+def gmsd(a: np.ndarray, b: np.ndarray, box=None, c: float = 170.0) -> float:
+    """Gradient magnitude similarity deviation (Xue, Zhang, Mou, Bovik 2014).
+
+    Per pixel, the gradient magnitude similarity of the two grey images,
+    ``GMS = (2 m_a m_b + c) / (m_a^2 + m_b^2 + c)`` (1 where the gradients agree,
+    near 0 where one image has an edge the other lacks), pooled by its standard
+    deviation over the box. It ranks methods where PSNR cannot: blurring an
+    edge lowers the GMS along it while flat areas stay at 1, so the deviation
+    grows; a sharp edge in the wrong place lowers it on both positions. Neither
+    can be won by averaging images. ``c = 170`` is the paper's constant for
+    0..255 grey levels; its 2x down-sampling is not done (a mouth box is only a
+    few dozen pixels a side, and blur is what it must see).
+
+    Parameters
+    ----------
+    a, b : (H, W, 3) or (H, W) uint8 or float, the same shape (0..255)
+    box : (x0, y0, x1, y1) or None
+        Compare only this region (gradients taken on the whole image first).
+    c : float
+        Stabilising constant.
+
+    Returns
+    -------
+    float >= 0; 0 for identical images, lower is better (typical distortions
+    0.05 to 0.3).
+    """
+    a, b = _crop_pair(a, b, None)
+    ma = _crop(gradient_magnitude(luma(a)), box)
+    mb = _crop(gradient_magnitude(luma(b)), box)
+    gms = (2.0 * ma * mb + c) / (ma**2 + mb**2 + c)
+    return float(np.std(gms))
+
+
+def polygon_mask(polygon: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Pixels whose centre lies inside a polygon (even-odd rule).
+
+    Parameters
+    ----------
+    polygon : (p, 2) float
+        Vertices in order (x, y) in pixels, e.g. the inner lip contour.
+    shape : (H, W)
+        The image's rows and columns.
+
+    Returns
+    -------
+    (H, W) bool; pixel (r, c) is tested at its centre (c + 0.5, r + 0.5).
+    """
+    poly = _as_points(polygon, "polygon").reshape(-1, 2)
+    if poly.shape[0] < 3:
+        raise InputError(f"a polygon needs at least 3 points, got {poly.shape[0]}")
+    height, width = int(shape[0]), int(shape[1])
+    mask = np.zeros((height, width), dtype=bool)
+    lo = np.clip(np.floor(poly.min(axis=0)).astype(int), 0, [width, height])
+    hi = np.clip(np.ceil(poly.max(axis=0)).astype(int) + 1, 0, [width, height])
+    if hi[0] <= lo[0] or hi[1] <= lo[1]:
+        return mask
+    xs = np.arange(lo[0], hi[0]) + 0.5
+    ys = (np.arange(lo[1], hi[1]) + 0.5)[:, None]
+    inside = np.zeros((ys.size, xs.size), dtype=bool)
+    x0, y0 = poly[:, 0], poly[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    for xa, ya, xb, yb in zip(x0, y0, x1, y1, strict=True):
+        if ya == yb:
+            continue  # a horizontal edge crosses no horizontal ray
+        crosses = (ya > ys) != (yb > ys)  # (rows, 1): the edge spans this row's centre
+        x_at = xa + (ys - ya) * (xb - xa) / (yb - ya)
+        inside ^= crosses & (xs < x_at)
+    mask[lo[1] : hi[1], lo[0] : hi[0]] = inside
+    return mask
+
+
+def darkness_error(
+    out: np.ndarray, real: np.ndarray, inner_lip: np.ndarray, min_pixels: int = 12
+) -> float:
+    """Mean absolute grey-level difference inside the real frame's inner-lip contour.
+
+    The mouth interior (dark cavity, teeth, tongue) is where a blend of bases
+    with different openings turns grey or shows ghost teeth; the score is
+    measured only there, on the *real* frame's contour, so a method cannot
+    avoid it by drawing a smaller mouth.
+
+    Parameters
+    ----------
+    out, real : (H, W, 3) or (H, W), the same shape
+    inner_lip : (p, 2) float
+        The real frame's inner lip contour, in order (lipgl scheme ``INNER_LIP``).
+    min_pixels : int
+        The mouth counts as open when the contour holds at least this many
+        pixel centres; below, there is no interior to score.
+
+    Returns
+    -------
+    float in grey levels (0..255; 0 = the interior's luminance exactly); NaN
+    when the mouth is closed.
+    """
+    out_a, real_a = _crop_pair(out, real, None)
+    mask = polygon_mask(inner_lip, out_a.shape[:2])
+    if int(mask.sum()) < int(min_pixels):
+        return math.nan
+    return float(np.mean(np.abs(luma(out_a)[mask] - luma(real_a)[mask])))
 
 
 def points_box(

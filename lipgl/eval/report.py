@@ -32,20 +32,32 @@ _COLUMNS = (
     ("psnr_frame", "PSNR frame", "{:.2f}"),
     ("ssim_mouth", "SSIM mouth", "{:.4f}"),
     ("ssim_frame", "SSIM frame", "{:.4f}"),
+    ("gmsd_mouth", "GMSD mouth", "{:.4f}"),
+    ("sharp_mouth", "sharp/real", "{:.2f}"),
+    ("dark_mouth", "dark err", "{:.1f}"),
     ("no_face", "no face", "{:d}"),
 )
+
+
+def _cell(scores: dict, key: str, fmt: str) -> str:
+    # Results made before a score existed (older JSON, hand-made ones) show "-" there.
+    value = scores.get(key)
+    return "-" if value is None else fmt.format(value)
 
 
 def format_table(result: EvalResult, markdown: bool = False) -> str:
     """The scores as a plain-text (or Markdown) table, one row per method.
 
-    Landmark errors: lower is better; PSNR (dB) and SSIM: higher is better.
+    Landmark errors: lower is better; PSNR (dB) and SSIM: higher is better; the
+    blur-aware mouth scores (:mod:`lipgl.eval.metrics`): GMSD lower is better,
+    sharp/real best at 1 (below: blurred), dark err (grey levels inside the real
+    inner lip contour, open-mouth frames only) lower is better.
     """
     head = ["method"] + [title for _, title, _ in _COLUMNS]
     rows = []
     for name in result.methods:
         s = result.scores[name]
-        rows.append([name] + [fmt.format(s[key]) for key, _, fmt in _COLUMNS])
+        rows.append([name] + [_cell(s, key, fmt) for key, _, fmt in _COLUMNS])
     fit = result.fitted
     rows.append(
         ["lipgl fitted shape", f"{fit['mouth_px']:.2f}", f"{fit['mouth_iod']:.4f}"]
@@ -67,7 +79,8 @@ def format_table(result: EvalResult, markdown: bool = False) -> str:
     skipped = ", ".join(f"{why}: {len(frames)}" for why, frames in result.skipped.items())
     lines.append(
         f"{len(result.frames)} frames of {result.video} evaluated ({skipped} left out); "
-        "landmark errors re-detected on each output, lower is better; PSNR/SSIM higher is better"
+        "landmark errors re-detected on each output, lower is better; PSNR/SSIM higher is better; "
+        "GMSD and dark err lower is better, sharp/real best at 1"
     )
     if result.skipped.get("no_face"):
         frames = ", ".join(str(t) for t in result.skipped["no_face"])

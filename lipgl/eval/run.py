@@ -57,6 +57,9 @@ _SCORES = (
     "psnr_frame",
     "ssim_mouth",
     "ssim_frame",
+    "gmsd_mouth",
+    "sharp_mouth",
+    "dark_mouth",
 )
 
 
@@ -148,6 +151,12 @@ def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
     row["psnr_frame"] = metrics.psnr(out_img, real_img)
     row["ssim_mouth"] = metrics.ssim(out_img, real_img, box=box)
     row["ssim_frame"] = metrics.ssim(out_img, real_img)
+    # Blur-aware scores on the mouth (PSNR rewards a blend's blur): gradient similarity
+    # (lower is better), gradient energy relative to the real frame's (1 = as sharp),
+    # and the grey-level error inside the real inner lip contour (NaN: mouth closed).
+    row["gmsd_mouth"] = metrics.gmsd(out_img, real_img, box=box)
+    row["sharp_mouth"] = metrics.sharpness_ratio(out_img, real_img, box=box)
+    row["dark_mouth"] = metrics.darkness_error(out_img, real_img, real_pts[list(lm.INNER_LIP)])
     return row
 
 
