@@ -21,7 +21,7 @@ from PIL import Image
 
 from lipgl.cli.main import main
 from lipgl.model.baseset import BaseSet
-from lipgl.realface.landmarks import SCHEME_NAME
+from lipgl.realface.landmarks import SCHEME_ID
 from lipgl.video import probe, read_frames
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,7 +71,7 @@ def test_photos_and_text_journey(tmp_path):
     result = _run(photos, tmp_path)
     assert result.returncode == 0, result.stderr
     baseset = BaseSet.load(tmp_path / "me")
-    assert baseset.scheme == SCHEME_NAME and baseset.labels == ("A", "I", "U", "E", "O", "N")
+    assert baseset.scheme == SCHEME_ID and baseset.labels == ("A", "I", "U", "E", "O", "N")
     assert baseset.images.shape[1:3] == frames[0].shape[:2]  # upright, the first photo's frame
     # aligned on the stable points: the eyes sit where the first photo's do
     from lipgl.realface.landmarks import STABLE

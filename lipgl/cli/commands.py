@@ -256,6 +256,11 @@ def cmd_bases(args: argparse.Namespace) -> None:
     path = baseset.save(args.output, overwrite=args.overwrite)
     how = "replaced the base set in" if replacing else "wrote"
     _say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
+    # The chosen frames are printed (and recorded in baseset.json) so that a user can
+    # check them, and so that an evaluation of this clip can leave them out.
+    for label, source in zip(baseset.labels, baseset.sources or (), strict=False):
+        if source is not None and source.frame is not None:
+            _say(args, f"  {label}: frame {source.frame} at {source.time:.2f} s")
 
 
 def cmd_eval(args: argparse.Namespace) -> None:

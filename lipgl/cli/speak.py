@@ -162,6 +162,7 @@ def cmd_visemes(args: argparse.Namespace) -> None:
         shapes = learn_visemes(args.clip, baseset, transcript, progress=bar)
     finally:
         bar.close()
-    path = save_visemes(args.bases, shapes, scheme=baseset.scheme, source=str(args.clip))
+    scheme = None if baseset.scheme is None else baseset.scheme.name
+    path = save_visemes(args.bases, shapes, scheme=scheme, source=str(args.clip))
     if not args.quiet:
         print(f"wrote {path} ({' '.join(shapes)})")

@@ -16,7 +16,11 @@ image files::
       "bases": [{"label": "A", "image": "A.png", "points": [[x, y], ...]}, ...],
       "triangles": [[0, 1, 2], ...],      # optional; null or absent = automatic
       "point_names": ["lip_outer_0", ...] # optional, n names
+      "scheme": {"name": "lipgl-mediapipe-48", "version": 1}  # or "custom"
     }
+
+A base cut from a video also records its ``"source"``: the clip, the frame index
+and its time (:mod:`lipgl.model.provenance`).
 
 Image paths are relative to the folder; absolute paths and paths that leave the
 folder (through ``..`` or a symbolic link) are refused. Images are PNG or JPEG
@@ -37,10 +41,11 @@ from PIL import Image
 
 from lipgl._checks import json_numbers, json_size
 from lipgl._io import atomic_folder, inside
-from lipgl.errors import BaseSetError
+from lipgl.errors import BaseSetError, InputError
 from lipgl.model.basechecks import check_base_points, check_images, check_labels, check_triangles
 from lipgl.model.images import MAX_PIXELS, read_image
 from lipgl.model.pointfiles import read_points_csv, read_pts
+from lipgl.model.provenance import FrameSource, Scheme
 
 __all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME"]
 
@@ -83,10 +88,15 @@ class BaseSet:
         Where the base set was read from (:meth:`load` sets the ``baseset.json``
         path), so that errors found later (a mesh, a frame) can name the file.
         Not part of equality and not saved.
-    scheme : str or None
-        The landmark scheme the points follow (``"mediapipe48"`` for the base sets
-        of :mod:`lipgl.realface`), saved in ``baseset.json``, so that points of
-        another scheme can be refused instead of driving the wrong points.
+    scheme : Scheme, str or None
+        The landmark scheme the points follow (``lipgl-mediapipe-48 v1`` for the
+        base sets of :mod:`lipgl.realface`; a bare name means version 1), saved in
+        ``baseset.json``, so that points of another scheme can be refused instead
+        of driving the wrong points. None: hand-marked points (``"custom"``).
+    sources : sequence of m FrameSource-or-None, or None
+        Where each base came from (clip, frame, time; see
+        :mod:`lipgl.model.provenance`), saved in ``baseset.json``. Not part of
+        equality.
 
     Raises
     ------
@@ -111,7 +121,8 @@ class BaseSet:
     point_names: tuple[str, ...] | None = None
     # Provenance only: the same images and points are the same base set wherever read.
     source: str | None = field(default=None, compare=False)
-    scheme: str | None = None
+    scheme: Scheme | None = None
+    sources: tuple[FrameSource | None, ...] | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         labels = check_labels(self.labels)
@@ -138,8 +149,11 @@ class BaseSet:
             source = os.fspath(source)
         if source is not None and not isinstance(source, str):
             raise BaseSetError(f"source must be a path (str) or None, got {source!r}")
-        if self.scheme is not None and (not isinstance(self.scheme, str) or not self.scheme):
-            raise BaseSetError(f"scheme must be a non-empty str or None, got {self.scheme!r}")
+        try:
+            object.__setattr__(self, "scheme", Scheme.coerce(self.scheme))
+        except InputError as exc:
+            raise BaseSetError(str(exc)) from None
+        object.__setattr__(self, "sources", _check_sources(self.sources, len(labels)))
         object.__setattr__(self, "source", source)
 
     # ----------------------------------------------------------------- shape
@@ -256,7 +270,7 @@ class BaseSet:
         bases = doc.get("bases")
         if not isinstance(bases, list) or not bases:
             raise BaseSetError(f'{where}: "bases" must be a non-empty list')
-        images, points, labels = [], [], []
+        images, points, labels, sources = [], [], [], []
         for j, entry in enumerate(bases):
             if not isinstance(entry, dict) or not {"label", "image", "points"} <= set(entry):
                 raise BaseSetError(
@@ -267,6 +281,12 @@ class BaseSet:
             image_path = _image_path(root, entry["image"], f"{where}: base {label!r}")
             images.append(read_image(image_path, f"base {label!r}", max_pixels))
             points.append(_points_array(entry["points"], f"{where}: base {label!r}"))
+            source = entry.get("source")
+            sources.append(
+                None
+                if source is None
+                else FrameSource.from_json(source, f"{where}: base {label!r}", BaseSetError)
+            )
         size = doc.get("image_size")
         if size is not None:
             size = json_size(size, f'{where}: "image_size"', BaseSetError)
@@ -288,7 +308,8 @@ class BaseSet:
                 triangles,
                 doc.get("point_names"),
                 source=where,
-                scheme=doc.get("scheme"),
+                scheme=Scheme.from_json(doc.get("scheme"), where, BaseSetError),
+                sources=sources if any(v is not None for v in sources) else None,
             )
         except BaseSetError as e:
             raise BaseSetError(f"{where}: {e}") from None
@@ -339,8 +360,11 @@ class BaseSet:
         }
         if self.point_names is not None:
             doc["point_names"] = list(self.point_names)
-        if self.scheme is not None:
-            doc["scheme"] = self.scheme
+        doc["scheme"] = "custom" if self.scheme is None else self.scheme.to_json()
+        if self.sources is not None:
+            for entry, source in zip(doc["bases"], self.sources, strict=True):
+                if source is not None:
+                    entry["source"] = source.to_json()
 
         def write(temp: Path) -> None:
             for name, image in zip(names, self.images, strict=True):
@@ -426,6 +450,15 @@ def _points_array(value, where: str) -> np.ndarray:
     if pts.ndim != 2 or pts.shape[1] != 2:
         raise BaseSetError(f'{where}: "points" has shape {pts.shape}; expected a list of [x, y]')
     return pts
+
+
+def _check_sources(sources, m: int) -> tuple[FrameSource | None, ...] | None:
+    if sources is None:
+        return None
+    sources = tuple(sources)
+    if len(sources) != m or not all(s is None or isinstance(s, FrameSource) for s in sources):
+        raise BaseSetError(f"sources must be {m} FrameSource-or-None entries (one per base)")
+    return sources
 
 
 def _stack_images(images: list[np.ndarray], labels: list, bases: list) -> list[np.ndarray]:

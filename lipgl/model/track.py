@@ -10,8 +10,13 @@ points each tracked column is, and the frame rate. JSON format
       "fps": 25.0,
       "indices": [i_1, ..., i_p],
       "frames": [[[x, y], ... p ...], ... T ...],
-      "image_size": [W, H]          # optional: the frame size the points were measured in
+      "image_size": [W, H],         # optional: the frame size the points were measured in
+      "scheme": {"name": "lipgl-mediapipe-48", "version": 1},  # optional, or "custom"
+      "clip": {"name": "s2.mpg", "path": "/data/s2.mpg", "bytes": 123456}  # optional
     }
+
+``scheme`` and ``clip`` are provenance (:mod:`lipgl.model.provenance`): which
+points the columns are, and which video they were tracked on.
 
 Coordinates follow lipgl's pixel convention (x right, y down, origin at the
 top-left corner, pixel (r, c) centred at (c + 0.5, r + 0.5)).
@@ -29,7 +34,8 @@ import numpy as np
 
 from lipgl._checks import check_fps, json_int, json_numbers, json_size
 from lipgl._io import atomic_write_text
-from lipgl.errors import TrackError
+from lipgl.errors import InputError, TrackError
+from lipgl.model.provenance import Clip, Scheme
 
 __all__ = ["Track", "FORMAT", "VERSION"]
 
@@ -51,6 +57,10 @@ class Track:
         Frames per second, > 0.
     image_size : (W, H) or None
         Frame size the points were measured in, if known.
+    scheme : Scheme, str or None
+        The landmark scheme of the points (None: unknown or hand-marked).
+    clip : Clip or None
+        The video the points were tracked on, if known.
 
     Raises
     ------
@@ -62,6 +72,8 @@ class Track:
     indices: np.ndarray
     fps: float
     image_size: tuple[int, int] | None = None
+    scheme: Scheme | None = None
+    clip: Clip | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -118,6 +130,12 @@ class Track:
         object.__setattr__(self, "indices", idx)
         object.__setattr__(self, "fps", fps)
         object.__setattr__(self, "image_size", size)
+        try:
+            object.__setattr__(self, "scheme", Scheme.coerce(self.scheme))
+        except InputError as exc:
+            raise TrackError(str(exc)) from None
+        if self.clip is not None and not isinstance(self.clip, Clip):
+            raise TrackError(f"clip must be a Clip or None, got {self.clip!r}")
 
     @property
     def T(self) -> int:  # noqa: N802  (the paper's and the contract's name)
@@ -197,7 +215,16 @@ class Track:
         TrackError
             An index not below the base set's n (column named), or an
             ``image_size`` that differs from the base images' size.
+        TrackError
+            Points of another landmark scheme than the base set's (both known).
         """
+        theirs = getattr(baseset, "scheme", None)
+        if self.scheme is not None and theirs is not None and self.scheme != theirs:
+            raise TrackError(
+                f"the track's points follow the landmark scheme {self.scheme}, the base "
+                f"set's {theirs}: track the clip again with lipgl track, or make the bases "
+                "with lipgl bases"
+            )
         bad = np.flatnonzero(self.indices >= baseset.n)
         if bad.size:
             raise TrackError(
@@ -246,7 +273,10 @@ class Track:
             indices = [json_int(i, '"indices"', TrackError) for i in _json_list(doc["indices"])]
             size = doc.get("image_size")
             size = None if size is None else json_size(size, '"image_size"', TrackError)
-            return cls(frames, np.array(indices, dtype=np.int64), doc["fps"], size)
+            scheme = Scheme.from_json(doc.get("scheme"), "track", TrackError)
+            clip = doc.get("clip")
+            clip = None if clip is None else Clip.from_json(clip, '"clip"', TrackError)
+            return cls(frames, np.array(indices, dtype=np.int64), doc["fps"], size, scheme, clip)
         except TrackError as e:
             raise TrackError(f"{path}: {e}") from None
 
@@ -267,6 +297,9 @@ class Track:
         }
         if self.image_size is not None:
             doc["image_size"] = list(self.image_size)
+        doc["scheme"] = "custom" if self.scheme is None else self.scheme.to_json()
+        if self.clip is not None:
+            doc["clip"] = self.clip.to_json()
         return atomic_write_text(path, json.dumps(doc) + "\n")
 
 

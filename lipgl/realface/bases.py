@@ -30,6 +30,7 @@ from lipgl.errors import InputError, LandmarkError
 from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.images import read_image
+from lipgl.model.provenance import Clip, FrameSource
 from lipgl.model.shape import components_for_variance
 from lipgl.realface import landmarks as lm
 
@@ -246,11 +247,14 @@ def select_bases(
             break
     if len(images) != len(want):
         raise InputError(f"{path}: frames {sorted(want - set(images))} could not be read")
+    clip = tracked.track.clip or Clip.of(path)
     baseset = BaseSet(
         images=np.stack([images[f] for f in frames]),
         points=np.stack([points[f] for f in frames]),
         labels=tuple(names),
-        scheme=lm.SCHEME_NAME,
+        scheme=lm.SCHEME_ID,
+        # tracked.track.fps is the clip's rate (step 1), so frame / fps is the frame's time
+        sources=tuple(FrameSource(clip, int(f), int(f) / fps) for f in frames),
     )
     return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
 
@@ -300,7 +304,7 @@ def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
     """
     if not isinstance(images, Mapping) or len(images) < 2:
         raise InputError("images must map at least two labels to photo files, e.g. A=a.jpg,N=n.jpg")
-    labels, frames, points = [], [], []
+    labels, frames, points, sources = [], [], [], []
     stable = list(lm.STABLE)
     for label, path in images.items():
         image = read_image(Path(path), f"photo {label!r}")
@@ -321,7 +325,10 @@ def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
         labels.append(str(label))
         frames.append(image)
         points.append(np.asarray(found, dtype=np.float64))
-    return BaseSet(np.stack(frames), np.stack(points), tuple(labels), scheme=lm.SCHEME_NAME)
+        sources.append(FrameSource(Clip.of(path)))
+    return BaseSet(
+        np.stack(frames), np.stack(points), tuple(labels), scheme=lm.SCHEME_ID, sources=sources
+    )
 
 
 def check_scheme(baseset: BaseSet, what: str = "the tracked points") -> None:
@@ -330,13 +337,13 @@ def check_scheme(baseset: BaseSet, what: str = "the tracked points") -> None:
     Raises
     ------
     InputError
-        ``baseset.scheme`` is set and is not :data:`~lipgl.realface.landmarks.SCHEME_NAME`,
+        ``baseset.scheme`` is set and is not :data:`~lipgl.realface.landmarks.SCHEME_ID`,
         or the base set's point count is not the scheme's.
     """
-    if baseset.scheme is not None and baseset.scheme != lm.SCHEME_NAME:
+    if baseset.scheme is not None and baseset.scheme != lm.SCHEME_ID:
         raise InputError(
-            f"the base set's points follow the scheme {baseset.scheme!r}, {what} "
-            f"{lm.SCHEME_NAME!r}: make the base set with lipgl bases"
+            f"the base set's points follow the landmark scheme {baseset.scheme}, {what} "
+            f"{lm.SCHEME_ID}: make the base set with lipgl bases"
         )
     if baseset.n != lm.SCHEME.n:
         raise InputError(

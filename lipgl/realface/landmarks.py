@@ -42,11 +42,13 @@ import numpy as np
 
 from lipgl import video
 from lipgl.errors import LandmarkError, LipglError, VideoError
+from lipgl.model.provenance import Clip, Scheme
 from lipgl.model.track import Track
 
 __all__ = [
     "SCHEME",
     "SCHEME_NAME",
+    "SCHEME_ID",
     "LandmarkScheme",
     "MOUTH",
     "OUTER_LIP",
@@ -198,6 +200,9 @@ SCHEME = _build_scheme()
 #: The scheme's name, recorded in baseset.json (``BaseSet.scheme``) and visemes.json.
 SCHEME_NAME = "lipgl-mediapipe-48"
 """The lipgl landmark scheme (48 points; see :class:`LandmarkScheme`)."""
+
+SCHEME_ID = Scheme(SCHEME_NAME, 1)
+"""The scheme with its version, as base sets and tracks record it (bump on any change)."""
 
 MOUTH = SCHEME.groups["MOUTH"]
 OUTER_LIP = SCHEME.groups["OUTER_LIP"]
@@ -468,6 +473,8 @@ def track_video(
         indices=np.arange(SCHEME.n, dtype=np.int64),
         fps=fps / step if fps > 0 else 25.0 / step,
         image_size=size,
+        scheme=SCHEME_ID,
+        clip=Clip.of(path),
     )
     return TrackResult(
         track=track,

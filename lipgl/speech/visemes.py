@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lipgl._io import atomic_write_text
+from lipgl.model.provenance import Scheme
 from lipgl.speech.phones import SILENCE, SpeechError
 
 __all__ = [
@@ -218,7 +219,7 @@ def load_visemes(baseset) -> dict[str, np.ndarray] | None:
                 f"{path}: viseme {label!r} has points of shape {points.shape}, the base set "
                 f"{baseset.n} points: learn them again with lipgl visemes"
             )
-    if doc.get("scheme") is not None and baseset.scheme not in (None, doc["scheme"]):
+    if doc.get("scheme") is not None and baseset.scheme not in (None, Scheme(doc["scheme"])):
         raise SpeechError(f"{path}: learned on the scheme {doc['scheme']!r}, not the base set's")
     return shapes
 
