@@ -26,20 +26,44 @@ def _convex(shapes: np.ndarray, seed: int) -> np.ndarray:
 
 
 # ------------------------------------------------------------- structure
-def test_paper_method_is_pooled_uncentred_pca():
-    model = ShapeModel(SHAPES, method="paper")
-    data = np.concatenate([SHAPES[:, :, 0], SHAPES[:, :, 1]])  # the 2m n-vectors
+@pytest.mark.parametrize("origin", ["corner", "centroid", (100.0, 30.0)])
+def test_paper_method_is_pooled_uncentred_pca(origin):
+    model = ShapeModel(SHAPES, method="paper", origin=origin)
+    point = {"corner": (0.0, 0.0), "centroid": SHAPES.mean(axis=(0, 1))}.get(origin, origin)
+    np.testing.assert_allclose(model.origin, point)
+    rel = SHAPES - np.asarray(point)  # coordinates measured from the origin
+    data = np.concatenate([rel[:, :, 0], rel[:, :, 1]])  # the 2m n-vectors
     second_moment = data.T @ data / len(data)
     p = model.components  # (k, n)
     np.testing.assert_allclose(p @ second_moment @ p.T, np.diag(model.eigenvalues), atol=1e-6)
     assert model.n_coeffs == 2 * model.k
     # Cx, Cy are the projections of the x and y vectors on the shared components.
     c = model.project(SHAPES[3])
-    np.testing.assert_allclose(c[: model.k], p @ SHAPES[3, :, 0], atol=1e-9)
-    np.testing.assert_allclose(c[model.k :], p @ SHAPES[3, :, 1], atol=1e-9)
-    # The first uncentred component is (nearly) the direction of the mean shape.
-    mean = data.mean(axis=0)
-    assert abs(p[0] @ mean) / np.linalg.norm(mean) > 0.99
+    np.testing.assert_allclose(c[: model.k], p @ rel[3, :, 0], atol=1e-9)
+    np.testing.assert_allclose(c[model.k :], p @ rel[3, :, 1], atol=1e-9)
+    np.testing.assert_allclose(model.reconstruct(c), SHAPES[3], atol=1e-9)
+    if origin == "corner":
+        # From the image corner the first component is (nearly) the mean shape's direction.
+        mean = data.mean(axis=0)
+        assert abs(p[0] @ mean) / np.linalg.norm(mean) > 0.99
+
+
+def test_paper_origin_decides_what_the_first_components_carry():
+    # Table 1 of the paper: 60.88 / 29.25 / 2.63 %; from the corner the first eats ~99 %.
+    corner = [
+        row[2] for row in ShapeModel(SHAPES, method="paper", origin="corner").variance_table()
+    ]
+    centre = [row[2] for row in ShapeModel(SHAPES, method="paper").variance_table()]
+    assert corner[0] > 0.9
+    assert centre[0] + centre[1] > 0.9 and max(centre[0], centre[1]) < 0.75
+    with pytest.raises(InputError, match="origin must be"):
+        ShapeModel(SHAPES, method="paper", origin="middle")
+    with pytest.raises(InputError, match="origin must be"):
+        ShapeModel(SHAPES, method="paper", origin=(1.0, np.nan))
+    assert ShapeModel(SHAPES, method="joint").origin is None
+    # with_k keeps the origin
+    model = ShapeModel(SHAPES, method="paper", origin=(5.0, 6.0)).with_k(2)
+    np.testing.assert_allclose(model.origin, (5.0, 6.0))
 
 
 def test_joint_method_is_centred_pca_of_2n_vectors():
@@ -247,8 +271,10 @@ def test_align_undoes_a_similarity_of_the_sample_frame(method):
     assert np.abs(plain - target).max() > 10.0
     if method == "joint":
         assert np.abs(aligned - target).max() < 1e-6
-    else:  # the uncentred model can scale the shape itself: shared scale, see fit()
-        assert np.abs(aligned - target).max() < 0.5
+    else:  # the uncentred model can scale the shape itself: shared scale, see fit();
+        # about the face centre its x and y scales (components 1, 2) trade against the
+        # similarity's scale a little more than about the image corner (0.17 px there)
+        assert np.abs(aligned - target).max() < 1.5
 
 
 def test_align_needs_points_that_fix_a_similarity():

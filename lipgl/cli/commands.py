@@ -192,7 +192,11 @@ def cmd_render(args: argparse.Namespace) -> None:
 
 def cmd_pca(args: argparse.Namespace) -> None:
     baseset = BaseSet.load(args.baseset)
-    model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method)
+    model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method, origin=args.origin)
+    if args.method == "paper":
+        x, y = model.origin
+        how = f" ({args.origin})" if isinstance(args.origin, str) else ""
+        print(f"paper model, coordinates measured from ({x:.1f}, {y:.1f}) px{how}")
     print(format_variance_table(model.variance_table()))
 
 

@@ -186,6 +186,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("baseset", help="base-set folder (with baseset.json)")
     _add_model_options(p)
+    p.add_argument(
+        "--origin",
+        type=origin_value,
+        default="centroid",
+        help="where the paper model measures coordinates from: centroid (the mean face's "
+        "centre, as the paper's Table 1 evidently did; default), corner (the image's top-left) "
+        "or X,Y in pixels",
+    )
     p.set_defaults(func=cmd_pca)
 
     p = command(
@@ -358,6 +366,7 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("transfer_from", "--transfer-from", False, frozenset({"render"})),
     ("method", "--method", False, frozenset({"render", "pca", "eval"})),
     ("k", "--k", False, frozenset({"render", "pca", "eval"})),
+    ("origin", "--origin", False, frozenset({"pca"})),
     ("power", "--power", False, frozenset({"render", "eval"})),
     ("smooth", "--smooth", False, frozenset({"render"})),
     ("at", "--at", False, frozenset({"bases"})),

@@ -14,6 +14,7 @@ __all__ = [
     "fps_value",
     "int_list",
     "k_value",
+    "origin_value",
     "parse_at",
     "parse_points",
     "positive_float",
@@ -99,6 +100,20 @@ def size_value(text: str) -> tuple[int, int]:
     if len(parts) == 2 and all(p.isdigit() and int(p) > 0 for p in parts):
         return int(parts[0]), int(parts[1])
     raise argparse.ArgumentTypeError(f"--size must look like 640x480, not {text!r}")
+
+
+def origin_value(text: str) -> str | tuple[float, float]:
+    """``--origin``: ``centroid``, ``corner`` or ``X,Y`` in pixels."""
+    if text in ("centroid", "corner"):
+        return text
+    parts = text.split(",")
+    try:
+        point = tuple(float(p) for p in parts)
+    except ValueError:
+        point = ()
+    if len(point) == 2 and all(math.isfinite(v) for v in point):
+        return point
+    raise argparse.ArgumentTypeError(f"--origin must be centroid, corner or X,Y, not {text!r}")
 
 
 def positive_float(text: str) -> float:

@@ -83,6 +83,23 @@ def components_for_variance(eigenvalues: np.ndarray, fraction: float) -> int:
     return int(min(np.searchsorted(cumulative, fraction - 1e-12) + 1, eig.size))
 
 
+def _resolve_origin(origin, pts: np.ndarray) -> np.ndarray:
+    """(2,) float64 origin of the uncentred model (see ShapeModel's ``origin``)."""
+    if isinstance(origin, str):
+        if origin == "centroid":
+            return pts.mean(axis=(0, 1))
+        if origin == "corner":
+            return np.zeros(2)
+        raise InputError(f"origin must be 'centroid', 'corner' or (x, y), got {origin!r}")
+    try:
+        point = np.asarray(origin, dtype=np.float64)
+    except (TypeError, ValueError):
+        point = np.full(1, np.nan)
+    if point.shape != (2,) or not np.isfinite(point).all():
+        raise InputError(f"origin must be 'centroid', 'corner' or (x, y), got {origin!r}")
+    return point
+
+
 def check_same_labels(source, target, what: str = "source") -> None:
     """Refuse a source whose set of base labels differs from the target's.
 
@@ -132,14 +149,26 @@ class ShapeModel:
         analysed *uncentred* (the second-moment matrix ``D^T D / (2m)`` with D the
         (2m, n) matrix of those vectors): centring would need a mean term that
         Eq. 3 does not have, and a mean over pooled x and y vectors mixes the two
-        axes. The first uncentred component therefore carries (mostly) the mean
-        shape itself and the largest eigenvalue; the lip motion lies in the
-        following ones. The coefficient vector is ``[C^x, C^y]`` (2k,).
+        axes. The coordinates are measured from ``origin``; from the face's
+        centre the first two components carry the x and y patterns of the face
+        and the lip motion lies in the following ones. The coefficient vector is ``[C^x, C^y]`` (2k,).
         ``"joint"`` is the standard point-distribution model (Cootes et al.):
         centred PCA of the 2n-vectors ``[x, y]``, sample covariance ``/(m - 1)``,
         coefficients (k,).
     labels : sequence of m str or None
         Base labels, needed by :meth:`transfer` (set by :meth:`from_baseset`).
+    origin : {"centroid", "corner"} or (x, y)
+        Where the uncentred "paper" model measures its coordinates from (the
+        "joint" model is centred on the mean shape and ignores it). Eq. 3 has no
+        mean term, so the origin decides what the first component spends its
+        variance on: from the image's top-left corner (``"corner"``) it is the
+        offset of the face in the frame (98-99 % of the total on real bases);
+        from the face's own centre (``"centroid"``, the default: the mean base
+        shape's centroid) the first two components are the x and y patterns of
+        the face and the next ones the lip motion, as in the paper's Table 1
+        (60.88 / 29.25 / 2.63 %), whose coordinates were evidently measured
+        from a point on the face. A pair (x, y) gives the point in pixels.
+        Recorded as :attr:`origin`.
 
     Raises
     ------
@@ -163,6 +192,7 @@ class ShapeModel:
         k: int | float | None = None,
         method: str = "paper",
         labels: Sequence[str] | None = None,
+        origin: str | Sequence[float] = "centroid",
     ) -> None:
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim != 3 or pts.shape[2] != 2 or pts.shape[0] < 2 or pts.shape[1] < 1:
@@ -184,16 +214,20 @@ class ShapeModel:
                 raise InputError(f"need {m} unique labels (one per base), got {labels}")
         if np.ptp(pts, axis=0).max() <= 1e-12 * (1.0 + np.abs(pts).max()):
             raise InputError("all base shapes are identical: there is no motion to model")
+        self._origin_arg = origin
+        self._origin = _resolve_origin(origin, pts)
         self._method = method
         self._labels = labels
         self._points = pts.copy()
         self._points.setflags(write=False)
         z = to_vector(pts)  # (m, 2n)
         if method == "paper":
-            data = np.concatenate([pts[:, :, 0], pts[:, :, 1]], axis=0)  # (2m, n)
+            # Eq. 3 has no mean term: the coordinates are measured from the origin.
+            rel = pts - self._origin
+            data = np.concatenate([rel[:, :, 0], rel[:, :, 1]], axis=0)  # (2m, n)
             _, s, vt = np.linalg.svd(data, full_matrices=False)
             eig = s**2 / data.shape[0]
-            self._mean = np.zeros(2 * n)
+            self._mean = np.repeat(self._origin, n)  # [ox]*n + [oy]*n, to_vector's order
         else:
             self._mean = z.mean(axis=0)
             _, s, vt = np.linalg.svd(z - self._mean, full_matrices=False)
@@ -241,13 +275,26 @@ class ShapeModel:
         raise InputError(f"k must be an int, a fraction in (0, 1] or None, got {k!r}")
 
     @classmethod
-    def from_baseset(cls, baseset, k: int | float | None = None, method: str = "paper"):
+    def from_baseset(
+        cls,
+        baseset,
+        k: int | float | None = None,
+        method: str = "paper",
+        origin: str | Sequence[float] = "centroid",
+    ):
         """Model of a :class:`lipgl.BaseSet`'s points, carrying its labels."""
-        return cls(baseset.points, k=k, method=method, labels=baseset.labels)
+        return cls(baseset.points, k=k, method=method, labels=baseset.labels, origin=origin)
 
     def with_k(self, k: int | float | None) -> ShapeModel:
         """The same model with another number of components."""
-        return ShapeModel(self._points, k=k, method=self._method, labels=self._labels)
+        return ShapeModel(
+            self._points, k=k, method=self._method, labels=self._labels, origin=self._origin_arg
+        )
+
+    @property
+    def origin(self) -> np.ndarray | None:
+        """(2,) the point the "paper" model's coordinates are measured from; None for "joint"."""
+        return self._origin.copy() if self._method == "paper" else None
 
     # ------------------------------------------------------------ properties
     @property
@@ -309,7 +356,13 @@ class ShapeModel:
     def __repr__(self) -> str:
         return (
             f"ShapeModel(method={self._method!r}, m={self.m}, n={self.n}, k={self._k}, "
-            f"rank={self.rank})"
+            f"rank={self.rank}"
+            + (
+                f", origin=({self._origin[0]:g}, {self._origin[1]:g})"
+                if self._method == "paper"
+                else ""
+            )
+            + ")"
         )
 
     def variance_table(self) -> list[tuple[int, float, float, float]]:
@@ -317,8 +370,8 @@ class ShapeModel:
 
         One row per component the data supports (not only the k kept);
         component numbers start at 1; proportions are fractions of the sum of
-        all eigenvalues (so they sum to 1). For "paper" the first (uncentred)
-        component carries the mean shape and so most of the total.
+        all eigenvalues (so they sum to 1). For "paper" the split depends on the
+        ``origin`` (see the class docstring).
         """
         total = float(self._eigenvalues.sum())
         cumulative = np.cumsum(self._eigenvalues) / total
