@@ -151,7 +151,8 @@ class ShapeModel:
         Eq. 3 does not have, and a mean over pooled x and y vectors mixes the two
         axes. The coordinates are measured from ``origin``; from the face's
         centre the first two components carry the x and y patterns of the face
-        and the lip motion lies in the following ones. The coefficient vector is ``[C^x, C^y]`` (2k,).
+        and the lip motion lies in the following ones. The coefficient vector
+        is ``[C^x, C^y]`` (2k,).
         ``"joint"`` is the standard point-distribution model (Cootes et al.):
         centred PCA of the 2n-vectors ``[x, y]``, sample covariance ``/(m - 1)``,
         coefficients (k,).
