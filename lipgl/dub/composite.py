@@ -50,6 +50,10 @@ def composite(
 ) -> np.ndarray:
     """Blend a rendered box into ``frame`` in place, with its alpha.
 
+    ``out = (f * (255 - a) + c * a + 127) // 255`` per channel, in 16-bit
+    integers, where ``c`` is the rendered colour plus the rounded ``offset``,
+    clipped to 0..255: exactly ``f`` where ``a = 0`` and ``c`` where ``a = 255``.
+
     Parameters
     ----------
     frame : (H, W, 3) uint8
@@ -69,22 +73,38 @@ def composite(
     x0, y0, x1, y1 = box
     if x1 <= x0 or y1 <= y0:
         return frame
-    target = frame[y0:y1, x0:x1]
-    # Rows without any alpha are skipped (the box's corners outside the region).
-    rows = np.flatnonzero(rgba[..., 3].any(axis=1))
+    # Only the rows and columns with some alpha (the box's corners lie outside the region).
+    alpha = rgba[..., 3]
+    rows = np.flatnonzero(alpha.any(axis=1))
     if rows.size == 0:
         return frame
-    r0, r1 = int(rows[0]), int(rows[-1]) + 1
-    target = target[r0:r1]
-    a = rgba[r0:r1, :, 3:4].astype(np.float32)
-    a *= np.float32(1.0 / 255.0)
-    out = np.subtract(rgba[r0:r1, :, :3], target, dtype=np.float32)
+    cols = np.flatnonzero(alpha.any(axis=0))
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    h, w = r1 - r0, c1 - c0
+    # Every array (h, 3w), channels side by side: numpy's loops then run over whole rows
+    # (an (h, w, 1) alpha broadcast over 3 channels runs them 3 elements at a time).
+    target = frame[y0 + r0 : y0 + r1, x0 + c0 : x0 + c1].reshape(h, 3 * w)
+    a = np.repeat(alpha[r0:r1, c0:c1], 3, axis=1).astype(np.uint16)
+    colour = rgba[r0:r1, c0:c1, :3].reshape(h, 3 * w)
     if offset is not None:
-        out += np.asarray(offset, dtype=np.float32)
+        shift = np.rint(np.asarray(offset, dtype=np.float32)).astype(np.int16)
+        shifted = colour.astype(np.int16)
+        shifted += np.tile(shift, w)
+        np.clip(shifted, 0, 255, out=shifted)
+        c = shifted.view(np.uint16)
+    else:
+        c = colour.astype(np.uint16)
+    # At most 255 * 255 + 127 + 254 + 1 before the shift: no overflow in 16 bits.
+    c *= a
+    np.subtract(255, a, out=a)
+    out = target.astype(np.uint16)
     out *= a
-    out += target
-    out += np.float32(0.5)  # round half up, then truncate: one pass instead of rint
-    np.clip(out, 0.0, 255.0, out=out)
-    # Where alpha is 0 this is f + 0.5 truncated, f exactly: those pixels stay.
-    target[...] = out.astype(np.uint8)
+    out += c
+    out += 127
+    # x // 255 == (x + 1 + (x >> 8)) >> 8 for 0 <= x < 65535 (no division).
+    np.right_shift(out, 8, out=c)
+    out += c
+    out += 1
+    out >>= 8
+    target[...] = out
     return frame
