@@ -214,6 +214,10 @@ def test_cli_dub_bad_input(tmp_path, bases48, capsys):
                  str(out)]) == 1  # fmt: skip
     err = capsys.readouterr().err
     assert "48-point" in err and "Traceback" not in err
+    # --track-every takes a whole number >= 1
+    with pytest.raises(SystemExit) as stop:
+        main([*argv, str(out), "--track-every", "0"])
+    assert stop.value.code == 2 and "--track-every" in capsys.readouterr().err
     assert not out.exists() and not list(tmp_path.glob(".out*"))  # no half-written MP4
 
 
@@ -285,3 +289,113 @@ def test_footage_frames_repeat_and_pingpong_decode_the_right_frames(footage):
         got = list(footage_frames(path, idx))
         assert [i for i, _ in got] == idx.tolist()
         assert all(np.array_equal(f, decoded[i]) for i, f in got)
+
+
+def test_composite_is_the_integer_alpha_blend():
+    rng = np.random.default_rng(1)
+    frame = rng.integers(0, 256, (30, 40, 3), dtype=np.uint8)
+    before = frame.copy()
+    rgba = rng.integers(0, 256, (12, 14, 4), dtype=np.uint8)
+    rgba[:, :2, 3] = 0  # columns without alpha are skipped, and stay
+    offset = np.array([2.3, -40.0, 100.0])
+    composite(frame, rgba, (3, 4, 17, 16), offset)
+    a = rgba[..., 3:4].astype(np.int64)
+    colour = np.clip(rgba[..., :3] + np.rint(offset).astype(np.int64), 0, 255)
+    want = (before[4:16, 3:17] * (255 - a) + colour * a + 127) // 255
+    assert np.array_equal(frame[4:16, 3:17], want)
+    assert np.array_equal(frame[4:16, 3:5], before[4:16, 3:5])
+
+
+def test_frame_faces_interpolates_between_found_frames():
+    from lipgl.dub.footage import frame_faces
+
+    found = []
+    cut = 100  # from this frame on the head is elsewhere (a cut)
+
+    def where(i):  # a head moving 0.7 px a frame, inter-ocular distance 56 px
+        return scheme_face(centre=(64.0 + 0.7 * i + 40.0 * (i >= cut), 60.0))
+
+    def find(i, frame):
+        found.append(i)
+        return None if i == 6 else where(i)
+
+    def run(indices, every, remember=False):
+        found.clear()
+        out = list(frame_faces([(i, None) for i in indices], find, every, remember))
+        assert [i for i, _, _ in out] == list(indices)  # every frame, in order
+        return {i: face for i, _, face in out}
+
+    faces = run(range(6), 2)
+    assert found == [0, 2, 4, 5]  # every 2nd, and the last of the run
+    assert all(np.allclose(faces[i], where(i)) for i in range(6))  # linear motion: exact
+    faces = run(range(12), 3)
+    # 6 has no face: 4 and 5 waited for it, and are found, not guessed; so is 7, after it
+    assert found == [0, 3, 6, 4, 5, 7, 10, 11]
+    assert faces[6] is None and all(np.allclose(faces[i], where(i)) for i in range(12) if i != 6)
+    # a cut between two found frames: the frame between is found, not interpolated
+    faces = run(range(cut - 2, cut + 3), 2)
+    assert found == [cut - 2, cut, cut - 1, cut + 2]  # 101: after the cut, interpolated
+    assert np.allclose(faces[cut - 1], where(cut - 1))
+    # a loop: the indices jump back; with remember, each footage frame is found once
+    faces = run(list(footage_indices(14, 5)), 2, remember=True)
+    assert found == [0, 2, 4]
+    with pytest.raises(InputError, match="track_every"):
+        run(range(3), 0)
+
+
+def test_run_ahead_hands_over_the_worker_error_and_stops_it():
+    import threading
+
+    from lipgl.dub.footage import run_ahead
+
+    def failing():
+        yield 1
+        yield 2
+        raise ValueError("decoder broke")
+
+    got = []
+    with pytest.raises(ValueError, match="decoder broke"):
+        for item in run_ahead(failing, 1, "lipgl-test-worker"):
+            got.append(item)
+    assert got == [1, 2]
+    # closing early stops the worker (which would run for ever) and joins it
+    closed = threading.Event()
+
+    def endless():
+        try:
+            while True:
+                yield 0
+        finally:
+            closed.set()
+
+    items = run_ahead(endless, 2, "lipgl-test-endless")
+    assert next(items) == 0
+    items.close()
+    assert closed.is_set()
+    assert not any(t.name == "lipgl-test-endless" for t in threading.enumerate())
+
+
+def test_dub_frames_track_every_interpolates_and_keeps_outside(bases48, footage):
+    path, faces = footage
+    decoded = list(read_frames(path))
+    asked = []
+
+    def find(i, frame):
+        asked.append(i)
+        return faces[i]
+
+    out = list(dub_frames(path, bases48, _track(bases48, 12), faces=find, loop="none",
+                          track_every=2))  # fmt: skip
+    assert asked == [0, 2, 4, 6, 8, 10, 11]
+    for f in out:
+        i = f.footage_index
+        if i % 2 and i < 11:  # interpolated: the mean of its neighbours' points
+            assert np.allclose(f.face, (faces[i - 1] + faces[i + 1]) / 2)
+        else:
+            assert np.array_equal(f.face, faces[i])
+        x0, y0, x1, y1 = f.box
+        outside = np.ones(decoded[i].shape[:2], bool)
+        outside[y0:y1, x0:x1] = False
+        assert np.array_equal(f.frame[outside], decoded[i][outside])
+    with pytest.raises(InputError, match="track_every"):
+        dub_frames(path, bases48, _track(bases48, 4), faces=find, track_every=1.5)

@@ -74,11 +74,29 @@ def add_dub_command(
     p.add_argument("-o", "--output", required=True, help="MP4 to write")
     p.add_argument("--loop", choices=LOOPS, default="pingpong", help="default pingpong")
     p.add_argument("--power", type=float, default=3.0, help="texture weight 1/d^power (default 3)")
+    p.add_argument(
+        "--track-every",
+        type=_whole_number,
+        default=1,
+        metavar="N",
+        help="find the face on every N-th footage frame only, interpolating between (faster, "
+        "an approximation; default 1: every frame)",
+    )
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default="veryfast", help="x264 preset (default veryfast)")
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
     p.set_defaults(func=cmd_dub)
     return p
+
+
+def _whole_number(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
 
 
 def _readable(path: str, flag: str) -> str:
@@ -146,6 +164,7 @@ def _run(args: argparse.Namespace, baseset, driver, output, audio) -> None:
             preset=args.preset,
             backend=args.backend,
             progress=bar,
+            track_every=args.track_every,
         )
     finally:
         bar.close()

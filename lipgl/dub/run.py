@@ -1,12 +1,17 @@
 """``dub``: a driver's lip motion rendered into real footage, streamed frame by frame.
 
-Three threads and two bounded queues, so memory stays flat whatever the length:
-a decoder thread (:func:`lipgl.dub.footage.footage_frames`) → the calling thread,
-which finds the face (mediapipe, tracking mode), maps the driver's shape into the
-footage frame and renders only the mouth region (``Renderer.render_region``, one
-GL pass over the region's triangles, feather alpha as a vertex attribute), then
-colour-matches and pastes it (:mod:`lipgl.dub.composite`) → the encoder thread of
-:func:`lipgl.video.write_video`.
+Four threads and three bounded queues, so memory stays flat whatever the length
+and the stages run side by side on the two cores (each spends most of its time
+in C code that releases the GIL):
+
+1. the decoder (:func:`lipgl.dub.footage.footage_frames`);
+2. the tracker (:func:`lipgl.dub.footage.run_ahead`): the face (mediapipe,
+   tracking mode), the similarity and the region's vertices and texture weights;
+3. the calling thread: the mouth region rendered (``Renderer.render_region``,
+   one GL pass over the region's triangles, feather alpha as a vertex
+   attribute; a Renderer belongs to the thread that made it), colour-matched
+   and pasted (:mod:`lipgl.dub.composite`);
+4. the encoder thread of :func:`lipgl.video.write_video`.
 
 Per frame ``t`` of the driver's motion: the footage frame at the same time (looped
 or cut, :func:`~lipgl.dub.footage.footage_indices`); the similarity from the
@@ -21,6 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -30,7 +36,14 @@ from lipgl import video
 from lipgl.drive.base import Driver
 from lipgl.drive.track import TrackDriver
 from lipgl.dub.composite import colour_offset, composite
-from lipgl.dub.footage import LOOPS, FaceTracker, footage_frames, footage_indices
+from lipgl.dub.footage import (
+    LOOPS,
+    FaceTracker,
+    footage_frames,
+    footage_indices,
+    frame_faces,
+    run_ahead,
+)
 from lipgl.dub.region import mouth_region
 from lipgl.errors import InputError, VideoError
 from lipgl.geometry import Similarity
@@ -50,6 +63,7 @@ __all__ = [
     "region_renderer",
 ]
 
+_TRACK_QUEUE = 3  # frames tracked ahead of the render
 _MAX_SCALE = 8.0  # footage face up to 8x the bases' (or 1/8): beyond, the texture cannot carry it
 
 
@@ -211,6 +225,7 @@ def dub_frames(
     stats: DubStats | None = None,
     max_buffer_bytes: int = 1 << 30,
     faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
+    track_every: int = 1,
 ) -> Iterator[DubFrame]:
     """The dubbed frames, one at a time, before encoding.
 
@@ -239,7 +254,12 @@ def dub_frames(
     faces : callable(footage_index, frame) -> (48, 2) or None, optional
         Where the face is in a footage frame; default mediapipe FaceMesh in
         tracking mode (:class:`~lipgl.dub.footage.FaceTracker`). Tests and
-        experiments pass known points.
+        experiments pass known points. Called in the tracking thread.
+    track_every : int
+        Find the face on every ``track_every``-th footage frame only, the points
+        between interpolated linearly (:func:`~lipgl.dub.footage.frame_faces`):
+        an approximation for speed, 1 (every frame) by default; docs/dub.md
+        gives its accuracy cost.
 
     Returns
     -------
@@ -255,6 +275,9 @@ def dub_frames(
     stats = DubStats() if stats is None else stats
     if loop not in LOOPS:
         raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
+    whole = isinstance(track_every, (int, np.integer)) and not isinstance(track_every, bool)
+    if not whole or track_every < 1:
+        raise InputError(f"track_every must be a whole number >= 1, got {track_every!r}")
     check_scheme(baseset)
     info = video.probe(footage)  # VideoError naming the file when it has no video
     motion = _motion(driver, baseset)
@@ -285,7 +308,7 @@ def dub_frames(
     model = motion.model
     coeffs = motion.coeffs
     job = (footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces)
-    return _generate(*job)
+    return _generate(*job, track_every)
 
 
 def region_renderer(baseset, region, size: tuple[int, int], backend: str | None = None):
@@ -313,41 +336,69 @@ def region_renderer(baseset, region, size: tuple[int, int], backend: str | None 
         raise
 
 
-def _generate(footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces):
-    # Everything GL is made here, in the thread that takes the frames.
-    to_base = np.array(baseset.size, dtype=np.float64) / np.array(size, dtype=np.float64)
+def _faces_ahead(footage, times, faces, every, region, model, coeffs, to_base, power):
+    """Per output frame: the footage frame, its face and the region's vertices and weights.
+
+    Runs in the tracking thread (:func:`~lipgl.dub.footage.run_ahead`), which also
+    makes and closes the FaceTracker: mediapipe's set-up overlaps the GL set-up,
+    and its work and this numpy work overlap the render and the composite of the
+    frames before.
+    """
     stable = list(lm.STABLE)
-    tracker = FaceTracker() if faces is None else None
-    find = tracker.find if tracker is not None else faces
+    remember = len(np.unique(times)) < len(times)  # a looped footage: each frame found once
+    tracker = FaceTracker(cache=False) if faces is None else None  # frame_faces remembers
+    try:
+        find = tracker.find if tracker is not None else faces
+        found = frame_faces(footage_frames(footage, times), find, every, remember=remember)
+        for t, (fi, frame, face) in enumerate(found):
+            job = None  # (vertices in base pixels, texture weights), or why not
+            if face is None:
+                job = "no_face"
+            else:
+                shape = model.reconstruct(coeffs[t])
+                sim = Similarity.from_points(shape[stable], face[stable])
+                if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
+                    job = "bad_size"
+                else:
+                    verts = region.vertices(sim(shape), ring_from=face) * to_base
+                    job = (verts, model.texture_weights(coeffs[t], power=power))
+            yield t, fi, frame, face, job
+    finally:
+        if tracker is not None:
+            tracker.close()
+
+
+def _generate(
+    footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces, every
+):
+    # Three stages beside the encoder's: decoding (its own thread), the face and the
+    # geometry (the tracking thread), the GL render and the paste (this thread, where
+    # everything GL is made: a Renderer belongs to the thread that made it).
+    to_base = np.array(baseset.size, dtype=np.float64) / np.array(size, dtype=np.float64)
+    ahead = partial(
+        _faces_ahead, footage, times, faces, every, region, model, coeffs, to_base, power
+    )
+    jobs = run_ahead(ahead, _TRACK_QUEUE, "lipgl-dub-tracker")
     offset = None
     try:
         renderer, rr = region_renderer(baseset, region, size, backend)
         with renderer:
-            for t, (fi, frame) in enumerate(footage_frames(footage, times)):
-                face = find(fi, frame)
+            for t, fi, frame, face, job in jobs:
                 box = alpha = None
-                if face is None:
-                    stats.no_face.append(t)
+                if isinstance(job, str):  # passed through: why
+                    getattr(stats, job).append(t)
                 else:
-                    shape = model.reconstruct(coeffs[t])
-                    sim = Similarity.from_points(shape[stable], face[stable])
-                    if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
-                        stats.bad_size.append(t)
-                    else:
-                        verts = region.vertices(sim(shape), ring_from=face)
-                        weights = model.texture_weights(coeffs[t], power=power)
-                        rgba, box = renderer.render_region(verts * to_base, weights, rr)
-                        x0, y0, x1, y1 = box
-                        now = colour_offset(rgba, frame[y0:y1, x0:x1])
-                        # Smoothed over time: a per-frame offset would flicker.
-                        offset = now if offset is None else 0.7 * offset + 0.3 * now
-                        composite(frame, rgba, box, offset)
-                        alpha = rgba[..., 3]
+                    rgba, box = renderer.render_region(job[0], job[1], rr)
+                    x0, y0, x1, y1 = box
+                    now = colour_offset(rgba, frame[y0:y1, x0:x1])
+                    # Smoothed over time: a per-frame offset would flicker.
+                    offset = now if offset is None else 0.7 * offset + 0.3 * now
+                    composite(frame, rgba, box, offset)
+                    alpha = rgba[..., 3]
                 stats.frames += 1
-                yield DubFrame(t, int(fi), frame, box, face, alpha)
+                yield DubFrame(t, fi, frame, box, face, alpha)
     finally:
-        if tracker is not None:
-            tracker.close()
+        jobs.close()  # stops the tracking and decoding threads and waits for them
 
 
 def dub(
@@ -365,12 +416,13 @@ def dub(
     backend: str | None = None,
     progress: Callable[[int], None] | None = None,
     faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
+    track_every: int = 1,
 ) -> DubResult:
     """Dub ``footage`` with ``driver``'s lip motion and write an MP4.
 
     Parameters
     ----------
-    footage, baseset, driver, loop, power, pad, backend, faces :
+    footage, baseset, driver, loop, power, pad, backend, faces, track_every :
         As for :func:`dub_frames`.
     output : str or Path
         The MP4 to write (atomically: complete or not at all).
@@ -403,6 +455,7 @@ def dub(
         backend=backend,
         stats=stats,
         faces=faces,
+        track_every=track_every,
     )
     path = video.write_video(
         output,
