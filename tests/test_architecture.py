@@ -28,12 +28,12 @@ LAYERS = [
     {"lipgl.model"},
     {"lipgl.gl"},
     {"lipgl.drive"},
-    {"lipgl.synth", "lipgl.video"},
+    {"lipgl.synth", "lipgl.settings", "lipgl.video"},
     {"lipgl.realface"},
     {"lipgl.speech"},
     {"lipgl.dub"},
     {"lipgl.eval"},
-    {"lipgl.demo", "lipgl.batch", "lipgl.cli", "lipgl.testing"},
+    {"lipgl.demo", "lipgl.overlay", "lipgl.batch", "lipgl.cli", "lipgl.testing"},
     {"lipgl"},  # the package itself: the public API over every layer (imported lazily)
 ]
 

@@ -295,13 +295,12 @@ def test_render_notes_a_poorly_determined_paper_model(tmp_path):
     """10 points cannot carry the paper's model: the user is told once, and how to do better."""
     out = tmp_path / "paper.mp4"
     track = short_track(tmp_path)
-    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(out))
+    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(out), "--paper")
     assert result.returncode == 0, result.stderr
     notes = [line for line in result.stderr.splitlines() if line.startswith("note:")]
     assert len(notes) == 1 and "--method joint" in notes[0]  # the CLI's flag, not Python's
-    result = run_cli(
-        "render", str(DEMO / "face_a"), str(track), "-o", str(out), "--method", "joint"
-    )
+    # lipgl's default is the centred model
+    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(out))
     assert result.returncode == 0 and "note:" not in result.stderr
 
 
@@ -403,7 +402,8 @@ def test_every_flag_in_the_translation_table_exists():
         for command in commands:
             actions = sub.choices[command]._option_string_actions
             assert flag in actions, (command, flag)
-            assert isinstance(actions[flag], argparse._StoreTrueAction) == boolean, (command, flag)
+            switch = (argparse._StoreTrueAction, argparse.BooleanOptionalAction)
+            assert isinstance(actions[flag], switch) == boolean, (command, flag)
 
 
 def test_render_error_names_the_cli_flag(tmp_path):
@@ -411,7 +411,8 @@ def test_render_error_names_the_cli_flag(tmp_path):
     data["image_size"] = [360, 288]  # not the bases' 512x512
     track = tmp_path / "other.track.json"
     track.write_text(json.dumps(data))
-    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "o.mp4"))
+    out = str(tmp_path / "o.mp4")
+    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", out, "--no-align")
     assert_one_line_error(result, "--align")
     assert "align=True" not in result.stderr
 

@@ -293,7 +293,7 @@ def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
     monkeypatch.setattr(lm, "_face_mesh", lambda: None)
     monkeypatch.setattr(lm, "detect_landmarks", fake_detect)
     result = evaluate(bases, clip, method="joint", align="none", exclude_frames=[4])
-    assert result.skipped == {"excluded": (4,), "no_face": (2,)}
+    assert result.skipped == {"excluded": (4,), "base_frames": (), "no_face": (2,)}
     assert result.frames == (0, 1, 3)
     for name in methods():
         assert result.scores[name]["mouth_px"] == 0.0  # the fake tracker sees the same face

@@ -8,11 +8,14 @@ not a regular file.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from lipgl._io import check_output
+import numpy as np
+
+from lipgl._io import atomic_write_text, check_output
 from lipgl.cli.parse import (
     int_list,
     parse_at,
@@ -22,16 +25,27 @@ from lipgl.cli.progress import Progress
 from lipgl.demo import demo_dir, run_demo
 from lipgl.errors import InputError, TrackError
 from lipgl.eval.report import format_table, write_json, write_sheet
-from lipgl.eval.run import evaluate
+from lipgl.eval.run import evaluate, transfer_motion
 from lipgl.model.baseset import JSON_NAME, BaseSet
 from lipgl.model.shape import ShapeModel, format_variance_table
 from lipgl.model.track import Track
 from lipgl.realface.bases import bases_from_images, bases_from_video
 from lipgl.realface.landmarks import track_video
+from lipgl.realface.retarget import check_track, default_transfer, transfer_driver
+from lipgl.settings import DEFAULTS, PAPER, Settings
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
 
-__all__ = ["cmd_bases", "cmd_demo", "cmd_eval", "cmd_pca", "cmd_render", "cmd_track"]
+__all__ = [
+    "cmd_bases",
+    "cmd_demo",
+    "cmd_eval",
+    "cmd_pca",
+    "cmd_render",
+    "cmd_track",
+    "cmd_transfer",
+    "settings_of",
+]
 
 
 def _writable_output(
@@ -136,6 +150,31 @@ def cmd_demo(args: argparse.Namespace) -> None:
     )
 
 
+def settings_of(args: argparse.Namespace) -> Settings:
+    """The synthesis settings of a command: the tool's defaults (or --paper's), as overridden."""
+    base = PAPER if getattr(args, "paper", False) else DEFAULTS
+    align = getattr(args, "align", None)
+    if isinstance(align, str):  # eval's --align similarity|none
+        align = align == "similarity"
+    return Settings(
+        method=args.method or base.method,
+        power=base.power if args.power is None else args.power,
+        align=base.align if align is None else align,
+        blend=base.blend,
+    )
+
+
+def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None, settings):
+    """(base set to render, what drives it) for render's --transfer modes."""
+    mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
+    if mode is None:
+        check_track(track, baseset, align=settings.align)
+        return baseset, track
+    return transfer_driver(
+        mode, track, baseset, source, k=args.k, method=settings.method, smooth=args.smooth
+    )
+
+
 def cmd_render(args: argparse.Namespace) -> None:
     # The output (folder, suffix, not an input) is checked before anything is read.
     output = check_video_output(args.output)
@@ -150,20 +189,25 @@ def cmd_render(args: argparse.Namespace) -> None:
     baseset = BaseSet.load(args.baseset)
     source = BaseSet.load(args.transfer_from) if args.transfer_from else None
     track = Track.load(args.track)
+    settings = settings_of(args)
+    mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
+    retarget = mode == "retarget"
     try:
-        track.check_baseset(source or baseset, allow_other_size=args.align)
+        # retargeting aligns every frame on its stable points whatever the frame size
+        track.check_baseset(source or baseset, allow_other_size=settings.align or retarget)
     except TrackError as exc:
         raise TrackError(f"{args.track}: {exc}") from None
+    target, drive = _render_driver(args, track, baseset, source, settings)
     fps = args.fps if args.fps else track.fps
     with Synthesizer(
-        baseset,
+        target,
         k=args.k,
-        method=args.method,
+        method=settings.method,
         size=args.size,
-        power=args.power,
+        power=settings.power,
         smooth=args.smooth,
-        align=args.align,
-        transfer_from=source,
+        align=settings.align,
+        transfer_from=None,  # the driver carries the motion over (transfer_driver)
         backend=args.backend,
         region=getattr(args, "region", None),
     ) as synth:
@@ -171,7 +215,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         try:
             path = write_video(
                 output,
-                synth.frames(track),
+                synth.frames(drive),
                 fps=fps,
                 crf=args.crf,
                 preset=args.preset,
@@ -277,6 +321,7 @@ def cmd_eval(args: argparse.Namespace) -> None:
     if json_out and sheet_out and _same_path(json_out, sheet_out):
         raise InputError(f"--json and --sheet are the same file {args.json!r}; give two names")
     baseset = BaseSet.load(args.baseset)
+    settings = settings_of(args)
     bar = _progress(args, 0, label="evaluating")
     try:
         result = evaluate(
@@ -284,10 +329,10 @@ def cmd_eval(args: argparse.Namespace) -> None:
             video,
             fit_indices=parse_points(args.fit_points) if args.fit_points else None,
             exclude_frames=int_list(args.exclude_frames) if args.exclude_frames else (),
-            align=args.align,
+            align="similarity" if settings.align else "none",
             k=args.k,
-            method=args.method,
-            power=args.power,
+            method=settings.method,
+            power=settings.power,
             max_frames=args.max_frames,
             sheet_frames=args.sheet_frames,
             mouth_pad=args.mouth_pad,
@@ -300,5 +345,57 @@ def cmd_eval(args: argparse.Namespace) -> None:
         write_json(result, json_out)
         _say(args, f"wrote {json_out}")
     if sheet_out:
-        write_sheet(result, sheet_out)
+        write_sheet(result, sheet_out, region=args.sheet_region)
         _say(args, f"wrote {sheet_out}")
+
+
+def cmd_transfer(args: argparse.Namespace) -> None:
+    video = _input_file(args.video, "video")
+    folders = [args.baseset, args.transfer_from]
+    output = json_out = None
+    if args.output:
+        output = check_video_output(args.output)
+        check_output(output, inputs=[video], input_folders=folders)
+    if args.json:
+        json_out = _writable_output(args.json, [video], folders, what="--json")
+    if output and json_out and _same_path(output, json_out):
+        raise InputError(f"-o and --json are the same file {args.json!r}; give two names")
+    baseset = BaseSet.load(args.baseset)
+    source = BaseSet.load(args.transfer_from) if args.transfer_from else None
+    settings = settings_of(args)
+    bar = _progress(args, 0, label="transferring")
+    try:
+        result = transfer_motion(
+            baseset,
+            video,
+            k=args.k,
+            method=settings.method,
+            power=settings.power,
+            max_frames=args.max_frames,
+            out_video=output,
+            source=source,
+            transfer=args.transfer,
+            smooth=args.smooth,
+            progress=bar,
+        )
+    finally:
+        bar.close()
+    print(
+        f"opening correlation with the driver: {result.correlation:.3f} "
+        f"({len(result.frames)} frames, {result.no_face} output frames without a face)"
+    )
+    if json_out:
+        doc = {
+            "video": result.video,
+            "baseset": str(args.baseset),
+            "transfer": result.transfer,
+            "labels": list(result.labels),
+            "correlation": result.correlation,
+            "no_face": result.no_face,
+            "driver_opening": result.driver_opening.tolist(),
+            "output_opening": [None if np.isnan(v) else v for v in result.output_opening.tolist()],
+        }
+        atomic_write_text(json_out, json.dumps(doc, indent=1) + "\n")
+        _say(args, f"wrote {json_out}")
+    if output:
+        _say(args, f"wrote {output}")

@@ -30,18 +30,29 @@ from collections.abc import Sequence
 from lipgl import __version__
 from lipgl.cli.batch import EXAMPLE as BATCH_EXAMPLE
 from lipgl.cli.batch import add_batch_command
-from lipgl.cli.commands import cmd_bases, cmd_demo, cmd_eval, cmd_pca, cmd_render, cmd_track
+from lipgl.cli.commands import (
+    cmd_bases,
+    cmd_demo,
+    cmd_eval,
+    cmd_pca,
+    cmd_render,
+    cmd_track,
+    cmd_transfer,
+)
 from lipgl.cli.dub import EXAMPLE as DUB_EXAMPLE
 from lipgl.cli.dub import add_dub_command
 from lipgl.cli.parse import (
     fps_value,
     k_value,
+    origin_value,
     positive_float,
     size_value,
 )
 from lipgl.cli.speak import EXAMPLES as SPEECH_EXAMPLES
 from lipgl.cli.speak import add_speech_commands
 from lipgl.errors import InputError, LipglError, LipglWarning
+from lipgl.realface.retarget import TRANSFER_MODES
+from lipgl.settings import DEFAULTS
 
 __all__ = ["main", "build_parser", "EXAMPLES"]
 
@@ -52,6 +63,7 @@ EXAMPLES = {
     "track": "lipgl track clip.mpg -o clip.track.json",
     "bases": "lipgl bases clip.mpg -o bases/ --at A=1.04s,I=1.6s,U=2.2s,E=0.4s,O=0.8s,N=0.1s",
     "eval": "lipgl eval bases/ other_clip.mpg --json eval.json --sheet eval.png",
+    "transfer": "lipgl transfer her_bases/ his_clip.mpg -o side_by_side.mp4",
     "batch": BATCH_EXAMPLE,
     "dub": DUB_EXAMPLE,
     **SPEECH_EXAMPLES,
@@ -70,7 +82,8 @@ def _add_max_gap(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_model_options(parser: argparse.ArgumentParser, method: str = "paper") -> None:
+def _add_model_options(parser: argparse.ArgumentParser, method: str | None = None) -> None:
+    """--k and --method; ``method`` None: the tool's default (settings.DEFAULTS, or --paper's)."""
     parser.add_argument(
         "--k",
         type=k_value,
@@ -83,9 +96,37 @@ def _add_model_options(parser: argparse.ArgumentParser, method: str = "paper") -
         choices=("paper", "joint"),
         default=method,
         help="'paper': Eq. 3 as written (pooled x/y PCA, separate coefficients); "
-        f"'joint': centred PCA of the stacked 2n-vectors, steadier from few tracked "
-        f"points (default: {method})",
+        "'joint': centred PCA of the stacked 2n-vectors, steadier from few tracked "
+        + (
+            f"points (default: {method})"
+            if method
+            else f"points (default: {DEFAULTS.method}; paper with --paper)"
+        ),
     )
+
+
+def _add_synthesis_options(parser: argparse.ArgumentParser, align: bool = True) -> None:
+    """The texture-weight and alignment options, with the tool's one set of defaults."""
+    parser.add_argument(
+        "--power",
+        type=positive_float,
+        default=None,
+        help=f"texture weight 1/d^power (default {DEFAULTS.power:g}; 1 with --paper)",
+    )
+    parser.add_argument(
+        "--paper",
+        action="store_true",
+        help="the paper's settings read literally: --method paper --power 1 --no-align "
+        "(options given beside it still win)",
+    )
+    if align:
+        parser.add_argument(
+            "--align",
+            action=argparse.BooleanOptionalAction,
+            default=None,
+            help="map each tracked frame onto the bases' frame by a similarity of its stable "
+            "points (default on; off with --paper)",
+        )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -153,20 +194,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--transfer-from",
         metavar="BASESET",
-        help="the track is of this base set's person: carry the motion onto BASESET by label "
-        "(experiment B)",
+        help="the track is of this base set's person (experiment B): carry its motion onto "
+        "BASESET (see --transfer)",
     )
-    p.add_argument("--power", type=positive_float, default=1.0, help="texture weight 1/d^power")
+    p.add_argument(
+        "--transfer",
+        choices=TRANSFER_MODES,
+        help="how another person's motion reaches BASESET: retarget (default with "
+        "--transfer-from; no driver bases needed) adds the lip motion to BASESET's closed "
+        "mouth; match pairs the two base sets' labels by lip shape, then carries the "
+        "coefficients; labels carries them by the labels as they are (the paper's A I U E O N)",
+    )
+    _add_synthesis_options(p)
     p.add_argument(
         "--smooth",
         type=float,
         default=1.0,
         help="temporal Gaussian smoothing of the coefficients, sigma in frames (0 = off)",
-    )
-    p.add_argument(
-        "--align",
-        action="store_true",
-        help="fit a similarity transform of the track's frame onto the bases' frame",
     )
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
@@ -185,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
         "lipgl.ShapeModel.from_baseset(baseset).variance_table()",
     )
     p.add_argument("baseset", help="base-set folder (with baseset.json)")
-    _add_model_options(p)
+    _add_model_options(p, method="paper")  # Table 1 is the paper's model's
     p.add_argument(
         "--origin",
         type=origin_value,
@@ -233,11 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("baseset", help="base-set folder of the same person")
     p.add_argument("video", help="driving clip")
-    # Real tracks: the centred model and power 3 won on the GRID clips (docs/results.md).
-    _add_model_options(p, method="joint")
-    p.add_argument(
-        "--power", type=positive_float, default=3.0, help="texture weight 1/d^power (default 3)"
-    )
+    _add_model_options(p)
+    _add_synthesis_options(p, align=False)
     p.add_argument(
         "--fit-points",
         help="scheme groups or indices to fit to, e.g. MOUTH or OUTER_LIP,JAW (default: MOUTH)",
@@ -255,13 +296,43 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--align",
         choices=("similarity", "none"),
-        default="similarity",
-        help="align the clip's face onto the bases' frame (default similarity)",
+        default=None,
+        help="align the clip's face onto the bases' frame (default similarity; none with --paper)",
     )
     p.add_argument("--max-frames", type=int, help="evaluate only the first N frames")
     p.add_argument("--json", help="write the numbers as JSON")
     p.add_argument("--sheet", help="write a contact sheet PNG (real | lipgl | baselines)")
+    p.add_argument(
+        "--sheet-region",
+        choices=("face", "mouth"),
+        default="face",
+        help="what the contact sheet's cells show: the face (default) or a mouth close-up",
+    )
     p.set_defaults(func=cmd_eval)
+    p = command(
+        "transfer",
+        "experiment B: another person's clip drives a base set; side-by-side MP4 and the "
+        "correlation of the mouth openings",
+        "lipgl.eval.run.transfer_motion(baseset, video, out_video=..., transfer=...)",
+    )
+    p.add_argument("baseset", help="the target person's base-set folder")
+    p.add_argument("video", help="the driver's clip (another person)")
+    p.add_argument("-o", "--output", help="side-by-side MP4 to write (driver | output)")
+    p.add_argument(
+        "--transfer-from", metavar="BASESET", help="the driver's own bases (for --transfer match)"
+    )
+    p.add_argument(
+        "--transfer",
+        choices=TRANSFER_MODES,
+        default=None,
+        help="retarget (default), match or labels, as for lipgl render",
+    )
+    _add_model_options(p)
+    _add_synthesis_options(p, align=False)
+    p.add_argument("--smooth", type=float, default=1.0, help="temporal smoothing, sigma in frames")
+    p.add_argument("--max-frames", type=int, help="use only the first N frames")
+    p.add_argument("--json", help="write the openings and the correlation as JSON")
+    p.set_defaults(func=cmd_transfer)
     add_batch_command(sub, [common])
     add_dub_command(sub, [common])
     add_speech_commands(sub, [common])
@@ -363,11 +434,12 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("outdir", "--outdir", False, frozenset({"batch"})),
     ("align", "--align", True, frozenset({"render"})),
     ("align", "--align", False, frozenset({"eval"})),
-    ("transfer_from", "--transfer-from", False, frozenset({"render"})),
-    ("method", "--method", False, frozenset({"render", "pca", "eval"})),
-    ("k", "--k", False, frozenset({"render", "pca", "eval"})),
+    ("transfer_from", "--transfer-from", False, frozenset({"render", "transfer"})),
+    ("method", "--method", False, frozenset({"render", "pca", "eval", "transfer"})),
+    ("k", "--k", False, frozenset({"render", "pca", "eval", "transfer"})),
     ("origin", "--origin", False, frozenset({"pca"})),
-    ("power", "--power", False, frozenset({"render", "eval"})),
+    ("power", "--power", False, frozenset({"render", "eval", "transfer"})),
+    ("transfer", "--transfer", False, frozenset({"render", "transfer"})),
     ("smooth", "--smooth", False, frozenset({"render"})),
     ("at", "--at", False, frozenset({"bases"})),
     ("labels", "--labels", False, frozenset({"bases"})),

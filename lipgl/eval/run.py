@@ -17,6 +17,7 @@ B) and scores how the output's mouth opening follows the driver's.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,17 +27,25 @@ from PIL import Image
 
 from lipgl import video as vid
 from lipgl.drive.base import Motion
-from lipgl.errors import FitError, InputError
+from lipgl.errors import FitError, InputError, LipglWarning
 from lipgl.eval import baselines, metrics
 from lipgl.eval.baselines import BaselineInputs
 from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import retarget_mouth
+from lipgl.realface.retarget import FAR_FACE, default_transfer, face_difference, transfer_driver
+from lipgl.settings import DEFAULTS
 from lipgl.synth import Synthesizer
 
-__all__ = ["EvalResult", "TransferResult", "evaluate", "methods", "transfer_motion"]
+__all__ = [
+    "EvalResult",
+    "TransferResult",
+    "base_frames_of",
+    "evaluate",
+    "methods",
+    "transfer_motion",
+]
 
 
 def methods() -> tuple[str, ...]:
@@ -160,6 +169,21 @@ def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
     return row
 
 
+def base_frames_of(baseset, video: str | Path) -> tuple[int, ...]:
+    """The frames of ``video`` that ``baseset``'s bases were cut from (recorded provenance).
+
+    Returns
+    -------
+    tuple of int
+        Empty when the base set records no source, or another clip.
+    """
+    frames = []
+    for source in baseset.sources or ():
+        if source is not None and source.frame is not None and source.clip.matches(video):
+            frames.append(int(source.frame))
+    return tuple(sorted(frames))
+
+
 def _sheet_picks(count: int, wanted: int) -> set[int]:
     if wanted <= 0 or count == 0:
         return set()
@@ -171,10 +195,10 @@ def evaluate(
     video: str | Path,
     fit_indices: Sequence[int] | None = None,
     exclude_frames: Sequence[int] = (),
-    align: str = "similarity",
+    align: str | None = None,
     k: int | float | None = None,
-    method: str = "joint",
-    power: float = 3.0,
+    method: str = DEFAULTS.method,
+    power: float = DEFAULTS.power,
     max_frames: int | None = None,
     sheet_frames: int = 4,
     mouth_pad: float = 0.25,
@@ -192,18 +216,20 @@ def evaluate(
         Scheme points the coefficients are fitted to; default the lip points
         (``landmarks.MOUTH``).
     exclude_frames : sequence of int
-        Driver frames not to evaluate (the base frames, for a within-clip drive).
-    align : {"similarity", "none"}
+        Driver frames not to evaluate, besides the base frames: when the base set
+        records that its bases came from ``video`` (``BaseSet.sources``, written
+        by ``lipgl bases``), those frames are always left out, since scoring a
+        base frame against itself measures nothing.
+    align : {"similarity", "none"} or None
+        None: "similarity" (``lipgl.settings.DEFAULTS.align``).
         ``"similarity"``: per frame, map the driver's points and image into the
         base frame by the similarity transform that takes the driver's STABLE
         points onto the base set's mean STABLE points; ``"none"``: use them as
         they are (the clip must have the bases' frame size).
-    k, method : passed to ``ShapeModel.from_baseset``. The default "joint" is
-        the centred model: on real tracks the paper's uncentred model loses to
-        the warped-nearest-base baseline (docs/results.md, settings table).
+    k, method : passed to ``ShapeModel.from_baseset``; the default is the
+        tool's (``lipgl.settings.DEFAULTS``), the same as ``render``'s.
     power : float
-        Exponent of the inverse-distance texture weights; default 3, the best
-        landmark margin on the GRID clips (docs/results.md).
+        Exponent of the inverse-distance texture weights (the tool's default).
     max_frames : int or None
         Evaluate only the first frames of the clip.
     sheet_frames : int
@@ -217,6 +243,8 @@ def evaluate(
     EvalResult
     """
 
+    if align is None:
+        align = "similarity" if DEFAULTS.align else "none"
     if align not in ("similarity", "none"):
         raise InputError(f"align must be 'similarity' or 'none', got {align!r}")
     bases = _load_baseset(baseset)
@@ -233,12 +261,25 @@ def evaluate(
         )
     reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
     model = ShapeModel.from_baseset(bases, k=k, method=method)
-    excluded = set(int(f) for f in exclude_frames)
+    own = base_frames_of(bases, video)
+    excluded = set(int(f) for f in exclude_frames) | set(own)
     no_face = set(tracked.missing)
     skipped = {
         "excluded": tuple(sorted(excluded & set(range(tracked.track.T)))),
+        "base_frames": tuple(sorted(own)),
         "no_face": tuple(sorted(no_face - excluded)),
     }
+    if not own:
+        differs = face_difference(tracked.points, bases)
+        if differs > FAR_FACE:
+            warnings.warn(
+                f"{video} looks like another person than the bases (face shape differs by "
+                f"{differs:.1%} of the eye distance; the same person's clips differ by under "
+                f"{FAR_FACE:.0%}): experiment A scores a re-synthesis of the same person, "
+                "use transfer_motion for another person",
+                LipglWarning,
+                stacklevel=2,
+            )
     todo = [t for t in range(tracked.track.T) if t not in excluded and t not in no_face]
     if not todo:
         raise InputError(f"no frame of {video} is left to evaluate (all excluded or without face)")
@@ -362,6 +403,10 @@ class TransferResult:
         output has no detected face left out).
     no_face : int
         Output frames where the tracker found no face.
+    labels : tuple of str
+        The target's labels as rendered (for "match": paired with the source's).
+    transfer : str
+        The mode used (``default_transfer``'s choice when none was given).
     """
 
     video: str
@@ -371,6 +416,8 @@ class TransferResult:
     output_opening: np.ndarray
     correlation: float
     no_face: int
+    labels: tuple[str, ...] = ()
+    transfer: str = "retarget"
 
 
 def _side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
@@ -388,24 +435,27 @@ def transfer_motion(
     baseset,
     video: str | Path,
     k: int | float | None = None,
-    method: str = "paper",
-    power: float = 1.0,
+    method: str = DEFAULTS.method,
+    power: float = DEFAULTS.power,
     max_frames: int | None = None,
     out_video: str | Path | None = None,
     source=None,
+    transfer: str | None = None,
+    smooth: float = 1.0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> TransferResult:
     """Drive another person's base set with a clip; score how the mouth opening follows.
 
-    Without ``source`` ("retarget"): the lip points of the driver are
-    retargeted onto the target face with :func:`retarget_mouth`, the target's
-    shape model is fitted to them (the paper's Sec. 3 least squares on the lip
-    points) and lipgl renders the frame. With ``source`` (the paper's
-    experiment B, "same coefficients"): the driver is fitted on the source
-    person's base set (similarity-aligned like :func:`evaluate`), and the
-    coefficients are carried to the target's bases of the same labels with
-    ``ShapeModel.transfer`` (label-matched bases: :func:`match_bases`).
-    There is no ground truth, so the score is the correlation over time
-    between the driver's mouth opening and the opening re-detected on the output.
+    The motion is carried over as ``lipgl render --transfer`` does
+    (:func:`lipgl.realface.retarget.transfer_driver`): ``"retarget"`` (the
+    default) adds the driver's lip displacement from its most closed mouth to
+    the target's closed mouth and fits the target's model to it; ``"match"``
+    pairs the labels of ``source`` (the driver's own bases) and the target's by
+    lip shape, fits the driver on ``source`` and carries the coefficients by
+    label (the paper's experiment B, "same coefficients"); ``"labels"`` carries
+    them by the labels as they are. There is no ground truth, so the score is
+    the correlation over time between the driver's mouth opening and the
+    opening re-detected on the output.
 
     Parameters
     ----------
@@ -413,12 +463,16 @@ def transfer_motion(
         The target person's bases (lipgl landmark scheme).
     video : str or Path
         The driving clip (another person).
-    k, method, power : shape model and texture-weight settings.
+    k, method, power, smooth : shape model, texture-weight and fit settings.
     max_frames : int or None
     out_video : str, Path or None
         Where to write a side-by-side MP4 (driver | output), or None.
     source : BaseSet, folder or None
-        The driver's own base set, with the target's labels.
+        The driver's own base set (needed by "match" and "labels").
+    transfer : {"retarget", "match", "labels"} or None
+        None: :func:`~lipgl.realface.retarget.default_transfer`'s choice ("labels"
+        for bases named alike, else "retarget").
+    progress : callable(done, total) or None
 
     Returns
     -------
@@ -427,40 +481,30 @@ def transfer_motion(
 
     bases = _load_baseset(baseset)
     _check_scheme_baseset(bases, "the target base set")
-    tracked = lm.track_video(video, max_frames=max_frames)
-    points = np.asarray(bases.points, dtype=np.float64)
-    neutral = points[int(np.argmin(lm.mouth_opening(points)))]
-    targets = retarget_mouth(tracked.points, points.mean(axis=0), neutral)
-    model = ShapeModel.from_baseset(bases, k=k, method=method)
-    mouth = np.array(lm.MOUTH, dtype=np.int64)
-    drv_open = lm.mouth_opening(tracked.points) / lm.inter_ocular(tracked.points)
-    out_open = np.full(tracked.track.T, math.nan)
-    fps = float(tracked.track.fps)
-
+    src = None
     if source is not None:
         src = _load_baseset(source)
         _check_scheme_baseset(src, "the source base set")
-        src_model = ShapeModel.from_baseset(src, k=k, method=method)
-        src_ref = np.asarray(src.points, dtype=np.float64).mean(axis=0)
-
-    def coefficients(t):
-        if source is None:
-            return model.fit(targets[t], mouth)
-        to_source = _frame_transform(tracked.points[t], src_ref, "similarity")
-        driver = to_source(tracked.points[t])
-        return src_model.transfer(src_model.fit(driver[mouth], mouth), model)
-
-    # Fitted (and carried over) frame by frame, then drawn by the Synthesizer's one loop.
-    motion = Motion(model, np.stack([coefficients(t) for t in range(tracked.track.T)]), fps)
+    tracked = lm.track_video(video, max_frames=max_frames)
+    mode = transfer or default_transfer(bases, src)
+    target, drive = transfer_driver(
+        mode, tracked.track, bases, src, k=k, method=method, smooth=smooth
+    )
+    count = tracked.track.T
+    drv_open = lm.mouth_opening(tracked.points) / lm.inter_ocular(tracked.points)
+    out_open = np.full(count, math.nan)
+    fps = float(tracked.track.fps)
 
     def frames():
-        with Synthesizer(bases, k=k, method=method, power=power) as synth:
-            rendered = synth.render_motion(motion)
+        with Synthesizer(target, k=k, method=method, power=power) as synth:
+            rendered = synth.frames(drive)
             # zip stops at the shorter: the track's T frames, or a clip that decodes fewer
             for t, (frame, image) in enumerate(zip(vid.read_frames(video), rendered, strict=False)):
                 found = lm.detect_landmarks(image)
                 if found is not None:
                     out_open[t] = lm.mouth_opening(found) / lm.inter_ocular(found)
+                if progress is not None:
+                    progress(t + 1, count)
                 yield _side_by_side(frame, image)
 
     if out_video is not None:
@@ -472,10 +516,12 @@ def transfer_motion(
     corr = metrics.correlation(drv_open[ok], out_open[ok]) if ok.sum() >= 2 else math.nan
     return TransferResult(
         video=str(video),
-        frames=tuple(range(tracked.track.T)),
+        frames=tuple(range(count)),
         missing=tuple(tracked.missing),
         driver_opening=drv_open,
         output_opening=out_open,
         correlation=float(corr),
         no_face=int((~ok).sum()),
+        labels=tuple(target.labels),
+        transfer=mode,
     )

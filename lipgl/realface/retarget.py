@@ -1,0 +1,328 @@
+"""Another person's lip motion on a base set: retargeting, matched labels, checks.
+
+Experiment B of the paper carries "the same coefficients" to another person's
+bases of the same label. Bases chosen automatically (B0..B5) from two clips do
+not hold the same lip shapes under the same label, so lipgl offers two ways:
+
+- ``"retarget"`` (:class:`RetargetDriver`, the default: 0.97 mean opening
+  correlation over the shared GRID/CREMA-D pairs, docs/results.md): the lip
+  points' displacement from the driver's most closed mouth, pose and face size
+  removed, is added to the target's most closed base mouth, and the target's
+  model is fitted to the result;
+- ``"match"`` (:func:`match_labels`): the target's bases are relabelled after
+  the driver's bases of the nearest lip shape, then the paper's label transfer.
+
+:func:`check_track` says when a track looks like it is not of the bases' face.
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from lipgl.drive.base import Motion
+from lipgl.drive.track import TrackDriver, user_stacklevel
+from lipgl.drive.transfer import TransferDriver
+from lipgl.errors import InputError, LipglWarning
+from lipgl.geometry import Similarity
+from lipgl.model.baseset import BaseSet
+from lipgl.model.track import Track
+from lipgl.realface import landmarks as lm
+from lipgl.realface.bases import lip_motion, retarget_mouth
+
+__all__ = [
+    "RetargetDriver",
+    "match_labels",
+    "automatic_labels",
+    "check_track",
+    "face_difference",
+    "TRANSFER_MODES",
+    "FAR_FACE",
+    "transfer_driver",
+    "default_transfer",
+]
+
+TRANSFER_MODES = ("retarget", "match", "labels")
+"""How a motion reaches another person's bases: see the module docstring; ``"labels"``
+is the paper's transfer by the labels as they are (A I U E O N marked alike)."""
+
+_AUTOMATIC = re.compile(r"^B\d+$")
+
+# Non-mouth points of a face after similarity alignment: the same person's two
+# clips differ by 0.03-0.04 of the inter-ocular distance on the shared clips,
+# two people by 0.035-0.075 (mediapipe pulls every face towards its template, so
+# geometry alone cannot tell people apart: this only flags the clear cases).
+FAR_FACE = 0.05
+"""Face-shape difference (fraction of the eye distance) above which a clip is flagged as
+another person's (:func:`face_difference`)."""
+# Frame and face size beyond which an unaligned fit is wrong.
+_FAR_SIZE = 0.15
+
+
+def _need_scheme(points: np.ndarray, what: str) -> None:
+    if points.shape[-2] != lm.SCHEME.n:
+        raise InputError(
+            f"{what} has {points.shape[-2]} points; retargeting needs all {lm.SCHEME.n} points "
+            f"of the scheme {lm.SCHEME_ID} (a track from lipgl track, bases from lipgl bases)"
+        )
+
+
+def _full_points(track: Track) -> np.ndarray:
+    """(T, N, 2) scheme points of a track that holds every scheme point, in order."""
+    if track.p != lm.SCHEME.n or not np.array_equal(track.indices, np.arange(lm.SCHEME.n)):
+        raise InputError(
+            f"the track follows {track.p} points; retargeting needs all {lm.SCHEME.n} points "
+            f"of the scheme {lm.SCHEME_ID} (track the clip with lipgl track)"
+        )
+    return np.asarray(track.points, dtype=np.float64)
+
+
+class RetargetDriver:
+    """Another person's track, its lip motion retargeted onto the driven base set.
+
+    Every frame is similarity-aligned on the STABLE points onto the bases' mean
+    face; the lip points' displacement from the track's most closed mouth is
+    added to the most closed base's lips (:func:`retarget_mouth`), and the base
+    set's model is fitted to those points like any track (:class:`TrackDriver`).
+
+    Parameters
+    ----------
+    track : Track
+        All scheme points per frame (``lipgl track``), any frame size.
+    k, method, smooth :
+        As for :class:`TrackDriver`.
+    """
+
+    def __init__(
+        self, track: Track, k: int | float | None = None, method: str = "joint", smooth=1.0
+    ) -> None:
+        self.track = track
+        self.k = k
+        self.method = method
+        self.smooth = smooth
+
+    def __repr__(self) -> str:
+        return f"RetargetDriver(T={self.track.T}, k={self.k!r}, method={self.method!r})"
+
+    def lip_points(self, baseset: BaseSet) -> np.ndarray:
+        """(T, 20, 2) the retargeted lip points in ``baseset``'s frame."""
+        driver = _full_points(self.track)
+        bases = np.asarray(baseset.points, dtype=np.float64)
+        _need_scheme(bases, "the base set")
+        neutral = bases[int(np.argmin(lm.mouth_opening(bases)))]
+        return retarget_mouth(driver, bases.mean(axis=0), neutral)
+
+    def motion(self, baseset: BaseSet) -> Motion:
+        """Fit ``baseset``'s model to the retargeted lip points of every frame."""
+        lips = Track(
+            self.lip_points(baseset),
+            np.array(lm.MOUTH, dtype=np.int64),
+            self.track.fps,
+            baseset.size,
+            scheme=baseset.scheme,
+        )
+        fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth)
+        return fit.motion(baseset)
+
+
+def automatic_labels(baseset: BaseSet) -> bool:
+    """Whether the labels are lipgl's automatic ``B0 .. B{m-1}`` (no lip shape named)."""
+    return all(_AUTOMATIC.match(label) for label in baseset.labels)
+
+
+def match_labels(source: BaseSet, target: BaseSet) -> BaseSet:
+    """``target`` relabelled so that each label names the source base of the nearest lip shape.
+
+    Lip shapes are compared as :func:`lip_motion` does (displacement from the
+    set's most closed mouth, pose and face size removed), and the bases are
+    paired one to one by the assignment of least total distance.
+
+    Parameters
+    ----------
+    source, target : BaseSet
+        Two base sets of the lipgl scheme with the same number of bases.
+
+    Returns
+    -------
+    BaseSet
+        ``target``'s images and points in their order, with the source's labels.
+    """
+    if source.m != target.m:
+        raise InputError(
+            f"the driver's base set has {source.m} bases and the target's {target.m}: "
+            "labels can be matched only one to one"
+        )
+    _need_scheme(np.asarray(source.points), "the driver's base set")
+    _need_scheme(np.asarray(target.points), "the target base set")
+    a = lip_motion(np.asarray(source.points, dtype=np.float64)).reshape(source.m, -1)
+    b = lip_motion(np.asarray(target.points, dtype=np.float64)).reshape(target.m, -1)
+    cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)  # (source, target)
+    rows, cols = linear_sum_assignment(cost)
+    labels = [""] * target.m
+    for i, j in zip(rows, cols, strict=True):
+        labels[j] = source.labels[i]
+    return BaseSet(
+        target.images,
+        target.points,
+        labels,
+        target.triangles,
+        target.point_names,
+        scheme=target.scheme,
+        sources=target.sources,
+    )
+
+
+def face_difference(points: np.ndarray, baseset: BaseSet) -> float:
+    """How far a clip's face is from the bases' face, pose and size removed.
+
+    The mean of the clip's frames, each similarity-aligned on the STABLE points
+    onto the bases' mean shape, is compared with that mean shape on the points
+    outside the mouth (which moves): rms distance over the inter-ocular distance.
+
+    Parameters
+    ----------
+    points : (T, N, 2) float
+        Scheme points of the clip.
+
+    Returns
+    -------
+    float
+    """
+    reference = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
+    stable = list(lm.STABLE)
+    aligned = np.stack(
+        [Similarity.from_points(frame[stable], reference[stable])(frame) for frame in points]
+    ).mean(axis=0)
+    mouth = set(lm.MOUTH)
+    rest = [i for i in range(lm.SCHEME.n) if i not in mouth]
+    rms = np.sqrt(((aligned[rest] - reference[rest]) ** 2).sum(axis=1).mean())
+    return float(rms / lm.inter_ocular(reference))
+
+
+def _clip_of(baseset: BaseSet):
+    clips = {s.clip for s in baseset.sources or () if s is not None and s.frame is not None}
+    return next(iter(clips)) if len(clips) == 1 else None
+
+
+def check_track(track: Track, baseset: BaseSet, align: bool) -> None:
+    """Warn where fitting ``track`` directly on ``baseset`` is likely to be wrong.
+
+    - The track was measured on another clip than the bases' (both recorded) and
+      its face differs from the bases' by more than the same person's clips do:
+      another person, whose lip shapes the bases' model cannot copy; the warning
+      names ``transfer="retarget"``.
+    - Without ``align``: a frame size, face size or face position far from the
+      bases' (another clip, or a track of unknown provenance); the warning names
+      ``align=True``.
+
+    Mismatched schemes are refused by :meth:`Track.check_baseset`.
+    """
+    bases_clip = _clip_of(baseset)
+    same_clip = track.clip is not None and bases_clip is not None and track.clip.same_as(bases_clip)
+    if same_clip:
+        return
+    full = track.p == lm.SCHEME.n and np.array_equal(track.indices, np.arange(lm.SCHEME.n))
+    if full and baseset.n == lm.SCHEME.n:
+        where = f"{track.clip.name}" if track.clip is not None else "a clip of unknown origin"
+        differs = face_difference(track.points, baseset)
+        if differs > FAR_FACE:
+            warnings.warn(
+                f"the track ({where}) looks like another person's face than the bases' (face "
+                f"shape differs by {differs:.1%} of the eye distance; the same person's clips "
+                "differ by under 5%): its lip shapes are fitted as they are, use "
+                'transfer="retarget" to carry only its lip motion onto this face',
+                LipglWarning,
+                stacklevel=user_stacklevel(),
+            )
+    if align:
+        return
+    reasons = []
+    if track.image_size is not None and tuple(track.image_size) != tuple(baseset.size):
+        w, h = track.image_size
+        reasons.append(f"{w}x{h} frames, the bases {baseset.width}x{baseset.height}")
+    if full and baseset.n == lm.SCHEME.n:
+        ref = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
+        mean = np.asarray(track.points, dtype=np.float64).mean(axis=0)
+        iod_ref, iod = float(lm.inter_ocular(ref)), float(lm.inter_ocular(mean))
+        shift = float(np.linalg.norm(mean[list(lm.STABLE)].mean(0) - ref[list(lm.STABLE)].mean(0)))
+        if abs(iod / iod_ref - 1) > _FAR_SIZE:
+            reasons.append(f"a face {iod / iod_ref:.2f}x the bases' size")
+        if shift > _FAR_SIZE * iod_ref:
+            reasons.append(f"the face {shift:.0f} px away from the bases'")
+    if reasons:
+        warnings.warn(
+            "the track does not sit on the bases' face (" + "; ".join(reasons) + "): the fit "
+            "will put its points where they are; fit with align=True to map them onto the bases",
+            LipglWarning,
+            stacklevel=user_stacklevel(),
+        )
+
+
+def default_transfer(target: BaseSet, source: BaseSet | None = None) -> str:
+    """lipgl's choice of transfer mode: "labels" for named bases, else "retarget".
+
+    Bases labelled by hand (A I U E O N in both sets, the paper's experiment B)
+    hold the same lip shape under the same label, and the paper's transfer uses
+    them as they are. Automatic labels B0.. name nothing: "retarget" measured
+    best there (mean opening correlation 0.97 against 0.89 for "match" and
+    0.82 for the paper's transfer on frames matched by lip shape,
+    docs/results.md).
+    """
+    if source is not None and not (automatic_labels(target) and automatic_labels(source)):
+        return "labels"
+    return "retarget"
+
+
+def transfer_driver(
+    mode: str,
+    track: Track,
+    target: BaseSet,
+    source: BaseSet | None = None,
+    k: int | float | None = None,
+    method: str = "joint",
+    smooth: float = 1.0,
+) -> tuple[BaseSet, object]:
+    """The base set to render and the driver that carries another person's ``track`` onto it.
+
+    Parameters
+    ----------
+    mode : {"retarget", "match", "labels"}
+        See :data:`TRANSFER_MODES`; ``"match"`` and ``"labels"`` need ``source``.
+    track : Track
+        The driver's scheme points (for "match"/"labels": indexing ``source``'s points).
+    target : BaseSet
+        The base set that is rendered.
+    source : BaseSet or None
+        The driver's own base set.
+    k, method, smooth :
+        As for :class:`TrackDriver`.
+
+    Returns
+    -------
+    (BaseSet, Driver)
+        ``target`` (relabelled for "match") and a :class:`RetargetDriver` or a
+        :class:`~lipgl.drive.transfer.TransferDriver`.
+    """
+    if mode not in TRANSFER_MODES:
+        raise InputError(f"transfer must be one of {', '.join(TRANSFER_MODES)}, got {mode!r}")
+    if mode == "retarget":
+        return target, RetargetDriver(track, k=k, method=method, smooth=smooth)
+    if source is None:
+        raise InputError(
+            f"transfer={mode!r} carries the coefficients from the base set the track was made "
+            "on: give it with transfer_from="
+        )
+    if mode == "labels" and automatic_labels(target) and automatic_labels(source):
+        raise InputError(
+            f"transfer='labels' pairs the bases by label, but {', '.join(target.labels)} were "
+            "chosen automatically and name no lip shape in either set: use transfer='retarget' "
+            "or transfer='match' (labels paired by lip shape)"
+        )
+    if mode == "match":
+        target = match_labels(source, target)
+    # the driver's frames are mapped onto its own bases' frame first, as evaluate() does
+    fit = TrackDriver(track, k=k, method=method, smooth=smooth, align=True)
+    return target, TransferDriver(source, fit, k=k, method=method)

@@ -1,0 +1,161 @@
+"""Issue #11 in the library: base frames left out, another face flagged, transfer modes."""
+
+import os
+import shutil
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipgl.errors import InputError, LipglWarning, TrackError
+from lipgl.eval.run import base_frames_of, evaluate
+from lipgl.model.baseset import BaseSet
+from lipgl.model.provenance import Clip, FrameSource, Scheme
+from lipgl.model.track import Track
+from lipgl.realface import landmarks as lm
+from lipgl.realface.retarget import (
+    RetargetDriver,
+    check_track,
+    default_transfer,
+    face_difference,
+    match_labels,
+    transfer_driver,
+)
+from lipgl.video import write_video
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("LIPGL_DATA", REPO.parent / "shared" / "data"))
+
+
+def _bases(sources=None, labels=("B0", "B1", "B2")) -> BaseSet:
+    """Three 64x48 bases with the scheme's 48 points (mouth opening grows with j)."""
+    rng = np.random.default_rng(7)
+    mean = np.column_stack([rng.uniform(8, 56, lm.SCHEME.n), rng.uniform(8, 40, lm.SCHEME.n)])
+    points = np.stack([mean + rng.normal(0, 1.0, mean.shape) for _ in range(3)])
+    images = np.stack([np.full((48, 64, 3), 60 * (j + 1), np.uint8) for j in range(3)])
+    return BaseSet(images, points, labels, scheme=lm.SCHEME_ID, sources=sources)
+
+
+def _clip(tmp_path: Path, bases: BaseSet, name: str = "clip.mp4") -> Path:
+    frames = [bases.images[j % 3].copy() for j in range(6)]
+    return write_video(tmp_path / name, frames, fps=25)
+
+
+def _fake_tracker(monkeypatch, points):
+    monkeypatch.setattr(lm, "_face_mesh", lambda: None)
+    monkeypatch.setattr(lm, "detect_landmarks", lambda image: points.copy())
+
+
+def test_evaluate_leaves_out_the_base_frames_of_its_own_clip(tmp_path, monkeypatch):
+    pytest.importorskip("moderngl")
+    clip = _clip(tmp_path, _bases())
+    bases = _bases(sources=[FrameSource(Clip.of(clip), f, f / 25) for f in (1, 3, 4)])
+    _fake_tracker(monkeypatch, bases.points.mean(axis=0))
+    assert base_frames_of(bases, clip) == (1, 3, 4)
+    result = evaluate(bases, clip, align="none")
+    assert result.frames == (0, 2, 5)
+    assert result.skipped["base_frames"] == (1, 3, 4)
+    # the same file elsewhere (same name and size) is the same clip
+    (tmp_path / "copy").mkdir()
+    moved = Path(shutil.copy(clip, tmp_path / "copy" / clip.name))
+    assert evaluate(bases, moved, align="none").frames == (0, 2, 5)
+    # another clip: nothing is left out
+    other = _clip(tmp_path, _bases(), "other.mp4")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LipglWarning)
+        assert evaluate(bases, other, align="none").frames == tuple(range(6))
+    assert base_frames_of(_bases(), clip) == ()  # no provenance, nothing known
+
+
+def test_evaluate_warns_about_another_face(tmp_path, monkeypatch):
+    pytest.importorskip("moderngl")
+    bases = _bases()
+    clip = _clip(tmp_path, bases)
+    stranger = bases.points.mean(axis=0).copy()
+    jaw = [i for i in range(lm.SCHEME.n) if i not in set(lm.MOUTH) | set(lm.STABLE)]
+    stranger[jaw] += np.random.default_rng(3).normal(0, 4.0, (len(jaw), 2))
+    _fake_tracker(monkeypatch, stranger)
+    with pytest.warns(LipglWarning, match="another person"):
+        evaluate(bases, clip, align="none")
+    _fake_tracker(monkeypatch, bases.points.mean(axis=0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LipglWarning)
+        evaluate(bases, clip, align="none")  # the bases' own face: no warning
+
+
+def _track_of(points: np.ndarray, clip=None, size=(64, 48)) -> Track:
+    return Track(points, np.arange(lm.SCHEME.n), 25.0, size, scheme=lm.SCHEME_ID, clip=clip)
+
+
+def test_check_track_names_align_for_a_track_off_the_bases():
+    bases = _bases()
+    moved = bases.points + np.array([30.0, 0.0])  # the face 30 px to the right
+    with pytest.warns(LipglWarning, match="align=True"):
+        check_track(_track_of(moved, size=(128, 96)), bases, align=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LipglWarning)
+        check_track(_track_of(moved, size=(128, 96)), bases, align=True)  # aligned: fine
+        check_track(_track_of(bases.points), bases, align=False)  # sits on the bases: fine
+
+
+def test_check_track_is_silent_for_the_bases_own_clip(tmp_path):
+    bases = _bases(sources=[FrameSource(Clip("s.mpg", None, 10), f, f / 25) for f in range(3)])
+    far = bases.points + np.array([30.0, 0.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LipglWarning)
+        check_track(_track_of(far, clip=Clip("s.mpg", "/x/s.mpg", 10)), bases, align=False)
+
+
+def test_scheme_mismatch_is_refused_before_any_fit():
+    bases = _bases()
+    track = Track(bases.points, np.arange(lm.SCHEME.n), 25.0, (64, 48), Scheme("dlib-68"))
+    with pytest.raises(TrackError, match="landmark scheme dlib-68 v1"):
+        track.check_baseset(bases)
+
+
+def test_default_transfer_and_its_refusals():
+    auto, named = _bases(), _bases(labels=("A", "I", "N"))
+    assert default_transfer(auto) == "retarget"
+    assert default_transfer(auto, _bases()) == "retarget"
+    assert default_transfer(named, _bases(labels=("A", "I", "N"))) == "labels"
+    track = _track_of(auto.points)
+    with pytest.raises(InputError, match="transfer='match'.*transfer_from="):
+        transfer_driver("match", track, auto)
+    with pytest.raises(InputError, match="chosen automatically"):
+        transfer_driver("labels", track, auto, _bases())
+    with pytest.raises(InputError, match="retargeting needs all 48 points"):
+        RetargetDriver(Track(auto.points[:, :5], range(5), 25.0)).motion(auto)
+
+
+def test_match_labels_pairs_bases_by_lip_shape():
+    source = _bases()
+    # the target holds the source's lip shapes in another order (and is another face)
+    order = [2, 0, 1]
+    target = BaseSet(source.images[order], source.points[order] * 0.9 + 2.0, ("B0", "B1", "B2"))
+    matched = match_labels(source, target)
+    assert matched.labels == tuple(source.labels[j] for j in order)
+    np.testing.assert_array_equal(matched.points, target.points)
+
+
+def test_retarget_driver_moves_the_lips_like_the_driver():
+    bases = _bases()
+    driver = np.repeat(bases.points.mean(axis=0)[None], 4, axis=0) * 1.5 + 7.0  # bigger, moved
+    mouth = list(lm.MOUTH)
+    driver[2, mouth, 1] += 3.0 * 1.5  # one frame moves its lips down (the face is 1.5x)
+    lips = RetargetDriver(_track_of(driver, size=(200, 200))).lip_points(bases)
+    neutral = bases.points[int(np.argmin(lm.mouth_opening(bases.points)))][mouth]
+    np.testing.assert_allclose(lips[0], neutral, atol=1e-9)  # the still frames: closed mouth
+    np.testing.assert_allclose(lips[2] - neutral, np.tile([0.0, 3.0], (len(mouth), 1)), atol=1e-9)
+
+
+@pytest.mark.realdata
+def test_face_difference_tells_the_clear_cases_apart():
+    pytest.importorskip("mediapipe", reason="pip install 'lipgl[track]'")
+    paths = [DATA / "grid" / n for n in ("id2_vcd_swwp2s.mpg", "pwij3p.mpg", "bbaf2n.mpg")]
+    if not all(p.is_file() for p in paths):
+        pytest.skip(f"shared clips not found at {DATA} (set LIPGL_DATA)")
+    s2, s2_other, stranger = (lm.track_video(p, step=3).points for p in paths)
+    bases = BaseSet(np.zeros((6, 288, 360, 3), np.uint8), s2[::4][:6], [f"B{j}" for j in range(6)])
+    same, other = face_difference(s2_other, bases), face_difference(stranger, bases)
+    assert same < 0.05 < other
