@@ -1,29 +1,34 @@
-"""Experiments A and B of the paper on the shared real clips; writes docs/results.md.
+"""Table 1, experiments A and B of the paper on the shared real clips; writes docs/results.md.
 
 One command reproduces docs/results.md (from the repository root):
 
     .venv/bin/python experiments/real_clips.py --data ../shared/data --out docs
 
-A (same person, speaker s2): bases picked automatically from
-``grid/id2_vcd_swwp2s.mpg``; driven (1) by the same clip's other frames (base
-frames left out) and (2) by ``grid/pwij3p.mpg`` (another take, head placed a
-little differently: similarity alignment on the stable points). lipgl is
-compared with the three baselines of :mod:`lipgl.eval.baselines`.
+- Table 1: the paper model's variance table on the demo faces and on a real base
+  set, with the coordinates measured from the face's centre (lipgl's default)
+  and from the image corner, beside the paper's figures; what the origin does
+  to the noise gain, the default k and experiment A.
+- A (same person): for every shared speaker with two clips or more (GRID s2;
+  CREMA-D actor 1001, neutral and happy), bases picked automatically from each
+  clip, driven by the same clip (its base frames left out: recorded in the
+  base set, left out by ``evaluate``) and by each other clip of that person.
+  lipgl with the tool's defaults against the three baselines.
+- B (other people), through the command line: ``lipgl bases`` for every
+  speaker, then ``lipgl transfer TARGET_BASES DRIVER_CLIP --json`` for every
+  ordered pair of speakers, in the default mode (retarget) and with
+  ``--transfer match``.
 
-B (other people): s2's motion from ``grid/id2_vcd_swwp2s.mpg`` carried onto
-each other speaker's bases; no ground truth, so the score is the correlation of
-the output's mouth opening with the driver's. Side-by-side videos go to
-``--videos`` (outside the repository by default: MP4s are not committed).
-
-Where the data folder is absent the script says so and exits with status 0.
+``--quick`` runs one A drive per speaker and two B pairs on the first frames
+(for CI). Where the data folder is absent the script says so and exits 0.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import json
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -34,24 +39,25 @@ import numpy as np
 from lipgl._io import atomic_write_text
 
 REPO = Path(__file__).resolve().parent.parent
-A_BASES = "grid/id2_vcd_swwp2s.mpg"
-A_CROSS = "grid/pwij3p.mpg"
-B_TARGETS = (
-    "grid/bbaf2n.mpg",
-    "grid/brbk7n.mpg",
-    "grid/lbax4n.mpg",
-    "grid/swiz3n.mpg",
-    "cremad/1001_DFA_NEU_XX.flv",
-)
-
-#: Other settings run for the "Other settings" table: (method, k, power).
-SWEEP = (("paper", None, 1.0), ("paper", 4, 4.0), ("joint", None, 1.0), ("joint", None, 4.0))
+# speaker -> clips (the first one gives experiment B's bases and drives)
+SPEAKERS = {
+    "s2": ("grid/id2_vcd_swwp2s.mpg", "grid/pwij3p.mpg"),
+    "1001": ("cremad/1001_DFA_NEU_XX.flv", "cremad/1001_DFA_HAP_XX.flv"),
+    "bbaf2n": ("grid/bbaf2n.mpg",),
+    "brbk7n": ("grid/brbk7n.mpg",),
+    "lbax4n": ("grid/lbax4n.mpg",),
+    "swiz3n": ("grid/swiz3n.mpg",),
+}
+PAPER_TABLE_1 = (60.88, 29.25, 2.63, 2.13, 1.48)
+SCORES = ("psnr_mouth", "mouth_px", "gmsd_mouth", "sharp_mouth", "dark_mouth")
+# (key, better: +1 higher / -1 lower / 0 closer to 1) of the scores lipgl must beat all on
+MUST_BEAT = (("psnr_mouth", 1), ("mouth_px", -1), ("gmsd_mouth", -1))
 
 ATTRIBUTION = """\
 GRID: Cooke, M., Barker, J., Cunningham, S., & Shao, X. (2006). *The Grid Audio-Visual
 Speech Corpus* (1.0) [Data set]. Zenodo. https://doi.org/10.5281/zenodo.3625687 —
 Creative Commons Attribution 4.0 (CC BY 4.0). The frames shown in the contact sheets
-are from this corpus (speaker s2), resampled and cropped.
+are from this corpus, resampled and cropped.
 
 CREMA-D: Cao H., Cooper D. G., Keutmann M. K., Gur R. C., Nenkova A., Verma R.
 *CREMA-D: Crowd-sourced Emotional Multimodal Actors Dataset.* IEEE Transactions on
@@ -67,198 +73,155 @@ def default_data() -> Path:
 
 def _machine(gl_renderer: str) -> str:
     import mediapipe
-    import numpy
 
     return (
         f"{platform.platform()}, {os.cpu_count()} CPU cores ({platform.machine()}), "
-        f"Python {platform.python_version()}, numpy {numpy.__version__}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}, "
         f"mediapipe {mediapipe.__version__}, OpenGL renderer: {gl_renderer}"
     )
 
 
-def _beats(result) -> dict[str, bool]:
-    """Does lipgl beat every baseline on mouth PSNR and on mouth landmark error?"""
-    from lipgl.eval.baselines import BASELINES
-
-    s = result.scores
-    return {
-        "psnr_mouth": all(s["lipgl"]["psnr_mouth"] > s[b]["psnr_mouth"] for b in BASELINES),
-        "mouth_px": all(s["lipgl"]["mouth_px"] < s[b]["mouth_px"] for b in BASELINES),
-    }
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    run = subprocess.run([sys.executable, "-m", "lipgl.cli", *args], capture_output=True, text=True)
+    if run.returncode != 0:
+        raise RuntimeError(f"lipgl {' '.join(args)} failed: {run.stderr.strip()}")
+    return run
 
 
-def _write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, text)
+# --------------------------------------------------------------------- Table 1
 
 
-def run(
-    data: Path,
-    out: Path,
-    videos: Path,
-    m: int = 6,
-    power: float = 3.0,
-    method: str = "joint",
-    k: int | None = None,
-    max_frames: int | None = None,
-    command: str = "",
-    sweep_settings: tuple = (),
-) -> dict:
-    """Run both experiments; write ``out/results.md`` and ``out/figures/*.png``.
+def table_1(bases_by_name: dict) -> dict:
+    """Variance shares, noise gains and default k of the paper model under both origins."""
+    from lipgl.model.shape import ShapeModel
 
-    Returns
-    -------
-    dict with the EvalResults ("within", "cross"), the transfer results and the
-    acceptance flags.
-    """
-    from lipgl.errors import LipglError
-    from lipgl.eval.report import format_table, write_json, write_sheet
-    from lipgl.eval.run import transfer_motion
-    from lipgl.realface.bases import match_bases, select_bases
+    rows = {}
+    for name, (baseset, fit_points) in bases_by_name.items():
+        for origin in ("centroid", "corner"):
+            model = ShapeModel.from_baseset(baseset, method="paper", origin=origin)
+            shares = [100 * row[2] for row in model.variance_table()]
+            k = model.default_fit_components(fit_points)
+            gain = model.with_k(k).fit_noise_gain(fit_points) if k else float("nan")
+            rows[(name, origin)] = {"shares": shares, "k": k, "rank": model.rank, "gain": gain}
+    return rows
 
-    started = time.time()
-    figures = out / "figures"
-    videos.mkdir(parents=True, exist_ok=True)
-    settings = dict(power=power, method=method, k=k, max_frames=max_frames)
 
-    print(f"== experiment A: bases from {A_BASES} (m = {m}, automatic PCA selection)")
-    selection = select_bases(data / A_BASES, m=m)
-    bases = selection.baseset
-    base_frames = selection.frames.tolist()
-    print(f"base frames: {base_frames} (labels {' '.join(bases.labels)})")
-    bases.save(videos / "bases_s2", overwrite=True)
+# ----------------------------------------------------------------- experiment A
 
-    within = _evaluate(bases, data / A_BASES, base_frames, settings)
-    print(format_table(within))
-    cross = _evaluate(bases, data / A_CROSS, [], settings)
-    print(format_table(cross))
-    write_json(within, videos / "eval_within.json")
-    write_json(cross, videos / "eval_cross.json")
-    write_sheet(within, figures / "a_within.png", cell_height=100, colors=256)
-    write_sheet(cross, figures / "a_cross.png", cell_height=100, colors=256)
-    write_sheet(cross, figures / "a_cross_mouth.png", cell_height=100, colors=256, region="mouth")
-    beats = {"within": _beats(within), "cross": _beats(cross)}
-    print(f"lipgl beats all baselines: {beats}")
 
-    sweep = []
-    if sweep_settings:
-        print("== experiment A, other settings (lipgl vs the best baseline under each)")
-    for method_i, k_i, power_i in sweep_settings:
-        row_settings = dict(settings, method=method_i, k=k_i, power=power_i)
-        pair = [_evaluate(bases, data / A_BASES, base_frames, row_settings, sheet=0)]
-        pair.append(_evaluate(bases, data / A_CROSS, [], row_settings, sheet=0))
-        row = (method_i, k_i, power_i, [_best_vs(r) for r in pair])
-        print(_sweep_line(row))
-        sweep.append(row)
-
-    print(f"== experiment B: s2's motion ({A_BASES}) onto other people")
-    transfers = []
-    for target in B_TARGETS:
-        clip = data / target
-        name = Path(target).stem
-        common = dict(k=k, method=method, power=power, max_frames=max_frames)
-        try:
-            sel = select_bases(clip, m=m)
-            res = transfer_motion(
-                sel.baseset, data / A_BASES, out_video=videos / f"b_{name}.mp4", **common
-            )
-            matched = match_bases(clip, selection)
-            res_paper = transfer_motion(
-                matched.baseset,
-                data / A_BASES,
-                out_video=videos / f"b_{name}_paper.mp4",
-                source=bases,
-                **common,
-            )
-        except LipglError as exc:
-            print(f"{target}: failed: {exc}")
-            transfers.append((target, None, None, None, None, str(exc)))
+def a_drives(quick: bool) -> list[tuple[str, str, str]]:
+    """(speaker, base clip, driving clip) of every experiment-A drive."""
+    drives = []
+    for speaker, clips in SPEAKERS.items():
+        if len(clips) < 2:
             continue
-        print(
-            f"{target}: retarget: bases {sel.frames.tolist()}, mouth-opening correlation "
-            f"{res.correlation:.3f}, output frames without a face {res.no_face}; "
-            f"paper transfer: matched bases {matched.frames.tolist()}, correlation "
-            f"{res_paper.correlation:.3f}, output frames without a face {res_paper.no_face}"
-        )
-        transfers.append((target, sel.frames.tolist(), res, matched.frames.tolist(), res_paper, ""))
-
-    text = _results_page(
-        bases=bases,
-        base_frames=base_frames,
-        within=within,
-        cross=cross,
-        beats=beats,
-        sweep=sweep,
-        transfers=transfers,
-        settings=dict(settings, m=m),
-        machine=_machine(within.settings.get("gl_renderer", "?")),
-        command=command,
-        seconds=time.time() - started,
-        attribution=ATTRIBUTION,
-        format_table=format_table,
-    )
-    _write_text(out / "results.md", text)
-    print(
-        f"wrote {out / 'results.md'}, {figures}/a_within.png, {figures}/a_cross.png; "
-        f"videos and JSON in {videos}"
-    )
-    return {"within": within, "cross": cross, "transfers": transfers, "beats": beats}
+        for base in clips[:1] if quick else clips:
+            drives.append((speaker, base, base))  # within-clip, base frames left out
+            if not quick:
+                drives += [(speaker, base, other) for other in clips if other != base]
+    return drives
 
 
-def _best_vs(result) -> tuple[float, float, float, float, float]:
-    """(lipgl mouth PSNR, best baseline's, lipgl mouth px, best baseline's, lipgl face px)."""
+def beats_all(scores: dict) -> dict[str, bool]:
+    """Does lipgl beat every baseline on each score of MUST_BEAT?"""
     from lipgl.eval.baselines import BASELINES
 
-    s = result.scores
-    return (
-        s["lipgl"]["psnr_mouth"],
-        max(s[b]["psnr_mouth"] for b in BASELINES),
-        s["lipgl"]["mouth_px"],
-        min(s[b]["mouth_px"] for b in BASELINES),
-        s["lipgl"]["face_px"],
-    )
+    flags = {}
+    for key, sign in MUST_BEAT:
+        mine = scores["lipgl"][key]
+        flags[key] = all(sign * (mine - scores[b][key]) > 0 for b in BASELINES)
+    return flags
 
 
-def _sweep_cells(row) -> list[str]:
-    method, k, power, pairs = row
-    cells = [f"`{method}`, k = {k or 'all'}, power {power:g}"]
-    for psnr_l, psnr_b, px_l, px_b, face_l in pairs:
-        cells.append(f"{psnr_l:.2f} / {psnr_b:.2f}")
-        cells.append(f"{px_l:.2f} / {px_b:.2f}")
-        cells.append(f"{face_l:.2f}")
-    return cells
-
-
-def _sweep_line(row) -> str:
-    c = _sweep_cells(row)
-    return (
-        f"{c[0]}: within PSNR mouth {c[1]}, mouth px {c[2]}, lipgl face px {c[3]}; "
-        f"cross PSNR mouth {c[4]}, mouth px {c[5]}, lipgl face px {c[6]} "
-        "(lipgl / best baseline)"
-    )
-
-
-def _evaluate(bases, clip, exclude, settings, sheet=4):
+def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: Path) -> list:
+    from lipgl.eval.report import write_sheet
     from lipgl.eval.run import evaluate
+    from lipgl.model.baseset import BaseSet
 
-    return evaluate(
-        bases,
-        clip,
-        exclude_frames=exclude,
-        k=settings["k"],
-        method=settings["method"],
-        power=settings["power"],
-        max_frames=settings["max_frames"],
-        sheet_frames=sheet,
-    )
+    results = []
+    for speaker, base, clip in drives:
+        folder = work / f"bases_{Path(base).stem}"
+        if not (folder / "baseset.json").is_file():
+            _cli("bases", str(data / base), "-o", str(folder), "-q")
+        bases = BaseSet.load(folder)
+        result = evaluate(
+            bases,
+            data / clip,
+            method=settings.method,
+            power=settings.power,
+            max_frames=max_frames,
+            sheet_frames=4,
+        )
+        kind = "within" if clip == base else "cross"
+        if kind == "within":
+            assert result.skipped["base_frames"], f"{clip}: the base frames were not left out"
+        tag = f"a_{Path(base).stem}_{Path(clip).stem}"
+        write_sheet(result, sheets / f"{tag}_mouth.png", cell_height=90, colors=256, region="mouth")
+        flags = beats_all(result.scores)
+        print(
+            f"A {speaker} bases {Path(base).name} -> {Path(clip).name} ({kind}, "
+            f"{len(result.frames)} frames): "
+            + ", ".join(f"{k} {result.scores['lipgl'][k]:.3f}" for k in SCORES)
+            + f"; beats all: {flags}"
+        )
+        results.append((speaker, base, clip, kind, result, flags, tag))
+    return results
 
 
-def _results_page(**kw) -> str:
-    fmt = kw["format_table"]
-    within, cross = kw["within"], kw["cross"]
-    s = kw["settings"]
+# ----------------------------------------------------------------- experiment B
+
+
+def experiment_b(data: Path, work: Path, pairs, max_frames, videos: Path) -> list:
+    """``lipgl transfer`` for every (driver speaker, target speaker) pair, both modes."""
+    rows = []
+    for driver, target in pairs:
+        target_clip = data / SPEAKERS[target][0]
+        driver_clip = data / SPEAKERS[driver][0]
+        bases = {}
+        for who, clip in ((target, target_clip), (driver, driver_clip)):
+            bases[who] = work / f"bases_{clip.stem}"
+            if not (bases[who] / "baseset.json").is_file():
+                _cli("bases", str(clip), "-o", str(bases[who]), "-q")
+        row = {"driver": driver, "target": target}
+        for mode in ("retarget", "match"):
+            out = work / f"b_{driver}_{target}_{mode}.json"
+            args = ["transfer", str(bases[target]), str(driver_clip), "--json", str(out), "-q"]
+            args += ["--transfer", mode, "--transfer-from", str(bases[driver])]
+            if mode == "retarget":
+                args += ["-o", str(videos / f"b_{driver}_on_{target}.mp4")]
+            if max_frames:
+                args += ["--max-frames", str(max_frames)]
+            _cli(*args)
+            doc = json.loads(out.read_text())
+            row[mode] = doc["correlation"]
+            row[f"{mode}_no_face"] = doc["no_face"]
+        print(f"B {driver} -> {target}: retarget {row['retarget']:.3f}, match {row['match']:.3f}")
+        rows.append(row)
+    return rows
+
+
+def b_pairs(quick: bool) -> list[tuple[str, str]]:
+    names = list(SPEAKERS)
+    if quick:
+        return [("s2", "bbaf2n"), ("bbaf2n", "s2")]
+    return [(a, b) for a in names for b in names if a != b]
+
+
+# ------------------------------------------------------------------------ page
+
+
+def _cell(scores: dict, key: str) -> str:
+    value = scores[key]
+    return f"{value:.2f}" if key in ("psnr_mouth", "mouth_px", "dark_mouth") else f"{value:.3f}"
+
+
+def results_page(**kw) -> str:
+    from lipgl.eval.baselines import BASELINES
+
+    names = ("lipgl", *BASELINES)
+    t1 = kw["table_1"]
     lines = [
-        "# lipgl on real faces: experiments A and B",
+        "# lipgl on real faces: Table 1, experiments A and B",
         "",
         "Generated by `experiments/real_clips.py`; every number below is one the script "
         "printed. Reproduce from the repository root with:",
@@ -269,149 +232,223 @@ def _results_page(**kw) -> str:
         "",
         f"Machine: {kw['machine']}. Run time {kw['seconds']:.0f} s.",
         "",
-        f"Settings: m = {s['m']} bases chosen automatically, shape model "
-        f"method `{s['method']}`, k = {s['k'] or 'all'}, texture-weight power {s['power']:g}, "
-        "fitted to the 20 lip points of the lipgl landmark scheme (outer and inner lip "
-        "contours, like the paper's 10 tracked points), similarity alignment on.",
+        f"Settings: lipgl's defaults (`lipgl.settings.DEFAULTS`, the same for `render`, "
+        f"`eval` and `dub`): shape model `{kw['settings'].method}`, texture-weight power "
+        f"{kw['settings'].power:g}, similarity alignment on; 6 bases chosen automatically "
+        "by `lipgl bases`; fitted to the 20 lip points of the lipgl landmark scheme.",
         "",
-        "## How it is measured",
+        "## Table 1: the paper's model in the paper's coordinates",
         "",
-        "- Landmarks: mediapipe FaceMesh 0.10.14 in static-image mode, reduced to lipgl's "
-        "48-point scheme (`lipgl/landmarks.py`).",
-        "- Bases: the paper's second method in Sec. 4.1 — PCA over the (aligned) lip points "
-        "of the whole clip, frames picked by farthest-point sampling in the top components, "
-        "seeded with the most closed mouth (`select_base_frames`).",
-        "- Cross-clip alignment: for every driver frame, a similarity transform (scale, "
-        "rotation, translation; least-squares Procrustes) is estimated from the driver's "
-        "STABLE points (eye corners, nose bridge) onto the base set's mean STABLE points. "
-        "The driver's points are mapped by it before fitting, and the real driver frame is "
-        "resampled with the same transform (bilinear, `warp_image`) so that the real frame "
-        "and every output are compared in the base set's frame. The within-clip drive goes "
-        "through the same path (its transforms are close to the identity).",
-        "- Landmark error: landmarks are RE-DETECTED with the same tracker on every output "
-        "(lipgl and baselines alike) and compared with those detected on the (aligned) real "
-        "frame: mean point-to-point distance in px, and divided by the real frame's "
-        "inter-ocular (outer eye corner) distance. `mouth` = the 20 lip points, `face` = all "
-        "48. `lipgl fitted shape` is the fitted shape itself against the real landmarks "
-        "(no rendering, no re-detection).",
-        "- PSNR / SSIM (Gaussian window, sigma 1.5): on the mouth box (the real lip "
-        "landmarks' box, padded by 25 % of its extent) and on the whole frame.",
-        "- Baselines (same fitted shape and texture weights as lipgl): `nearest` — the "
-        "nearest base in PC space shown unwarped; `nearest_warped` — that base alone "
-        'warped to the fitted shape (the paper\'s "undesirable warping"); `dissolve` — the '
-        "bases cross-dissolved with lipgl's texture weights, no warping.",
+        "Eq. 3 has no mean term, so the uncentred PCA of the `paper` model depends on where "
+        "the coordinates are measured from. From the image's top-left corner (`--origin "
+        "corner`) the first component spends almost all the variance on the face's offset "
+        "in the frame. From the face's centre (the mean base shape's centroid, lipgl's "
+        "default) the first two components are the x and y patterns of the face and the "
+        "next ones the lip motion, as in the paper's Table 1, whose coordinates were "
+        "evidently measured from a point on the face. `lipgl pca BASES [--origin corner]` "
+        "prints these tables.",
         "",
-        "## Experiment A: speaker s2, same person",
-        "",
-        f"Bases: frames {kw['base_frames']} of `{A_BASES}` (labels "
-        f"{', '.join(kw['bases'].labels)}).",
-        "",
-        f"### Within-clip drive: `{A_BASES}`, base frames left out ({len(within.frames)} frames)",
-        "",
-        fmt(within, markdown=True),
-        "",
-        f"### Cross-clip drive: `{A_CROSS}` ({len(cross.frames)} frames)",
-        "",
-        fmt(cross, markdown=True),
-        "",
-        "Landmark errors: lower is better; PSNR (dB) and SSIM: higher is better. "
-        "`no face`: output frames where the tracker found no face (left out of the "
-        "landmark means).",
-        "",
-        "Acceptance (lipgl better than all three baselines on mouth PSNR and on mouth "
-        f"landmark error): within-clip {_yes(kw['beats']['within'])}; cross-clip "
-        f"{_yes(kw['beats']['cross'])}.",
-        "",
-        "Contact sheets (real | lipgl | nearest | nearest_warped | dissolve):",
-        "",
-        "![within-clip](figures/a_within.png)",
-        "",
-        "![cross-clip](figures/a_cross.png)",
-        "",
-        "The cross-clip drive, mouth close-up:",
-        "",
-        "![cross-clip mouth](figures/a_cross_mouth.png)",
-        "",
-        *_sweep_section(kw["sweep"]),
-        "## Experiment B: s2's motion on other people",
-        "",
-        f"Driver: `{A_BASES}` (s2). Two ways of carrying the motion over, both rendered by "
-        "lipgl with the settings above:",
-        "",
-        '- **paper transfer** (the paper\'s experiment B, "the same coefficients"): the '
-        "driver is fitted on s2's own base set (as in experiment A), and the coefficients "
-        "are carried to the target's bases of the same label (`ShapeModel.transfer`). That "
-        "needs bases holding the same lip shapes under the same labels (the paper's "
-        "A I U E O N); for the automatic bases B0..B5 the target's frames are matched to "
-        "s2's bases by their lip displacement from the closed mouth, pose and face size "
-        "removed (`match_bases`).",
-        "- **retarget**: the target's bases are picked automatically from its own clip; "
-        "every driver frame is similarity-aligned on its STABLE points onto the target's "
-        "mean face, the lip points' displacement from the driver's most closed mouth is "
-        "added to the target's most closed base mouth, and the target's shape model is "
-        "fitted to those points (`retarget_mouth`).",
-        "",
-        "There is no ground truth: the score is the correlation over time between the "
-        "driver's mouth opening (inner-lip midpoints, divided by the inter-ocular "
-        "distance) and the opening re-detected on the output (1 = the output's mouth opens "
-        "and closes exactly in step). Side-by-side videos (driver | output) are written "
-        "outside the repository.",
-        "",
-        "| target | paper transfer: matched bases | correlation | retarget: bases | "
-        "correlation | output frames without face (paper / retarget) |",
-        "|---|---|---|---|---|---|",
+        "| base set | origin | PC1 % | PC2 % | PC3 % | PC4 % | PC5 % | default k / rank | "
+        "noise gain at that k |",
+        "|---|---|---|---|---|---|---|---|---|",
+        "| the paper's Table 1 | a point on the face | "
+        + " | ".join(f"{v:.2f}" for v in PAPER_TABLE_1)
+        + " | - | - |",
     ]
-    for target, frames, res, frames_p, res_p, error in kw["transfers"]:
-        if res is None:
-            lines.append(f"| `{target}` | - | failed: {error} | - | - | - |")
-        else:
+    for (name, origin), row in t1.items():
+        shares = (row["shares"] + [0.0] * 5)[:5]
+        lines.append(
+            f"| {name} | {origin} | " + " | ".join(f"{v:.2f}" for v in shares)
+            + f" | {row['k']} / {row['rank']} | {row['gain']:.2f} |"
+        )  # fmt: skip
+    lines += [
+        "",
+        "Noise gain: how much tracking noise on the fitted points is amplified on the whole "
+        "shape (`ShapeModel.fit_noise_gain`); the default k is the largest with a gain of "
+        "at most 2. The origin changes the gains but not the default k here.",
+        "",
+        *_origin_section(kw["origin_a"]),
+        "## Experiment A: the same person",
+        "",
+        "Every shared speaker with two clips or more: bases chosen from each clip, driven "
+        "by that clip (its base frames left out — `lipgl bases` records them in "
+        "`baseset.json` and `lipgl eval` leaves them out) and by the person's other clip "
+        "(similarity-aligned on the stable points). Landmarks are re-detected on every "
+        "output and on the aligned real frame.",
+        "",
+        "Scores on the mouth box (the real lip landmarks' box, padded 25 %): PSNR (dB, "
+        "higher is better, rewards blur); landmark error (px, lower is better); GMSD, the "
+        "gradient-magnitude similarity deviation (Xue et al. 2014; lower is better: a "
+        "blurred or a misplaced edge both raise it, so it cannot be won by blurring); "
+        "sharpness ratio (gradient energy of the output over the real frame's, 1 = as "
+        "sharp); darkness error (mean absolute luminance difference inside the real "
+        "inner-lip contour where the mouth is open, lower is better).",
+        "",
+        "| drive | frames | method | PSNR mouth | mouth px | GMSD mouth | sharp / real | "
+        "dark err |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for speaker, base, clip, kind, result, _flags, _tag in kw["a"]:
+        label = f"{speaker}: {Path(base).stem} → {Path(clip).stem} ({kind})"
+        for name in names:
+            s = result.scores[name]
             lines.append(
-                f"| `{target}` | {frames_p} | {_corr(res_p.correlation)} | {frames} | "
-                f"{_corr(res.correlation)} | {res_p.no_face} / {res.no_face} |"
+                f"| {label if name == 'lipgl' else ''} | "
+                f"{len(result.frames) if name == 'lipgl' else ''} | {name} | "
+                + " | ".join(_cell(s, key) for key in SCORES)
+                + " |"
             )
-    done = [t for t in kw["transfers"] if t[2] is not None]
-    if done:
-        mean_p = float(np.nanmean([t[4].correlation for t in done]))
-        mean_r = float(np.nanmean([t[2].correlation for t in done]))
-        lines += [
-            "",
-            f"Mean correlation over the {len(done)} targets: paper transfer {mean_p:.3f}, "
-            f"retarget {mean_r:.3f}.",
-        ]
-    lines += ["", "## Data and attribution", "", kw["attribution"], ""]
+    lines += ["", *_a_summary(kw["a"]), ""]
+    lines += ["Mouth close-ups (real | lipgl | nearest | nearest_warped | dissolve):", ""]
+    for speaker, base, clip, kind, _r, _f, tag in kw["a"]:
+        if base == SPEAKERS[speaker][0]:  # one base set per speaker: its own and other clip
+            lines += [f"{speaker}, {Path(base).stem} → {Path(clip).stem} ({kind}):", ""]
+            lines += [f"![{speaker} {kind}](figures/{tag}_mouth.png)", ""]
+    lines += [*_b_section(kw["b"]), "## Data and attribution", "", ATTRIBUTION, ""]
     return "\n".join(lines)
 
 
-def _sweep_section(sweep) -> list[str]:
-    if not sweep:
+def _a_summary(runs) -> list[str]:
+    if not runs:
+        return []
+    scores = [r[4].scores for r in runs]
+    margins = [s["lipgl"]["psnr_mouth"] - s["nearest_warped"]["psnr_mouth"] for s in scores]
+    sharp = [s["lipgl"]["sharp_mouth"] for s in scores]
+    every = {key: all(r[5][key] for r in runs) for key, _ in MUST_BEAT}
+    lost = [
+        f"{Path(r[2]).stem} ({r[3]}): {key}" for r in runs for key, ok in r[5].items() if not ok
+    ]
+    mean_margin, mean_sharp = float(np.mean(margins)), float(np.mean(sharp))
+    return [
+        f"- lipgl beats all three baselines on every drive: mouth PSNR "
+        f"{_yes(every['psnr_mouth'])}, mouth landmark error {_yes(every['mouth_px'])}, GMSD "
+        f"{_yes(every['gmsd_mouth'])}" + (f" (lost: {'; '.join(lost)})" if lost else "") + ".",
+        f"- Mean mouth-PSNR margin over `nearest_warped`: {mean_margin:.2f} dB (target >= 1.5: "
+        f"{_yes(mean_margin >= 1.5)}); per drive " + ", ".join(f"{m:+.2f}" for m in margins) + ".",
+        f"- lipgl's mouth sharpness over the real frame's, mean {mean_sharp:.2f} (within 15 %: "
+        f"{_yes(abs(mean_sharp - 1) <= 0.15)}).",
+    ]
+
+
+def _origin_section(rows) -> list[str]:
+    if not rows:
         return []
     lines = [
-        "### Other settings",
+        "What the origin does to experiment A with the `paper` model (power 1, all "
+        "components; s2's bases from `id2_vcd_swwp2s`, its own clip with the base frames "
+        "left out, and its other clip):",
         "",
-        "The same two drives under other shape-model settings, to show what the choice "
-        "above rests on (the baselines change with the settings too: they share lipgl's "
-        "fitted shape and texture weights). Each cell: lipgl / the best of the three "
-        "baselines under that setting; `face px` is lipgl's whole-face landmark error. "
-        "`paper` with all components (the paper's Eq. 3 read literally, uncentred: up to "
-        "2m components per axis) is fitted to the 20 lip points only, and the points it "
-        "does not see (jaw, nose, eyes) drift, which shows in `face px`; limiting k or "
-        "using the centred `joint` model (m - 1 components) avoids that, and a "
-        "texture-weight power above 1 keeps the blend closer to the nearest bases.",
-        "",
-        "| setting | within: PSNR mouth | within: mouth px | within: face px | "
-        "cross: PSNR mouth | cross: mouth px | cross: face px |",
-        "|---|---|---|---|---|---|---|",
+        "| origin | drive | PSNR mouth | mouth px | face px |",
+        "|---|---|---|---|---|",
     ]
-    lines += ["| " + " | ".join(_sweep_cells(row)) + " |" for row in sweep]
+    for origin, clip, result in rows:
+        s = result.scores["lipgl"]
+        lines.append(
+            f"| {origin} | {Path(clip).stem} | {s['psnr_mouth']:.2f} | {s['mouth_px']:.2f} | "
+            f"{s['face_px']:.2f} |"
+        )
     return [*lines, ""]
 
 
-def _corr(value: float) -> str:
-    return "undefined" if math.isnan(value) else f"{value:.3f}"
+def _b_section(rows) -> list[str]:
+    if not rows:
+        return []
+    lines = [
+        "## Experiment B: one person's motion on another, from the command line",
+        "",
+        "For every ordered pair of shared speakers (driver → target): `lipgl bases` on each "
+        "speaker's first clip, then `lipgl transfer TARGET_BASES DRIVER_CLIP --json` "
+        "(`--transfer retarget`, the default for automatic bases: the driver's lip "
+        "displacement from its most closed mouth, pose and size removed, added to the "
+        "target's closed mouth) and `--transfer match --transfer-from DRIVER_BASES` (the "
+        "paper's same coefficients, the two base sets' labels paired by lip shape). No "
+        "ground truth: the score is the correlation over time of the driver's mouth opening "
+        "with the opening re-detected on the output.",
+        "",
+        "| driver → target | retarget | match | output frames without a face (retarget / match) |",
+        "|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['driver']} → {r['target']} | {r['retarget']:.3f} | {r['match']:.3f} | "
+            f"{r['retarget_no_face']} / {r['match_no_face']} |"
+        )
+    ret = [r["retarget"] for r in rows]
+    mat = [r["match"] for r in rows]
+    lines += [
+        "",
+        f"Over the {len(rows)} pairs: retarget mean {np.mean(ret):.3f} (lowest "
+        f"{min(ret):.3f}), match mean {np.mean(mat):.3f} (lowest {min(mat):.3f}). "
+        f"Acceptance (mean >= 0.95, none below 0.9) with the default: "
+        f"{_yes(np.mean(ret) >= 0.95 and min(ret) >= 0.9)}.",
+        "",
+    ]
+    return lines
 
 
-def _yes(flags: dict[str, bool]) -> str:
-    return ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in flags.items())
+def _yes(flag: bool) -> str:
+    return "**yes**" if flag else "**no**"
+
+
+def run(data: Path, out: Path, work: Path, quick: bool, command: str) -> dict:
+    from lipgl.demo import demo_dir
+    from lipgl.eval.run import evaluate
+    from lipgl.model.baseset import BaseSet
+    from lipgl.model.track import Track
+    from lipgl.realface import landmarks as lm
+    from lipgl.settings import DEFAULTS
+
+    started = time.time()
+    work.mkdir(parents=True, exist_ok=True)
+    figures = out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    max_frames = 12 if quick else None
+
+    print("== Table 1")
+    s2_folder = work / "bases_id2_vcd_swwp2s"
+    if not (s2_folder / "baseset.json").is_file():
+        _cli("bases", str(data / SPEAKERS["s2"][0]), "-o", str(s2_folder), "-q")
+    demo_track = Track.load(demo_dir() / "konnichiwa.track.json")
+    t1 = table_1(
+        {
+            "demo face A": (BaseSet.load(demo_dir() / "face_a"), demo_track.indices),
+            "demo face B": (BaseSet.load(demo_dir() / "face_b"), demo_track.indices),
+            "GRID s2 (lipgl bases)": (BaseSet.load(s2_folder), np.array(lm.MOUTH)),
+        }
+    )
+    for key, row in t1.items():
+        print(key, [round(v, 2) for v in row["shares"][:5]], "k", row["k"], "gain", row["gain"])
+    origin_a = []
+    if not quick:
+        for origin in ("centroid", "corner"):
+            for clip in SPEAKERS["s2"]:
+                result = _paper_eval(evaluate, BaseSet.load(s2_folder), data / clip, origin)
+                origin_a.append((origin, clip, result))
+                print("origin", origin, clip, result.scores["lipgl"]["psnr_mouth"])
+
+    print("== experiment A")
+    a = experiment_a(data, work, a_drives(quick), max_frames, DEFAULTS, figures)
+    print("== experiment B (the CLI)")
+    b = experiment_b(data, work, b_pairs(quick), max_frames, work)
+    gl = a[0][4].settings.get("gl_renderer", "?") if a else "?"
+    text = results_page(
+        table_1=t1,
+        origin_a=origin_a,
+        a=a,
+        b=b,
+        settings=DEFAULTS,
+        machine=_machine(gl),
+        command=command,
+        seconds=time.time() - started,
+    )
+    atomic_write_text(out / "results.md", text)
+    print(f"wrote {out / 'results.md'} and {figures}/a_*.png; videos and JSON in {work}")
+    return {"table_1": t1, "a": a, "b": b}
+
+
+def _paper_eval(evaluate, bases, clip, origin):
+    """Experiment A with the paper's model, its coordinates measured from ``origin``."""
+    return evaluate(bases, clip, method="paper", power=1.0, origin=origin, sheet_frames=0)
 
 
 def main(argv=None) -> int:
@@ -419,20 +456,15 @@ def main(argv=None) -> int:
     parser.add_argument("--data", type=Path, default=None, help="shared data folder")
     parser.add_argument("--out", type=Path, default=REPO / "docs", help="docs folder to write")
     parser.add_argument(
-        "--videos",
+        "--work",
         type=Path,
         default=Path(tempfile.gettempdir()) / "lipgl-results",
-        help="folder for the MP4s, JSON and base set (outside the repo by default)",
+        help="folder for base sets, JSON and MP4s (outside the repo by default)",
     )
-    parser.add_argument("--m", type=int, default=6, help="number of bases (default 6)")
-    parser.add_argument("--power", type=float, default=3.0, help="texture-weight power")
-    parser.add_argument("--method", choices=("paper", "joint"), default="joint")
-    parser.add_argument("--k", type=int, default=None, help="principal components kept")
-    parser.add_argument("--max-frames", type=int, default=None, help="first N frames only")
-    parser.add_argument("--no-sweep", action="store_true", help="skip the table of other settings")
+    parser.add_argument("--quick", action="store_true", help="a few drives on 12 frames (CI)")
     args = parser.parse_args(argv)
     data = args.data if args.data is not None else default_data()
-    if not (data / A_BASES).is_file():
+    if not (data / SPEAKERS["s2"][0]).is_file():
         print(f"skipping: the shared clips are not at {data} (set LIPGL_DATA or --data)")
         return 0
     try:
@@ -441,25 +473,9 @@ def main(argv=None) -> int:
         print("skipping: mediapipe is missing; pip install 'lipgl[track]'")
         return 0
     command = ".venv/bin/python experiments/real_clips.py --data ../shared/data --out docs"
-    defaults = {"m": 6, "power": 3.0, "method": "joint", "k": None, "max_frames": None}
-    for key, default in defaults.items():
-        value = getattr(args, key)
-        if value != default:
-            command += f" --{key.replace('_', '-')} {value}"
-    if args.no_sweep:
-        command += " --no-sweep"
-    run(
-        data,
-        args.out,
-        args.videos,
-        m=args.m,
-        power=args.power,
-        method=args.method,
-        k=args.k,
-        max_frames=args.max_frames,
-        command=command,
-        sweep_settings=() if args.no_sweep else SWEEP,
-    )
+    if args.quick:
+        command += " --quick"
+    run(data, args.out, args.work, args.quick, command)
     return 0
 
 

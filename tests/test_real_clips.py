@@ -101,22 +101,19 @@ def test_experiment_skips_cleanly_without_data(tmp_path, capsys):
 
 @pytest.mark.realdata
 def test_experiment_runs_short(tmp_path, capsys):
-    """The whole script on the first 12 frames: writes the page and the sheets."""
+    """The whole script in its quick mode: writes the page and the sheets."""
     _need_data()
     module = _experiment_module()
     out = tmp_path / "docs"
-    args = ["--data", str(_data_dir()), "--out", str(out), "--videos", str(tmp_path / "v")]
-    assert module.main([*args, "--max-frames", "12", "--no-sweep"]) == 0
+    args = ["--data", str(_data_dir()), "--out", str(out), "--work", str(tmp_path / "w")]
+    assert module.main([*args, "--quick"]) == 0
     page = (out / "results.md").read_text()
     assert "| lipgl |" in page and "CC BY 4.0" in page and "ODbL" in page
-    # the command shown is the one that made the page
-    assert "--max-frames 12 --no-sweep" in page
-    assert (out / "figures" / "a_within.png").is_file()
-    assert (out / "figures" / "a_cross.png").is_file()
-    assert (out / "figures" / "a_cross_mouth.png").is_file()
-    assert (tmp_path / "v" / "b_bbaf2n.mp4").is_file()
-    assert (tmp_path / "v" / "b_bbaf2n_paper.mp4").is_file()
-    assert "Mean correlation over the 5 targets" in page  # every experiment-B target ran
+    assert "real_clips.py --data ../shared/data --out docs --quick" in page  # the command shown
+    assert "| the paper's Table 1 |" in page and "| demo face A | centroid |" in page
+    assert (out / "figures" / "a_id2_vcd_swwp2s_id2_vcd_swwp2s_mouth.png").is_file()
+    assert (tmp_path / "w" / "b_s2_on_bbaf2n.mp4").is_file()
+    assert "Over the 2 pairs: retarget mean" in page  # both experiment-B pairs ran
 
 
 @pytest.mark.realdata

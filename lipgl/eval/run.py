@@ -203,6 +203,7 @@ def evaluate(
     sheet_frames: int = 4,
     mouth_pad: float = 0.25,
     progress: Callable[[int, int], None] | None = None,
+    origin: str | Sequence[float] = "centroid",
 ) -> EvalResult:
     """Re-synthesise a clip of the base set's person and score it against the real frames.
 
@@ -237,6 +238,8 @@ def evaluate(
     mouth_pad : float
         Padding of the mouth box, as a fraction of the lips' extent.
     progress : callable(done, total) or None
+    origin : "centroid", "corner" or (x, y)
+        Where the "paper" model measures coordinates from (``ShapeModel``).
 
     Returns
     -------
@@ -260,7 +263,7 @@ def evaluate(
             f"{width}x{height}: use align='similarity'"
         )
     reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
-    model = ShapeModel.from_baseset(bases, k=k, method=method)
+    model = ShapeModel.from_baseset(bases, k=k, method=method, origin=origin)
     own = base_frames_of(bases, video)
     excluded = set(int(f) for f in exclude_frames) | set(own)
     no_face = set(tracked.missing)
