@@ -48,6 +48,7 @@ from lipgl.cli.parse import (
     positive_float,
     size_value,
 )
+from lipgl.cli.show import add_show_command
 from lipgl.cli.speak import EXAMPLES as SPEECH_EXAMPLES
 from lipgl.cli.speak import add_speech_commands
 from lipgl.errors import InputError, LipglError, LipglWarning
@@ -335,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_transfer)
     add_batch_command(sub, [common])
     add_dub_command(sub, [common])
+    add_show_command(sub, [common])
     add_speech_commands(sub, [common])
     return parser
 
