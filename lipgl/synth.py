@@ -27,6 +27,7 @@ from lipgl.drive.track import TrackDriver
 from lipgl.drive.transfer import TransferDriver, check_same_labels
 from lipgl.errors import InputError, RenderError
 from lipgl.gl.renderer import Renderer, errors_at
+from lipgl.model.blend import Blend, blend_weights
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 
@@ -46,9 +47,12 @@ class RenderStep:
     shape : (n, 2) float64
         The reconstructed points (Eq. 3), in base-image pixels.
     weights : (m,) float64
-        The texture weights (Fig. 1).
+        The texture weights (Fig. 1; the face's under a ``blend`` rule).
     frame : (H_out, W_out, 3) uint8
         The rendered image.
+    mouth_weights : (m,) float64 or None
+        The mouth region's weights under a ``blend`` rule with one; None: the
+        mouth took ``weights`` like the rest of the face.
     """
 
     index: int
@@ -56,6 +60,7 @@ class RenderStep:
     shape: np.ndarray
     weights: np.ndarray
     frame: np.ndarray
+    mouth_weights: np.ndarray | None = None
 
 
 class Synthesizer:
@@ -98,6 +103,10 @@ class Synthesizer:
         triangles between feature points, not those reaching the frame's border
         anchors) over it (``Renderer.render_region``). Inside the region the pixels
         equal the whole-frame render's; outside it they are the first frame's.
+    blend : Blend, optional
+        Another texture-weight rule (:class:`lipgl.model.blend.Blend`: fewer,
+        nearer bases, or the mouth region's own weights); default None, the
+        paper's inverse distance at ``power``.
 
     Examples
     --------
@@ -122,10 +131,16 @@ class Synthesizer:
         clamp=None,
         backend: str | None = None,
         region: str | None = None,
+        blend: Blend | None = None,
     ) -> None:
         if region not in (None, "auto"):
             raise InputError(f'region must be None or "auto", got {region!r}')
         self.region = region
+        if blend is not None and not isinstance(blend, Blend):
+            raise InputError(f"blend must be a lipgl.model.blend.Blend or None, got {blend!r}")
+        if blend is not None:
+            blend.check_points(baseset.n)
+        self.blend = None if blend is None or blend.is_paper else blend
 
         self.baseset = baseset
         self.source = transfer_from
@@ -205,7 +220,10 @@ class Synthesizer:
         """The Renderer, created on first use and reused."""
         self._check_open()
         if self._renderer is None:
-            self._renderer = Renderer(self.baseset, size=self.size, backend=self.backend)
+            mouth = None if self.blend is None else self.blend.mouth
+            self._renderer = Renderer(
+                self.baseset, size=self.size, backend=self.backend, mouth=mouth
+            )
         return self._renderer
 
     # ------------------------------------------------------------------ math
@@ -301,7 +319,6 @@ class Synthesizer:
         model = motion.model
         coeffs = motion.coeffs
         renderer = self.renderer
-        power = self.power
         source = getattr(self.baseset, "source", None)
 
         draw = renderer.render if self.region is None else _RegionDraw(renderer)
@@ -312,9 +329,10 @@ class Synthesizer:
                 with errors_at(f"frame {t}" if source is None else f"{source}, frame {t}"):
                     # Frame by frame, not vectorised over T: only one frame is alive at a time.
                     points = model.reconstruct(c)
-                    weights = model.texture_weights(c, power=power)
-                    frame = draw(points, weights)
-                yield RenderStep(t, c, points, weights, frame)
+                    weights, mouth = self._weights_of(model, c, points)
+                    # the paper's rule draws as it always did: one weight vector
+                    frame = draw(points, weights) if mouth is None else draw(points, weights, mouth)
+                yield RenderStep(t, c, points, weights, frame, mouth)
 
         return generate()
 
@@ -334,11 +352,20 @@ class Synthesizer:
         (H_out, W_out, 3) uint8
         """
         self._check_open()
+        mouth = None
         if weights is None:
             model = self._target_model
             coeffs = model.project(check_points(points, self.baseset.n))
-            weights = model.texture_weights(coeffs, power=self.power)
-        return self.renderer.render(points, weights)
+            weights, mouth = self._weights_of(model, coeffs, points)
+        if mouth is None:
+            return self.renderer.render(points, weights)
+        return self.renderer.render(points, weights, mouth)
+
+    def _weights_of(self, model, coeffs, points):
+        """(face weights, mouth weights or None) of one frame: the paper's, or the blend's."""
+        if self.blend is None:
+            return model.texture_weights(coeffs, power=self.power), None
+        return blend_weights(self.blend, model, coeffs, self.power, shape=points)
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -372,12 +399,13 @@ class _RegionDraw:
         self.region = renderer.region(inner) if len(inner) else None
         self.background: np.ndarray | None = None
 
-    def __call__(self, points: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    def __call__(self, points: np.ndarray, weights: np.ndarray, mouth=None) -> np.ndarray:
+        more = () if mouth is None else (mouth,)  # the paper's rule: one weight vector
         if self.background is None or self.region is None:
-            frame = self.renderer.render(points, weights)
+            frame = self.renderer.render(points, weights, *more)
             self.background = frame
             return frame.copy()
-        rgba, (x0, y0, x1, y1) = self.renderer.render_region(points, weights, self.region)
+        rgba, (x0, y0, x1, y1) = self.renderer.render_region(points, weights, self.region, *more)
         frame = self.background.copy()
         # alpha is 1 on every region triangle, 0 off them: copy only the covered pixels
         np.copyto(frame[y0:y1, x0:x1], rgba[..., :3], where=rgba[..., 3:4] > 0)

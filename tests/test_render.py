@@ -694,3 +694,79 @@ def test_skipping_the_clear_changes_no_pixel():
         assert not fast._clear and cleared._clear
         for pts, w in frames:
             np.testing.assert_array_equal(fast.render(pts, w), cleared.render(pts, w))
+
+
+# --------------------------------------------------------------------------- mouth weights
+
+
+def _mouth_scene():
+    """The grid scene, a block of 2 x 3 interior points as the mouth, and its triangles."""
+    bs, mesh, rng = grid_scene(seed=3)
+    pts = bs.points[0]
+    # interior points of rows 2..3 and columns 2..4 of the 6 x 5 grid (x 16..32, y 16..24)
+    mouth = [i for i in range(len(pts)) if 12 < pts[i, 0] < 36 and 12 < pts[i, 1] < 28]
+    assert len(mouth) == 6
+    tri = np.asarray(mesh.triangles)
+    inside = tri[np.isin(tri, mouth).all(axis=1)]
+    outside = tri[~np.isin(tri, mouth).any(axis=1)]
+    return bs, mesh, rng, mouth, inside, outside
+
+
+def _coverage(renderer, points, weights, triangles) -> np.ndarray:
+    """(H, W) bool: the pixels these triangles cover in a whole-frame render."""
+    rgba, (x0, y0, x1, y1) = renderer.render_region(points, weights, renderer.region(triangles))
+    mask = np.zeros((renderer.size[1], renderer.size[0]), dtype=bool)
+    mask[y0:y1, x0:x1] = rgba[..., 3] > 0
+    return mask
+
+
+def test_mouth_weights_fill_the_mouth_triangles_and_only_those():
+    bs, mesh, rng, mouth, inside, outside = _mouth_scene()
+    target = bs.points[1] + rng.uniform(-1, 1, bs.points[1].shape)
+    face_w = np.array([0.4, 0.3, 0.2, 0.1])
+    mouth_w = np.array([0.0, 0.0, 0.0, 1.0])
+    with Renderer(bs, mesh=mesh) as plain, Renderer(bs, mesh=mesh, mouth=mouth) as r:
+        out = r.render(target, face_w, mouth_w).astype(int)
+        face = plain.render(target, face_w).astype(int)
+        alone = plain.render(target, mouth_w).astype(int)
+        in_mask = _coverage(plain, target, face_w, inside)
+        out_mask = _coverage(plain, target, face_w, outside)
+    assert in_mask.sum() > 50 and out_mask.sum() > 500
+    # inside the mouth's own triangles: the mouth weights alone; where no mouth vertex: the face's
+    assert np.abs(out - alone)[in_mask].max() <= 1
+    assert np.abs(out - face)[out_mask].max() <= 1
+    assert np.abs(out - face)[in_mask].mean() > 5  # and the mouth did change
+
+
+def test_mouth_renderer_without_mouth_weights_is_the_plain_render_exactly():
+    bs, mesh, rng, mouth, _, _ = _mouth_scene()
+    with Renderer(bs, mesh=mesh) as plain, Renderer(bs, mesh=mesh, mouth=mouth) as r:
+        for _ in range(3):
+            w = random_weights(4, rng)
+            pts = bs.points[2] + rng.uniform(-1, 1, bs.points[2].shape)
+            want = plain.render(pts, w)
+            assert np.array_equal(r.render(pts, w), want)
+            assert np.array_equal(r.render(pts, w, w), want)  # equal vectors: the same frame
+
+
+def test_region_render_takes_the_mouth_weights_too():
+    bs, mesh, rng, mouth, inside, _ = _mouth_scene()
+    face_w, mouth_w = random_weights(4, rng, zeros=False), np.array([0.0, 1.0, 0.0, 0.0])
+    with Renderer(bs, mesh=mesh, mouth=mouth) as r:
+        whole = r.render(bs.points[0], face_w, mouth_w)
+        tri = np.asarray(mesh.triangles)
+        near = tri[np.isin(tri, mouth).any(axis=1)]  # the mouth and the triangles around it
+        rgba, (x0, y0, x1, y1) = r.render_region(bs.points[0], face_w, r.region(near), mouth_w)
+    covered = rgba[..., 3] > 0
+    assert covered.sum() > 100
+    assert np.array_equal(rgba[..., :3][covered], whole[y0:y1, x0:x1][covered])
+
+
+def test_bad_mouth_points_and_mouth_weights_are_refused(scene):
+    bs, mesh, r = scene
+    with pytest.raises(InputError, match="mouth points"):
+        Renderer(bs, mesh=mesh, mouth=[0, len(bs.points[0])])
+    with pytest.raises(InputError, match="sum to"):
+        r.render(bs.points[0], np.eye(4)[0], np.array([0.5, 0.2, 0.0, 0.0]))
+    with pytest.raises(InputError, match="negative"):
+        r.render(bs.points[0], np.eye(4)[0], np.array([1.5, -0.5, 0.0, 0.0]))

@@ -8,9 +8,11 @@ import warnings
 import numpy as np
 import pytest
 
+from lipgl.drive.base import Motion
 from lipgl.errors import FitError, InputError, LipglWarning, RenderError, TrackError
 from lipgl.gl import renderer as render_mod
 from lipgl.model.baseset import BaseSet
+from lipgl.model.blend import Blend, blend_weights, inverse_distance, keep_top
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.synth import Synthesizer
@@ -316,3 +318,113 @@ def test_lowered_default_k_is_warned_about():
     with Synthesizer(face, method="joint") as synth, warnings.catch_warnings():
         warnings.simplefilter("error", LipglWarning)
         synth.coefficients(track)  # nothing to say
+
+
+# ------------------------------------------------------------------ blend rules
+
+
+def _drive(face, t=0.35):
+    """A motion between bases 0 and 1, and on to base 2: weights spread over several bases."""
+    model = ShapeModel.from_baseset(face, method="joint")
+    shapes = [
+        (1 - t) * face.points[0] + t * face.points[1],
+        0.5 * (face.points[1] + face.points[2]),
+    ]
+    return model, np.stack([model.project(s) for s in shapes])
+
+
+def test_inverse_distance_and_keep_top_by_hand():
+    np.testing.assert_allclose(
+        inverse_distance(np.array([1.0, 2.0, 4.0]), 1.0), [4 / 7, 2 / 7, 1 / 7]
+    )
+    np.testing.assert_allclose(inverse_distance(np.array([3.0, 0.0, 1.0]), 2.0), [0, 1, 0])
+    np.testing.assert_allclose(keep_top(np.array([0.2, 0.5, 0.3]), 2), [0, 0.625, 0.375])
+    np.testing.assert_allclose(keep_top(np.array([0.2, 0.5, 0.3]), 1), [0, 1, 0])
+    np.testing.assert_allclose(keep_top(np.array([0.2, 0.5, 0.3]), None), [0.2, 0.5, 0.3])
+
+
+def test_blend_weights_follow_the_rule(face_a):
+    model, coeffs = _drive(face_a)
+    c = coeffs[0]
+    paper = model.texture_weights(c, power=3.0)
+    w, mouth = blend_weights(Blend(), model, c, 3.0)
+    assert mouth is None and np.array_equal(w, paper)
+    w, mouth = blend_weights(Blend(mouth=(0, 1), mouth_power=8.0), model, c, 3.0)
+    assert np.array_equal(w, paper)  # the face keeps the paper's weights
+    np.testing.assert_allclose(mouth, model.texture_weights(c, power=8.0))
+    w, mouth = blend_weights(Blend(top=2), model, c, 3.0)
+    assert mouth is None and (w > 0).sum() == 2 and w.sum() == pytest.approx(1.0)
+    assert set(np.flatnonzero(w)) == set(np.argsort(-paper)[:2])
+    # distances on some points only: at base 3's own shape those points say base 3
+    at_base = model.project(face_a.points[3])
+    _, mouth = blend_weights(Blend(mouth=(0,), mouth_points=(0, 2, 4)), model, at_base, 3.0)
+    np.testing.assert_allclose(mouth, np.eye(face_a.m)[3], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"top": 0}, "top"),
+        ({"mouth_top": 1.5, "mouth": (1,)}, "mouth_top"),
+        ({"power": -1.0}, "power"),
+        ({"mouth_power": float("nan"), "mouth": (1,)}, "mouth_power"),
+        ({"mouth_power": 4.0}, "need mouth="),
+        ({"mouth": (-1,)}, "mouth"),
+    ],
+)
+def test_bad_blend_rules_are_refused(kwargs, match):
+    with pytest.raises(InputError, match=match):
+        Blend(**kwargs)
+
+
+def test_synthesizer_refuses_a_blend_for_other_points(face_a):
+    with pytest.raises(InputError, match="out of range"):
+        Synthesizer(face_a, blend=Blend(mouth=(0, face_a.n)))
+    with pytest.raises(InputError, match="blend must be"):
+        Synthesizer(face_a, blend={"top": 2})
+
+
+def test_paper_blend_draws_the_paper_frames(face_a):
+    model, coeffs = _drive(face_a)
+    motion = Motion(model, coeffs, 25.0)
+    with Synthesizer(face_a, method="joint", power=3.0) as plain:
+        want = [(s.weights, s.frame) for s in plain.render_steps(motion)]
+    with Synthesizer(face_a, method="joint", power=3.0, blend=Blend()) as synth:
+        got = list(synth.render_steps(motion))
+    for (w, frame), step in zip(want, got, strict=True):
+        assert np.array_equal(step.weights, w) and step.mouth_weights is None
+        assert np.array_equal(step.frame, frame)
+
+
+def test_mouth_blend_frames_are_the_renderers_with_both_weight_vectors(face_a):
+    """What experiments/mouth.py relies on: the loop draws blend_weights' two vectors."""
+    model, coeffs = _drive(face_a)
+    motion = Motion(model, coeffs, 25.0)
+    rule = Blend(mouth=tuple(int(i) for i in LIP_INDICES), mouth_top=1)
+    with Synthesizer(face_a, method="joint", power=3.0, blend=rule) as synth:
+        steps = list(synth.render_steps(motion))
+    with render_mod.Renderer(face_a, mouth=rule.mouth) as r, render_mod.Renderer(face_a) as plain:
+        for step, c in zip(steps, coeffs, strict=True):
+            w, mouth = blend_weights(rule, model, c, 3.0, shape=step.shape)
+            assert np.array_equal(step.weights, model.texture_weights(c, power=3.0))
+            assert np.array_equal(step.mouth_weights, mouth) and mouth.max() == 1.0
+            assert np.array_equal(step.frame, r.render(step.shape, w, mouth))
+            # and the mouth took the nearest base alone: the frame differs from the paper's
+            assert max_diff(step.frame, plain.render(step.shape, w)) > 3
+
+
+def test_region_auto_draws_the_mouth_blend_like_whole_frames(face_a):
+    model, coeffs = _drive(face_a)
+    motion = Motion(model, coeffs, 25.0)
+    rule = Blend(mouth=tuple(int(i) for i in LIP_INDICES), mouth_power=12.0)
+    with Synthesizer(face_a, method="joint", blend=rule) as whole:
+        want = list(whole.render_motion(motion))
+    with Synthesizer(face_a, method="joint", blend=rule, region="auto") as region:
+        got = list(region.render_motion(motion))
+    # frame 0 is drawn whole; a later frame redraws the face region (the mouth inside it)
+    # with the same two weight vectors, and keeps frame 0's pixels elsewhere
+    assert np.array_equal(got[0], want[0])
+    differ = (got[1] != want[1]).any(axis=2)
+    assert np.array_equal(got[1][differ], got[0][differ])
+    redrawn = (got[1] != got[0]).any(axis=2)  # the region did move: it is not frame 0 again
+    assert redrawn.sum() > 100 and not (redrawn & differ).any()

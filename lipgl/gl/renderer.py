@@ -37,7 +37,8 @@ Limits (see :func:`gl_limits`): the number of bases m is at most
 
 which is 30 on Mesa llvmpipe and on NVIDIA (16 vertex attributes); GL 3.3
 guarantees at least 16 attributes, so m = 30 wherever lipgl runs. The region
-feather's alpha adds no attribute (it is ``a_pos.z``) but one varying: a context
+feather's alpha and the mouth factor add no attribute (``a_pos.z``, ``a_pos.w``)
+but one varying vector: a context
 with fewer than 16 varying vectors blends at most ``2 * (MAX_VARYING_VECTORS - 1)``
 (checked at construction; llvmpipe and NVIDIA have 32).
 
@@ -117,6 +118,10 @@ class Renderer:
         every pixel (a piecewise-affine map that fixes the frame's border is onto
         the frame, folds included, and culling is off) and a clear would be a
         wasted full-frame write (about 3 % of a 512x512 frame on llvmpipe).
+    mouth : sequence of int, optional
+        Feature points whose vertices take ``render``'s ``mouth_weights`` (a mouth
+        factor of 1, 0 on every other vertex, interpolated across each triangle);
+        see :mod:`lipgl.model.blend`. Default: none (one weight vector everywhere).
 
     Raises
     ------
@@ -144,6 +149,7 @@ class Renderer:
         *,
         mesh=None,
         clear_color: tuple[int, int, int] | None = None,
+        mouth=None,
     ) -> None:
         self._closed = True  # until everything exists; close() must work on a half-built one
         self._gl = _GLState()
@@ -172,6 +178,9 @@ class Renderer:
         ):
             raise InputError(f"clear_color must be (r, g, b) in 0..255, got {clear_color!r}")
         self.clear_color = tuple(float(c) / 255.0 for c in colour)
+        self.mouth = tuple(int(i) for i in (() if mouth is None else mouth))
+        if any(not 0 <= i < self.n for i in self.mouth):
+            raise InputError(f"mouth points {list(self.mouth)} must be in 0..{self.n - 1}")
 
         # The mesh is built long after the base set was read: name its file in errors.
         self.source: str | None = getattr(baseset, "source", None)
@@ -277,30 +286,20 @@ class Renderer:
 
         # Positions: the anchors never move, so they are written once into this
         # staging array; a frame copies its n points into the first rows. Column 2
-        # is the vertex alpha (1 for whole frames, a region's feather otherwise).
-        self._positions = np.ones((n_vertices, 3), dtype=np.float32)
+        # is the vertex alpha (1 for whole frames, a region's feather otherwise),
+        # column 3 the mouth factor (which of the two weight vectors a vertex takes).
+        self._positions = np.ones((n_vertices, 4), dtype=np.float32)
         self._positions[:, :2] = verts[0]
+        self._positions[:, 3] = 0.0
+        self._positions[list(self.mouth), 3] = 1.0
         self._alpha_is_one = True
         self._pos_buffer = self._own(ctx.buffer(self._positions.tobytes(), dynamic=True))
-        index = np.ascontiguousarray(triangles, dtype=np.int32)
-        self._index_buffer = self._own(ctx.buffer(index.tobytes()))
-
-        self.vao = self._own(
-            ctx.vertex_array(
-                self.program,
-                [
-                    (self._pos_buffer, "3f", "a_pos"),
-                    # a_uv is an array of `pairs` vec4 attributes: moderngl binds it
-                    # from one "(4*pairs)f" group over consecutive locations.
-                    (self._uv_buffer, f"{4 * pairs}f", "a_uv"),
-                ],
-                index_buffer=self._index_buffer,
-                index_element_size=4,
-            )
-        )
+        self.vao = self._vertex_array(triangles)
         self.program["u_to_ndc"].value = (2.0 / w, 2.0 / h)
         self.program["u_bases"].value = 0
         self._weights_uniform = self.program["u_weights"]
+        self._mouth_uniform = self.program["u_mouth_weights"]
+        self.program["u_mouth_on"].value = bool(self.mouth)
         if self._weights_uniform.array_length != m:
             raise RenderError(
                 f"the shader kept {self._weights_uniform.array_length} of {m} weights; "
@@ -311,6 +310,17 @@ class Renderer:
         self.fbo = self._own(ctx.framebuffer(color_attachments=[self._renderbuffer]))
         # Read-back that lets other threads run meanwhile (None: moderngl's read_into).
         self._readback = GilFreeReadback.create(self.fbo, self.size)
+
+    def _vertex_array(self, triangles: np.ndarray):
+        """A vertex array drawing ``triangles`` over the shared position and uv buffers."""
+        tri = np.ascontiguousarray(triangles, dtype=np.int32)
+        index = self._own(self.ctx.buffer(tri.tobytes()))
+        # a_uv is an array of `pairs` vec4 attributes: moderngl binds it from one
+        # "(4*pairs)f" group over consecutive locations.
+        uv = (self._uv_buffer, f"{4 * ((self.m + 1) // 2)}f", "a_uv")
+        attributes = [(self._pos_buffer, "4f", "a_pos"), uv]
+        vao = self.ctx.vertex_array(self.program, attributes, index, index_element_size=4)
+        return self._own(vao)
 
     def _own(self, obj):
         self._gl.objects.append(obj)
@@ -353,28 +363,17 @@ class Renderer:
         if not np.issubdtype(tri.dtype, np.integer) or tri.min() < 0 or tri.max() >= n_vertices:
             raise InputError(f"triangles must index vertices 0..{n_vertices - 1}")
         a = np.ones(n_vertices) if alpha is None else np.asarray(alpha, dtype=np.float64)
-        if a.shape != (n_vertices,) or not (np.isfinite(a).all() and (a >= 0).all()):
-            raise InputError(f"alpha must be ({n_vertices},) finite values in [0, 1]")
-        if (a > 1).any():
+        if a.shape != (n_vertices,) or not (np.isfinite(a) & (a >= 0) & (a <= 1)).all():
             raise InputError(f"alpha must be ({n_vertices},) finite values in [0, 1]")
         tri = np.ascontiguousarray(tri, dtype=np.int32)
         with current(self.ctx, self.backend):
-            index = self._own(self.ctx.buffer(tri.tobytes()))
-            vao = self._own(
-                self.ctx.vertex_array(
-                    self.program,
-                    [
-                        (self._pos_buffer, "3f", "a_pos"),
-                        (self._uv_buffer, f"{4 * ((self.m + 1) // 2)}f", "a_uv"),
-                    ],
-                    index_buffer=index,
-                    index_element_size=4,
-                )
-            )
+            vao = self._vertex_array(tri)
         used = np.unique(tri)
         return RenderRegion(tri, a.astype(np.float32), used, vao, self)
 
-    def render_region(self, points, weights, region: RenderRegion) -> tuple[np.ndarray, tuple]:
+    def render_region(
+        self, points, weights, region: RenderRegion, mouth_weights=None
+    ) -> tuple[np.ndarray, tuple]:
         """Draw only ``region``'s triangles and read back only their bounding box.
 
         The same pass as :meth:`render` (same transform, same shaders), limited by a
@@ -383,7 +382,7 @@ class Renderer:
 
         Parameters
         ----------
-        points, weights :
+        points, weights, mouth_weights :
             As for :meth:`render`.
         region : RenderRegion
             From :meth:`region` of this Renderer.
@@ -400,7 +399,7 @@ class Renderer:
         if not isinstance(region, RenderRegion) or region.renderer is not self:
             raise InputError("region must come from this Renderer's region()")
         self._set_points(points)
-        w = check_weights(weights, self.labels)
+        w, w_mouth = self._check_weights(weights, mouth_weights)
         self._positions[:, 2] = region.alpha
         self._alpha_is_one = False
         sx = self.size[0] / self.base_size[0]
@@ -418,7 +417,8 @@ class Renderer:
         try:
             with current(self.ctx, self.backend):
                 self._pos_buffer.write(self._positions)
-                self._weights_uniform.write(w.astype(np.float32))
+                self._weights_uniform.write(w)
+                self._mouth_uniform.write(w_mouth)
                 self.texture.use(location=0)
                 self.fbo.use()
                 # Row 0 of the framebuffer is image row 0, so the box needs no flip.
@@ -461,7 +461,14 @@ class Renderer:
                 "point(s)). Check the fit that produced them"
             )
 
-    def render(self, points, weights) -> np.ndarray:
+    def _check_weights(self, weights, mouth_weights) -> tuple[np.ndarray, np.ndarray]:
+        """Both weight vectors as float32 (the mouth's = the face's when not given)."""
+        w = check_weights(weights, self.labels).astype(np.float32)
+        if mouth_weights is None:
+            return w, w
+        return w, check_weights(mouth_weights, self.labels).astype(np.float32)
+
+    def render(self, points, weights, mouth_weights=None) -> np.ndarray:
         """Draw one frame.
 
         Parameters
@@ -471,6 +478,9 @@ class Renderer:
             pixels (x right, y down).
         weights : (m,) float
             Texture weights, >= 0, summing to 1 within 1e-6 (not normalised for you).
+        mouth_weights : (m,) float, optional
+            The same, for the vertices of the ``mouth`` points (mixed with ``weights``
+            by the interpolated mouth factor); default ``weights`` (one vector).
 
         Returns
         -------
@@ -487,7 +497,7 @@ class Renderer:
             kept).
         """
         self._set_points(points)
-        w = check_weights(weights, self.labels)
+        w, w_mouth = self._check_weights(weights, mouth_weights)
         if not self._alpha_is_one:  # a region render left its feather in the buffer
             self._positions[:, 2] = 1.0
             self._alpha_is_one = True
@@ -496,7 +506,8 @@ class Renderer:
             # make our context current (another one may be), restore the previous one after
             with current(self.ctx, self.backend):
                 self._pos_buffer.write(self._positions)
-                self._weights_uniform.write(w.astype(np.float32))
+                self._weights_uniform.write(w)
+                self._mouth_uniform.write(w_mouth)
                 self.texture.use(location=0)
                 self.fbo.use()
                 if self._clear:

@@ -1,0 +1,302 @@
+"""A sharper mouth, measured honestly (issue #11, part 3): texture-weight rules on 8 drives.
+
+From the repository root:
+
+    .venv/bin/python experiments/mouth.py --data ../shared/data
+
+Experiment A on real clips, 8 drives: bases picked automatically (m = 6) from
+each of four clips (GRID s2: ``grid/id2_vcd_swwp2s.mpg``, ``grid/pwij3p.mpg``;
+CREMA-D 1001: ``cremad/1001_DFA_NEU_XX.flv``, ``cremad/1001_DFA_HAP_XX.flv``),
+each driven (a) by its own clip, base frames left out, and (b) by the other clip
+of the same person. Every drive is one :func:`lipgl.eval.run.evaluate` call with
+today's evaluation settings (``method="joint"``, ``power=3``,
+``align="similarity"``); each candidate blend rule is registered as an extra
+baseline for the run, so it is scored on the same frames, with the same fitted
+shape, by the same re-detection as lipgl and the three baselines. A candidate
+renders with :func:`lipgl.model.blend.blend_weights` and the Renderer exactly as
+``Synthesizer(blend=...)`` does (``tests/test_synth.py`` checks they agree).
+
+Printed per drive and as means over the drives: mouth PSNR (dB), mouth landmark
+error (px, re-detected), GMSD on the mouth box (lower is better), the sharpness
+ratio to the real frame (1 = as sharp) and the darkness error inside the real
+inner lip contour (grey levels, open-mouth frames). The mediapipe tracks of the
+clips are cached (``--cache``, default a folder under the system's temporary
+folder), written through :mod:`lipgl._io`.
+
+Where the data folder is absent the script says so and exits with status 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import pickle
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lipgl._io import atomic_write, atomic_write_text
+
+REPO = Path(__file__).resolve().parent.parent
+CLIPS = {
+    "grid/id2_vcd_swwp2s.mpg": "grid/pwij3p.mpg",
+    "grid/pwij3p.mpg": "grid/id2_vcd_swwp2s.mpg",
+    "cremad/1001_DFA_NEU_XX.flv": "cremad/1001_DFA_HAP_XX.flv",
+    "cremad/1001_DFA_HAP_XX.flv": "cremad/1001_DFA_NEU_XX.flv",
+}
+BASELINES = ("nearest", "nearest_warped", "dissolve")
+SCORES = (
+    ("psnr_mouth", "PSNR mouth", "{:.2f}"),
+    ("mouth_px", "mouth px", "{:.3f}"),
+    ("gmsd_mouth", "GMSD mouth", "{:.4f}"),
+    ("sharp_mouth", "sharp/real", "{:.3f}"),
+    ("dark_mouth", "dark err", "{:.2f}"),
+)
+
+
+def default_data() -> Path:
+    """``$LIPGL_DATA``, else ``<repo>/../shared/data``."""
+    env = os.environ.get("LIPGL_DATA")
+    return Path(env) if env else REPO.parent / "shared" / "data"
+
+
+def cache_tracks(folder: Path) -> None:
+    """Cache ``landmarks.track_video`` on disk (mediapipe on every frame is the slow part).
+
+    The evaluation and the base selection look the tracker up on the module at call
+    time, so replacing the module attribute caches both. Keyed by the clip's path,
+    size, modification time and the call's arguments.
+    """
+    from lipgl.realface import landmarks as lm
+
+    folder.mkdir(parents=True, exist_ok=True)
+    track = lm.track_video
+
+    def cached(path, max_gap=5, progress=None, step=1, max_frames=None):
+        p = Path(path).resolve()
+        st = p.stat()
+        key = f"{p.name}-{st.st_size}-{int(st.st_mtime)}-{max_gap}-{step}-{max_frames}.pkl"
+        file = folder / key
+        if file.is_file():
+            # our own cache file, written below by this script
+            return pickle.loads(file.read_bytes())
+        result = track(path, max_gap=max_gap, progress=progress, step=step, max_frames=max_frames)
+        data = pickle.dumps(result)
+        atomic_write(file, lambda tmp: tmp.write_bytes(data))
+        return result
+
+    lm.track_video = cached
+
+
+def parse_rule(text: str):
+    """A candidate's name -> its Blend: ``key=value`` pairs joined by ``,``.
+
+    Keys are :class:`lipgl.model.blend.Blend`'s fields; ``mouth`` and
+    ``mouth_points`` take point groups of the lipgl scheme: ``inner`` (the inner
+    lip contour), ``outer`` or ``lips`` (both contours), joined by ``+``.
+    """
+    from lipgl.model.blend import Blend
+    from lipgl.realface import landmarks as lm
+
+    groups = {"inner": lm.INNER_LIP, "outer": lm.OUTER_LIP, "lips": lm.MOUTH}
+    fields = {}
+    for part in text.split(","):
+        key, _, value = part.partition("=")
+        if key in ("mouth", "mouth_points"):
+            fields[key] = tuple(sorted({i for g in value.split("+") for i in groups[g]}))
+        elif key in ("top", "mouth_top"):
+            fields[key] = int(value)
+        else:
+            fields[key] = float(value)
+    return Blend(**fields)
+
+
+class CandidateRenderer:
+    """Draws a candidate rule for a frame the evaluation gives its baselines.
+
+    Exactly what ``Synthesizer(blend=rule)`` draws: the same model (``joint``, all
+    components, as the evaluation builds), the frame's coefficients (the fitted
+    shape projected back: the joint model's components are orthonormal, so this
+    returns the fitted coefficients), :func:`lipgl.model.blend.blend_weights`, and a
+    Renderer whose mouth points are the rule's (one per base set and rule, made in
+    the evaluation's thread).
+    """
+
+    def __init__(self, rule, power: float) -> None:
+        self.rule = rule
+        self.power = power
+        self.cache = {}
+
+    def __call__(self, inputs):
+        from lipgl.gl.renderer import Renderer
+        from lipgl.model.blend import blend_weights
+        from lipgl.model.shape import ShapeModel
+
+        bases = inputs.baseset
+        if id(bases) not in self.cache:
+            model = ShapeModel.from_baseset(bases, k=None, method="joint")
+            own = Renderer(bases, mouth=self.rule.mouth) if self.rule.mouth else None
+            for _, old in self.cache.values():
+                if old is not None:  # one base set at a time: free the last one's renderer
+                    old.close()
+            self.cache = {id(bases): (model, own)}
+        model, own = self.cache[id(bases)]
+        # without a mouth region, the evaluation's own renderer (it lives for one drive)
+        renderer = inputs.renderer if own is None else own
+        coeffs = model.project(inputs.shape)
+        weights, mouth = blend_weights(self.rule, model, coeffs, self.power, shape=inputs.shape)
+        return renderer.render(inputs.shape, weights, mouth)
+
+
+def register(names: list[str], power: float) -> None:
+    """Register every candidate as a baseline named after it."""
+    from lipgl.eval.baselines import register_baseline
+
+    for name in names:
+        register_baseline(name, CandidateRenderer(parse_rule(name), power), replace=True)
+
+
+def drives(data: Path, only: list[str] | None) -> list[tuple[str, str, str]]:
+    """(name, base clip, driving clip) of the 8 drives, in order."""
+    out = []
+    for base, other in CLIPS.items():
+        stem = Path(base).stem
+        out.append((f"{stem} within", base, base))
+        out.append((f"{stem} cross", base, other))
+    if only:
+        out = [d for d in out if any(o in d[0] for o in only)]
+    return out
+
+
+def run(data: Path, names: list[str], m: int, max_frames, only, power: float) -> dict:
+    from lipgl.eval.run import evaluate
+    from lipgl.realface.bases import select_bases
+
+    register(names, power)
+    selections = {}
+    results = {}
+    for drive, base_clip, clip in drives(data, only):
+        if base_clip not in selections:
+            selections[base_clip] = select_bases(data / base_clip, m=m)
+        sel = selections[base_clip]
+        exclude = sel.frames.tolist() if clip == base_clip else []
+        started = time.time()
+        res = evaluate(
+            sel.baseset,
+            data / clip,
+            exclude_frames=exclude,
+            method="joint",
+            power=power,
+            align="similarity",
+            max_frames=max_frames,
+            sheet_frames=0,
+        )
+        results[drive] = {
+            "base_frames": sel.frames.tolist(),
+            "frames": len(res.frames),
+            "scores": res.scores,
+            "per_frame": res.per_frame,
+        }
+        print(
+            f"== {drive}: bases {sel.frames.tolist()} of {base_clip}, {len(res.frames)} frames, "
+            f"{time.time() - started:.0f} s"
+        )
+        print(table({drive: results[drive]}, ["lipgl", *BASELINES, *names]))
+        sys.stdout.flush()
+    return results
+
+
+def _mean(values) -> float:
+    arr = np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=float)
+    return float(arr.mean()) if arr.size else math.nan
+
+
+def table(results: dict, methods: list[str]) -> str:
+    """Means over the drives given, one row per method, plus the margin over nearest_warped
+    and on how many drives the method beats all three baselines on PSNR, mouth px and GMSD."""
+    head = ["method", *[t for _, t, _ in SCORES], "dPSNR vs nw", "beats all (P/px/G)"]
+    rows = [head]
+    for name in methods:
+        cells = [name]
+        for key, _, fmt in SCORES:
+            cells.append(fmt.format(_mean(r["scores"][name][key] for r in results.values())))
+        margin = _mean(
+            r["scores"][name]["psnr_mouth"] - r["scores"]["nearest_warped"]["psnr_mouth"]
+            for r in results.values()
+        )
+        cells.append(f"{margin:+.2f}")
+        wins = [0, 0, 0]
+        for r in results.values():
+            s = r["scores"]
+            others = [b for b in BASELINES if b != name]
+            wins[0] += all(s[name]["psnr_mouth"] > s[b]["psnr_mouth"] for b in others)
+            wins[1] += all(s[name]["mouth_px"] < s[b]["mouth_px"] for b in others)
+            wins[2] += all(s[name]["gmsd_mouth"] < s[b]["gmsd_mouth"] for b in others)
+        cells.append("/".join(f"{w}" for w in wins) + f" of {len(results)}")
+        rows.append(cells)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    lines = [
+        "  ".join(
+            c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        )
+        for r in rows
+    ]
+    lines.insert(1, "-" * len(lines[0]))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=default_data())
+    parser.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "lipgl-mouth")
+    parser.add_argument("--m", type=int, default=6)
+    parser.add_argument("--power", type=float, default=3.0)
+    parser.add_argument("--max-frames", type=int, default=None)
+    parser.add_argument("--only", nargs="*", default=None, help="drives whose name contains ...")
+    parser.add_argument("--json", type=Path, default=None, help="write the scores here")
+    parser.add_argument(
+        "candidates",
+        nargs="*",
+        default=[
+            "power=6",
+            "top=2",
+            "mouth=inner,mouth_power=12",
+            "mouth=inner,mouth_top=1",
+            "mouth=lips,mouth_top=2",
+            "mouth=inner,mouth_points=lips,mouth_power=6",
+        ],
+    )
+    args = parser.parse_args(argv)
+    if not (args.data / "grid").is_dir():
+        print(f"no data folder at {args.data}: nothing to measure (set --data or LIPGL_DATA)")
+        return 0
+    cache_tracks(args.cache)
+    started = time.time()
+    results = run(args.data, args.candidates, args.m, args.max_frames, args.only, args.power)
+    print(f"== means over {len(results)} drives ({time.time() - started:.0f} s)")
+    print(table(results, ["lipgl", *BASELINES, *args.candidates]))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(args.json, json.dumps(_plain(results), indent=1) + "\n")
+    return 0
+
+
+def _plain(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return _plain(value.item())
+    return value
+
+
+if __name__ == "__main__":
+    sys.exit(main())
