@@ -205,3 +205,70 @@ def test_a_transcript_that_does_not_fit_is_refused():
     samples = read_audio(GRID / "id2_vcd_swwp2s.mpg")
     with pytest.raises(SpeechError, match="does not match the audio.*audio alone"):
         align(samples, "the quick brown fox jumps over the lazy dog again and again and again")
+
+
+def test_lead_in_silence_takes_its_learned_shape():
+    from lipgl.speech.driver import segments_for
+    from lipgl.speech.learn import lead_in_shape
+    from lipgl.speech.visemes import LEAD_IN, learned_map
+
+    phones = _phones(("SIL", 0.4), ("AA", 0.2), ("SIL", 0.2), ("IY", 0.2), ("SIL", 0.4))
+    # learning: the frames before the first phone (0 .. 0.4 s at 10 fps), and only those
+    points = np.zeros((14, 3, 2))
+    points[:4] = 1.0
+    points[4:] = 7.0
+    assert np.allclose(lead_in_shape(phones, points, 10.0), 1.0)
+    at_once = _phones(("AA", 0.6), ("SIL", 0.8))
+    assert lead_in_shape(at_once, points, 10.0) is None  # the speech starts at once
+    # speaking: only the silence before speech takes it; later silences keep the rest pose N
+    mapping = learned_map({LEAD_IN: np.zeros((3, 2))})
+    segments, targets = segments_for(phones, mapping)
+    assert [targets[s.target] for s in segments] == [LEAD_IN, "A", "N", "I", "N"]
+    assert segments[0].kind == "silence"
+    segments, targets = segments_for(phones, learned_map(None))
+    assert targets[segments[0].target] == "N"  # no learned lead-in: the rest pose
+    segments, targets = segments_for(_phones(("SIL", 1.0)), mapping)
+    assert targets[segments[0].target] == "N"  # no speech at all: rest, not a breath
+
+
+def test_labialised_consonants_fall_back_to_rounded_lips():
+    from lipgl.speech.learn import CLASS_FALLBACKS
+    from lipgl.speech.visemes import CONSONANT_CLASSES
+
+    assert {CONSONANT_CLASSES[p] for p in ("SH", "ZH", "CH", "JH", "R")} == set(CLASS_FALLBACKS)
+    assert set(CLASS_FALLBACKS.values()) == {"U"}
+
+
+def test_a_lone_short_noise_between_silences_is_not_speech():
+    from lipgl.speech.align import _drop_noise
+
+    phones = _phones(("SIL", 0.3), ("TH", 0.1), ("SIL", 0.2), ("B", 0.1), ("AH", 0.2), ("SIL", 0.3))
+    out = _drop_noise(phones)
+    assert [p.label for p in out] == ["SIL", "B", "AH", "SIL"]
+    assert out[0].start == 0.0 and out[0].end == pytest.approx(0.6)
+    # a longer sound alone, and a short phone next to speech, are kept
+    kept = _phones(("SIL", 0.3), ("AA", 0.3), ("SIL", 0.2), ("T", 0.05), ("IY", 0.2))
+    assert [p.label for p in _drop_noise(kept)] == ["SIL", "AA", "SIL", "T", "IY"]
+
+
+def test_loudness_steadies_an_audio_only_motion():
+    from lipgl.speech.driver import LOUDNESS_GAIN, loudness_gain
+
+    rate, fps = 16000, 25.0
+    samples = np.zeros(rate, dtype=np.int16)
+    samples[rate // 2 :] = (8000 * np.sin(np.arange(rate // 2) * 0.3)).astype(np.int16)
+    gain = loudness_gain(samples, fps, 25)
+    assert gain.shape == (25,)
+    assert np.allclose(gain[:12], 1 - LOUDNESS_GAIN) and np.allclose(gain[13:], 1.0, atol=1e-3)
+    assert np.allclose(loudness_gain(np.zeros(rate, np.int16), fps, 25), 1.0)  # no level
+    # the motion is pulled toward rest where the audio is quiet, untouched where loud
+    baseset = BaseSet.load(FACE)
+    phones = _phones(("SIL", 0.1), ("AA", 0.8), ("SIL", 0.1))
+    plain = SpeechDriver(phones, fps=fps).motion(baseset)
+    steadied = SpeechDriver(phones, fps=fps, loudness=samples).motion(baseset)
+    closed = plain.model.from_base_weights(np.eye(baseset.m)[baseset.index("N")])
+    quiet, loud = 8, 20
+    assert np.allclose(steadied.coeffs[loud], plain.coeffs[loud], atol=1e-2)
+    assert np.allclose(
+        steadied.coeffs[quiet] - closed, (1 - LOUDNESS_GAIN) * (plain.coeffs[quiet] - closed)
+    )

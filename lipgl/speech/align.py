@@ -19,7 +19,7 @@ import numpy as np
 from lipgl.speech.audio import RATE
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, normalise_text
 
-__all__ = ["align", "recognise", "phone_label", "Word"]
+__all__ = ["align", "recognise", "phone_label", "Word", "NOISE_LENGTH"]
 
 _INSTALL_HINT = "install the speech extra: pip install 'lipgl[speech]'"
 _FRAME = 0.01  # pocketsphinx frames: 10 ms
@@ -151,7 +151,8 @@ def recognise(samples: np.ndarray) -> list[Phone]:
     Returns
     -------
     list of Phone
-        Covering the audio from 0 s, silences and noise as ``SIL``.
+        Covering the audio from 0 s, silences and noise as ``SIL`` (a lone phone
+        shorter than :data:`NOISE_LENGTH` between silences counts as noise).
     """
     ps, _ = _decoder()
     lm = os.path.join(ps.get_model_path(), "en-us", "en-us-phone.lm.bin")
@@ -165,9 +166,30 @@ def recognise(samples: np.ndarray) -> list[Phone]:
         Phone(phone_label(seg.word), seg.start_frame * _FRAME, (seg.end_frame + 1) * _FRAME)
         for seg in decoder.seg()
     ]
-    if not phones:
+    phones = _drop_noise(_tidy(phones, len(samples) / RATE))
+    if all(p.label == SILENCE for p in phones):
         raise SpeechError("no speech was recognised in the audio")
-    return _tidy(phones, len(samples) / RATE)
+    return phones
+
+
+#: A recognised phone alone between silences and shorter than this is a breath or a
+#: click, not speech (seconds): the shared clips' in-breaths come out as a lone TH or DH.
+NOISE_LENGTH = 0.15
+
+
+def _drop_noise(phones: list[Phone]) -> list[Phone]:
+    """Phones with a lone short phone between silences turned into silence (merged)."""
+    out: list[Phone] = []
+    for i, phone in enumerate(phones):
+        before = phones[i - 1].label if i > 0 else SILENCE
+        after = phones[i + 1].label if i + 1 < len(phones) else SILENCE
+        if before == after == SILENCE and phone.duration < NOISE_LENGTH:
+            phone = Phone(SILENCE, phone.start, phone.end)
+        if out and out[-1].label == SILENCE == phone.label:
+            out[-1] = Phone(SILENCE, out[-1].start, phone.end)
+        else:
+            out.append(phone)
+    return out
 
 
 def _tidy(phones: list[Phone], duration: float) -> list[Phone]:

@@ -17,21 +17,50 @@ import numpy as np
 from lipgl.drive.base import Motion
 from lipgl.drive.keyframe import KeyframeDriver, frame_times
 from lipgl.model.shape import ShapeModel
+from lipgl.speech.audio import rms_envelope
 from lipgl.speech.coarticulation import Segment, dominance_curve, step_curve
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, check_phones
 from lipgl.speech.visemes import (
     BILABIALS,
     CONSONANT_CLASSES,
+    LEAD_IN,
     learned_map,
     load_visemes,
     target_keys,
     viseme_of,
 )
 
-__all__ = ["SpeechDriver", "MODELS", "segments_for"]
+__all__ = ["SpeechDriver", "MODELS", "LOUDNESS_GAIN", "loudness_gain", "segments_for"]
 
 #: Motion models: "dominance" (coarticulated) and "step" (each phone's viseme held).
 MODELS = ("dominance", "step")
+
+#: How much the audio's loudness scales an audio-only motion's distance from the rest
+#: pose: ``1 - g + g * loudness`` (loudness 0..1 per frame). Recognised phones are often
+#: wrong in kind but rarely in time, and a loud frame is an open one. Chosen on the
+#: clips the visemes are learnt from (each driven by its own audio, recognised, scored
+#: on its tracked points: 0.2 of 0, 0.1, 0.2, 0.3, 0.5), never on the scored clips.
+LOUDNESS_GAIN = 0.2
+
+
+def loudness_gain(samples: np.ndarray, fps: float, frames: int) -> np.ndarray:
+    """Per-frame factor on the distance from rest: ``1 - g + g * loudness``.
+
+    Parameters
+    ----------
+    samples : (S,) int16 at 16 kHz
+    fps : float
+    frames : int
+
+    Returns
+    -------
+    (frames,) float64 in ``[1 - LOUDNESS_GAIN, 1]``; loudness is the frame's RMS over
+    the 95th percentile of the frames' RMS, clipped to 0..1.
+    """
+    env = rms_envelope(samples, fps, frames)
+    top = np.percentile(env, 95) if len(env) else 0.0
+    level = np.clip(env / top, 0.0, 1.0) if top > 0 else np.ones(frames)
+    return 1.0 - LOUDNESS_GAIN + LOUDNESS_GAIN * level
 
 
 def _target_name(value) -> str:
@@ -46,6 +75,8 @@ def segments_for(
     """Segments and their distinct targets (labels or weights) for ``phones``.
 
     For ``"step"``, a phone without a target takes that of the nearest phone with one.
+    The silence before the first spoken phone takes the map's :data:`LEAD_IN` target
+    where it has one (the speaker's lips parted to breathe in), else silence's.
     """
     targets: list[object] = []
     names: dict[str, int] = {}
@@ -60,6 +91,13 @@ def segments_for(
     rest = index("N") if "N" in _all_labels(mapping) else None
     segments: list[Segment] = []
     mapped = [viseme_of(p.label, mapping) for p in phones]
+    if LEAD_IN in mapping:
+        for i, phone in enumerate(phones):
+            if phone.label != SILENCE:
+                break
+            mapped[i] = mapping[LEAD_IN]
+        else:
+            mapped = [viseme_of(p.label, mapping) for p in phones]  # no speech: all rest
     for phone, value in zip(phones, mapped, strict=True):
         if value is None:
             if model == "step":
@@ -118,6 +156,10 @@ class SpeechDriver:
         Shape model options, as :class:`~lipgl.drive.keyframe.KeyframeDriver`.
     audio : path, optional
         The sound that goes with the motion (kept for the writer).
+    loudness : (S,) int16 samples at 16 kHz, optional
+        The speech itself, for an audio-only drive: its loudness scales the motion's
+        distance from the rest pose (:func:`loudness_gain`), where recognised phones
+        are unsure. None (the default) for aligned, text or cue drives.
     """
 
     def __init__(
@@ -131,6 +173,7 @@ class SpeechDriver:
         k: int | float | None = None,
         method: str = "paper",
         audio=None,
+        loudness: np.ndarray | None = None,
     ) -> None:
         self.phones = check_phones(phones)
         self.fps = float(fps)
@@ -147,6 +190,7 @@ class SpeechDriver:
         self.k = k
         self.method = method
         self.audio = audio
+        self.loudness = None if loudness is None else np.asarray(loudness)
         self.segments, self.targets = segments_for(self.phones, self.mapping, model)
 
     def __repr__(self) -> str:
@@ -190,7 +234,14 @@ class SpeechDriver:
         if len(times) < self.frame_count:
             times = np.arange(self.frame_count) / self.fps
         curve = dominance_curve if self.model == "dominance" else step_curve
-        return Motion(shape_model, curve(self.segments, targets, times), self.fps)
+        coeffs = curve(self.segments, targets, times)
+        if self.loudness is not None:
+            rest = _target_name(viseme_of(SILENCE, self.mapping))
+            rows = [i for i, value in enumerate(self.targets) if _target_name(value) == rest]
+            if rows:
+                gain = loudness_gain(self.loudness, self.fps, len(coeffs))[:, None]
+                coeffs = targets[rows[0]] + gain * (coeffs - targets[rows[0]])
+        return Motion(shape_model, coeffs, self.fps)
 
 
 def _points_of(key, baseset) -> np.ndarray:

@@ -40,14 +40,25 @@ def from_audio(
     audio : path
         Any file with an audio stream.
     transcript : str or None
-        The words said (None: audio only, phone recognition).
+        The words said (None: audio only, phone recognition, and the loudness steadies
+        the motion's amplitude: :func:`lipgl.speech.driver.loudness_gain`).
     fps : float
     **options
         Passed to :class:`SpeechDriver` (``mapping``, ``visemes``, ``model``, ``k``).
     """
     samples = read_audio(audio)
-    phones = align(samples, transcript)[0] if transcript is not None else recognise(samples)
-    return SpeechDriver(phones, fps, duration=len(samples) / RATE, audio=Path(audio), **options)
+    if transcript is not None:
+        phones, loudness = align(samples, transcript)[0], None
+    else:  # audio only: the loudness steadies the recognised phones' amplitude
+        phones, loudness = recognise(samples), samples
+    return SpeechDriver(
+        phones,
+        fps,
+        duration=len(samples) / RATE,
+        audio=Path(audio),
+        loudness=loudness,
+        **options,
+    )
 
 
 def from_text(

@@ -5,7 +5,9 @@ Align the clip's speech (:mod:`lipgl.speech.align`), track its landmarks
 bases' frame on the stable points, and average the shapes of the frames in the
 middle half of each viseme's phones (and of each consonant class and each phone, for
 the most specific shape at speech time). A viseme the clip never says is made from
-its neighbours (``O`` from ``A`` and ``U``, ...), with a warning.
+its neighbours (``O`` from ``A`` and ``U``, ...), with a warning; a labialised
+consonant class it never says (SH, R, ...) takes its rounded ``U``. The frames before
+the first phone give the lead-in: the lips parted to breathe in before speaking.
 """
 
 from __future__ import annotations
@@ -23,12 +25,24 @@ from lipgl.realface.landmarks import mouth_opening, track_video
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio
 from lipgl.speech.phones import SILENCE, Phone, SpeechError
-from lipgl.speech.visemes import BILABIALS, CONSONANT_CLASSES, DEFAULT_MAP, PHONE_PREFIX, VISEMES
+from lipgl.speech.visemes import (
+    BILABIALS,
+    CONSONANT_CLASSES,
+    DEFAULT_MAP,
+    LEAD_IN,
+    PHONE_PREFIX,
+    VISEMES,
+)
 
-__all__ = ["learn_visemes", "shapes_by_viseme", "FALLBACKS"]
+__all__ = ["learn_visemes", "shapes_by_viseme", "lead_in_shape", "FALLBACKS", "CLASS_FALLBACKS"]
 
 #: A viseme missing from the clip, as the mean of two it has (rounded-open O from A and U...).
 FALLBACKS = {"O": ("A", "U"), "U": ("O", "N"), "E": ("A", "I"), "I": ("E", "N"), "A": ("E", "O")}
+
+#: A consonant class missing from the clip, as a viseme's shape: English SH ZH CH JH and R
+#: are said with rounded, protruded lips (labialised), so they take the clip's rounded U
+#: rather than no target at all (which lets the mouth spread from its neighbours).
+CLASS_FALLBACKS = {"c-postalveolar": "U", "c-r": "U"}
 
 
 def shapes_by_viseme(
@@ -68,6 +82,27 @@ def shapes_by_viseme(
     if closures:
         shapes[mapping.get("M", "N")] = points[closures].mean(axis=0)
     return shapes
+
+
+def lead_in_shape(phones: list[Phone], points: np.ndarray, fps: float) -> np.ndarray | None:
+    """Mean shape of the frames of the silence before the clip's first phone, or None.
+
+    Parameters
+    ----------
+    phones : list of Phone
+    points : (T, n, 2) float
+        Per-frame points, already in the bases' frame.
+    fps : float
+
+    Returns
+    -------
+    (n, 2) float64, or None when the speech starts at once (no frame before it).
+    """
+    first = next((p for p in phones if p.label != SILENCE), None)
+    if first is None:
+        return None
+    inside = np.flatnonzero(np.arange(len(points)) / fps < first.start)
+    return points[inside].mean(axis=0) if inside.size else None
 
 
 def _closure_frames(phones: list[Phone], points: np.ndarray, times: np.ndarray) -> list[int]:
@@ -119,8 +154,10 @@ def learn_visemes(
     Returns
     -------
     dict of label -> (n, 2) float64 points: one per label of :data:`VISEMES`, one per
-    consonant class of :data:`~lipgl.speech.visemes.CONSONANT_CLASSES` and one per
-    phone (``"p-IY"``) the clip says.
+    consonant class of :data:`~lipgl.speech.visemes.CONSONANT_CLASSES` the clip says
+    (and of :data:`CLASS_FALLBACKS`, made from a viseme where it does not), one per
+    phone (``"p-IY"``) the clip says, and :data:`~lipgl.speech.visemes.LEAD_IN` (the
+    silence before speech) where the clip has one.
 
     Raises
     ------
@@ -155,5 +192,10 @@ def learn_visemes(
             LipglWarning,
             stacklevel=2,
         )
+    for label, viseme in CLASS_FALLBACKS.items():
+        shapes.setdefault(label, shapes[viseme])
     shapes.update(by_phone)
+    lead = lead_in_shape(phones, points, fps)
+    if lead is not None:
+        shapes[LEAD_IN] = lead
     return {label: shapes[label] for label in (*VISEMES, *sorted(set(shapes) - set(VISEMES)))}

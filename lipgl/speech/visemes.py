@@ -26,6 +26,7 @@ __all__ = [
     "BILABIALS",
     "CONSONANT_CLASSES",
     "PHONE_PREFIX",
+    "LEAD_IN",
     "learned_map",
     "DEFAULT_MAP",
     "RHUBARB_MAP",
@@ -83,17 +84,26 @@ CONSONANT_CLASSES = {
 #: Prefix of a learned table's per-phone shapes (``"p-IY"``: the clip's own "ee").
 PHONE_PREFIX = "p-"
 
+#: A learned table's shape of the silence before the first phone: speakers part their
+#: lips to breathe in before they speak (all four shared clips open 0.05-0.18 IOD there),
+#: so that silence is not the closed rest pose N the silence after speech settles on.
+LEAD_IN = "s-lead"
+
 
 def learned_map(visemes: Mapping[str, object] | None) -> dict[str, object]:
     """:data:`DEFAULT_MAP`, each phone sent to the most specific shape ``visemes`` holds.
 
     A phone the learning clip said has its own shape (``"p-IY"``); else a consonant
     takes its class's (``"c-alveolar"``); else the default (a vowel's viseme, or
-    none). Closures and silence keep N, the clip's closed mouth.
+    none). Closures and silence keep N, the clip's closed mouth; the silence before
+    speech takes :data:`LEAD_IN` where the table holds it (the key ``LEAD_IN`` of the
+    map, read by :func:`lipgl.speech.driver.segments_for`).
     """
     mapping = dict(DEFAULT_MAP)
     if not visemes:
         return mapping
+    if LEAD_IN in visemes:
+        mapping[LEAD_IN] = LEAD_IN
     for phone in DEFAULT_MAP:
         if phone in BILABIALS or phone in (SILENCE, "NN"):
             continue
