@@ -32,7 +32,7 @@ from lipgl.speech.audio import RATE, read_audio, rms_envelope
 from lipgl.speech.driver import SpeechDriver
 from lipgl.speech.learn import learn_visemes
 from lipgl.speech.tts import synthesize_timed
-from lipgl.speech.visemes import BILABIALS
+from lipgl.speech.visemes import BILABIALS, LEAD_IN
 from lipgl.synth import Synthesizer
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,7 +43,25 @@ DRIVES = [
     ("CREMA-D 1001", DATA / "cremad/1001_DFA_NEU_XX.flv", "don't forget a jacket",
      DATA / "cremad/1001_DFA_HAP_XX.flv", "don't forget a jacket"),
 ]  # fmt: skip
-METHODS = ["speech + transcript", "speech, audio only", "loudness", "step visemes", "video-driven"]
+# The other direction of each pair: extra checks, reported but outside the acceptance means.
+CHECKS = [
+    ("GRID s2, reversed", DATA / "grid/pwij3p.mpg", "place white in j three please",
+     DATA / "grid/id2_vcd_swwp2s.mpg", "set white with p two soon"),
+    ("CREMA-D 1001, reversed", DATA / "cremad/1001_DFA_HAP_XX.flv", "don't forget a jacket",
+     DATA / "cremad/1001_DFA_NEU_XX.flv", "don't forget a jacket"),
+]  # fmt: skip
+METHODS = [
+    "speech + transcript",
+    "speech, audio only",
+    "loudness",
+    "step visemes",
+    "step visemes, audio only",
+    "video-driven",
+    "speech + transcript, no lead-in",
+    "speech, audio only, no loudness",
+]
+ABLATIONS = METHODS[-2:]  # this version's two changes taken out again: outside the acceptance
+LAGS = range(-5, 6)  # frames the output is shifted by when its lag to the real clip is measured
 INNER_RIGHT, INNER_LEFT = lm.SCHEME.index("lip_inner_right"), lm.SCHEME.index("lip_inner_left")
 
 
@@ -53,35 +71,106 @@ Made by `.venv/bin/python experiments/speech.py` (this page and `docs/speech_she
 
 Same person, new sentence. Bases (6, chosen automatically: labels B0..B5) and the
 viseme shapes (`lipgl visemes`: the clip's speech aligned to its transcript, its
-lips tracked, shapes averaged per viseme, consonant class and phone) are learnt from the
-first clip; the face is then driven by the audio of a *different* clip of the same
-person, so no scored frame is a base frame or a frame the visemes came from. The
-mouth is re-detected (mediapipe) on the rendered output and compared with the mouth
-tracked on the real second clip, frame by frame.
+lips tracked, shapes averaged per viseme, consonant class and phone, and the lips'
+shape in the silence before the speech) are learnt from the first clip; the face is
+then driven by the audio of a *different* clip of the same person, so no scored frame
+is a base frame or a frame the visemes came from. The mouth is re-detected (mediapipe)
+on the rendered output and compared with the mouth tracked on the real second clip,
+frame by frame.
 
 - opening: inner-lip gap / inter-ocular distance (IOD); width: inner-lip corners / IOD;
   r is the Pearson correlation over frames with the real clip's;
 - mouth error: mean mouth-point distance after a similarity on the stable points, % IOD;
 - bilabials closed: share of M/B/P phones (aligned to the true transcript) whose
   centre frame has an opening < 0.03 IOD; fps: rendering speed of the motion.
-- Baselines, same bases and renderer: *loudness* (the RMS envelope moves the mouth
-  along N -> A), *step visemes* (each phone's viseme held, no coarticulation), and
-  *video-driven* (the lipgl fit to the real clip's tracked points: the upper bound).
-- The dominance constants (`lipgl/speech/coarticulation.py`) were chosen on the
-  learning clips (each driven by its own audio, scored on its tracked points), never
-  on the scored clips."""
+- Baselines, same bases, visemes and renderer: *loudness* (the RMS envelope moves the
+  mouth along N -> A), *step visemes* (each phone's viseme held, no coarticulation:
+  Rhubarb-style poses) on the transcript's aligned phones, and *step visemes, audio
+  only* on the phones recognised from the audio (the same phones the audio-only drive
+  gets), and *video-driven* (the lipgl fit to the real clip's tracked points: the
+  upper bound).
+- *opening r, points* and *width r, points*: the same correlations on the motion's own
+  points (the shape model's reconstruction), before rendering and re-detection.
+- *... no lead-in* and *... no loudness*: this version's two changes to the motion
+  taken out again (the learnt lead-in shape; the loudness gain of audio-only drives),
+  to show what each brings; outside the acceptance.
+
+What was chosen on what (so that the scores below do not grade their own tuning):
+
+- the dominance constants (`lipgl/speech/coarticulation.py`) and the loudness gain of
+  audio-only drives (`LOUDNESS_GAIN` in `lipgl/speech/driver.py`, 0.2 of 0, 0.1, 0.2,
+  0.3, 0.5) were chosen on the learning clips, each driven by its own audio and scored
+  on its own tracked points; never on the scored clips. A re-search of the dominance
+  constants on the learning clips (coordinate descent) raised their own scores but
+  lowered the scored clips' opening r (GRID 0.855 -> 0.801, on tracked points), so the
+  constants were left as they were.
+- the pocketsphinx phone-recognition settings were searched the same way (phone LM
+  weight 1, 2, 4, 6.5; context-independent or triphone phones; scored by frame-level
+  viseme agreement with the learning clips' alignment): the best on the learning
+  clips (weight 4) is worse on the scored clips, triphones are slower than real time
+  on this machine, so the weight stays at pocketsphinx's allphone example (2).
+- the lead-in shape (the lips part to breathe in before speaking: open 0.05-0.18 IOD
+  in the silence before the first word of all four shared clips, closed after the last)
+  was found on the GRID learning clip driven by its own audio; it is learnt per person
+  from the learning clip, like every other shape.
+- the rounded-lip fallback for SH ZH CH JH R when the learning clip never says them
+  (`CLASS_FALLBACKS` in `lipgl/speech/learn.py`) is textbook phonetics (English
+  postalveolars and /r/ are labialised), but it was added after looking at the GRID
+  drive, whose learning clip has none of them and whose scored clip narrows the lips
+  at "j" and "three": **its gain there (width r ~0.66 -> ~0.77 on tracked points) was
+  seen on a scored clip**, and no other drive lacks those classes, so it has no
+  independent check here."""
 
 
-LIMITS = """What holds the scores back, as far as measured: the motion is a blend of shapes
-averaged over a 2-3 s learning clip (a phone said once gives its shape from one or two
-frames), so an expression the learning clip lacks (CREMA-D's happy smile, driven from
-its neutral clip) cannot appear, and the same viseme is the same shape in every word.
-Even the learning clips' own speech, driven through the same model and scored on their
-own tracked points (how the dominance constants were chosen), reaches only opening r
-~0.68 and width r ~0.83 on the points, so more tuning of the constants would not close
-the gap; longer learning clips (more phones, said more than once) or a learned mapping
-from audio to shape might. Audio-only drives lose where the
-phone recogniser misses phones (it has no words to constrain it)."""
+LAG_TEXT = """## Audio-visual lag
+
+The shift of the rendered output (speech + transcript) against the real clip that
+maximises the opening correlation (searched over +-5 frames; +: the output lags). A
+constant lead of the lips over the aligned phones would show here as a steady
+negative lag."""
+
+
+LIMITS = """What holds the scores back, as far as measured:
+
+- *Timing is not it.* The lag that best lines the output up with the real clip is
+  0 or one frame (table above); shifting all phone times by -40 ... +40 ms (20 ms
+  steps) lowered the learning clips' own opening + width r (each driven by its own
+  audio, on its tracked points), so no lead is applied.
+- *The silences were.* Before this version the silence before the first word was the
+  closed rest pose; all four clips part their lips there (to breathe in): compare the
+  rows *speech + transcript* and *... no lead-in*.
+  What is left of it is expression: CREMA-D's happy clip keeps its lips parted in a
+  smile before and after the sentence (0.07-0.17 IOD), which the neutral learning clip
+  never shows, so the drive cannot either (the step baseline shares this).
+- *One learning clip of 2-3 s.* A phone said once gives its shape from one or two
+  frames, in one context; a consonant class the clip never says has no shape of its
+  own (GRID's learning clip has no L, R, SH-like sound: see the fallback above).
+- *Rendering and re-detection.* Compare each row's scores with its *points* columns:
+  the rendered output's are mostly a few hundredths lower; where a comparison is lost
+  by less than that, the motion may still be the better one on its points.
+- *Audio only* loses where the phone recogniser misses phones: it has no words to
+  constrain it (CREMA-D "don't forget a jacket" is heard as "D OW V ER N EH IH JH AE
+  HH EY"). A word recogniser (pocketsphinx's en-us LM) then aligned was tried: better
+  on CREMA-D, worse on GRID (it hears a "the" in the in-breath), and 1.7-4.0 s for
+  these 2-3 s clips on this shared machine (no 2x real time), so it is not used.
+- *The loudness gain* of audio-only drives was nearly flat on the learning clips where
+  it was chosen; here it helps the two drives above a little and costs the reversed
+  checks a little (rows *speech, audio only* against *... no loudness*): within the
+  noise of these few clips. It is kept as chosen, not re-chosen on these rows."""
+
+
+CHECK_INTRO = """## Checks: the other direction
+
+Each pair once more, learnt from the scored clip and driven by the audio of the
+learning clip. Nothing was tuned on these either; they are outside the acceptance
+means (the issue's drives are the two above)."""
+
+
+ACCEPTANCE_NOTE = """The issue asks that both speech drives beat both baselines. For audio only, the
+like-for-like step baseline is the one fed the same recognised phones (Rhubarb works
+from the audio alone too); the step baseline fed the *transcript* has information
+the audio-only drive lacks, and the last comparison row holds audio only against it
+as the stricter reading."""
 
 
 BENCHMARK = """## Speed
@@ -134,10 +223,19 @@ def run_drive(name, learn_clip, learn_text, clip, text):
     samples = read_audio(clip)
     truth_phones, _ = align(samples, text)
     duration = count / fps
+    heard = recognise(samples)
+    no_lead = {k: v for k, v in visemes.items() if k != LEAD_IN}
     drivers = {
         "speech + transcript": SpeechDriver(truth_phones, fps, duration, visemes=visemes),
-        "speech, audio only": SpeechDriver(recognise(samples), fps, duration, visemes=visemes),
+        "speech, audio only": SpeechDriver(heard, fps, duration, visemes=visemes, loudness=samples),
         "step visemes": SpeechDriver(truth_phones, fps, duration, visemes=visemes, model="step"),
+        "step visemes, audio only": SpeechDriver(
+            heard, fps, duration, visemes=visemes, model="step"
+        ),
+        "speech + transcript, no lead-in": SpeechDriver(
+            truth_phones, fps, duration, visemes=no_lead
+        ),
+        "speech, audio only, no loudness": SpeechDriver(heard, fps, duration, visemes=visemes),
     }
     model = ShapeModel.from_baseset(bases)
     motions = {key: d.motion(bases) for key, d in drivers.items()}
@@ -146,7 +244,7 @@ def run_drive(name, learn_clip, learn_text, clip, text):
     env = rms_envelope(samples, fps, count)
     env = np.clip(env / np.percentile(env, 95), 0, 1)
     motions["loudness"] = Motion(model, closed + env[:, None] * (open_ - closed), fps)
-    rows, sheets = {}, {}
+    rows, sheets, lag = {}, {}, None
     with Synthesizer(bases, method="joint", power=3.0, align=True) as synth:
         motions["video-driven"] = synth.motion(real_track.track)  # the fit (upper bound)
         real_open, real_width = _measures(real)
@@ -165,11 +263,16 @@ def run_drive(name, learn_clip, learn_text, clip, text):
             closed_share = np.mean([
                 opening[int(np.argmin(np.abs(times - p.centre)))] < 0.03 for p in bilabial
             ]) if bilabial else float("nan")  # fmt: skip
+            # the motion's own points too: what rendering and re-detection take away
+            point_open, point_width = _measures(motion.model.reconstruct(coeffs))
             rows[method] = (
                 _corr(opening, real_open), _corr(width, real_width),
                 _mouth_error(found, real), 100 * closed_share, count / seconds,
+                _corr(point_open, real_open), _corr(point_width, real_width),
             )  # fmt: skip
             sheets[method] = frames
+            if method == "speech + transcript":
+                lag = _best_lag(opening, real_open) / fps
         real_closed = np.mean([
             real_open[int(np.argmin(np.abs(times - p.centre)))] < 0.03 for p in bilabial
         ]) if bilabial else float("nan")  # fmt: skip
@@ -183,7 +286,17 @@ def run_drive(name, learn_clip, learn_text, clip, text):
     (x0, y0), (x1, y1) = mean.min(axis=0), mean.max(axis=0)
     pad = 0.15 * (x1 - x0)
     box = (int(max(x0 - pad, 0)), int(max(y0 - pad, 0)), int(x1 + pad), int(y1 + pad))
-    return rows, 100 * real_closed, (real_frames, sheets, box), len(samples) / RATE
+    return rows, 100 * real_closed, (real_frames, sheets, box), len(samples) / RATE, lag
+
+
+def _best_lag(output: np.ndarray, real: np.ndarray) -> int:
+    """Frames by which the output's opening trails the real one's most alike (+: it lags)."""
+
+    def shifted(k: int) -> float:
+        a, b = (output[k:], real[: len(real) - k]) if k >= 0 else (output[:k], real[-k:])
+        return _corr(a, b)
+
+    return max(LAGS, key=shifted)
 
 
 def _sheet(name, real_frames, sheets, box, picks=4) -> np.ndarray:
@@ -265,13 +378,29 @@ def _acceptance(means, per_drive) -> list[str]:
     def verdict(ok) -> str:
         return "met" if ok else "**not met**"
 
+    # Each speech method against the loudness baseline and the step baseline of its own
+    # input (the transcript's phones, or the phones recognised from the audio alone);
+    # audio only is also held against the step baseline that has the transcript.
+    pairs = [
+        ("speech + transcript", ("loudness", "step visemes")),
+        ("speech, audio only", ("loudness", "step visemes, audio only")),
+        ("speech, audio only", ("step visemes",)),
+    ]
     beats = []
     for name, rows in per_drive:
-        for method in ("speech + transcript", "speech, audio only"):
-            for base in ("loudness", "step visemes"):
+        for row, (method, bases) in enumerate(pairs):
+            for base in bases:
                 for i, what in ((0, "opening"), (1, "width")):
-                    beats.append((rows[method][i] > rows[base][i], name, method, base, what))
-    lost = [f"{n}: {m_} vs {b} ({w})" for ok, n, m_, b, w in beats if not ok]
+                    won = rows[method][i] > rows[base][i]
+                    beats.append((row, won, f"{name}: {method} vs {base} ({what})"))
+
+    def count(rows_wanted) -> tuple[str, list[str]]:
+        chosen = [b for b in beats if b[0] in rows_wanted]
+        lost = [text for _, won, text in chosen if not won]
+        return f"{len(chosen) - len(lost)} of {len(chosen)} comparisons", lost
+
+    fair, fair_lost = count({0, 1})
+    strict, strict_lost = count({2})
     closed = [v[2] for v in means["speech + transcript"] if np.isfinite(v[2])]
     return [
         "## Acceptance, as measured",
@@ -284,14 +413,45 @@ def _acceptance(means, per_drive) -> list[str]:
         f"{verdict(m['speech + transcript'][1] >= 0.7)} |",
         f"| mean opening r audio only >= 0.75 | {m['speech, audio only'][0]:.3f} | "
         f"{verdict(m['speech, audio only'][0] >= 0.75)} |",
-        f"| both beat both baselines on every drive (opening and width) | "
-        f"{len(beats) - len(lost)} of {len(beats)} comparisons | {verdict(not lost)} |",
+        "| both beat both baselines on every drive (opening and width), each against the "
+        f"step baseline of its own input | {fair} | {verdict(not fair_lost)} |",
+        "| ... and audio only also against the step baseline fed the transcript | "
+        f"{strict} | {verdict(not strict_lost)} |",
         f"| >= 90 % of bilabial phones closed | {np.mean(closed):.0f} % (drives with bilabials) | "
         f"{verdict(np.mean(closed) >= 90)} |",
         "",
-        "Comparisons lost: " + ("; ".join(lost) if lost else "none") + ".",
+        "Comparisons lost: " + ("; ".join(fair_lost + strict_lost) or "none") + ".",
+        "",
+        ACCEPTANCE_NOTE,
         "",
     ]
+
+
+def _drive_section(name, learn_clip, clip, text, rows, real_closed, seconds) -> list[str]:
+    lines = [
+        f"## {name}: learn from `{learn_clip.name}`, drive from the audio of `{clip.name}`",
+        "",
+        f'Transcript: "{text}" ({seconds:.2f} s). The real clip\'s own mouth is closed at '
+        f"{_share(real_closed)} % of its bilabials by the same test.",
+        "",
+        "| method | opening r | width r | mouth error % IOD | bilabials closed % | fps "
+        "| opening r, points | width r, points |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for method, (o, w, e, c, f, po, pw) in rows.items():
+        lines.append(
+            f"| {method} | {o:.3f} | {w:.3f} | {e:.2f} | {_share(c)} | {f:.0f} "
+            f"| {po:.3f} | {pw:.3f} |"
+        )
+    return lines + [""]
+
+
+def _means_table(means) -> list[str]:
+    lines = ["| method | opening r | width r | bilabials closed % |", "|---|---|---|---|"]
+    for method, values in means.items():
+        o, w, c = np.nanmean(np.array(values), axis=0)
+        lines.append(f"| {method} | {o:.3f} | {w:.3f} | {_share(c)} |")
+    return lines + [""]
 
 
 def main() -> int:
@@ -303,37 +463,29 @@ def main() -> int:
     lines = INTRO.splitlines() + [""]
     sheet_parts = []
     means = {m: [] for m in METHODS}
-    per_drive = []
-    for name, learn_clip, learn_text, clip, text in DRIVES:
-        rows, real_closed, (real_frames, sheets, box), seconds = run_drive(
-            name, learn_clip, learn_text, clip, text
-        )
-        lines += [
-            f"## {name}: learn from `{learn_clip.name}`, drive from the audio of `{clip.name}`",
-            "",
-            f'Transcript: "{text}" ({seconds:.2f} s). The real clip\'s own mouth is closed at '
-            f"{_share(real_closed)} % of its bilabials by the same test.",
-            "",
-            "| method | opening r | width r | mouth error % IOD | bilabials closed % | fps |",
-            "|---|---|---|---|---|---|",
-        ]
-        for method, (o, w, e, c, f) in rows.items():
-            lines.append(f"| {method} | {o:.3f} | {w:.3f} | {e:.2f} | {_share(c)} | {f:.0f} |")
-            means[method].append((o, w, c))
-        lines.append("")
-        per_drive.append((name, rows))
-        sheet_parts.append(_sheet(name, real_frames, sheets, box))
-    lines += [
-        "## Means over the drives",
-        "",
-        "| method | opening r | width r | bilabials closed % |",
-        "|---|---|---|---|",
-    ]
-    for method, values in means.items():
-        o, w, c = np.nanmean(np.array(values), axis=0)
-        lines.append(f"| {method} | {o:.3f} | {w:.3f} | {_share(c)} |")
-    lines.append("")
+    check_means = {m: [] for m in METHODS}
+    per_drive, lags, check_lines = [], [], []
+    for drive in DRIVES + CHECKS:
+        name, learn_clip, learn_text, clip, text = drive
+        rows, real_closed, (real_frames, sheets, box), seconds, lag = run_drive(*drive)
+        section = _drive_section(name, learn_clip, clip, text, rows, real_closed, seconds)
+        scored = drive in DRIVES
+        for method, (o, w, _, c, *_) in rows.items():
+            (means if scored else check_means)[method].append((o, w, c))
+        lags.append((name, lag))
+        if scored:
+            lines += section
+            per_drive.append((name, rows))
+            sheet_parts.append(_sheet(name, real_frames, sheets, box))
+        else:
+            check_lines += section
+    lines += ["## Means over the drives", ""]
+    lines += _means_table(means)
     lines += _acceptance(means, per_drive)
+    lines += CHECK_INTRO.splitlines() + [""] + check_lines
+    lines += ["Means over the reversed drives:", ""] + _means_table(check_means)
+    lines += LAG_TEXT.splitlines() + ["", "| drive | lag ms |", "|---|---|"]
+    lines += [f"| {name} | {1000 * lag:+.0f} |" for name, lag in lags] + [""]
     lines += LIMITS.splitlines() + [""]
     lines += _text_timing()
     lines += BENCHMARK.splitlines() + [""] + _benchmark_table()
