@@ -448,7 +448,18 @@ def run(data: Path, out: Path, work: Path, quick: bool, command: str) -> dict:
 
 def _paper_eval(evaluate, bases, clip, origin):
     """Experiment A with the paper's model, its coordinates measured from ``origin``."""
-    return evaluate(bases, clip, method="paper", power=1.0, origin=origin, sheet_frames=0)
+    from lipgl.realface import landmarks as lm
+
+    # the lip points named, so both origins take the same path (every frame fitted alone)
+    return evaluate(
+        bases,
+        clip,
+        method="paper",
+        power=1.0,
+        origin=origin,
+        fit_indices=list(lm.MOUTH),
+        sheet_frames=0,
+    )
 
 
 def main(argv=None) -> int:

@@ -12,10 +12,6 @@ away (``--paper``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:  # the Blend rules are the model layer's; only their type is named here
-    from lipgl.model.blend import Blend
 
 __all__ = ["Settings", "DEFAULTS", "PAPER"]
 
@@ -31,15 +27,21 @@ class Settings:
     power : float
         Exponent of the inverse-distance texture weights.
     align : bool
-        Map each tracked frame onto the bases' frame by a similarity first.
-    blend : Blend or None
-        A texture-weight rule beside the paper's (None: the paper's).
+        Map each tracked frame of lipgl's landmark scheme onto the bases' frame by
+        the similarity of its stable points (eye corners, nose bridge) before the
+        lips are fitted (``MouthDriver``, ``evaluate``, ``dub``). A hand-marked
+        track has no known stable points: its similarity fit
+        (``ShapeModel.fit_track(align=True)``) is asked for explicitly.
+    blend : lipgl.model.blend.Blend or None
+        A texture-weight rule beside the paper's (None: the paper's). Typed as
+        ``object`` here: this module is in the base layer, below the model, so
+        that every layer (drivers included) can take its defaults from it.
     """
 
     method: str = "joint"
     power: float = 3.0
     align: bool = True
-    blend: Blend | None = None
+    blend: object | None = None
 
 
 DEFAULTS = Settings()

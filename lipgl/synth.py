@@ -30,6 +30,7 @@ from lipgl.gl.renderer import Renderer, errors_at
 from lipgl.model.blend import Blend, blend_weights
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
+from lipgl.settings import DEFAULTS
 
 __all__ = ["RenderStep", "Synthesizer"]
 
@@ -82,7 +83,12 @@ class Synthesizer:
         of at most 2 (``ShapeModel.default_fit_components``); with ``ridge > 0``
         all components (the prior determines what the points do not).
     method : {"paper", "joint"}
-        Shape model variant, see :class:`lipgl.model.shape.ShapeModel`.
+        Shape model variant, see :class:`lipgl.model.shape.ShapeModel`. ``method``
+        and ``power`` default to the tool's (:data:`lipgl.settings.DEFAULTS`: "joint",
+        3), the same as ``lipgl render``'s; the paper's literal settings are
+        :data:`lipgl.settings.PAPER` ("paper", 1). A track of lipgl's landmark
+        scheme is drawn as ``render`` and ``eval`` draw it (its head pose removed by
+        the stable points) through :class:`lipgl.realface.retarget.MouthDriver`.
     size : (W_out, H_out), optional
         Output frame size; default the base image size.
     power : float
@@ -121,9 +127,9 @@ class Synthesizer:
         self,
         baseset,
         k: int | float | None = None,
-        method: str = "paper",
+        method: str = DEFAULTS.method,
         size: tuple[int, int] | None = None,
-        power: float = 1.0,
+        power: float = DEFAULTS.power,
         transfer_from=None,
         smooth: float = 1.0,
         align: bool = False,

@@ -24,11 +24,11 @@ LAZY_IMPORTS = {"moderngl", "mediapipe", "ray", "pocketsphinx"}
 
 #: the doc's layer table, in order: a module may import from its own layer and earlier ones
 LAYERS = [
-    {"lipgl.errors", "lipgl._checks", "lipgl._io", "lipgl.geometry"},
+    {"lipgl.errors", "lipgl._checks", "lipgl._io", "lipgl.geometry", "lipgl.settings"},
     {"lipgl.model"},
     {"lipgl.gl"},
     {"lipgl.drive"},
-    {"lipgl.synth", "lipgl.settings", "lipgl.video"},
+    {"lipgl.synth", "lipgl.video"},
     {"lipgl.realface"},
     {"lipgl.speech"},
     {"lipgl.dub"},

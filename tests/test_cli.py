@@ -411,8 +411,7 @@ def test_render_error_names_the_cli_flag(tmp_path):
     data["image_size"] = [360, 288]  # not the bases' 512x512
     track = tmp_path / "other.track.json"
     track.write_text(json.dumps(data))
-    out = str(tmp_path / "o.mp4")
-    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", out, "--no-align")
+    result = run_cli("render", str(DEMO / "face_a"), str(track), "-o", str(tmp_path / "o.mp4"))
     assert_one_line_error(result, "--align")
     assert "align=True" not in result.stderr
 

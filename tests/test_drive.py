@@ -125,7 +125,7 @@ def test_track_driver_warns_about_a_lowered_default_k(face_a, noisy_track):
     full = ShapeModel.from_baseset(face_a)
     expected_k = full.default_fit_components(LIP_INDICES)
     with pytest.warns(LipglWarning, match="method='joint'") as record:
-        motion = TrackDriver(noisy_track).motion(face_a)
+        motion = TrackDriver(noisy_track, method="paper").motion(face_a)
     assert motion.model.k == expected_k
     assert record[0].filename == __file__  # the warning names the caller's line
     with warnings.catch_warnings():
@@ -145,7 +145,7 @@ def test_transfer_driver_is_todays_transfer_from(face_a, face_b, noisy_track):
     motion = driver.motion(face_b)
     np.testing.assert_array_equal(motion.coeffs, expected)
     assert motion.model.n == face_b.n and motion.fps == noisy_track.fps
-    with Synthesizer(face_b, method="joint", transfer_from=face_a) as synth:
+    with Synthesizer(face_b, method="joint", power=1.0, transfer_from=face_a) as synth:
         np.testing.assert_array_equal(synth.coefficients(noisy_track), expected)
         via_option = list(synth.frames(noisy_track))
         via_driver = list(synth.frames(driver))
@@ -352,7 +352,12 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
         fits.append(self)
         return fixed[(len(fits) - 1) % len(fixed)].copy()
 
+    def fake_fit_track(self, track, **kwargs):  # the drivers' whole-track fit
+        fits.append(self)
+        return np.array([fixed[t % len(fixed)] for t in range(track.T)])
+
     monkeypatch.setattr(ShapeModel, "fit", fake_fit)
+    monkeypatch.setattr(ShapeModel, "fit_track", fake_fit_track)
     spy = LoopSpy(monkeypatch)
 
     # 1. the Synthesizer, given the coefficients

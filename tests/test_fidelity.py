@@ -15,7 +15,7 @@ from lipgl.model.provenance import Clip, FrameSource, Scheme
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.retarget import (
-    RetargetDriver,
+    MouthDriver,
     check_track,
     default_transfer,
     face_difference,
@@ -125,7 +125,7 @@ def test_default_transfer_and_its_refusals():
     with pytest.raises(InputError, match="chosen automatically"):
         transfer_driver("labels", track, auto, _bases())
     with pytest.raises(InputError, match="retargeting needs all 48 points"):
-        RetargetDriver(Track(auto.points[:, :5], range(5), 25.0)).motion(auto)
+        MouthDriver(Track(auto.points[:, :5], range(5), 25.0), retarget=True).motion(auto)
 
 
 def test_match_labels_pairs_bases_by_lip_shape():
@@ -143,7 +143,7 @@ def test_retarget_driver_moves_the_lips_like_the_driver():
     driver = np.repeat(bases.points.mean(axis=0)[None], 4, axis=0) * 1.5 + 7.0  # bigger, moved
     mouth = list(lm.MOUTH)
     driver[2, mouth, 1] += 3.0 * 1.5  # one frame moves its lips down (the face is 1.5x)
-    lips = RetargetDriver(_track_of(driver, size=(200, 200))).lip_points(bases)
+    lips = MouthDriver(_track_of(driver, size=(200, 200)), retarget=True).lip_points(bases)
     neutral = bases.points[int(np.argmin(lm.mouth_opening(bases.points)))][mouth]
     np.testing.assert_allclose(lips[0], neutral, atol=1e-9)  # the still frames: closed mouth
     np.testing.assert_allclose(lips[2] - neutral, np.tile([0.0, 3.0], (len(mouth), 1)), atol=1e-9)

@@ -114,9 +114,10 @@ def test_every_shell_block_is_accounted_for():
     assert bootstrap and all(b.strip() in ci for b in bootstrap)
     here = _run_here()
     assert len(bootstrap) + len(here) == len(blocks)
-    # The real-face block is the one run below, the batch block is run by
+    # The real-face and transfer blocks are run below, the batch block by
     # tests/test_batch.py; a new block needs a test of its own.
-    assert len(here) == 2 and "lipgl track" in here[0] and "lipgl batch" in here[1], here
+    assert len(here) == 3, here
+    assert "lipgl track" in here[0] and "lipgl transfer" in here[1] and "lipgl batch" in here[2]
 
 
 @pytest.mark.realdata
@@ -163,3 +164,21 @@ def test_packages_list_every_shipped_folder():
         assert data <= packages, sorted(data - packages)
         for package in data | {name}:
             assert package in config["package-data"], package
+
+
+@pytest.mark.realdata
+def test_readme_transfer_block_runs(tmp_path):
+    """The experiment-B commands, as written, with another GRID speaker as "her"."""
+    if importlib.util.find_spec("mediapipe") is None:
+        pytest.skip("the transfer block needs mediapipe: pip install 'lipgl[track]'")
+    clips = {"her_clip.mpg": "grid/bbaf2n.mpg", "his_clip.mpg": "grid/id2_vcd_swwp2s.mpg"}
+    data = _data_dir()
+    if not all((data / rel).is_file() for rel in clips.values()):
+        pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
+    for name, rel in clips.items():
+        (tmp_path / name).symlink_to(data / rel)
+    (block,) = [b for b in _run_here() if "lipgl transfer" in b]
+    result = _run_block(block, tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "opening correlation with the driver" in result.stdout
+    assert probe(tmp_path / "side_by_side.mp4")["frames"] == 75

@@ -61,7 +61,7 @@ def test_k_none_is_the_largest_stable_k_the_track_supports(face_a):
     full = ShapeModel.from_baseset(face_a)
     expected = full.default_fit_components(LIP_INDICES)
     assert 0 < expected <= full.max_fit_components(LIP_INDICES) < full.rank
-    with Synthesizer(face_a) as synth:
+    with Synthesizer(face_a, method="paper") as synth:
         fit_model, render_model = synth.models(track)
         assert fit_model is render_model and fit_model.k == expected
         coeffs = synth.coefficients(track)
@@ -151,7 +151,7 @@ def test_transfer_needs_the_same_labels(face_a):
 
 
 def test_render_shape_defaults_to_texture_weights(face_a):
-    with Synthesizer(face_a) as synth:
+    with Synthesizer(face_a, method="paper", power=1.0) as synth:
         for j in range(face_a.m):
             assert max_diff(synth.render_shape(face_a.points[j]), face_a.images[j]) <= 1
         mid = 0.5 * (face_a.points[0] + face_a.points[1])
@@ -311,7 +311,10 @@ def test_lowered_default_k_is_warned_about():
     model = ShapeModel.from_baseset(face)
     # the paper's model on 10 lip points: determined k is not the stable one
     assert model.default_fit_components(LIP_INDICES) < model.max_fit_components(LIP_INDICES)
-    with Synthesizer(face) as synth, pytest.warns(LipglWarning, match="method='joint'"):
+    with (
+        Synthesizer(face, method="paper") as synth,
+        pytest.warns(LipglWarning, match="method='joint'"),
+    ):
         synth.coefficients(track)
     joint = ShapeModel.from_baseset(face, method="joint")
     assert joint.default_fit_components(LIP_INDICES) == joint.max_fit_components(LIP_INDICES)
@@ -411,6 +414,15 @@ def test_mouth_blend_frames_are_the_renderers_with_both_weight_vectors(face_a):
             assert np.array_equal(step.frame, r.render(step.shape, w, mouth))
             # and the mouth took the nearest base alone: the frame differs from the paper's
             assert max_diff(step.frame, plain.render(step.shape, w)) > 3
+
+
+def test_weights_are_the_drawn_face_weights_under_a_blend(face_a):
+    track = Track.from_shapes(face_a.points * 0.5 + face_a.points[::-1] * 0.5, LIP_INDICES, 25.0)
+    with Synthesizer(face_a, method="joint", power=3.0, blend=Blend(top=2)) as synth:
+        weights = synth.weights(track)
+        steps = list(synth.render_steps(synth.motion(track)))
+    assert weights.shape == (face_a.m, face_a.m) and ((weights > 0).sum(axis=1) <= 2).all()
+    assert np.array_equal(weights, np.stack([s.weights for s in steps]))
 
 
 def test_region_auto_draws_the_mouth_blend_like_whole_frames(face_a):

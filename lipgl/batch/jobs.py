@@ -31,6 +31,14 @@ from lipgl.batch.manifest import Job
 from lipgl.errors import LipglError, TrackError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.realface.retarget import (
+    MouthDriver,
+    check_track,
+    default_transfer,
+    match_labels,
+    scheme_track,
+    transfer_driver,
+)
 from lipgl.synth import Synthesizer
 from lipgl.video import write_video
 
@@ -149,13 +157,16 @@ class JobRunner:
 
     def _synthesizer(self, job: Job) -> Synthesizer:
         o = job.options
-        key = (job.bases, o.transfer_from, o.size, o.method, o.k, o.power, o.smooth, o.align)
+        key = (job.bases, o.transfer_from, o.transfer, o.size, o.method, o.k, o.power)
+        key += (o.smooth, o.align)
         synth = self._synths.get(key)
         if synth is not None:
             self._synths.move_to_end(key)
             return synth
         baseset = BaseSet.load(job.bases)
         source = BaseSet.load(o.transfer_from) if o.transfer_from is not None else None
+        if o.transfer == "match":  # the target's labels paired with the source's by lip shape
+            baseset = match_labels(source, baseset) if source is not None else baseset
         synth = Synthesizer(
             baseset,
             k=o.k,
@@ -163,7 +174,7 @@ class JobRunner:
             size=o.size,
             power=o.power,
             smooth=o.smooth,
-            align=o.align,
+            align=o.align is True,  # the similarity fit of a hand-marked track, asked for
             transfer_from=source,
             backend=self.backend,
         )
@@ -212,13 +223,32 @@ class JobRunner:
         o = job.options
         synth = self._synthesizer(job)
         track = Track.load(job.track)
+        source = synth.source
+        mode = o.transfer or (default_transfer(synth.baseset, source) if source else None)
+        stable = o.align is not False and scheme_track(track, source or synth.baseset)
         try:
-            track.check_baseset(synth.source or synth.baseset, allow_other_size=o.align)
+            track.check_baseset(
+                source or synth.baseset,
+                allow_other_size=stable or o.align is True or mode == "retarget",
+            )
         except TrackError as exc:
             raise TrackError(f"{job.track}: {exc}") from None
         output = self.outdir / job.output
         output.parent.mkdir(parents=True, exist_ok=True)
-        frames = synth.frames(track)
+        # the same drivers as lipgl render's: retargeting, labels matched, or the track itself
+        if mode is None:
+            check_track(track, synth.baseset, align=o.align is not False)
+            drive = track
+            if stable:  # as lipgl render does
+                drive = MouthDriver(track, k=o.k, method=o.method, smooth=o.smooth)
+        elif mode == "retarget":
+            _, drive = transfer_driver(
+                mode, track, synth.baseset, k=o.k, method=o.method, smooth=o.smooth
+            )
+        else:
+            drive = track  # the Synthesizer carries it by label (transfer_from)
+            transfer_driver(mode, track, synth.baseset, source)  # refuses automatic labels
+        frames = synth.frames(drive)
         if self._stop is not None:
             frames = self._stoppable(frames)
         write_video(

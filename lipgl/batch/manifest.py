@@ -32,6 +32,8 @@ from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any
 
 from lipgl.errors import InputError
+from lipgl.realface.retarget import TRANSFER_MODES
+from lipgl.settings import DEFAULTS
 from lipgl.video import VIDEO_SUFFIXES, X264_PRESETS
 
 __all__ = [
@@ -71,6 +73,7 @@ OPTIONS = (
     "preset",
     "audio",
     "transfer_from",
+    "transfer",
 )
 
 
@@ -117,20 +120,24 @@ class Options:
 
     Paths are absolute (resolved against the manifest's folder). ``None`` means
     the render default: the track's frame rate, the bases' size, no sound, no
-    transfer.
+    transfer (with ``transfer_from``: ``default_transfer``'s mode). ``method``
+    and ``power`` default to the tool's (``lipgl.settings.DEFAULTS``), and
+    ``align`` None is ``lipgl render``'s default: a track of lipgl's scheme
+    aligned on its stable points, a hand-marked one fitted as it is.
     """
 
     fps: float | None = None
     size: tuple[int, int] | None = None
-    method: str = "paper"
+    method: str = DEFAULTS.method
     k: int | float | None = None
-    power: float = 1.0
+    power: float = DEFAULTS.power
     smooth: float = 1.0
-    align: bool = False
+    align: bool | None = None
     crf: float = 18
     preset: str = "medium"
     audio: Path | None = None
     transfer_from: Path | None = None
+    transfer: str | None = None
 
 
 @dataclass(frozen=True)
@@ -290,6 +297,8 @@ def _option(name: str, value: Any, root: Path) -> Any:
         return None if value is None else _path(value, root, "audio", folder=False)
     if name == "transfer_from":
         return None if value is None else _bases(value, root, "transfer_from")
+    if name == "transfer":
+        return None if value is None else _choice(value, "transfer", TRANSFER_MODES)
     raise AssertionError(name)  # pragma: no cover - the callers check the name
 
 

@@ -18,6 +18,8 @@ from lipgl.batch.run import ENGINES, BatchSummary, run
 from lipgl.cli.parse import k_value, positive_float, size_value
 from lipgl.cli.progress import Progress
 from lipgl.errors import LipglError
+from lipgl.realface.retarget import TRANSFER_MODES
+from lipgl.settings import DEFAULTS
 from lipgl.video import X264_PRESETS
 
 __all__ = ["EXAMPLE", "add_batch_command", "cmd_batch"]
@@ -31,12 +33,13 @@ processes or a Ray cluster; resumable
 Each line: {"bases": "faces/anna", "track": "s1.track.json", "output": "anna/s1.mp4",
 "options": {"method": "joint"}} -- paths relative to the manifest's folder, output
 relative to OUTDIR, options as render's flags (fps, size, method, k, power, smooth,
-align, crf, preset, audio, transfer_from). Every line is checked before anything
+align, crf, preset, audio, transfer_from, transfer). Every line is checked before anything
 runs. Clips whose output exists are skipped (rerun to resume); each job's outcome
 is appended to OUTDIR/results.jsonl. The render flags below apply to every line
 that does not set its own.
 
 Python: lipgl.batch.run(manifest, outdir, jobs=N, engine="local")"""
+
 
 def add_batch_command(
     sub: argparse._SubParsersAction, parents: Sequence[argparse.ArgumentParser] = ()
@@ -82,14 +85,26 @@ def add_batch_command(
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
     g = p.add_argument_group("render options for every line that does not set its own")
     g.add_argument("--k", type=k_value, help="principal components, count or fraction")
-    g.add_argument("--method", choices=("paper", "joint"), help="shape model (default paper)")
+    g.add_argument(
+        "--method", choices=("paper", "joint"), help=f"shape model (default {DEFAULTS.method})"
+    )
     g.add_argument("--fps", type=positive_float, help="frame rate (default: the track's)")
     g.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
     g.add_argument("--audio", help="sound file to mux into every clip")
     g.add_argument("--transfer-from", metavar="BASESET", help="experiment B: the tracks' person")
-    g.add_argument("--power", type=positive_float, help="texture weight 1/d^power (default 1)")
+    g.add_argument("--transfer", choices=TRANSFER_MODES, help="as lipgl render's --transfer")
+    g.add_argument(
+        "--power",
+        type=positive_float,
+        help=f"texture weight 1/d^power (default {DEFAULTS.power:g})",
+    )
     g.add_argument("--smooth", type=float, help="temporal smoothing, sigma in frames")
-    g.add_argument("--align", action="store_true", default=None, help="fit a similarity")
+    g.add_argument(
+        "--align",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="fit a similarity of each frame onto the bases (default on)",
+    )
     g.add_argument("--crf", type=float, help="x264 quality, 0-51 (default 18)")
     g.add_argument("--preset", choices=X264_PRESETS, help="x264 preset (default medium)")
     p.set_defaults(func=cmd_batch)
@@ -103,6 +118,7 @@ _OPTION_FLAGS = (
     "size",
     "audio",
     "transfer_from",
+    "transfer",
     "power",
     "smooth",
     "align",

@@ -31,7 +31,13 @@ from lipgl.model.shape import ShapeModel, format_variance_table
 from lipgl.model.track import Track
 from lipgl.realface.bases import bases_from_images, bases_from_video
 from lipgl.realface.landmarks import track_video
-from lipgl.realface.retarget import check_track, default_transfer, transfer_driver
+from lipgl.realface.retarget import (
+    MouthDriver,
+    check_track,
+    default_transfer,
+    scheme_track,
+    transfer_driver,
+)
 from lipgl.settings import DEFAULTS, PAPER, Settings
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
@@ -169,6 +175,10 @@ def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None,
     mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
     if mode is None:
         check_track(track, baseset, align=settings.align)
+        if settings.align and scheme_track(track, baseset):
+            # head pose off by the stable points, the lips fitted: what eval scores
+            driver = MouthDriver(track, k=args.k, method=settings.method, smooth=args.smooth)
+            return baseset, driver
         return baseset, track
     return transfer_driver(
         mode, track, baseset, source, k=args.k, method=settings.method, smooth=args.smooth
@@ -191,10 +201,15 @@ def cmd_render(args: argparse.Namespace) -> None:
     track = Track.load(args.track)
     settings = settings_of(args)
     mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
-    retarget = mode == "retarget"
+    # A scheme track is aligned on its stable points (the default, as eval and dub do);
+    # a hand-marked one only with an explicit --align (a similarity fitted to its points).
+    stable = settings.align and scheme_track(track, source or baseset)
+    fit_align = args.align is True and not stable
     try:
-        # retargeting aligns every frame on its stable points whatever the frame size
-        track.check_baseset(source or baseset, allow_other_size=settings.align or retarget)
+        # aligned or retargeted frames are mapped onto the bases whatever the frame size
+        track.check_baseset(
+            source or baseset, allow_other_size=stable or fit_align or mode == "retarget"
+        )
     except TrackError as exc:
         raise TrackError(f"{args.track}: {exc}") from None
     target, drive = _render_driver(args, track, baseset, source, settings)
@@ -206,7 +221,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         size=args.size,
         power=settings.power,
         smooth=args.smooth,
-        align=settings.align,
+        align=fit_align,
         transfer_from=None,  # the driver carries the motion over (transfer_driver)
         backend=args.backend,
         region=getattr(args, "region", None),

@@ -16,6 +16,7 @@ import numpy as np
 
 from lipgl.errors import InputError
 from lipgl.model.shape import ShapeModel
+from lipgl.settings import DEFAULTS
 
 __all__ = ["Driver", "Motion", "check_model_for"]
 
@@ -108,7 +109,7 @@ class Motion:
         """The reconstructed points of every frame, ``(T, n, 2)`` float64 (Eq. 3)."""
         return np.asarray(self.model.reconstruct(self.coeffs), dtype=np.float64)
 
-    def texture_weights(self, power: float = 1.0) -> np.ndarray:
+    def texture_weights(self, power: float = DEFAULTS.power) -> np.ndarray:
         """The texture weights of every frame, ``(T, m)`` float64 (Fig. 1)."""
         return np.asarray(self.model.texture_weights(self.coeffs, power=power), dtype=np.float64)
 

@@ -22,6 +22,7 @@ from scipy.interpolate import PchipInterpolator
 from lipgl.drive.base import Motion
 from lipgl.errors import InputError
 from lipgl.model.shape import ShapeModel
+from lipgl.settings import DEFAULTS
 
 __all__ = ["INTERPOLATIONS", "Key", "KeyframeDriver", "frame_times", "interpolate_keys"]
 
@@ -103,7 +104,7 @@ class KeyframeDriver:
         Components of the shape model (default all: every label and mix of bases
         is then hit exactly).
     method : {"paper", "joint"}
-        Shape model variant.
+        Shape model variant (default the tool's, :data:`lipgl.settings.DEFAULTS`).
     interpolation : {"pchip", "linear"}
         See :func:`interpolate_keys`.
 
@@ -120,7 +121,7 @@ class KeyframeDriver:
         fps: float,
         duration: float | None = None,
         k: int | float | None = None,
-        method: str = "paper",
+        method: str = DEFAULTS.method,
         interpolation: str = "pchip",
     ) -> None:
         self.times, self.shapes = _check_keys(keys)

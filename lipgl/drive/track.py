@@ -16,6 +16,7 @@ import numpy as np
 from lipgl.drive.base import Motion
 from lipgl.errors import FitError, LipglWarning
 from lipgl.model.shape import ShapeModel
+from lipgl.settings import DEFAULTS
 
 __all__ = ["TrackDriver", "choose_fit_k", "user_stacklevel"]
 
@@ -99,11 +100,15 @@ class TrackDriver:
         :class:`~lipgl.errors.LipglWarning` when that is fewer than they
         determine; with ``ridge > 0`` all components (the prior fills in).
     method : {"paper", "joint"}
-        Shape model variant.
+        Shape model variant (default the tool's, :data:`lipgl.settings.DEFAULTS`).
     smooth : float
         Gaussian smoothing over frames (sigma in frames; 0 = off).
     align, ridge, clamp :
-        Fit options of ``ShapeModel.fit_track``.
+        Fit options of ``ShapeModel.fit_track``. ``align`` fits a similarity of
+        the tracked points jointly with the shape; it is off by default, since a
+        track measured in the bases' frame is fitted best as it is (a track of
+        lipgl's scheme is aligned on its stable points by
+        :class:`lipgl.realface.retarget.MouthDriver` instead).
 
     Examples
     --------
@@ -116,7 +121,7 @@ class TrackDriver:
         self,
         track,
         k: int | float | None = None,
-        method: str = "paper",
+        method: str = DEFAULTS.method,
         smooth: float = 1.0,
         align: bool = False,
         ridge: float = 0.0,

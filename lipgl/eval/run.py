@@ -34,7 +34,13 @@ from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.realface import landmarks as lm
-from lipgl.realface.retarget import FAR_FACE, default_transfer, face_difference, transfer_driver
+from lipgl.realface.retarget import (
+    FAR_FACE,
+    MouthDriver,
+    default_transfer,
+    face_difference,
+    transfer_driver,
+)
 from lipgl.settings import DEFAULTS
 from lipgl.synth import Synthesizer
 
@@ -204,6 +210,7 @@ def evaluate(
     mouth_pad: float = 0.25,
     progress: Callable[[int, int], None] | None = None,
     origin: str | Sequence[float] = "centroid",
+    smooth: float = 1.0,
 ) -> EvalResult:
     """Re-synthesise a clip of the base set's person and score it against the real frames.
 
@@ -240,6 +247,14 @@ def evaluate(
     progress : callable(done, total) or None
     origin : "centroid", "corner" or (x, y)
         Where the "paper" model measures coordinates from (``ShapeModel``).
+    smooth : float
+        Temporal smoothing of the coefficients (sigma in frames), as ``render``'s.
+
+    With the defaults (lip points, similarity alignment) the coefficients are
+    those ``lipgl render`` fits to the clip's track (:class:`MouthDriver`: the
+    default k, smoothing over the whole clip), so that ``eval`` scores what
+    ``render`` makes; other ``fit_indices``, ``align="none"`` or another
+    ``origin`` fit every frame on its own with all ``k`` components.
 
     Returns
     -------
@@ -264,6 +279,8 @@ def evaluate(
         )
     reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
     model = ShapeModel.from_baseset(bases, k=k, method=method, origin=origin)
+    # The default (lip points, aligned): the frames lipgl render makes of this clip's track.
+    as_render = fit_indices is None and align == "similarity" and origin == "centroid"
     own = base_frames_of(bases, video)
     excluded = set(int(f) for f in exclude_frames) | set(own)
     no_face = set(tracked.missing)
@@ -304,10 +321,16 @@ def evaluate(
         to_base = _frame_transform(tracked.points[t], reference, align)
         transforms[t] = to_base
         drivers[t] = driver = to_base(tracked.points[t])
-        try:
-            coeffs.append(model.fit(driver[fit_idx], fit_idx))
-        except FitError as exc:
-            raise FitError(f"{video}, frame {t}: {exc}") from exc
+        if not as_render:
+            try:
+                coeffs.append(model.fit(driver[fit_idx], fit_idx))
+            except FitError as exc:
+                raise FitError(f"{video}, frame {t}: {exc}") from exc
+    if as_render:
+        # lipgl render's own driver of a scheme track (stable points aligned, lips fitted,
+        # default k, smoothed), on the whole clip; the evaluated frames picked from it
+        whole = MouthDriver(tracked.track, k=k, method=method, smooth=smooth).motion(bases)
+        model, coeffs = whole.model, whole.coeffs[todo]
     motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
     with Synthesizer(bases, k=k, method=method, power=power) as synth:
         renderer = synth.renderer
@@ -363,6 +386,8 @@ def evaluate(
         "labels": list(bases.labels),
         "n_coeffs": int(model.n_coeffs),
         "mouth_pad": mouth_pad,
+        "smooth": smooth if as_render else 0.0,
+        "origin": origin if method == "paper" else None,
         "gl_renderer": gl_renderer,
     }
     return EvalResult(

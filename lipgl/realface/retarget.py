@@ -4,7 +4,7 @@ Experiment B of the paper carries "the same coefficients" to another person's
 bases of the same label. Bases chosen automatically (B0..B5) from two clips do
 not hold the same lip shapes under the same label, so lipgl offers two ways:
 
-- ``"retarget"`` (:class:`RetargetDriver`, the default: 0.97 mean opening
+- ``"retarget"`` (:class:`MouthDriver` with ``retarget=True``, the default: 0.97 mean opening
   correlation over the shared GRID/CREMA-D pairs, docs/results.md): the lip
   points' displacement from the driver's most closed mouth, pose and face size
   removed, is added to the target's most closed base mouth, and the target's
@@ -31,10 +31,12 @@ from lipgl.geometry import Similarity
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import lip_motion, retarget_mouth
+from lipgl.realface.bases import align_to_stable, lip_motion, retarget_mouth
+from lipgl.settings import DEFAULTS
 
 __all__ = [
-    "RetargetDriver",
+    "MouthDriver",
+    "scheme_track",
     "match_labels",
     "automatic_labels",
     "check_track",
@@ -80,13 +82,16 @@ def _full_points(track: Track) -> np.ndarray:
     return np.asarray(track.points, dtype=np.float64)
 
 
-class RetargetDriver:
-    """Another person's track, its lip motion retargeted onto the driven base set.
+class MouthDriver:
+    """A scheme track's lip motion, head pose removed, fitted on the driven base set.
 
-    Every frame is similarity-aligned on the STABLE points onto the bases' mean
-    face; the lip points' displacement from the track's most closed mouth is
-    added to the most closed base's lips (:func:`retarget_mouth`), and the base
-    set's model is fitted to those points like any track (:class:`TrackDriver`).
+    Every frame is similarity-aligned on its STABLE points (eye corners, nose
+    bridge) onto the bases' mean face, and only the MOUTH points are fitted
+    (:class:`TrackDriver`), as ``lipgl eval`` and ``lipgl dub`` do: the pose and
+    size of the tracked face do not leak into the mouth. With ``retarget`` the
+    track is another person's: the lip points' displacement from the track's most
+    closed mouth is added to the most closed base's lips (:func:`retarget_mouth`)
+    instead of fitting its lip shapes.
 
     Parameters
     ----------
@@ -94,29 +99,42 @@ class RetargetDriver:
         All scheme points per frame (``lipgl track``), any frame size.
     k, method, smooth :
         As for :class:`TrackDriver`.
+    retarget : bool
+        Carry lip displacements (another person), not lip shapes (the same person).
     """
 
     def __init__(
-        self, track: Track, k: int | float | None = None, method: str = "joint", smooth=1.0
+        self,
+        track: Track,
+        k: int | float | None = None,
+        method: str = DEFAULTS.method,
+        smooth: float = 1.0,
+        retarget: bool = False,
     ) -> None:
         self.track = track
         self.k = k
         self.method = method
         self.smooth = smooth
+        self.retarget = retarget
 
     def __repr__(self) -> str:
-        return f"RetargetDriver(T={self.track.T}, k={self.k!r}, method={self.method!r})"
+        return (
+            f"MouthDriver(T={self.track.T}, k={self.k!r}, method={self.method!r}, "
+            f"retarget={self.retarget})"
+        )
 
     def lip_points(self, baseset: BaseSet) -> np.ndarray:
-        """(T, 20, 2) the retargeted lip points in ``baseset``'s frame."""
+        """(T, 20, 2) the lip points to fit, in ``baseset``'s frame."""
         driver = _full_points(self.track)
         bases = np.asarray(baseset.points, dtype=np.float64)
         _need_scheme(bases, "the base set")
+        if not self.retarget:
+            return align_to_stable(driver, reference=bases.mean(axis=0))[:, list(lm.MOUTH)]
         neutral = bases[int(np.argmin(lm.mouth_opening(bases)))]
         return retarget_mouth(driver, bases.mean(axis=0), neutral)
 
     def motion(self, baseset: BaseSet) -> Motion:
-        """Fit ``baseset``'s model to the retargeted lip points of every frame."""
+        """Fit ``baseset``'s model to the lip points of every frame."""
         lips = Track(
             self.lip_points(baseset),
             np.array(lm.MOUTH, dtype=np.int64),
@@ -124,8 +142,14 @@ class RetargetDriver:
             baseset.size,
             scheme=baseset.scheme,
         )
-        fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth)
+        fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth, align=False)
         return fit.motion(baseset)
+
+
+def scheme_track(track: Track, baseset: BaseSet) -> bool:
+    """Whether ``track`` and ``baseset`` both hold every point of lipgl's scheme, in order."""
+    full = track.p == lm.SCHEME.n and np.array_equal(track.indices, np.arange(lm.SCHEME.n))
+    return bool(full and baseset.n == lm.SCHEME.n)
 
 
 def automatic_labels(baseset: BaseSet) -> bool:
@@ -224,8 +248,8 @@ def check_track(track: Track, baseset: BaseSet, align: bool) -> None:
     same_clip = track.clip is not None and bases_clip is not None and track.clip.same_as(bases_clip)
     if same_clip:
         return
-    full = track.p == lm.SCHEME.n and np.array_equal(track.indices, np.arange(lm.SCHEME.n))
-    if full and baseset.n == lm.SCHEME.n:
+    full = scheme_track(track, baseset)
+    if full:
         where = f"{track.clip.name}" if track.clip is not None else "a clip of unknown origin"
         differs = face_difference(track.points, baseset)
         if differs > FAR_FACE:
@@ -243,7 +267,7 @@ def check_track(track: Track, baseset: BaseSet, align: bool) -> None:
     if track.image_size is not None and tuple(track.image_size) != tuple(baseset.size):
         w, h = track.image_size
         reasons.append(f"{w}x{h} frames, the bases {baseset.width}x{baseset.height}")
-    if full and baseset.n == lm.SCHEME.n:
+    if full:
         ref = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
         mean = np.asarray(track.points, dtype=np.float64).mean(axis=0)
         iod_ref, iod = float(lm.inter_ocular(ref)), float(lm.inter_ocular(mean))
@@ -282,7 +306,7 @@ def transfer_driver(
     target: BaseSet,
     source: BaseSet | None = None,
     k: int | float | None = None,
-    method: str = "joint",
+    method: str = DEFAULTS.method,
     smooth: float = 1.0,
 ) -> tuple[BaseSet, object]:
     """The base set to render and the driver that carries another person's ``track`` onto it.
@@ -303,13 +327,13 @@ def transfer_driver(
     Returns
     -------
     (BaseSet, Driver)
-        ``target`` (relabelled for "match") and a :class:`RetargetDriver` or a
+        ``target`` (relabelled for "match") and a :class:`MouthDriver` or a
         :class:`~lipgl.drive.transfer.TransferDriver`.
     """
     if mode not in TRANSFER_MODES:
         raise InputError(f"transfer must be one of {', '.join(TRANSFER_MODES)}, got {mode!r}")
     if mode == "retarget":
-        return target, RetargetDriver(track, k=k, method=method, smooth=smooth)
+        return target, MouthDriver(track, k=k, method=method, smooth=smooth, retarget=True)
     if source is None:
         raise InputError(
             f"transfer={mode!r} carries the coefficients from the base set the track was made "
