@@ -217,9 +217,10 @@ def _mean(values) -> float:
 
 
 def table(results: dict, methods: list[str]) -> str:
-    """Means over the drives given, one row per method, plus the margin over nearest_warped
-    and on how many drives the method beats all three baselines on PSNR, mouth px and GMSD."""
-    head = ["method", *[t for _, t, _ in SCORES], "dPSNR vs nw", "beats all (P/px/G)"]
+    """Means over the drives given, one row per method, plus the margin over nearest_warped,
+    on how many drives the method beats all three baselines on PSNR, mouth px and GMSD, and
+    on how many its sharpness ratio is within 15 % of 1."""
+    head = ["method", *[t for _, t, _ in SCORES], "dPSNR vs nw", "beats all (P/px/G)", "sharp ok"]
     rows = [head]
     for name in methods:
         cells = [name]
@@ -238,6 +239,8 @@ def table(results: dict, methods: list[str]) -> str:
             wins[1] += all(s[name]["mouth_px"] < s[b]["mouth_px"] for b in others)
             wins[2] += all(s[name]["gmsd_mouth"] < s[b]["gmsd_mouth"] for b in others)
         cells.append("/".join(f"{w}" for w in wins) + f" of {len(results)}")
+        sharp = [abs(r["scores"][name]["sharp_mouth"] - 1.0) <= 0.15 for r in results.values()]
+        cells.append(f"{sum(sharp)} of {len(results)}")
         rows.append(cells)
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = [
@@ -260,6 +263,13 @@ def main(argv=None) -> int:
     parser.add_argument("--only", nargs="*", default=None, help="drives whose name contains ...")
     parser.add_argument("--json", type=Path, default=None, help="write the scores here")
     parser.add_argument(
+        "--show",
+        type=Path,
+        nargs="+",
+        default=None,
+        help="print the tables of earlier --json files (merged by drive) and exit",
+    )
+    parser.add_argument(
         "candidates",
         nargs="*",
         default=[
@@ -272,6 +282,9 @@ def main(argv=None) -> int:
         ],
     )
     args = parser.parse_args(argv)
+    if args.show:
+        show(args.show)
+        return 0
     if not (args.data / "grid").is_dir():
         print(f"no data folder at {args.data}: nothing to measure (set --data or LIPGL_DATA)")
         return 0
@@ -284,6 +297,25 @@ def main(argv=None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, json.dumps(_plain(results), indent=1) + "\n")
     return 0
+
+
+def show(files: list[Path]) -> None:
+    """Print per-drive and mean tables of earlier runs, their methods merged by drive."""
+    results = {}
+    for file in files:
+        for drive, r in json.loads(file.read_text(encoding="utf-8")).items():
+            merged = results.setdefault(drive, {"scores": {}})
+            merged["scores"].update(r["scores"])
+    for r in results.values():
+        for s in r["scores"].values():  # JSON null is NaN
+            for key, value in s.items():
+                s[key] = math.nan if value is None else value
+    methods = list(dict.fromkeys(m for r in results.values() for m in r["scores"]))
+    for drive, r in results.items():
+        print(f"== {drive}")
+        print(table({drive: r}, methods))
+    print(f"== means over {len(results)} drives")
+    print(table(results, methods))
 
 
 def _plain(value):

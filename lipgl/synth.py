@@ -250,8 +250,12 @@ class Synthesizer:
         return self.motion(track).shapes()
 
     def weights(self, track) -> np.ndarray:
-        """The texture weights of every frame, ``(T, m)`` float64."""
-        return self.motion(track).texture_weights(self.power)
+        """The texture weights of every frame, ``(T, m)`` float64 (the face's under a blend)."""
+        motion = self.motion(track)
+        if self.blend is None:
+            return motion.texture_weights(self.power)
+        steps = zip(motion.coeffs, motion.shapes(), strict=True)
+        return np.stack([self._weights_of(motion.model, c, s)[0] for c, s in steps])
 
     # ------------------------------------------------------------------ frames
 
