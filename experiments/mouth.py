@@ -13,8 +13,8 @@ today's evaluation settings (``method="joint"``, ``power=3``,
 ``align="similarity"``); each candidate blend rule is registered as an extra
 baseline for the run, so it is scored on the same frames, with the same fitted
 shape, by the same re-detection as lipgl and the three baselines. A candidate
-renders with :func:`lipgl.model.blend.blend_weights` and the Renderer exactly as
-``Synthesizer(blend=...)`` does (``tests/test_synth.py`` checks they agree).
+renders with :func:`lipgl.model.blend.blend_weights` and the Renderer as
+``Synthesizer(blend=...)`` does (see :class:`CandidateRenderer`).
 
 Printed per drive and as means over the drives: mouth PSNR (dB), mouth landmark
 error (px, re-detected), GMSD on the mouth box (lower is better), the sharpness
@@ -116,15 +116,41 @@ def parse_rule(text: str):
     return Blend(**fields)
 
 
+class _FrameModel:
+    """The parts of the frame's shape model that :func:`blend_weights` reads, rebuilt
+    from what a baseline gets (the fitted shape and lipgl's own texture weights).
+
+    lipgl's weights are ``(d_min / d_j)**p`` normalised (``p`` the evaluation's power),
+    so ``w_j**(q / p)`` normalised is exactly the PC-space rule at power ``q`` for the
+    evaluation's own model (whatever k its driver chose), without rebuilding it.
+    """
+
+    def __init__(self, baseset, shape, weights, power: float) -> None:
+        self.base_points = np.asarray(baseset.points, dtype=np.float64)
+        self.shape = shape
+        self.weights = np.asarray(weights, dtype=np.float64)
+        self.power = power
+
+    def texture_weights(self, coeffs, power: float) -> np.ndarray:
+        if power == self.power:
+            return self.weights.copy()
+        if self.power <= 0:
+            raise ValueError("the evaluation's power must be > 0 to re-weight")
+        w = self.weights ** (power / self.power)
+        return w / w.sum()
+
+    def reconstruct(self, coeffs) -> np.ndarray:
+        return self.shape
+
+
 class CandidateRenderer:
     """Draws a candidate rule for a frame the evaluation gives its baselines.
 
-    Exactly what ``Synthesizer(blend=rule)`` draws: the same model (``joint``, all
-    components, as the evaluation builds), the frame's coefficients (the fitted
-    shape projected back: the joint model's components are orthonormal, so this
-    returns the fitted coefficients), :func:`lipgl.model.blend.blend_weights`, and a
-    Renderer whose mouth points are the rule's (one per base set and rule, made in
-    the evaluation's thread).
+    What ``Synthesizer(blend=rule)`` draws (``tests/test_synth.py`` checks the loop
+    against the Renderer fed by :func:`lipgl.model.blend.blend_weights`): the same
+    ``blend_weights`` on the frame's model (:class:`_FrameModel`), then a Renderer
+    whose mouth points are the rule's (one per base set, made in the evaluation's
+    thread) or, without a mouth region, the evaluation's own renderer.
     """
 
     def __init__(self, rule, power: float) -> None:
@@ -135,21 +161,21 @@ class CandidateRenderer:
     def __call__(self, inputs):
         from lipgl.gl.renderer import Renderer
         from lipgl.model.blend import blend_weights
-        from lipgl.model.shape import ShapeModel
 
         bases = inputs.baseset
         if id(bases) not in self.cache:
-            model = ShapeModel.from_baseset(bases, k=None, method="joint")
             own = Renderer(bases, mouth=self.rule.mouth) if self.rule.mouth else None
-            for _, old in self.cache.values():
+            for old in self.cache.values():
                 if old is not None:  # one base set at a time: free the last one's renderer
                     old.close()
-            self.cache = {id(bases): (model, own)}
-        model, own = self.cache[id(bases)]
+            self.cache = {id(bases): own}
+        own = self.cache[id(bases)]
         # without a mouth region, the evaluation's own renderer (it lives for one drive)
         renderer = inputs.renderer if own is None else own
-        coeffs = model.project(inputs.shape)
-        weights, mouth = blend_weights(self.rule, model, coeffs, self.power, shape=inputs.shape)
+        model = _FrameModel(bases, inputs.shape, inputs.weights, self.power)
+        weights, mouth = blend_weights(self.rule, model, None, self.power, shape=inputs.shape)
+        if mouth is None:
+            return renderer.render(inputs.shape, weights)
         return renderer.render(inputs.shape, weights, mouth)
 
 
