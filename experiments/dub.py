@@ -4,6 +4,7 @@ Run: ``.venv/bin/python experiments/dub.py`` (needs ``../shared/data`` and
 ``lipgl[track]``; the new-speech part needs ``lipgl[speech]`` and is skipped, said
 so on the page, without it). Scored against real frames that are not bases: the
 bases come from GRID s2 ``id2_vcd_swwp2s``, the footage is s2 ``pwij3p``.
+``--speed-only`` rewrites only the Speed section, from ``benchmarks/results/dub.json``.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from lipgl._io import atomic_write, atomic_write_text
 from lipgl.cli.main import main as lipgl_main
 from lipgl.dub.composite import colour_offset, composite
 from lipgl.dub.footage import footage_indices
+from lipgl.dub.region import CORE
 from lipgl.dub.run import DubStats, dub_frames, mouth_driver
 from lipgl.eval import metrics
 from lipgl.eval.report import contact_sheet
@@ -43,6 +45,44 @@ FIG = ROOT / "docs" / "figures"
 MOUTH = list(lm.MOUTH)
 STABLE = list(lm.STABLE)
 POWER = 3.0
+SPARSE = "lipgl dub, track_every=2"
+# What the speed section says beyond the run's figures (written by hand, from the
+# measurements named in it).
+SPEED_NOTES = [
+    "What was done for the dub / transcode ratio, and what was tried (2026-12-13, the",
+    "A/B and the quick checks with throwaway scripts, not kept):",
+    "",
+    "- The face is found in a tracking thread of its own, ahead of the render (a bounded",
+    "  queue of 3 frames), which also does the geometry; mediapipe's set-up is made there,",
+    "  beside the GL set-up. Before, the calling thread found the face, then rendered, then",
+    "  pasted: a 512x512 dub used 17 ms of CPU a frame in 17 ms of wall time (load 0.3).",
+    "  The code before against after, alternating, two rounds at load 4-5: 1080p 0.56 and",
+    "  0.80 before, 0.70 and 1.13 after; 512x512 0.33 and 0.40 before, 0.34 and 0.35 after.",
+    "- The paste in 16-bit integers over whole rows: it took 0.86 ms a 512x512 frame and",
+    "  4.1 ms at 1080p before (load 0.3); now the composite column above.",
+    "- At 1080p the ratio moves around the target with the load: 0.77 in this run, 0.80 in",
+    "  the run before it (load 8-12), 0.70 and 1.13 in the A/B: met in most runs, not by a",
+    "  wide margin.",
+    "- Why 512x512 stays below the target on this machine: a transcode there is about 7 ms",
+    "  of CPU a frame (the decode and encode columns) on about one core; the dub adds",
+    "  mediapipe (about 4 ms of CPU a frame alone; inside the pipeline its calling thread",
+    "  and its two workers took about 8 ms a frame, per-thread CPU from /proc at load 4-5),",
+    "  the render with llvmpipe's threads (1.3 ms), the colour match and the paste (0.8 ms)",
+    "  and its threads' Python: more than the second core holds, and on a busy machine each",
+    "  process gets a like share of the cores, so the ratio falls towards the ratio of CPU",
+    "  time. At 1080p the transcode's own encode (46 ms of CPU) dominates, and the dub's",
+    "  extra ~14 ms fits beside it.",
+    "- `--track-every 2` (mediapipe on every other frame, an option, off by default; its",
+    "  accuracy cost is in the tables above: no change in the same-person scores, every",
+    "  clip's head-centre difference below 0.5 px) cuts the tracking CPU by half; it was",
+    "  not made the default because it does not reach the target at 512x512 either (the",
+    "  table's last ratio column).",
+    "- Tried and left: mediapipe on a crop around the face at 1080p (within the noise,",
+    "  under 1 ms a frame: tracking mode already works on its own crop); XNNPack on one",
+    "  thread (3.64 ms of CPU a call either way); FaceMesh without refine_landmarks (2.6",
+    "  against 3.5 ms of CPU a call, but the stable points move 2.1 px from the refined ones",
+    "  the bases are made with: the head pose would shift).",
+]
 
 
 def _gradient(image: np.ndarray) -> np.ndarray:
@@ -78,22 +118,37 @@ def same_person(bases, track) -> dict:
     size = (real[0].shape[1], real[0].shape[0])
     stats = DubStats()
     dubbed = list(dub_frames(FOOTAGE, bases, track, stats=stats, power=POWER))
+    # The option: mediapipe on every other footage frame, the points between interpolated.
+    sparse = list(dub_frames(FOOTAGE, bases, track, power=POWER, track_every=2))
     motion = mouth_driver(track, bases).motion(bases)
-    names = ("lipgl dub", "nearest base, similarity paste", "lipgl render (whole frame)",
-             "footage unchanged")  # fmt: skip
+    names = ("lipgl dub", SPARSE, "nearest base, similarity paste",
+             "lipgl render (whole frame)", "footage unchanged")  # fmt: skip
     rows = {n: {"psnr": [], "ssim": [], "mouth": [], "seam": [], "lost": 0} for n in names}
     sheet = []
     picks = {15, 37, 60}
     outside_identical = True
+    # Where the option's points differ from tracking every frame: the stable points'
+    # centre (the head) and the region's points (the mouth's placement and its ring).
+    moved = {"head": [], "region": [], "found": []}
     with Synthesizer(bases, method="joint", power=POWER) as synth:
         whole = list(synth.render_motion(motion))
-    for d in dubbed:
+    for d, d2 in zip(dubbed, sparse, strict=True):
         t = d.index
+        head_gap = float(np.linalg.norm(_head(d2.face) - _head(d.face)))
+        # footage frames 0, 2, 4, .. and the last are found, the others interpolated
+        found = d.footage_index % 2 == 0 or d.footage_index == len(real) - 1
+        moved["found" if found else "head"].append(head_gap)
+        gap = np.linalg.norm(d2.face[list(CORE)] - d.face[list(CORE)], axis=1)
+        moved["region"].append(float(gap.mean()))
         truth = real[d.footage_index]
         x0, y0, x1, y1 = d.box
         outside = np.ones(truth.shape[:2], bool)
         outside[y0:y1, x0:x1] = False
         outside_identical &= bool(np.array_equal(d.frame[outside], truth[outside]))
+        x0s, y0s, x1s, y1s = d2.box
+        outside2 = np.ones(truth.shape[:2], bool)
+        outside2[y0s:y1s, x0s:x1s] = False
+        outside_identical &= bool(np.array_equal(d2.frame[outside2], truth[outside2]))
         real_pts = detect_landmarks(truth)
         if real_pts is None:
             continue
@@ -108,7 +163,7 @@ def same_person(bases, track) -> dict:
         rgba = np.concatenate([warped[y0:y1, x0:x1], d.alpha[..., None]], axis=2)
         nearest = truth.copy()
         composite(nearest, rgba, d.box, colour_offset(rgba, truth[y0:y1, x0:x1]))
-        outputs = dict(zip(names, (d.frame, nearest, whole[t], truth), strict=True))
+        outputs = dict(zip(names, (d.frame, d2.frame, nearest, whole[t], truth), strict=True))
         ring = _ring(truth.shape[:2], d.box, d.alpha)
         real_grad = float(_gradient(truth)[ring].mean())
         for name, image in outputs.items():
@@ -135,8 +190,9 @@ def same_person(bases, track) -> dict:
         }
         for name, r in rows.items()
     }
+    moved = {k: float(np.mean(v)) for k, v in moved.items()}
     return {"table": table, "sheet": sheet, "identical": outside_identical, "stats": stats,
-            "box": dubbed[0].box}  # fmt: skip
+            "box": dubbed[0].box, "moved": moved}  # fmt: skip
 
 
 def other_person(bases, footage_track) -> dict:
@@ -199,21 +255,28 @@ def every_clip(track_path: Path, tmp: Path) -> list[dict]:
         rc = rc or lipgl_main(["-q", "dub", str(clip), "--bases", str(bases_dir), *other,
                                "--track", str(track_path), "-o", str(out)])  # fmt: skip
         seconds = time.perf_counter() - t0
-        row = {"clip": clip.name, "rc": rc, "seconds": seconds, "head": math.nan}
+        out2 = tmp / f"{clip.stem}.dub2.mp4"
+        rc2 = lipgl_main(["-q", "dub", str(clip), "--bases", str(bases_dir), *other, "--track",
+                          str(track_path), "--track-every", "2", "-o", str(out2)])  # fmt: skip
+        row = {"clip": clip.name, "rc": rc, "seconds": seconds, "head": math.nan,
+               "rc2": rc2, "head2": math.nan}  # fmt: skip
         if rc == 0:
             foot = list(read_frames(clip))
-            diffs = []
             # The footage frame each output frame came from: the dub's own mapping
             # (same time at the footage's frame rate, then back and forth).
             ffps = float(probe(clip)["fps"])
             times = np.floor(np.arange(75) * ffps / 25.0 + 1e-6).astype(np.int64)
             index = footage_indices(int(times.max()) + 1, len(foot), "pingpong")[times]
-            for t, frame in enumerate(read_frames(out)):
-                src = foot[index[t]]
-                a, b = detect_landmarks(frame), detect_landmarks(src)
-                if a is not None and b is not None:
-                    diffs.append(float(np.linalg.norm(_head(a) - _head(b))))
-            row["head"] = float(np.mean(diffs)) if diffs else math.nan
+            real = [detect_landmarks(f) for f in foot]
+            for key, path, code in (("head", out, rc), ("head2", out2, rc2)):
+                if code:
+                    continue
+                diffs = []
+                for t, frame in enumerate(read_frames(path)):
+                    a, b = detect_landmarks(frame), real[index[t]]
+                    if a is not None and b is not None:
+                        diffs.append(float(np.linalg.norm(_head(a) - _head(b))))
+                row[key] = float(np.mean(diffs)) if diffs else math.nan
             row["frames"] = t + 1
         rows.append(row)
         print(row, flush=True)
@@ -226,6 +289,14 @@ def _save_png(path: Path, image: np.ndarray, colors: int = 128) -> None:
 
 
 def main() -> int:
+    if "--speed-only" in sys.argv[1:]:
+        # Only the Speed section, from the benchmark's JSON (no dubbing): after a rerun
+        # of benchmarks/dub.py alone.
+        text = DOC.read_text()
+        head = text[: text.index("## Speed")] if "## Speed" in text else text + "\n"
+        atomic_write_text(DOC, head + "\n".join(_speed_lines()))
+        print(f"wrote the speed section of {DOC}")
+        return 0
     if not GRID.is_dir():
         print(f"skipped: {GRID} is missing", file=sys.stderr)
         return 0
@@ -317,6 +388,15 @@ def write_doc(same, other, speech, clips, seconds: float) -> None:
         "  and colour match (so only the warp differs). lipgl render: today's whole-frame output",
         "  from the bases, as a user gets it (the bases' head pose, not the footage's).",
         "  Footage unchanged is the real frame: the seam's floor, not a competitor.",
+        f"- {SPARSE} (`--track-every 2`, an option for speed, off by default): mediapipe on",
+        "  every other footage frame, the points of the frames between interpolated linearly.",
+        "  Its points differ from tracking every frame by "
+        f"{same['moved']['head']:.3f} px at the head centre (stable points) on the",
+        f"  interpolated frames ({same['moved']['found']:.3f} px on the frames it finds: "
+        "mediapipe's tracking",
+        "  mode depends on the frames it saw before) and "
+        f"{same['moved']['region']:.3f} px over the",
+        "  region's points, all frames; means, the inter-ocular distance is about 68 px.",
         "- The seam measure is a weak discriminator here: the three outputs score alike, the",
         "  border ring lying on smooth skin, neck and backdrop in any of them. Below 1 means no",
         "  edge was added (the pasted border is a little smoother than the real frame, from the",
@@ -371,18 +451,20 @@ def write_doc(same, other, speech, clips, seconds: float) -> None:
         "motion: the mean distance between the stable points' centre re-detected on each output",
         "frame and on the footage frame it came from (target < 0.5 px).",
         "",
-        "| clip | exit | frames | seconds (bases + dub) | head-centre difference px |",
-        "|---|---|---|---|---|",
+        "| clip | exit | frames | seconds (bases + dub) | head-centre difference px | "
+        "with `--track-every 2`: exit | head-centre difference px |",
+        "|---|---|---|---|---|---|---|",
     ]
     for row in clips:
         lines.append(f"| {row['clip']} | {row['rc']} | {row.get('frames', '–')} | "
-                     f"{row['seconds']:.1f} | {_fmt(row['head'], 3)} |")  # fmt: skip
+                     f"{row['seconds']:.1f} | {_fmt(row['head'], 3)} | {row['rc2']} | "
+                     f"{_fmt(row['head2'], 3)} |")  # fmt: skip
     lines += ["", *_speed_lines()]
     atomic_write_text(DOC, "\n".join(lines))
 
 
 def _speed_lines() -> list[str]:
-    """The speed section, from the last `benchmarks/dub.py` run (its JSON)."""
+    """The speed section, from the last `benchmarks/dub.py` runs (its JSON)."""
     import json
 
     path = ROOT / "benchmarks" / "results" / "dub.json"
@@ -390,32 +472,70 @@ def _speed_lines() -> list[str]:
         return ["## Speed", "", "`benchmarks/dub.py` has not been run yet.", ""]
     data = json.loads(path.read_text())
     machine = data["machine"]
+
+    def load(values) -> str:
+        return "[" + ", ".join(f"{v:.2f}" for v in values) + "]"
+
     lines = [
         "## Speed",
         "",
         f"From `{data['command']}` ({data['date']}, x264 `{data['preset']}`, load average "
-        f"{machine['loadavg_at_start']} at the start and {machine['loadavg_at_end']} at the end",
+        f"{load(machine['loadavg_at_start'])} at the start and "
+        f"{load(machine['loadavg_at_end'])} at the end",
         "on the shared 2-core machine: other engineers' work ran beside it, so single figures",
-        "move by tens of percent between runs; each ratio is taken within one run).",
+        "move by tens of percent between runs. Each ratio is taken within the run: the",
+        "transcode and the dubs alternate, three rounds, and the ratio is the median of the",
+        "rounds' ratios (fps: medians). 150 frames of footage; the dub's time includes its",
+        "set-up (mediapipe's graph, the GL context, the first draw: the time of a one-frame dub",
+        "in the last column).",
         "",
         "| footage | whole frame ms | region ms | region x (target >= 5 at 1080p) | "
         "synth fps | region='auto' fps | auto x (target >= 4 at 1080p) | transcode fps | "
-        "dub fps | dub / transcode (target >= 0.75) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "dub fps | dub / transcode (target >= 0.75) | dub `--track-every 2` fps | its ratio | "
+        "dub set-up s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in data["sizes"].items():
         lines.append(
             f"| {name} | {r['whole_ms']:.1f} | {r['region_ms']:.2f} | {r['region_speedup']:.1f} | "
             f"{r['synth_fps']:.1f} | {r['synth_region_auto_fps']:.1f} | "
             f"{r['region_auto_speedup']:.2f} | {r['transcode_fps']:.1f} | {r['dub_fps']:.1f} | "
-            f"{r['dub_over_transcode']:.2f} |"
+            f"{r['dub_over_transcode']:.2f} | {r['dub_every2_fps']:.1f} | "
+            f"{r['dub_every2_over_transcode']:.2f} | {r['setup_s']:.2f} |"
         )
+    stages = list(next(iter(data["sizes"].values()))["stages_ms"])
+    lines += [
+        "",
+        "Where the time goes: each stage alone, one after the other in one thread, ms a frame",
+        "(wall / CPU of the whole process, so a stage's helper threads count: x264's,",
+        "mediapipe's, llvmpipe's), same run:",
+        "",
+        "| footage | " + " | ".join(stages) + " |",
+        "|---|" + "---|" * len(stages),
+    ]
+    for name, r in data["sizes"].items():
+        cells = [
+            f"{r['stages_ms'][k]['wall']:.2f} / {r['stages_ms'][k]['cpu']:.2f}" for k in stages
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     memory = data.get("memory")
     if memory:
-        lines += ["", "| 1080p footage dubbed | frames | peak RSS MiB |", "|---|---|---|"]
+        lines += [
+            "",
+            f"Memory: from `{memory['command']}` ({memory['date']}, x264 `{memory['preset']}`: "
+            "memory is the",
+            "measure here, not speed; load average "
+            f"{load(memory['loadavg_at_start'])} at the start and "
+            f"{load(memory['loadavg_at_end'])} at the end), each dub in its own process:",
+            "",
+            "| 1080p footage dubbed | frames | peak RSS MiB | fps |",
+            "|---|---|---|---|",
+        ]
         for label, r in memory["runs"].items():
-            lines.append(f"| {label} | {r['frames']} | {r['peak_rss_mb']:.0f} |")
+            lines.append(f"| {label} | {r['frames']} | {r['peak_rss_mb']:.0f} | {r['fps']:.1f} |")
         lines += ["", f"Long over short peak: {memory['long_over_short']:.3f} (flat: <= 1.10)."]
+        if memory.get("note"):
+            lines += ["", f"(The memory run: {memory['note']}.)"]
     hd, sd = data["sizes"]["1920x1080"], data["sizes"]["512x512"]
 
     def verdict(ok: bool) -> str:
@@ -427,21 +547,21 @@ def _speed_lines() -> list[str]:
         f"({hd['region_speedup']:.1f}x).",
         f'- `region="auto"` synthesis >= 4x at 1080p: '
         f"{verdict(hd['region_auto_speedup'] >= 4)} ({hd['region_auto_speedup']:.2f}x).",
-        f"- `lipgl dub` >= 0.75x a transcode: {verdict(hd['dub_over_transcode'] >= 0.75)} at "
-        f"1080p in this run ({hd['dub_over_transcode']:.2f}; the two runs before it gave 0.86 and",
-        "  1.00 under the same kind of load, `benchmarks/README.md`: not reliably met), and",
-        f"  {verdict(sd['dub_over_transcode'] >= 0.75)} at 512x512 "
-        f"({sd['dub_over_transcode']:.2f}):",
-        "  there a transcode alone runs at 55-100 fps, and mediapipe's ~5 ms a frame (tracking",
-        "  mode; static-image mode is 7.5 ms) plus the region render (~2 ms) and the composite",
-        "  already cost more than a third of it.",
+        f"- `lipgl dub` >= 0.75x a transcode, by default: "
+        f"{verdict(hd['dub_over_transcode'] >= 0.75)} at 1080p "
+        f"({hd['dub_over_transcode']:.2f}), {verdict(sd['dub_over_transcode'] >= 0.75)} at "
+        f"512x512 ({sd['dub_over_transcode']:.2f}); with `--track-every 2`: "
+        f"{hd['dub_every2_over_transcode']:.2f} at 1080p, "
+        f"{sd['dub_every2_over_transcode']:.2f} at 512x512.",
     ]
     if memory:
         lines.append(
             f"- Peak memory flat: {verdict(memory['long_over_short'] <= 1.10)} "
-            f"({memory['long_over_short']:.3f})."
+            f"({memory['long_over_short']:.3f}, "
+            + " against ".join(f"{label}" for label in memory["runs"])
+            + ")."
         )
-    lines.append("")
+    lines += ["", *SPEED_NOTES, ""]
     return lines
 
 
