@@ -154,6 +154,12 @@ class SpeechDriver:
         Coarticulated motion, or the step baseline.
     k, method
         Shape model options, as :class:`~lipgl.drive.keyframe.KeyframeDriver`.
+        ``method`` stays "paper" here, unlike the tool's default ("joint",
+        :data:`lipgl.settings.DEFAULTS`): the keys are viseme shapes learnt from a
+        clip, not base shapes, and the uncentred model's components (up to 2m per
+        axis) hold them where the centred model's m - 1 do not (measured with
+        experiments/speech.py on GRID s2: width correlation 0.77 with "paper",
+        -0.31 with "joint").
     audio : path, optional
         The sound that goes with the motion (kept for the writer).
     loudness : (S,) int16 samples at 16 kHz, optional
