@@ -50,7 +50,7 @@ from lipgl.geometry import Similarity
 from lipgl.gl.renderer import Renderer
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import align_to_stable, retarget_mouth
+from lipgl.realface.retarget import MouthDriver
 
 __all__ = [
     "DubFrame",
@@ -150,13 +150,14 @@ def mouth_driver(
     method: str = "joint",
     smooth: float = 1.0,
     retarget: bool = False,
-):
-    """A TrackDriver of a scheme track's lip motion, head pose removed.
+) -> MouthDriver:
+    """The driver of a scheme track's lip motion, head pose removed, for dubbing.
 
-    Every frame of ``track`` (all 48 scheme points, any person, any frame size) is
-    similarity-aligned on its STABLE points onto the bases' mean shape, and only
-    the MOUTH points are fitted (as ``lipgl eval`` does): the footage supplies the
-    head pose, the track only the lips.
+    The footage supplies the head pose, the track only the lips: every frame is
+    similarity-aligned on its STABLE points onto the bases' mean shape and only
+    the MOUTH points are fitted, as ``lipgl render`` and ``lipgl eval`` do
+    (:class:`~lipgl.realface.retarget.MouthDriver`), after the base set's
+    scheme is checked for dubbing.
 
     Parameters
     ----------
@@ -168,12 +169,11 @@ def mouth_driver(
         Fit options of :class:`~lipgl.drive.track.TrackDriver`.
     retarget : bool
         The track is another person's: carry its lip *displacements* from its most
-        closed mouth onto the bases' most closed mouth
-        (:func:`~lipgl.realface.bases.retarget_mouth`), not its lip shapes.
+        closed mouth onto the bases' most closed mouth, not its lip shapes.
 
     Returns
     -------
-    TrackDriver
+    MouthDriver
     """
     check_scheme(baseset)
     indices = np.asarray(track.indices)
@@ -182,21 +182,7 @@ def mouth_driver(
             f"the track must hold all {lm.SCHEME.n} scheme points (`lipgl track`), it has "
             f"{track.points.shape[1]}"
         )
-    reference = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
-    mouth = list(lm.MOUTH)
-    if retarget:
-        bases = np.asarray(baseset.points, dtype=np.float64)
-        neutral = bases[int(np.argmin(lm.mouth_opening(bases)))]
-        lips = retarget_mouth(track.points, reference, neutral)
-    else:
-        lips = align_to_stable(track.points, reference=reference)[:, mouth]
-    fitted = Track(
-        points=lips,
-        indices=np.array(mouth, dtype=np.int64),
-        fps=track.fps,
-        image_size=baseset.size,
-    )
-    return TrackDriver(fitted, k=k, method=method, smooth=smooth)
+    return MouthDriver(track, k=k, method=method, smooth=smooth, retarget=retarget)
 
 
 def _motion(driver, baseset):
