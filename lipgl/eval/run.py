@@ -211,6 +211,7 @@ def evaluate(
     progress: Callable[[int, int], None] | None = None,
     origin: str | Sequence[float] = "centroid",
     smooth: float = 1.0,
+    blend=None,
 ) -> EvalResult:
     """Re-synthesise a clip of the base set's person and score it against the real frames.
 
@@ -249,6 +250,9 @@ def evaluate(
         Where the "paper" model measures coordinates from (``ShapeModel``).
     smooth : float
         Temporal smoothing of the coefficients (sigma in frames), as ``render``'s.
+    blend : lipgl.model.blend.Blend or None
+        lipgl's texture-weight rule (``Synthesizer(blend=)``; the baselines keep
+        the face weights).
 
     With the defaults (lip points, similarity alignment) the coefficients are
     those ``lipgl render`` fits to the clip's track (:class:`MouthDriver`: the
@@ -332,7 +336,7 @@ def evaluate(
         whole = MouthDriver(tracked.track, k=k, method=method, smooth=smooth).motion(bases)
         model, coeffs = whole.model, whole.coeffs[todo]
     motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
-    with Synthesizer(bases, k=k, method=method, power=power) as synth:
+    with Synthesizer(bases, k=k, method=method, power=power, blend=blend) as synth:
         renderer = synth.renderer
         gl_renderer = str(renderer.limits.get("GL_RENDERER", "?"))
         steps = synth.render_steps(motion)  # one step per frame of todo, in order
@@ -471,6 +475,7 @@ def transfer_motion(
     transfer: str | None = None,
     smooth: float = 1.0,
     progress: Callable[[int, int], None] | None = None,
+    blend=None,
 ) -> TransferResult:
     """Drive another person's base set with a clip; score how the mouth opening follows.
 
@@ -497,6 +502,8 @@ def transfer_motion(
         Where to write a side-by-side MP4 (driver | output), or None.
     source : BaseSet, folder or None
         The driver's own base set (needed by "match" and "labels").
+    blend : lipgl.model.blend.Blend or None
+        The texture-weight rule of the render (``Synthesizer(blend=)``).
     transfer : {"retarget", "match", "labels"} or None
         None: :func:`~lipgl.realface.retarget.default_transfer`'s choice ("labels"
         for bases named alike, else "retarget").
@@ -524,7 +531,7 @@ def transfer_motion(
     fps = float(tracked.track.fps)
 
     def frames():
-        with Synthesizer(target, k=k, method=method, power=power) as synth:
+        with Synthesizer(target, k=k, method=method, power=power, blend=blend) as synth:
             rendered = synth.frames(drive)
             # zip stops at the shorter: the track's T frames, or a clip that decodes fewer
             for t, (frame, image) in enumerate(zip(vid.read_frames(video), rendered, strict=False)):
