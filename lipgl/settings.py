@@ -4,7 +4,10 @@
 same inputs unless told otherwise: :data:`DEFAULTS` was chosen by measurement
 on the shared GRID and CREMA-D clips (docs/results.md: the centred "joint"
 model, inverse-distance power 3 and similarity alignment beat the paper's
-literal reading on every experiment-A drive). :data:`PAPER` is the paper read
+literal reading on every experiment-A drive; a smoothing of half a frame was
+chosen on GRID s2's two drives, sigma 0 / 0.5 / 1 giving mouth landmark errors
+0.501 / 0.504 / 0.594 px within the clip and 0.700 / 0.695 / 0.750 px across,
+and mouth PSNR 33.95 / 34.02 / 33.80 and 29.32 / 29.36 / 29.23 dB). :data:`PAPER` is the paper read
 literally (Eq. 3 uncentred, Fig. 1's inverse distance, no alignment), one flag
 away (``--paper``).
 """
@@ -32,6 +35,8 @@ class Settings:
         lips are fitted (``MouthDriver``, ``evaluate``, ``dub``). A hand-marked
         track has no known stable points: its similarity fit
         (``ShapeModel.fit_track(align=True)``) is asked for explicitly.
+    smooth : float
+        Temporal Gaussian smoothing of the fitted coefficients, sigma in frames.
     blend : lipgl.model.blend.Blend or None
         A texture-weight rule beside the paper's (None: the paper's). Typed as
         ``object`` here: this module is in the base layer, below the model, so
@@ -41,11 +46,12 @@ class Settings:
     method: str = "joint"
     power: float = 3.0
     align: bool = True
+    smooth: float = 0.5
     blend: object | None = None
 
 
 DEFAULTS = Settings()
 """lipgl's defaults (see the module docstring)."""
 
-PAPER = Settings(method="paper", power=1.0, align=False, blend=None)
+PAPER = Settings(method="paper", power=1.0, align=False, smooth=0.0, blend=None)
 """The paper's settings read literally."""

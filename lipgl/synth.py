@@ -131,7 +131,7 @@ class Synthesizer:
         size: tuple[int, int] | None = None,
         power: float = DEFAULTS.power,
         transfer_from=None,
-        smooth: float = 1.0,
+        smooth: float = DEFAULTS.smooth,
         align: bool = False,
         ridge: float = 0.0,
         clamp=None,

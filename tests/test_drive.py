@@ -18,6 +18,7 @@ from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
+from lipgl.settings import DEFAULTS
 from lipgl.synth import Synthesizer
 from lipgl.testing import LIP_INDICES, smooth_images, tiny_baseset
 from lipgl.video import write_video
@@ -140,7 +141,7 @@ def test_transfer_driver_is_todays_transfer_from(face_a, face_b, noisy_track):
     """Fit on A's model, carry by label onto B's: what transfer_from= always did."""
     fit_model = ShapeModel.from_baseset(face_a, method="joint")
     target = ShapeModel.from_baseset(face_b, method="joint")
-    expected = fit_model.transfer(fit_model.fit_track(noisy_track, smooth=1.0), target)
+    expected = fit_model.transfer(fit_model.fit_track(noisy_track, smooth=DEFAULTS.smooth), target)
     driver = TransferDriver(face_a, TrackDriver(noisy_track, method="joint"))
     motion = driver.motion(face_b)
     np.testing.assert_array_equal(motion.coeffs, expected)

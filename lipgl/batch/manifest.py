@@ -131,7 +131,7 @@ class Options:
     method: str = DEFAULTS.method
     k: int | float | None = None
     power: float = DEFAULTS.power
-    smooth: float = 1.0
+    smooth: float = DEFAULTS.smooth
     align: bool | None = None
     crf: float = 18
     preset: str = "medium"

@@ -166,6 +166,7 @@ def settings_of(args: argparse.Namespace) -> Settings:
         method=args.method or base.method,
         power=base.power if args.power is None else args.power,
         align=base.align if align is None else align,
+        smooth=base.smooth if getattr(args, "smooth", None) is None else args.smooth,
         blend=base.blend,
     )
 
@@ -177,11 +178,11 @@ def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None,
         check_track(track, baseset, align=settings.align)
         if settings.align and scheme_track(track, baseset):
             # head pose off by the stable points, the lips fitted: what eval scores
-            driver = MouthDriver(track, k=args.k, method=settings.method, smooth=args.smooth)
+            driver = MouthDriver(track, k=args.k, method=settings.method, smooth=settings.smooth)
             return baseset, driver
         return baseset, track
     return transfer_driver(
-        mode, track, baseset, source, k=args.k, method=settings.method, smooth=args.smooth
+        mode, track, baseset, source, k=args.k, method=settings.method, smooth=settings.smooth
     )
 
 
@@ -220,7 +221,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         method=settings.method,
         size=args.size,
         power=settings.power,
-        smooth=args.smooth,
+        smooth=settings.smooth,
         align=fit_align,
         transfer_from=None,  # the driver carries the motion over (transfer_driver)
         backend=args.backend,
@@ -390,7 +391,7 @@ def cmd_transfer(args: argparse.Namespace) -> None:
             out_video=output,
             source=source,
             transfer=args.transfer,
-            smooth=args.smooth,
+            smooth=settings.smooth,
             progress=bar,
         )
     finally:

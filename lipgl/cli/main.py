@@ -210,8 +210,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--smooth",
         type=float,
-        default=1.0,
-        help="temporal Gaussian smoothing of the coefficients, sigma in frames (0 = off)",
+        default=None,
+        help="temporal Gaussian smoothing of the coefficients, sigma in frames (0 = off; "
+        f"default {DEFAULTS.smooth:g}, 0 with --paper)",
     )
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
@@ -330,7 +331,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_model_options(p)
     _add_synthesis_options(p, align=False)
-    p.add_argument("--smooth", type=float, default=1.0, help="temporal smoothing, sigma in frames")
+    p.add_argument(
+        "--smooth",
+        type=float,
+        default=None,
+        help=f"temporal smoothing, sigma in frames (default {DEFAULTS.smooth:g})",
+    )
     p.add_argument("--max-frames", type=int, help="use only the first N frames")
     p.add_argument("--json", help="write the openings and the correlation as JSON")
     p.set_defaults(func=cmd_transfer)
@@ -442,7 +448,7 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("origin", "--origin", False, frozenset({"pca"})),
     ("power", "--power", False, frozenset({"render", "eval", "transfer"})),
     ("transfer", "--transfer", False, frozenset({"render", "transfer"})),
-    ("smooth", "--smooth", False, frozenset({"render"})),
+    ("smooth", "--smooth", False, frozenset({"render", "transfer"})),
     ("at", "--at", False, frozenset({"bases"})),
     ("labels", "--labels", False, frozenset({"bases"})),
     ("max_gap", "--max-gap", False, frozenset({"track", "bases"})),

@@ -122,7 +122,7 @@ class TrackDriver:
         track,
         k: int | float | None = None,
         method: str = DEFAULTS.method,
-        smooth: float = 1.0,
+        smooth: float = DEFAULTS.smooth,
         align: bool = False,
         ridge: float = 0.0,
         clamp: float | None = None,

@@ -51,6 +51,7 @@ from lipgl.gl.renderer import Renderer
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.retarget import MouthDriver
+from lipgl.settings import DEFAULTS
 
 __all__ = [
     "DubFrame",
@@ -148,7 +149,7 @@ def mouth_driver(
     baseset,
     k=None,
     method: str = "joint",
-    smooth: float = 1.0,
+    smooth: float = DEFAULTS.smooth,
     retarget: bool = False,
 ) -> MouthDriver:
     """The driver of a scheme track's lip motion, head pose removed, for dubbing.

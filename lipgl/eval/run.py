@@ -210,7 +210,7 @@ def evaluate(
     mouth_pad: float = 0.25,
     progress: Callable[[int, int], None] | None = None,
     origin: str | Sequence[float] = "centroid",
-    smooth: float = 1.0,
+    smooth: float = DEFAULTS.smooth,
     blend=None,
 ) -> EvalResult:
     """Re-synthesise a clip of the base set's person and score it against the real frames.
@@ -473,7 +473,7 @@ def transfer_motion(
     out_video: str | Path | None = None,
     source=None,
     transfer: str | None = None,
-    smooth: float = 1.0,
+    smooth: float = DEFAULTS.smooth,
     progress: Callable[[int, int], None] | None = None,
     blend=None,
 ) -> TransferResult:

@@ -108,7 +108,7 @@ class MouthDriver:
         track: Track,
         k: int | float | None = None,
         method: str = DEFAULTS.method,
-        smooth: float = 1.0,
+        smooth: float = DEFAULTS.smooth,
         retarget: bool = False,
     ) -> None:
         self.track = track
@@ -307,7 +307,7 @@ def transfer_driver(
     source: BaseSet | None = None,
     k: int | float | None = None,
     method: str = DEFAULTS.method,
-    smooth: float = 1.0,
+    smooth: float = DEFAULTS.smooth,
 ) -> tuple[BaseSet, object]:
     """The base set to render and the driver that carries another person's ``track`` onto it.
 
