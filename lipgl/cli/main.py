@@ -118,15 +118,16 @@ def _add_synthesis_options(parser: argparse.ArgumentParser, align: bool = True) 
         "--paper",
         action="store_true",
         help="the paper's settings read literally: --method paper --power 1 --no-align "
-        "(options given beside it still win)",
+        "--smooth 0 (options given beside it still win)",
     )
     if align:
         parser.add_argument(
             "--align",
             action=argparse.BooleanOptionalAction,
             default=None,
-            help="map each tracked frame onto the bases' frame by a similarity of its stable "
-            "points (default on; off with --paper)",
+            help="map each tracked frame onto the bases' frame by a similarity: of its stable "
+            "points for a track of lipgl's scheme (default on; off with --paper), fitted to "
+            "the points for a hand-marked track (asked for with --align)",
         )
 
 
@@ -201,10 +202,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--transfer",
         choices=TRANSFER_MODES,
-        help="how another person's motion reaches BASESET: retarget (default with "
-        "--transfer-from; no driver bases needed) adds the lip motion to BASESET's closed "
-        "mouth; match pairs the two base sets' labels by lip shape, then carries the "
-        "coefficients; labels carries them by the labels as they are (the paper's A I U E O N)",
+        help="how another person's motion reaches BASESET: retarget (no driver bases needed) "
+        "adds the lip motion to BASESET's closed mouth; match pairs the two base sets' labels "
+        "by lip shape, then carries the coefficients; labels carries them by the labels as "
+        "they are (the paper's A I U E O N). Default with --transfer-from: labels for bases "
+        "named alike, retarget for automatic ones (B0..)",
     )
     _add_synthesis_options(p)
     p.add_argument(
