@@ -98,8 +98,13 @@ class EvalResult:
         detected on the real frame, on the lip points / all scheme points;
         ``*_iod``: the same divided by the real frame's inter-ocular distance;
         ``psnr_*`` (dB) and ``ssim_*`` on the mouth box (around the real lip
-        landmarks, padded) and the whole frame; ``no_face``: frames where the
-        tracker found no face on the output (left out of the landmark means).
+        landmarks, padded) and the whole frame; on the mouth box also
+        ``gmsd_mouth`` (gradient-magnitude similarity deviation, lower is better;
+        blur and misplaced edges both raise it), ``sharp_mouth`` (gradient energy
+        over the real frame's, 1 = as sharp) and ``dark_mouth`` (grey-level error
+        inside the real inner-lip contour, NaN with the mouth closed);
+        ``no_face``: frames where the tracker found no face on the output (left
+        out of the landmark means).
     fitted : dict of score -> float
         lipgl's fitted shape against the real landmarks, without re-detection:
         ``mouth_px``, ``mouth_iod``, ``face_px``, ``face_iod``.
