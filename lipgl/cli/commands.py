@@ -17,6 +17,7 @@ import numpy as np
 
 from lipgl._io import atomic_write_text, check_output
 from lipgl.cli.parse import (
+    input_file,
     int_list,
     parse_at,
     parse_points,
@@ -79,15 +80,6 @@ def _writable_output(
 def _same_path(a: str | Path, b: str | Path) -> bool:
     """True when two outputs name one file (symbolic links followed)."""
     return Path(a).resolve() == Path(b).resolve()
-
-
-def _input_file(path: str, what: str) -> str:
-    """Refuse an input file that is a folder or cannot be read, in one line naming it."""
-    if os.path.isdir(path):
-        raise InputError(f"{what} {path!r} is a folder; give a file")
-    if os.path.exists(path) and not os.access(path, os.R_OK):
-        raise InputError(f"{what} {path!r} cannot be read (permission denied)")
-    return path
 
 
 def _check_bases_output(folder: str, video: str, overwrite: bool) -> None:
@@ -192,8 +184,8 @@ def cmd_render(args: argparse.Namespace) -> None:
     check_output(
         output,
         inputs=[
-            _input_file(args.track, "track"),
-            _input_file(args.audio, "--audio") if args.audio else None,
+            input_file(args.track, "track"),
+            input_file(args.audio, "--audio") if args.audio else None,
         ],
         input_folders=[args.baseset, args.transfer_from],
     )
@@ -261,7 +253,7 @@ def cmd_pca(args: argparse.Namespace) -> None:
 
 
 def cmd_track(args: argparse.Namespace) -> None:
-    video = _input_file(args.video, "video")
+    video = input_file(args.video, "video")
     output = _writable_output(args.output, inputs=[video])
     bar = _progress(args, 0, label="tracking")
     try:
@@ -293,7 +285,7 @@ def _bases_from_images(args: argparse.Namespace) -> None:
             raise InputError(f"--images wants LABEL=FILE items, got {item!r}")
         if label.strip() in photos:
             raise InputError(f"--images names the label {label.strip()!r} twice")
-        photos[label.strip()] = _input_file(path.strip(), f"--images {label.strip()}")
+        photos[label.strip()] = input_file(path.strip(), f"--images {label.strip()}")
     if len(photos) < 2:
         raise InputError("--images needs at least two photos, e.g. A=a.jpg,N=n.jpg")
     for path in photos.values():
@@ -313,7 +305,7 @@ def cmd_bases(args: argparse.Namespace) -> None:
         raise InputError("give a video, or photos with --images A=a.jpg,...")
     at = parse_at(args.at) if args.at else None
     labels = args.labels.split(",") if args.labels else None
-    video = _input_file(args.video, "video")
+    video = input_file(args.video, "video")
     _check_bases_output(args.output, video, args.overwrite)
     replacing = (Path(args.output) / JSON_NAME).is_file()
     baseset = bases_from_video(video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
@@ -328,7 +320,7 @@ def cmd_bases(args: argparse.Namespace) -> None:
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
-    video = _input_file(args.video, "video")
+    video = input_file(args.video, "video")
     json_out = sheet_out = None
     if args.json:
         json_out = _writable_output(args.json, [video], [args.baseset], what="--json")
@@ -366,7 +358,7 @@ def cmd_eval(args: argparse.Namespace) -> None:
 
 
 def cmd_transfer(args: argparse.Namespace) -> None:
-    video = _input_file(args.video, "video")
+    video = input_file(args.video, "video")
     folders = [args.baseset, args.transfer_from]
     output = json_out = None
     if args.output:

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 from lipgl._io import check_output
+from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
 from lipgl.dub.footage import LOOPS
 from lipgl.dub.run import check_scheme, dub, mouth_driver
@@ -76,7 +76,7 @@ def add_dub_command(
     p.add_argument("--power", type=float, default=3.0, help="texture weight 1/d^power (default 3)")
     p.add_argument(
         "--track-every",
-        type=_whole_number,
+        type=whole_number,
         default=1,
         metavar="N",
         help="find the face on every N-th footage frame only, interpolating between (faster, "
@@ -89,24 +89,6 @@ def add_dub_command(
     return p
 
 
-def _whole_number(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return value
-
-
-def _readable(path: str, flag: str) -> str:
-    if os.path.isdir(path):
-        raise InputError(f"{flag} {path!r} is a folder; give a file")
-    if not os.path.isfile(path):
-        raise InputError(f"{flag} {path!r} does not exist")
-    return path
-
-
 def _speech_driver(args: argparse.Namespace, work: str):
     """The driver of --text, --cues or --audio, through lipgl.speech's public API."""
     if args.text is not None:
@@ -114,7 +96,7 @@ def _speech_driver(args: argparse.Namespace, work: str):
             raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
         return from_text(args.text, Path(work) / "speech.wav", lang=args.lang)
     if args.cues:
-        return from_cues(_readable(args.cues, "--cues"), audio=args.audio)
+        return from_cues(input_file(args.cues, "--cues", must_exist=True), audio=args.audio)
     transcript = read_transcript(args.transcript) if args.transcript else None
     return from_audio(args.audio, transcript)
 
@@ -129,10 +111,10 @@ def cmd_dub(args: argparse.Namespace) -> None:
     check_output(
         output,
         inputs=[
-            _readable(args.footage, "FOOTAGE"),
-            _readable(args.track, "--track") if args.track else None,
-            _readable(args.cues, "--cues") if args.cues else None,
-            _readable(args.audio, "--audio") if args.audio else None,
+            input_file(args.footage, "FOOTAGE", must_exist=True),
+            input_file(args.track, "--track", must_exist=True) if args.track else None,
+            input_file(args.cues, "--cues", must_exist=True) if args.cues else None,
+            input_file(args.audio, "--audio", must_exist=True) if args.audio else None,
         ],
         input_folders=[args.bases],
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 
 from lipgl._checks import FPS_MAX, FPS_MIN
@@ -12,6 +13,7 @@ from lipgl.realface import landmarks as lm
 
 __all__ = [
     "fps_value",
+    "input_file",
     "int_list",
     "k_value",
     "origin_value",
@@ -19,6 +21,7 @@ __all__ = [
     "parse_points",
     "positive_float",
     "size_value",
+    "whole_number",
 ]
 
 _AT_ITEM = re.compile(r"^([^=,\s]+)=([0-9]*\.?[0-9]+)s?$")
@@ -100,6 +103,30 @@ def size_value(text: str) -> tuple[int, int]:
     if len(parts) == 2 and all(p.isdigit() and int(p) > 0 for p in parts):
         return int(parts[0]), int(parts[1])
     raise argparse.ArgumentTypeError(f"--size must look like 640x480, not {text!r}")
+
+
+def whole_number(text: str) -> int:
+    """A count >= 1 (``--frames``, ``--track-every``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def input_file(path: str, what: str, must_exist: bool = False) -> str:
+    """Refuse an input file that is a folder, unreadable or (``must_exist``) missing, in one
+    line naming it (``what`` is its flag or argument); without ``must_exist`` the reader
+    names a missing file itself."""
+    if os.path.isdir(path):
+        raise InputError(f"{what} {path!r} is a folder; give a file")
+    if must_exist and not os.path.isfile(path):
+        raise InputError(f"{what} {path!r} does not exist")
+    if os.path.exists(path) and not os.access(path, os.R_OK):
+        raise InputError(f"{what} {path!r} cannot be read (permission denied)")
+    return path
 
 
 def origin_value(text: str) -> str | tuple[float, float]:

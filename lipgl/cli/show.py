@@ -8,13 +8,13 @@ is inside the base set, which no output may touch.
 from __future__ import annotations
 
 import argparse
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
 from PIL import Image
 
 from lipgl._io import atomic_write, check_output
+from lipgl.cli.parse import input_file, whole_number
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
@@ -55,7 +55,7 @@ def add_show_command(
         "if that file is there)",
     )
     p.add_argument(
-        "--frames", type=_frame_count, default=4, help="track frames to show (default 4)"
+        "--frames", type=whole_number, default=4, help="track frames to show (default 4)"
     )
     p.add_argument("--numbers", action="store_true", help="write each point's index beside it")
     p.add_argument(
@@ -70,28 +70,10 @@ def add_show_command(
     return p
 
 
-def _frame_count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"a whole number >= 1, got {text!r}")
-    return value
-
-
-def _readable(path: str, flag: str) -> str:
-    if os.path.isdir(path):
-        raise InputError(f"{flag} {path!r} is a folder; give a file")
-    if not os.path.isfile(path):
-        raise InputError(f"{flag} {path!r} does not exist")
-    return path
-
-
 def _track_video(args: argparse.Namespace, track: Track) -> str:
     """The clip to draw the track on: --video, else the one the track records."""
     if args.video:
-        return _readable(args.video, "--video")
+        return input_file(args.video, "--video", must_exist=True)
     found = recorded_clip(track, args.track)
     if found is not None:
         return str(found)
@@ -120,7 +102,7 @@ def cmd_show(args: argparse.Namespace) -> None:
         raise InputError(f"--output {args.output!r}: the folder {str(folder)!r} does not exist")
     track = video = None
     if args.track:
-        track = Track.load(_readable(args.track, "--track"))
+        track = Track.load(input_file(args.track, "--track", must_exist=True))
         video = _track_video(args, track)
     check_output(output, inputs=[args.track, video], input_folders=[args.baseset])
     baseset = BaseSet.load(args.baseset)
