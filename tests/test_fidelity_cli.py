@@ -149,8 +149,9 @@ def test_eval_leaves_out_the_base_frames_and_draws_the_mouth(grid, tmp_path):
     assert result.returncode == 0, result.stderr
     frames = [s.frame for s in BaseSet.load(grid["s2"]).sources]
     scored = json.loads(doc.read_text())
-    assert scored["skipped"]["base_frames"] == frames
-    assert not set(frames) & set(scored["frames"])
+    # the first 30 frames are scored: the base frames among them are left out
+    assert scored["skipped"]["base_frames"] == [f for f in frames if f < 30]
+    assert scored["skipped"]["base_frames"] and not set(frames) & set(scored["frames"])
     assert run_cli(
         "eval", str(grid["s2"]), str(clip), "--sheet", str(face), "--sheet-frames", "2",
         "--max-frames", "10", "-q",

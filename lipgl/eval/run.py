@@ -89,9 +89,10 @@ class EvalResult:
     frames : tuple of int
         The clip frames that were evaluated.
     skipped : dict of str -> tuple of int
-        Frames left out and why: ``"excluded"`` (asked, e.g. the base frames) and
-        ``"no_face"`` (no face in the driver: interpolated by the tracker, no ground
-        truth).
+        Frames left out and why, each frame under one reason: ``"base_frames"``
+        (the bases were cut from them: recorded in the base set, always left out),
+        ``"excluded"`` (asked with ``exclude_frames``) and ``"no_face"`` (no face in
+        the driver: interpolated by the tracker, no ground truth).
     scores : dict of method -> dict of score -> float
         Means over the evaluated frames. ``mouth_px``/``face_px``: mean point
         error (px) between the landmarks re-detected on the output and those
@@ -294,8 +295,9 @@ def evaluate(
     excluded = set(int(f) for f in exclude_frames) | set(own)
     no_face = set(tracked.missing)
     skipped = {
-        "excluded": tuple(sorted(excluded & set(range(tracked.track.T)))),
-        "base_frames": tuple(sorted(own)),
+        # the two are disjoint, so the counts a report shows add up
+        "excluded": tuple(sorted((excluded - set(own)) & set(range(tracked.track.T)))),
+        "base_frames": tuple(sorted(set(own) & set(range(tracked.track.T)))),
         "no_face": tuple(sorted(no_face - excluded)),
     }
     if not own:
