@@ -5,7 +5,7 @@ same inputs unless told otherwise: :data:`DEFAULTS` was chosen by measurement
 on the shared GRID and CREMA-D clips (docs/results.md: the centred "joint"
 model, inverse-distance power 3 and similarity alignment beat the paper's
 literal reading on every experiment-A drive; a smoothing of half a frame was
-chosen on GRID s2's two drives, sigma 0 / 0.5 / 1 giving mouth landmark errors
+chosen on GRID s2's two drives (``experiments/smoothing.py`` prints these), sigma 0 / 0.5 / 1 giving mouth landmark errors
 0.501 / 0.504 / 0.594 px within the clip and 0.700 / 0.695 / 0.750 px across,
 and mouth PSNR 33.95 / 34.02 / 33.80 and 29.32 / 29.36 / 29.23 dB). :data:`PAPER` is the paper read
 literally (Eq. 3 uncentred, Fig. 1's inverse distance, no alignment), one flag

@@ -99,6 +99,16 @@ def test_experiment_skips_cleanly_without_data(tmp_path, capsys):
     assert not out.exists()  # nothing half-written
 
 
+def test_smoothing_experiment_skips_cleanly_without_data(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location(
+        "smoothing", REPO / "experiments" / "smoothing.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--data", str(tmp_path / "absent")]) == 0
+    assert "skipping: the shared clips are not at" in capsys.readouterr().out
+
+
 @pytest.mark.realdata
 def test_experiment_runs_short(tmp_path, capsys):
     """The whole script in its quick mode: writes the page and the sheets."""

@@ -158,8 +158,8 @@ class SpeechDriver:
         :data:`lipgl.settings.DEFAULTS`): the keys are viseme shapes learnt from a
         clip, not base shapes, and the uncentred model's components (up to 2m per
         axis) hold them where the centred model's m - 1 do not (measured with
-        experiments/speech.py on GRID s2: width correlation 0.77 with "paper",
-        -0.31 with "joint").
+        experiments/speech.py on GRID s2, once as it is and once with this default
+        set to "joint": width correlation 0.77 with "paper", -0.31 with "joint").
     audio : path, optional
         The sound that goes with the motion (kept for the writer).
     loudness : (S,) int16 samples at 16 kHz, optional
