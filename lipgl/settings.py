@@ -1,15 +1,20 @@
 """The one set of synthesis defaults for the whole tool, and the paper's literal settings.
 
 ``render``, ``eval``, ``dub`` and the Python API draw the same frames from the
-same inputs unless told otherwise: :data:`DEFAULTS` was chosen by measurement
-on the shared GRID and CREMA-D clips (docs/results.md: the centred "joint"
-model, inverse-distance power 3 and similarity alignment beat the paper's
-literal reading on every experiment-A drive; a smoothing of half a frame was
-chosen on GRID s2's two drives (``experiments/smoothing.py`` prints these), sigma 0 / 0.5 / 1 giving mouth landmark errors
-0.501 / 0.504 / 0.594 px within the clip and 0.700 / 0.695 / 0.750 px across,
-and mouth PSNR 33.95 / 34.02 / 33.80 and 29.32 / 29.36 / 29.23 dB). :data:`PAPER` is the paper read
-literally (Eq. 3 uncentred, Fig. 1's inverse distance, no alignment), one flag
-away (``--paper``).
+same inputs unless told otherwise. :data:`DEFAULTS` was chosen by measurement:
+
+- the centred "joint" model with inverse-distance power 3, fitted to the lip
+  points of frames aligned on the stable points, against the paper's model at
+  power 1 on GRID s2 (docs/results.md, Table 1 section: 31.82 and 27.46 dB mouth
+  PSNR for the paper's model against 34.02 and 29.36 dB for the defaults);
+- a smoothing of half a frame, chosen on the same two drives
+  (``experiments/smoothing.py`` prints them): sigma 0 / 0.5 / 1 give mouth
+  landmark errors 0.501 / 0.504 / 0.594 px within the clip and 0.700 / 0.695 /
+  0.750 px across, mouth PSNR 33.95 / 34.02 / 33.80 and 29.32 / 29.36 / 29.23 dB.
+  The other six experiment-A drives of docs/results.md are the check.
+
+:data:`PAPER` is the paper read literally (Eq. 3 uncentred, Fig. 1's inverse
+distance, no alignment, no smoothing), one flag away (``--paper``).
 """
 
 from __future__ import annotations
