@@ -33,6 +33,7 @@ from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.realface.retarget import (
     MouthDriver,
+    check_label_transfer,
     check_track,
     default_transfer,
     match_labels,
@@ -245,9 +246,10 @@ class JobRunner:
             _, drive = transfer_driver(
                 mode, track, synth.baseset, k=o.k, method=o.method, smooth=o.smooth
             )
-        else:
-            drive = track  # the Synthesizer carries it by label (transfer_from)
-            transfer_driver(mode, track, synth.baseset, source)  # refuses automatic labels
+        else:  # the Synthesizer carries it by label (transfer_from; "match" relabelled it)
+            if mode == "labels":
+                check_label_transfer(synth.baseset, source)
+            drive = track
         frames = synth.frames(drive)
         if self._stop is not None:
             frames = self._stoppable(frames)

@@ -45,6 +45,7 @@ __all__ = [
     "FAR_FACE",
     "transfer_driver",
     "default_transfer",
+    "check_label_transfer",
 ]
 
 TRANSFER_MODES = ("retarget", "match", "labels")
@@ -285,6 +286,22 @@ def check_track(track: Track, baseset: BaseSet, align: bool) -> None:
         )
 
 
+def check_label_transfer(target: BaseSet, source: BaseSet) -> None:
+    """Refuse the paper's transfer by label between two sets of automatic labels (B0..).
+
+    Raises
+    ------
+    InputError
+        Both sets' labels were chosen automatically: they name no lip shape.
+    """
+    if automatic_labels(target) and automatic_labels(source):
+        raise InputError(
+            f"transfer='labels' pairs the bases by label, but {', '.join(target.labels)} were "
+            "chosen automatically and name no lip shape in either set: use transfer='retarget' "
+            "or transfer='match' (labels paired by lip shape)"
+        )
+
+
 def default_transfer(target: BaseSet, source: BaseSet | None = None) -> str:
     """lipgl's choice of transfer mode: "labels" for named bases, else "retarget".
 
@@ -339,12 +356,8 @@ def transfer_driver(
             f"transfer={mode!r} carries the coefficients from the base set the track was made "
             "on: give it with transfer_from="
         )
-    if mode == "labels" and automatic_labels(target) and automatic_labels(source):
-        raise InputError(
-            f"transfer='labels' pairs the bases by label, but {', '.join(target.labels)} were "
-            "chosen automatically and name no lip shape in either set: use transfer='retarget' "
-            "or transfer='match' (labels paired by lip shape)"
-        )
+    if mode == "labels":
+        check_label_transfer(target, source)
     if mode == "match":
         target = match_labels(source, target)
     # the driver's frames are mapped onto its own bases' frame first, as evaluate() does
