@@ -135,7 +135,7 @@ def beats_all(scores: dict) -> dict[str, bool]:
 
 def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: Path) -> list:
     from lipgl.eval.report import write_sheet
-    from lipgl.eval.run import evaluate
+    from lipgl.eval.run import base_frames_of, evaluate
     from lipgl.model.baseset import BaseSet
 
     results = []
@@ -154,7 +154,8 @@ def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: P
         )
         kind = "within" if clip == base else "cross"
         if kind == "within":
-            assert result.skipped["base_frames"], f"{clip}: the base frames were not left out"
+            own = base_frames_of(bases, data / clip)
+            assert own and not set(own) & set(result.frames), f"{clip}: base frames scored"
         tag = f"a_{Path(base).stem}_{Path(clip).stem}"
         write_sheet(result, sheets / f"{tag}_mouth.png", cell_height=90, colors=256, region="mouth")
         flags = beats_all(result.scores)
