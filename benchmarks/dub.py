@@ -51,8 +51,7 @@ from lipgl.drive.base import Motion  # noqa: E402
 from lipgl.dub.composite import colour_offset, composite  # noqa: E402
 from lipgl.dub.footage import FaceTracker  # noqa: E402
 from lipgl.dub.region import mouth_region  # noqa: E402
-from lipgl.dub.run import dub, mouth_driver, region_renderer  # noqa: E402
-from lipgl.geometry import Similarity  # noqa: E402
+from lipgl.dub.run import dub, head_similarity, mouth_driver, region_renderer  # noqa: E402
 from lipgl.gl.renderer import Renderer  # noqa: E402
 from lipgl.realface import landmarks as lm  # noqa: E402
 from lipgl.realface.bases import bases_from_video  # noqa: E402
@@ -144,14 +143,14 @@ def measure_stages(footage: Path, bases, motion, size) -> dict:
         return len(frames)
 
     region = mouth_region(np.asarray(bases.points).mean(axis=0))
+    anchor = np.asarray(bases.points).mean(axis=0)[list(lm.STABLE)]
     to_base = np.array(bases.size) / np.array(size)
     jobs, boxes = [], []
 
     def geometry():
         for t, face in enumerate(faces):
-            shape = motion.model.reconstruct(motion.coeffs[t])
-            sim = Similarity.from_points(shape[list(lm.STABLE)], face[list(lm.STABLE)])
-            verts = region.vertices(sim(shape), ring_from=face) * to_base
+            shape = head_similarity(anchor, face)(motion.model.reconstruct(motion.coeffs[t]))
+            verts = region.vertices(shape, ring_from=face) * to_base
             jobs.append((verts, motion.model.texture_weights(motion.coeffs[t], power=3.0)))
         return len(faces)
 
@@ -196,12 +195,14 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
     )
     # Region against whole frame, the same frame: the dub's region at the footage's face.
     face = lm.detect_landmarks(next(iter(read_frames(footage))))
-    shape = motion.model.reconstruct(motion.coeffs[10])
+    mean = np.asarray(bases.points).mean(axis=0)
+    shape = head_similarity(mean[list(lm.STABLE)], face)(
+        motion.model.reconstruct(motion.coeffs[10])
+    )
     weights = motion.model.texture_weights(motion.coeffs[10], power=3.0)
-    sim = Similarity.from_points(shape[list(lm.STABLE)], face[list(lm.STABLE)])
-    region = mouth_region(np.asarray(bases.points).mean(axis=0))
+    region = mouth_region(mean)
     to_base = np.array(bases.size) / np.array(size)
-    verts = region.vertices(sim(shape), ring_from=face) * to_base
+    verts = region.vertices(shape, ring_from=face) * to_base
     renderer, rr = region_renderer(bases, region, size)
     with renderer, Renderer(bases, size=size) as whole:
         renderer.render_region(verts, weights, rr)

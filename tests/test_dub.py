@@ -12,7 +12,15 @@ from lipgl.cli.main import main
 from lipgl.dub.composite import colour_offset, composite
 from lipgl.dub.footage import footage_indices
 from lipgl.dub.region import BORDER, mouth_region
-from lipgl.dub.run import DubStats, check_scheme, dub, dub_frames, region_renderer
+from lipgl.dub.run import (
+    DubStats,
+    check_scheme,
+    dub,
+    dub_frames,
+    head_similarity,
+    mouth_driver,
+    region_renderer,
+)
 from lipgl.errors import InputError
 from lipgl.geometry import Similarity
 from lipgl.model.baseset import BaseSet
@@ -399,3 +407,30 @@ def test_dub_frames_track_every_interpolates_and_keeps_outside(bases48, footage)
         assert np.array_equal(f.frame[outside], decoded[i][outside])
     with pytest.raises(InputError, match="track_every"):
         dub_frames(path, bases48, _track(bases48, 4), faces=find, track_every=1.5)
+
+
+def test_lips_are_placed_by_the_bases_mean_head_not_the_fits_drifting_one(bases48):
+    # Bases whose heads sit in different places (a video's bases do): the principal
+    # components carry that pose, and a lips-only fit moves the shape's eyes and nose.
+    offsets = np.array([[0.0, 0.0], [3.0, -2.0], [-2.0, 1.5], [1.0, 3.0]])
+    points = bases48.points + offsets[:, None, :]
+    bases = BaseSet(bases48.images, points, bases48.labels, point_names=lm.SCHEME.names)
+    openings = 4.5 + 4.5 * np.sin(np.arange(12) / 2.0)
+    head = Similarity(1.3, 0.1, np.array([20.0, -8.0]))  # the footage's head, bigger
+    # This speaker's lips sit 1.5 px right of the bases' mean: the fit reaches them by
+    # the bases' pose components, and those move the shape's eyes and nose too.
+    shapes = np.stack([scheme_face(o) for o in openings])
+    shapes[:, list(lm.MOUTH), 0] += 1.5
+    faces = np.stack([head(p) for p in shapes])
+    track = Track(faces, np.arange(lm.SCHEME.n), 25.0, (200, 200), scheme=lm.SCHEME_ID)
+    motion = mouth_driver(track, bases, smooth=0.0).motion(bases)
+    anchor = points.mean(axis=0)[list(lm.STABLE)]
+    mouth, stable = list(lm.MOUTH), list(lm.STABLE)
+    placed, by_own = [], []
+    for t, face in enumerate(faces):
+        shape = motion.model.reconstruct(motion.coeffs[t])
+        placed.append(np.abs(head_similarity(anchor, face)(shape)[mouth] - face[mouth]).mean())
+        own = Similarity.from_points(shape[stable], face[stable])
+        by_own.append(np.abs(own(shape)[mouth] - face[mouth]).mean())
+    assert np.mean(placed) < 0.05  # px: the lips land where they were tracked
+    assert np.mean(by_own) > 0.5  # mapped by the fit's drifting eyes: a pixel off

@@ -14,6 +14,7 @@ from lipgl.model.baseset import BaseSet
 from lipgl.model.provenance import Clip, FrameSource, Scheme
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
+from lipgl.realface.bases import align_to_stable
 from lipgl.realface.retarget import (
     MouthDriver,
     check_track,
@@ -144,7 +145,10 @@ def test_retarget_driver_moves_the_lips_like_the_driver():
     mouth = list(lm.MOUTH)
     driver[2, mouth, 1] += 3.0 * 1.5  # one frame moves its lips down (the face is 1.5x)
     lips = MouthDriver(_track_of(driver, size=(200, 200)), retarget=True).lip_points(bases)
-    neutral = bases.points[int(np.argmin(lm.mouth_opening(bases.points)))][mouth]
+    # the most closed base's lips, aligned on the stable points onto the mean face
+    closed = bases.points[[int(np.argmin(lm.mouth_opening(bases.points)))]]
+    neutral = align_to_stable(closed, reference=bases.points.mean(axis=0))[0][mouth]
+    assert np.abs(neutral - closed[0][mouth]).max() > 0.1  # the alignment moves them here
     np.testing.assert_allclose(lips[0], neutral, atol=1e-9)  # the still frames: closed mouth
     np.testing.assert_allclose(lips[2] - neutral, np.tile([0.0, 3.0], (len(mouth), 1)), atol=1e-9)
 

@@ -15,7 +15,8 @@ in C code that releases the GIL):
 
 Per frame ``t`` of the driver's motion: the footage frame at the same time (looped
 or cut, :func:`~lipgl.dub.footage.footage_indices`); the similarity from the
-reconstructed shape's STABLE points (eye corners, nose bridge) to the footage's;
+bases' mean face's STABLE points (eye corners, nose bridge: the frame a driver's
+lips are expressed in) to the footage's;
 the region's vertices at the mapped shape, its outer ring at the footage's own
 face (so where alpha reaches 0 the geometry is the footage's). A frame without a
 usable face is passed through unchanged and counted.
@@ -60,6 +61,7 @@ __all__ = [
     "check_scheme",
     "dub",
     "dub_frames",
+    "head_similarity",
     "mouth_driver",
     "region_renderer",
 ]
@@ -298,6 +300,33 @@ def dub_frames(
     return _generate(*job, track_every)
 
 
+def head_similarity(anchor: np.ndarray, face: np.ndarray) -> Similarity:
+    """The map from a driver's shapes to a footage frame: the bases' head onto the footage's.
+
+    A driver's lips are expressed in the frame of the bases' mean face: tracked
+    lips and learnt visemes are similarity-aligned onto it on the STABLE points
+    (eye corners, nose bridge) before they are fitted. The fit leaves the
+    reconstructed shape's own STABLE points free, and they drift with the lip
+    coefficients (up to 2.4 px on GRID s2's bases), so the map is taken from the
+    mean face's STABLE points, not the shape's: mapped by the shape's own, the
+    lips of s2 ``pwij3p`` on its own bases landed 2.39 % of the inter-ocular
+    distance from the tracked lips, by the mean face's 1.07 %.
+
+    Parameters
+    ----------
+    anchor : (len(STABLE), 2) float
+        The bases' mean face's STABLE points (base-image pixels).
+    face : (48, 2) float
+        The footage frame's landmarks (footage pixels).
+
+    Returns
+    -------
+    Similarity
+        Base-image pixels -> footage pixels.
+    """
+    return Similarity.from_points(anchor, np.asarray(face)[list(lm.STABLE)])
+
+
 def region_renderer(baseset, region, size: tuple[int, int], backend: str | None = None):
     """A Renderer of ``baseset`` over the region's mesh (48 points + ring), at ``size``.
 
@@ -323,15 +352,16 @@ def region_renderer(baseset, region, size: tuple[int, int], backend: str | None 
         raise
 
 
-def _faces_ahead(footage, times, faces, every, region, model, coeffs, to_base, power):
+def _faces_ahead(footage, times, faces, every, region, model, coeffs, to_base, power, anchor):
     """Per output frame: the footage frame, its face and the region's vertices and weights.
+
+    ``anchor``: the bases' mean face's STABLE points (:func:`head_similarity`).
 
     Runs in the tracking thread (:func:`~lipgl.dub.footage.run_ahead`), which also
     makes and closes the FaceTracker: mediapipe's set-up overlaps the GL set-up,
     and its work and this numpy work overlap the render and the composite of the
     frames before.
     """
-    stable = list(lm.STABLE)
     remember = len(np.unique(times)) < len(times)  # a looped footage: each frame found once
     tracker = FaceTracker(cache=False) if faces is None else None  # frame_faces remembers
     try:
@@ -342,12 +372,12 @@ def _faces_ahead(footage, times, faces, every, region, model, coeffs, to_base, p
             if face is None:
                 job = "no_face"
             else:
-                shape = model.reconstruct(coeffs[t])
-                sim = Similarity.from_points(shape[stable], face[stable])
+                sim = head_similarity(anchor, face)
                 if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
                     job = "bad_size"
                 else:
-                    verts = region.vertices(sim(shape), ring_from=face) * to_base
+                    shape = sim(model.reconstruct(coeffs[t]))
+                    verts = region.vertices(shape, ring_from=face) * to_base
                     job = (verts, model.texture_weights(coeffs[t], power=power))
             yield t, fi, frame, face, job
     finally:
@@ -362,8 +392,9 @@ def _generate(
     # geometry (the tracking thread), the GL render and the paste (this thread, where
     # everything GL is made: a Renderer belongs to the thread that made it).
     to_base = np.array(baseset.size, dtype=np.float64) / np.array(size, dtype=np.float64)
+    anchor = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)[list(lm.STABLE)]
     ahead = partial(
-        _faces_ahead, footage, times, faces, every, region, model, coeffs, to_base, power
+        _faces_ahead, footage, times, faces, every, region, model, coeffs, to_base, power, anchor
     )
     jobs = run_ahead(ahead, _TRACK_QUEUE, "lipgl-dub-tracker")
     offset = None

@@ -131,8 +131,10 @@ class MouthDriver:
         _need_scheme(bases, "the base set")
         if not self.retarget:
             return align_to_stable(driver, reference=bases.mean(axis=0))[:, list(lm.MOUTH)]
-        neutral = bases[int(np.argmin(lm.mouth_opening(bases)))]
-        return retarget_mouth(driver, bases.mean(axis=0), neutral)
+        # The most closed base's lips, in the mean face's frame like the driver's.
+        mean = bases.mean(axis=0)
+        closed = bases[[int(np.argmin(lm.mouth_opening(bases)))]]
+        return retarget_mouth(driver, mean, align_to_stable(closed, reference=mean)[0])
 
     def motion(self, baseset: BaseSet) -> Motion:
         """Fit ``baseset``'s model to the lip points of every frame."""
