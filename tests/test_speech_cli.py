@@ -8,6 +8,7 @@ audio: bases and visemes from one clip, driven by the other clip's sound.
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import shutil
 import subprocess
@@ -21,7 +22,8 @@ from PIL import Image
 
 from lipgl.cli.main import main
 from lipgl.model.baseset import BaseSet
-from lipgl.realface.landmarks import SCHEME_ID
+from lipgl.realface.landmarks import SCHEME_ID, mouth_opening
+from lipgl.speech.visemes import DEFAULT_MAP
 from lipgl.video import probe, read_frames
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,6 +110,20 @@ def test_video_and_new_audio_journey(tmp_path, capsys):
     assert code == 1 and not (tmp_path / "x.mp4").exists()
     err = capsys.readouterr().err
     assert "lipgl visemes" in err and "--map" in err and "mapping=" not in err
+    # dub says the same in its own flags, and takes --map as speak does
+    footage, dubbed = GRID / "pwij3p.mpg", tmp_path / "dub.mp4"
+    dub = ["dub", str(footage), "--bases", str(tmp_path / "bases"), "--audio",
+           str(tmp_path / "new.wav"), "-o", str(dubbed), "-q"]  # fmt: skip
+    assert main(dub) == 1 and not dubbed.exists()
+    err = capsys.readouterr().err
+    assert "lipgl visemes" in err and "--map" in err and "mapping=" not in err
+    bases = BaseSet.load(tmp_path / "bases")
+    closed = bases.labels[int(np.argmin(mouth_opening(bases.points)))]
+    # a map onto the automatic labels: closures to the most closed base, the rest to B0
+    onto = {ph: closed if v == "N" else bases.labels[0] for ph, v in DEFAULT_MAP.items()}
+    (tmp_path / "map.json").write_text(json.dumps({"map": onto}))
+    assert main([*dub, "--map", str(tmp_path / "map.json")]) == 0
+    assert probe(dubbed)["has_audio"]
 
 
 def test_cues_export(tmp_path):

@@ -10,13 +10,12 @@ from pathlib import Path
 from lipgl._io import check_output
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
+from lipgl.cli.speak import check_text_alone, speech_driver
 from lipgl.dub.footage import LOOPS
 from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
-from lipgl.speech import from_audio, from_cues, from_text
-from lipgl.speech.phones import read_transcript
 from lipgl.video import check_video_output, probe
 
 __all__ = ["EXAMPLE", "add_dub_command", "cmd_dub"]
@@ -66,6 +65,7 @@ def add_dub_command(
     )
     p.add_argument("--transcript", help="the words of --audio: text or a text file")
     p.add_argument("--lang", default="en", help="language of --text: en or ja (romaji)")
+    p.add_argument("--map", help="JSON phone -> viseme map, as for speak (default: A I U E O N)")
     p.add_argument(
         "--retarget",
         action="store_true",
@@ -89,22 +89,11 @@ def add_dub_command(
     return p
 
 
-def _speech_driver(args: argparse.Namespace, work: str):
-    """The driver of --text, --cues or --audio, through lipgl.speech's public API."""
-    if args.text is not None:
-        if args.audio or args.transcript:
-            raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
-        return from_text(args.text, Path(work) / "speech.wav", lang=args.lang)
-    if args.cues:
-        return from_cues(input_file(args.cues, "--cues", must_exist=True), audio=args.audio)
-    transcript = read_transcript(args.transcript) if args.transcript else None
-    return from_audio(args.audio, transcript)
-
-
 def cmd_dub(args: argparse.Namespace) -> None:
     """Run ``lipgl dub``: check every output first, then stream the footage."""
     if not (args.track or args.text is not None or args.cues or args.audio):
         raise InputError("say what drives the mouth: --track, --text, --cues or --audio")
+    check_text_alone(args)
     if args.transcript and (args.track or args.cues or not args.audio):
         raise InputError("--transcript goes with --audio (without --track or --cues)")
     output = check_video_output(args.output)
@@ -115,6 +104,7 @@ def cmd_dub(args: argparse.Namespace) -> None:
             input_file(args.track, "--track", must_exist=True) if args.track else None,
             input_file(args.cues, "--cues", must_exist=True) if args.cues else None,
             input_file(args.audio, "--audio", must_exist=True) if args.audio else None,
+            input_file(args.map, "--map", must_exist=True) if args.map else None,
         ],
         input_folders=[args.bases],
     )
@@ -126,7 +116,7 @@ def cmd_dub(args: argparse.Namespace) -> None:
             driver = mouth_driver(Track.load(args.track), baseset, retarget=args.retarget)
             audio = args.audio
         else:
-            driver = _speech_driver(args, work)
+            driver = speech_driver(args, work)
             audio = getattr(driver, "audio", None)
         _run(args, baseset, driver, output, audio)
 

@@ -456,7 +456,7 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("max_gap", "--max-gap", False, frozenset({"track", "bases"})),
     ("max_frames", "--max-frames", False, frozenset({"track", "eval"})),
     ("step", "--step", False, frozenset({"track"})),
-    ("mapping", "--map", False, frozenset({"speak"})),
+    ("mapping", "--map", False, frozenset({"speak", "dub"})),
     ("fit_indices", "--fit-points", False, frozenset({"eval"})),
     ("exclude_frames", "--exclude-frames", False, frozenset({"eval"})),
 )

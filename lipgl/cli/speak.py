@@ -98,9 +98,29 @@ def _inputs(args) -> list[str]:
     return [x for x in (args.audio, getattr(args, "cues", None), args.map, transcript) if x]
 
 
-def cmd_speak(args: argparse.Namespace) -> None:
+def check_text_alone(args: argparse.Namespace) -> None:
+    """Refuse --text with --audio or --transcript (speak and dub, before anything is read)."""
     if args.text is not None and (args.audio or args.transcript):
         raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
+
+
+def speech_driver(args: argparse.Namespace, work: str, **options):
+    """The SpeechDriver of --text, --cues [--audio] or --audio [--transcript], with --map.
+
+    ``speak`` and ``dub`` share it; ``work`` is a folder for the speech --text makes.
+    """
+    if getattr(args, "map", None):
+        options["mapping"] = load_map(args.map)
+    if args.text is not None:
+        return from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
+    if args.cues:
+        return from_cues(args.cues, audio=args.audio, **options)
+    transcript = read_transcript(args.transcript) if args.transcript else None
+    return from_audio(args.audio, transcript, **options)
+
+
+def cmd_speak(args: argparse.Namespace) -> None:
+    check_text_alone(args)
     if args.text is None and not args.cues and not args.audio:
         raise InputError("say what: give --text, --audio [--transcript] or --cues [--audio]")
     if args.transcript and (not args.audio or args.cues):
@@ -108,17 +128,8 @@ def cmd_speak(args: argparse.Namespace) -> None:
     output = check_video_output(args.output)
     check_output(output, inputs=_inputs(args), input_folders=[args.baseset])
     baseset = BaseSet.load(args.baseset)
-    options = {"fps": args.fps}
-    if args.map:
-        options["mapping"] = load_map(args.map)
     with tempfile.TemporaryDirectory(prefix="lipgl-speak-") as work:
-        if args.text is not None:
-            driver = from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
-        elif args.cues:
-            driver = from_cues(args.cues, audio=args.audio, **options)
-        else:
-            transcript = read_transcript(args.transcript) if args.transcript else None
-            driver = from_audio(args.audio, transcript, **options)
+        driver = speech_driver(args, work, fps=args.fps)
         with Synthesizer(baseset, size=args.size) as synth:
             frames = synth.frames(driver)
             bar = Progress(driver.frame_count, label="rendering", enabled=not args.quiet)
