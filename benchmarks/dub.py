@@ -238,15 +238,24 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
     dub(footage, bases, Motion(motion.model, motion.coeffs[:1], 25), out, preset=PRESET,
         loop="none")  # fmt: skip
     setup_s = time.perf_counter() - t0
+    # The ceiling: a dub whose faces are known beforehand (landmarks cost nothing), to
+    # tell the landmarks' share of the dub's cost from the render's and the paste's.
+    tracker = FaceTracker(cache=False)
+    known = [tracker.find(i, f) for i, f in enumerate(read_frames(footage))]
+    tracker.close()
+    variants = (
+        ("dub_fps", {}),
+        ("dub_every2_fps", {"track_every": 2}),
+        ("dub_known_faces_fps", {"faces": lambda i, _frame: known[i]}),
+    )
     rounds = []
     for _ in range(ROUNDS):
         t0 = time.perf_counter()
         write_video(out, read_frames(footage), fps=25, crf=18, preset=PRESET)
         row = {"transcode_fps": frames / (time.perf_counter() - t0)}
-        for key, every in (("dub_fps", 1), ("dub_every2_fps", 2)):
+        for key, options in variants:
             t0 = time.perf_counter()
-            result = dub(footage, bases, long_motion, out, preset=PRESET, loop="none",
-                         track_every=every)  # fmt: skip
+            result = dub(footage, bases, long_motion, out, preset=PRESET, loop="none", **options)
             row[key] = result.frames / (time.perf_counter() - t0)
         rounds.append(row)
 
@@ -271,6 +280,8 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
         "dub_over_transcode": ratio("dub_fps"),
         "dub_every2_fps": median("dub_every2_fps"),
         "dub_every2_over_transcode": ratio("dub_every2_fps"),
+        "dub_known_faces_fps": median("dub_known_faces_fps"),
+        "dub_known_faces_over_transcode": ratio("dub_known_faces_fps"),
         "rounds": rounds,
         "setup_s": setup_s,
         "stages_ms": stages,
@@ -362,12 +373,13 @@ def main() -> None:
         rows = [
             [name, r["whole_ms"], r["region_ms"], r["region_speedup"], r["synth_fps"],
              r["synth_region_auto_fps"], r["region_auto_speedup"], r["transcode_fps"],
-             r["dub_fps"], r["dub_over_transcode"], r["dub_every2_over_transcode"]]
+             r["dub_fps"], r["dub_over_transcode"], r["dub_every2_over_transcode"],
+             r["dub_known_faces_over_transcode"]]
             for name, r in results.items()
         ]  # fmt: skip
         print(table(["footage", "whole ms", "region ms", "region x", "synth fps", "auto fps",
                      "auto x", "transcode fps", "dub fps", "dub/transcode",
-                     "every-2 dub/transcode"], rows))  # fmt: skip
+                     "every-2 dub/transcode", "known-faces dub/transcode"], rows))  # fmt: skip
         names = list(next(iter(results.values()))["stages_ms"])
         rows = [[name] + [f"{r['stages_ms'][k]['wall']:.2f} / {r['stages_ms'][k]['cpu']:.2f}"
                           for k in names] for name, r in results.items()]  # fmt: skip

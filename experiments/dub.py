@@ -463,6 +463,12 @@ def write_doc(same, other, speech, clips, seconds: float) -> None:
     atomic_write_text(DOC, "\n".join(lines))
 
 
+def _known(r: dict) -> str:
+    # Runs before the known-faces ceiling was measured have no such figure.
+    value = r.get("dub_known_faces_over_transcode")
+    return "n/a" if value is None else f"{value:.2f}"
+
+
 def _speed_lines() -> list[str]:
     """The speed section, from the last `benchmarks/dub.py` runs (its JSON)."""
     import json
@@ -492,8 +498,8 @@ def _speed_lines() -> list[str]:
         "| footage | whole frame ms | region ms | region x (target >= 5 at 1080p) | "
         "synth fps | region='auto' fps | auto x (target >= 4 at 1080p) | transcode fps | "
         "dub fps | dub / transcode (target >= 0.75) | dub `--track-every 2` fps | its ratio | "
-        "dub set-up s |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "dub, faces known: ratio | dub set-up s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in data["sizes"].items():
         lines.append(
@@ -501,7 +507,7 @@ def _speed_lines() -> list[str]:
             f"{r['synth_fps']:.1f} | {r['synth_region_auto_fps']:.1f} | "
             f"{r['region_auto_speedup']:.2f} | {r['transcode_fps']:.1f} | {r['dub_fps']:.1f} | "
             f"{r['dub_over_transcode']:.2f} | {r['dub_every2_fps']:.1f} | "
-            f"{r['dub_every2_over_transcode']:.2f} | {r['setup_s']:.2f} |"
+            f"{r['dub_every2_over_transcode']:.2f} | {_known(r)} | {r['setup_s']:.2f} |"
         )
     stages = list(next(iter(data["sizes"].values()))["stages_ms"])
     lines += [
@@ -552,7 +558,9 @@ def _speed_lines() -> list[str]:
         f"({hd['dub_over_transcode']:.2f}), {verdict(sd['dub_over_transcode'] >= 0.75)} at "
         f"512x512 ({sd['dub_over_transcode']:.2f}); with `--track-every 2`: "
         f"{hd['dub_every2_over_transcode']:.2f} at 1080p, "
-        f"{sd['dub_every2_over_transcode']:.2f} at 512x512.",
+        f"{sd['dub_every2_over_transcode']:.2f} at 512x512; with the faces known beforehand "
+        f"(landmarks free: the ceiling of any cheaper tracking): {_known(hd)} at 1080p, "
+        f"{_known(sd)} at 512x512.",
     ]
     if memory:
         lines.append(

@@ -408,15 +408,20 @@ class _RegionDraw:
         inner = tri[(tri < renderer.n).all(axis=1)]
         self.region = renderer.region(inner) if len(inner) else None
         self.background: np.ndarray | None = None
+        self._under: np.ndarray | None = None  # the background as RGBA, for render_region
 
     def __call__(self, points: np.ndarray, weights: np.ndarray, mouth=None) -> np.ndarray:
         more = () if mouth is None else (mouth,)  # the paper's rule: one weight vector
         if self.background is None or self.region is None:
             frame = self.renderer.render(points, weights, *more)
             self.background = frame
+            self._under = np.concatenate([frame, np.zeros_like(frame[..., :1])], axis=2)
             return frame.copy()
-        rgba, (x0, y0, x1, y1) = self.renderer.render_region(points, weights, self.region, *more)
+        # The region drawn over the background's box on the GL side: the box read back
+        # is the finished pixels, pasted whole (no masked copy on the CPU).
+        rgba, (x0, y0, x1, y1) = self.renderer.render_region(
+            points, weights, self.region, *(more or (None,)), under=self._under
+        )
         frame = self.background.copy()
-        # alpha is 1 on every region triangle, 0 off them: copy only the covered pixels
-        np.copyto(frame[y0:y1, x0:x1], rgba[..., :3], where=rgba[..., 3:4] > 0)
+        frame[y0:y1, x0:x1] = rgba[..., :3]
         return frame

@@ -42,6 +42,29 @@ def test_region_equals_whole_frame_inside(baseset):
             assert np.array_equal(r.render(p, w), full)
 
 
+def test_region_over_a_frame_keeps_its_pixels_where_no_triangle_is(baseset):
+    rng = np.random.default_rng(2)
+    w = np.full(baseset.m, 1.0 / baseset.m)
+    under = rng.integers(0, 256, (baseset.size[1], baseset.size[0], 4), dtype=np.uint8)
+    under[..., 3] = 0
+    with Renderer(baseset) as r:
+        region = r.region(_inner(r))
+        for j in range(2):
+            p = baseset.points[j]
+            plain, box = r.render_region(p, w, region)
+            over, box2 = r.render_region(p, w, region, under=under)
+            x0, y0, x1, y1 = box
+            assert box2 == box
+            covered = plain[..., 3] > 0
+            assert covered.any() and (~covered).any()
+            assert np.array_equal(over[covered], plain[covered])  # the region drawn as ever
+            assert np.array_equal(over[~covered], under[y0:y1, x0:x1][~covered])
+            # the next plain draw clears the box again: nothing of `under` stays behind
+            assert np.array_equal(r.render_region(p, w, region)[0], plain)
+        with pytest.raises(InputError, match="under must be"):
+            r.render_region(baseset.points[0], w, region, under=under[..., :3])
+
+
 def test_region_alpha_is_interpolated(baseset):
     with Renderer(baseset) as r:
         tri = _inner(r)

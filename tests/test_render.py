@@ -621,7 +621,7 @@ def test_gl_allocation_failure_is_a_render_error(scene, monkeypatch):
         def failing(*a, **k):
             raise moderngl.Error("GL_OUT_OF_MEMORY")
 
-        ctx.renderbuffer = failing
+        ctx.framebuffer = failing  # the output framebuffer, the allocation the size sets
         return ctx
 
     monkeypatch.setattr(moderngl, "create_standalone_context", tracking)

@@ -306,8 +306,10 @@ class Renderer:
                 "the fragment shader is damaged"
             )
 
-        self._renderbuffer = self._own(ctx.renderbuffer(self.size, components=4))
-        self.fbo = self._own(ctx.framebuffer(color_attachments=[self._renderbuffer]))
+        # A texture, not a renderbuffer, so that render_region can write a box of it
+        # (``under``); both hold the same RGBA8 pixels.
+        self._colour = self._own(ctx.texture(self.size, 4))
+        self.fbo = self._own(ctx.framebuffer(color_attachments=[self._colour]))
         # Read-back that lets other threads run meanwhile (None: moderngl's read_into).
         self._readback = GilFreeReadback.create(self.fbo, self.size)
 
@@ -372,7 +374,7 @@ class Renderer:
         return RenderRegion(tri, a.astype(np.float32), used, vao, self)
 
     def render_region(
-        self, points, weights, region: RenderRegion, mouth_weights=None
+        self, points, weights, region: RenderRegion, mouth_weights=None, under=None
     ) -> tuple[np.ndarray, tuple]:
         """Draw only ``region``'s triangles and read back only their bounding box.
 
@@ -386,18 +388,31 @@ class Renderer:
             As for :meth:`render`.
         region : RenderRegion
             From :meth:`region` of this Renderer.
+        under : (H, W, 4) uint8, optional
+            A frame of the output size to draw the region over: the box is filled
+            from it before the draw, so the pixels no triangle covers come back as
+            ``under``'s (a static background, without a paste on the CPU).
+            Default: transparent black.
 
         Returns
         -------
         rgba : (h, w, 4) uint8
             The box; alpha is the region's interpolated vertex alpha where a
-            triangle covers the pixel, 0 where none does (colour 0 there too).
+            triangle covers the pixel; where none does, ``under``'s pixel, or 0
+            (colour and alpha) without it.
         box : (x0, y0, x1, y1) int
             The box in output pixels (columns x0..x1-1, rows y0..y1-1), clipped to
             the frame; empty (x1 == x0 or y1 == y0) when the region is off-frame.
         """
         if not isinstance(region, RenderRegion) or region.renderer is not self:
             raise InputError("region must come from this Renderer's region()")
+        if under is not None:
+            under = np.asarray(under)
+            want = (self.size[1], self.size[0], 4)
+            if under.shape != want or under.dtype != np.uint8:
+                raise InputError(
+                    f"under must be a {want} uint8 frame, got {under.shape} {under.dtype}"
+                )
         self._set_points(points)
         w, w_mouth = self._check_weights(weights, mouth_weights)
         self._positions[:, 2] = region.alpha
@@ -422,7 +437,11 @@ class Renderer:
                 self.texture.use(location=0)
                 self.fbo.use()
                 # Row 0 of the framebuffer is image row 0, so the box needs no flip.
-                self.fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=viewport)
+                if under is None:
+                    self.fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=viewport)
+                else:
+                    box_under = np.ascontiguousarray(under[y0 : box[3], x0 : box[2]])
+                    self._colour.write(box_under, viewport=viewport)
                 self.fbo.scissor = viewport
                 try:
                     region.vao.render()  # the one draw call, only the region's triangles
