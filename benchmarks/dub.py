@@ -109,6 +109,12 @@ def _cpu() -> float:
     return time.process_time()  # every thread of this process
 
 
+def repeat(motion: Motion, frames: int) -> Motion:
+    """``motion`` looped to ``frames`` frames at 25 fps (its head kept: see Motion.head)."""
+    coeffs = np.resize(motion.coeffs, (frames, motion.coeffs.shape[1]))
+    return Motion(motion.model, coeffs, 25, motion.head)
+
+
 def measure_stages(footage: Path, bases, motion, size) -> dict:
     """Each stage of a dub alone, one after the other in this thread: ms a frame.
 
@@ -190,7 +196,7 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
     stages = measure_stages(
         footage,
         bases,
-        Motion(motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25),
+        repeat(motion, frames),
         size,
     )
     # Region against whole frame, the same frame: the dub's region at the footage's face.
@@ -214,9 +220,7 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
     # Set-up excluded, as in pipeline.py: the first two frames (the whole first frame,
     # and the first region draw, where llvmpipe compiles the scissored variant) untimed.
     rates = {}
-    synth_motion = Motion(
-        motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25
-    )
+    synth_motion = repeat(motion, frames)
     for region_mode in (None, "auto"):
         with Synthesizer(bases, size=size, power=3.0, region=region_mode) as synth:
             steps = synth.render_motion(synth_motion)
@@ -229,14 +233,11 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
     # the median of the rounds' ratios. Also dub with `track_every=2` (mediapipe on
     # every other frame, interpolated between: an option, off by default).
     out = folder / f"out_{name}.mp4"
-    long_motion = Motion(
-        motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25
-    )
+    long_motion = repeat(motion, frames)
     # The set-up a dub pays once (mediapipe's graph, the GL context, the first draw):
     # a one-frame dub.
     t0 = time.perf_counter()
-    dub(footage, bases, Motion(motion.model, motion.coeffs[:1], 25), out, preset=PRESET,
-        loop="none")  # fmt: skip
+    dub(footage, bases, repeat(motion, 1), out, preset=PRESET, loop="none")
     setup_s = time.perf_counter() - t0
     # The ceiling: a dub whose faces are known beforehand (landmarks cost nothing), to
     # tell the landmarks' share of the dub's cost from the render's and the paste's.
@@ -296,9 +297,7 @@ def memory_child(footage: str, frames: int, bases_dir: str, track_path: str, pre
 
     bases = BaseSet.load(bases_dir)
     motion = mouth_driver(Track.load(track_path), bases).motion(bases)
-    long_motion = Motion(
-        motion.model, np.resize(motion.coeffs, (frames, motion.coeffs.shape[1])), 25
-    )
+    long_motion = repeat(motion, frames)
     out = Path(footage).with_suffix(".out.mp4")
     t0 = time.perf_counter()
     result = dub(footage, bases, long_motion, out, preset=preset, loop="none")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from lipgl.cli.main import main
+from lipgl.drive import KeyframeDriver
 from lipgl.dub.composite import colour_offset, composite
 from lipgl.dub.footage import footage_indices
 from lipgl.dub.region import BORDER, mouth_region
@@ -434,3 +435,28 @@ def test_lips_are_placed_by_the_bases_mean_head_not_the_fits_drifting_one(bases4
         by_own.append(np.abs(own(shape)[mouth] - face[mouth]).mean())
     assert np.mean(placed) < 0.05  # px: the lips land where they were tracked
     assert np.mean(by_own) > 0.5  # mapped by the fit's drifting eyes: a pixel off
+
+
+def test_dub_frames_map_each_motion_by_its_head(bases48, footage):
+    # The same bases with their heads apart; the footage's faces known.
+    path, faces = footage
+    offsets = np.array([[0.0, 0.0], [4.0, -3.0], [-3.0, 2.0], [2.0, 4.0]])
+    points = bases48.points + offsets[:, None, :]
+    bases = BaseSet(bases48.images, points, bases48.labels, point_names=lm.SCHEME.names)
+    stable, mouth = list(lm.STABLE), list(lm.MOUTH)
+    keys = KeyframeDriver([(0.0, "A"), (0.5, "A")], fps=25).motion(bases)
+    track = _track(bases48, 12)
+    lips = track.points.copy()
+    lips[:, mouth, 0] += 1.5  # lips the bases' mean lacks: the fit's eyes drift
+    track = Track(lips, track.indices, track.fps, track.image_size)
+    tracked = mouth_driver(track, bases, smooth=0.0).motion(bases)
+    for motion, head in ((keys, "shape"), (tracked, "mean")):
+        out = list(dub_frames(path, bases, motion, loop="none", faces=lambda i, f: faces[i]))
+        assert motion.head == head and len(out) == 12
+        for d in out:
+            face = faces[d.footage_index]
+            shape = motion.model.reconstruct(motion.coeffs[d.index])
+            own = head_similarity(shape[stable], face)(shape)
+            mean = head_similarity(points.mean(axis=0)[stable], face)(shape)
+            assert np.abs(own[mouth] - mean[mouth]).max() > 1.0  # the two heads differ here
+            np.testing.assert_allclose(d.shape, own if head == "shape" else mean, atol=1e-9)

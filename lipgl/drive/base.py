@@ -18,7 +18,10 @@ from lipgl.errors import InputError
 from lipgl.model.shape import ShapeModel
 from lipgl.settings import DEFAULTS
 
-__all__ = ["Driver", "Motion", "check_model_for"]
+__all__ = ["Driver", "HEADS", "Motion", "check_model_for"]
+
+#: Where a Motion's head is (:attr:`Motion.head`).
+HEADS = ("shape", "mean")
 
 
 def check_model_for(model: ShapeModel, baseset, what: str = "the motion's model") -> None:
@@ -63,16 +66,24 @@ class Motion:
         One row per frame; stored as a read-only float64 copy.
     fps : float
         Frames per second (> 0).
+    head : {"shape", "mean"}
+        Where each frame's head is, for drawing its mouth into footage
+        (:func:`lipgl.dub.run.head_similarity`). ``"shape"``: on the shape's own
+        STABLE points (base shapes and whole shapes projected on the model carry
+        their head). ``"mean"``: on the bases' mean face's, because only the lips
+        were fitted, in that face's frame, and the shape's other points are not a
+        head pose (:class:`lipgl.realface.retarget.MouthDriver`).
 
     Raises
     ------
     InputError
-        Coefficients of the wrong shape or not finite, or a bad ``fps``.
+        Coefficients of the wrong shape or not finite, a bad ``fps`` or ``head``.
     """
 
     model: ShapeModel
     coeffs: np.ndarray
     fps: float
+    head: str = "shape"
 
     def __post_init__(self) -> None:
         coeffs = np.array(self.coeffs, dtype=np.float64, copy=True)
@@ -89,6 +100,8 @@ class Motion:
             fps = float("nan")
         if not (np.isfinite(fps) and fps > 0.0):
             raise InputError(f"fps must be a finite number > 0, got {self.fps!r}")
+        if self.head not in HEADS:
+            raise InputError(f"head must be one of {', '.join(HEADS)}, got {self.head!r}")
         object.__setattr__(self, "coeffs", coeffs)
         object.__setattr__(self, "fps", fps)
 
@@ -126,7 +139,7 @@ class Motion:
         Motion
             ``(T, target.n_coeffs)`` coefficients at the same fps.
         """
-        return Motion(target, self.model.transfer(self.coeffs, target), self.fps)
+        return Motion(target, self.model.transfer(self.coeffs, target), self.fps, self.head)
 
     def motion(self, baseset) -> Motion:
         """A Motion is its own driver: itself, once its model is checked against ``baseset``."""

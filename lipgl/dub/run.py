@@ -15,8 +15,8 @@ in C code that releases the GIL):
 
 Per frame ``t`` of the driver's motion: the footage frame at the same time (looped
 or cut, :func:`~lipgl.dub.footage.footage_indices`); the similarity from the
-bases' mean face's STABLE points (eye corners, nose bridge: the frame a driver's
-lips are expressed in) to the footage's;
+driver's head to the footage's on the STABLE points (eye corners, nose bridge;
+:func:`head_similarity`);
 the region's vertices at the mapped shape, its outer ring at the footage's own
 face (so where alpha reaches 0 the geometry is the footage's). A frame without a
 usable face is passed through unchanged and counted.
@@ -88,6 +88,9 @@ class DubFrame:
         The footage's landmarks, None where no face was found.
     alpha : (h, w) uint8 or None
         The feather alpha over ``box`` (0 where the footage was kept as it was).
+    shape : (48, 2) float64 or None
+        The driver's shape as drawn, in footage pixels (its lips are the new
+        mouth); None for a passed-through frame.
     """
 
     index: int
@@ -96,6 +99,7 @@ class DubFrame:
     box: tuple[int, int, int, int] | None
     face: np.ndarray | None
     alpha: np.ndarray | None = None
+    shape: np.ndarray | None = None
 
 
 @dataclass
@@ -294,28 +298,29 @@ def dub_frames(
             f"the driver has {motion.T} frames, the footage {frames}: cut at {len(times)}"
         )
     region = mouth_region(np.asarray(baseset.points, dtype=np.float64).mean(axis=0), pad=pad)
-    model = motion.model
-    coeffs = motion.coeffs
-    job = (footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces)
+    job = (footage, baseset, region, motion, times, size, power, backend, stats, faces)
     return _generate(*job, track_every)
 
 
 def head_similarity(anchor: np.ndarray, face: np.ndarray) -> Similarity:
     """The map from a driver's shapes to a footage frame: the bases' head onto the footage's.
 
-    A driver's lips are expressed in the frame of the bases' mean face: tracked
-    lips and learnt visemes are similarity-aligned onto it on the STABLE points
-    (eye corners, nose bridge) before they are fitted. The fit leaves the
-    reconstructed shape's own STABLE points free, and they drift with the lip
-    coefficients (up to 2.4 px on GRID s2's bases), so the map is taken from the
-    mean face's STABLE points, not the shape's: mapped by the shape's own, the
-    lips of s2 ``pwij3p`` on its own bases landed 2.39 % of the inter-ocular
-    distance from the tracked lips, by the mean face's 1.07 %.
+    The anchor is where the driver's head is (:attr:`lipgl.drive.base.Motion.head`).
+    A shape that carries its head (a base's, or a whole shape projected on the
+    model) is mapped by its own STABLE points (eye corners, nose bridge): the
+    bases' heads may sit apart (up to 5 px on CREMA-D 1001's). A tracked mouth
+    (:class:`~lipgl.realface.retarget.MouthDriver`) has its lips fitted alone, in
+    the frame of the bases' mean face; the fit leaves the reconstructed shape's
+    own STABLE points free, and they drift with the lip coefficients (up to 2.4 px
+    on GRID s2's bases), so it is mapped by the mean face's: mapped by the shape's
+    own, the lips of s2 ``pwij3p`` on its own bases landed 2.39 % of the
+    inter-ocular distance from the tracked lips, by the mean face's 1.07 %.
 
     Parameters
     ----------
     anchor : (len(STABLE), 2) float
-        The bases' mean face's STABLE points (base-image pixels).
+        The head's STABLE points in base-image pixels: the shape's own, or the
+        bases' mean face's.
     face : (48, 2) float
         The footage frame's landmarks (footage pixels).
 
@@ -352,49 +357,50 @@ def region_renderer(baseset, region, size: tuple[int, int], backend: str | None 
         raise
 
 
-def _faces_ahead(footage, times, faces, every, region, model, coeffs, to_base, power, anchor):
+def _faces_ahead(footage, times, faces, every, region, motion, to_base, power, mean):
     """Per output frame: the footage frame, its face and the region's vertices and weights.
 
-    ``anchor``: the bases' mean face's STABLE points (:func:`head_similarity`).
+    ``mean``: the bases' mean face's STABLE points, the head of a ``head="mean"``
+    motion (:func:`head_similarity`); other motions' shapes carry their own.
 
     Runs in the tracking thread (:func:`~lipgl.dub.footage.run_ahead`), which also
     makes and closes the FaceTracker: mediapipe's set-up overlaps the GL set-up,
     and its work and this numpy work overlap the render and the composite of the
     frames before.
     """
+    model, coeffs, stable = motion.model, motion.coeffs, list(lm.STABLE)
     remember = len(np.unique(times)) < len(times)  # a looped footage: each frame found once
     tracker = FaceTracker(cache=False) if faces is None else None  # frame_faces remembers
     try:
         find = tracker.find if tracker is not None else faces
         found = frame_faces(footage_frames(footage, times), find, every, remember=remember)
         for t, (fi, frame, face) in enumerate(found):
-            job = None  # (vertices in base pixels, texture weights), or why not
+            job = None  # (vertices in base pixels, texture weights, shape), or why not
             if face is None:
                 job = "no_face"
             else:
-                sim = head_similarity(anchor, face)
+                shape = model.reconstruct(coeffs[t])
+                sim = head_similarity(mean if motion.head == "mean" else shape[stable], face)
                 if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
                     job = "bad_size"
                 else:
-                    shape = sim(model.reconstruct(coeffs[t]))
-                    verts = region.vertices(shape, ring_from=face) * to_base
-                    job = (verts, model.texture_weights(coeffs[t], power=power))
+                    placed = sim(shape)
+                    verts = region.vertices(placed, ring_from=face) * to_base
+                    job = (verts, model.texture_weights(coeffs[t], power=power), placed)
             yield t, fi, frame, face, job
     finally:
         if tracker is not None:
             tracker.close()
 
 
-def _generate(
-    footage, baseset, region, model, coeffs, times, size, power, backend, stats, faces, every
-):
+def _generate(footage, baseset, region, motion, times, size, power, backend, stats, faces, every):
     # Three stages beside the encoder's: decoding (its own thread), the face and the
     # geometry (the tracking thread), the GL render and the paste (this thread, where
     # everything GL is made: a Renderer belongs to the thread that made it).
     to_base = np.array(baseset.size, dtype=np.float64) / np.array(size, dtype=np.float64)
-    anchor = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)[list(lm.STABLE)]
+    mean = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)[list(lm.STABLE)]
     ahead = partial(
-        _faces_ahead, footage, times, faces, every, region, model, coeffs, to_base, power, anchor
+        _faces_ahead, footage, times, faces, every, region, motion, to_base, power, mean
     )
     jobs = run_ahead(ahead, _TRACK_QUEUE, "lipgl-dub-tracker")
     offset = None
@@ -402,11 +408,12 @@ def _generate(
         renderer, rr = region_renderer(baseset, region, size, backend)
         with renderer:
             for t, fi, frame, face, job in jobs:
-                box = alpha = None
+                box = alpha = shape = None
                 if isinstance(job, str):  # passed through: why
                     getattr(stats, job).append(t)
                 else:
-                    rgba, box = renderer.render_region(job[0], job[1], rr)
+                    verts, weights, shape = job
+                    rgba, box = renderer.render_region(verts, weights, rr)
                     x0, y0, x1, y1 = box
                     now = colour_offset(rgba, frame[y0:y1, x0:x1])
                     # Smoothed over time: a per-frame offset would flicker.
@@ -414,7 +421,7 @@ def _generate(
                     composite(frame, rgba, box, offset)
                     alpha = rgba[..., 3]
                 stats.frames += 1
-                yield DubFrame(t, fi, frame, box, face, alpha)
+                yield DubFrame(t, fi, frame, box, face, alpha, shape)
     finally:
         jobs.close()  # stops the tracking and decoding threads and waits for them
 

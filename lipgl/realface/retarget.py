@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -146,7 +147,8 @@ class MouthDriver:
             scheme=baseset.scheme,
         )
         fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth, align=False)
-        return fit.motion(baseset)
+        # Only the lips were fitted, in the mean face's frame: that is where the head is.
+        return replace(fit.motion(baseset), head="mean")
 
 
 def scheme_track(track: Track, baseset: BaseSet) -> bool:
