@@ -146,9 +146,7 @@ def gl_limits(ctx) -> dict[str, Any]:
         "GL_MAX_RENDERBUFFER_SIZE": renderbuffer,
         "GL_MAX_VIEWPORT_DIMS": viewport,
         "max_bases": min(2 * (attribs - 1), 2 * varyings, layers, uniforms - 16),
-        "max_output_size": (
-            min(renderbuffer, viewport[0], fb_w),
-            min(renderbuffer, viewport[1], fb_h),
-        ),
+        # The output framebuffer's colour attachment is a texture (Renderer._build).
+        "max_output_size": (min(texture, viewport[0], fb_w), min(texture, viewport[1], fb_h)),
         "max_texture_size": texture,
     }

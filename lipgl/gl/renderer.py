@@ -19,12 +19,9 @@ image row 0 to framebuffer row 0, so the read-back array is already top-left
 origin and needs no flip. Pixel (row r, column c) is sampled at its centre
 (c + 0.5, r + 0.5) in output pixels, y down.
 
-The read-back releases Python's GIL: moderngl holds it in every call, including
-``glReadPixels``, which is where the calling thread waits for the rasteriser (on
-llvmpipe, most of a frame). lipgl calls ``glReadPixels`` through ctypes, which
-releases the GIL, so another Python thread (``lipgl.video.write_video``'s
-encoder) runs while a frame is drawn. See :class:`GilFreeReadback`; where it is
-unavailable or fails its self-test the renderer uses moderngl's ``read_into``.
+The read-back releases Python's GIL (``glReadPixels`` through ctypes, where the
+caller waits for the rasteriser), so other threads run while a frame is drawn:
+:class:`GilFreeReadback`, else moderngl's ``read_into``.
 
 Limits (see :func:`gl_limits`): the number of bases m is at most
 
@@ -38,16 +35,15 @@ Limits (see :func:`gl_limits`): the number of bases m is at most
 which is 30 on Mesa llvmpipe and on NVIDIA (16 vertex attributes); GL 3.3
 guarantees at least 16 attributes, so m = 30 wherever lipgl runs. The region
 feather's alpha and the mouth factor add no attribute (``a_pos.z``, ``a_pos.w``)
-but one varying vector: a context
-with fewer than 16 varying vectors blends at most ``2 * (MAX_VARYING_VECTORS - 1)``
-(checked at construction; llvmpipe and NVIDIA have 32).
+but one varying vector: a context with fewer than 16 varying vectors blends at
+most ``2 * (MAX_VARYING_VECTORS - 1)`` (checked; llvmpipe and NVIDIA have 32).
 
 Regions (:meth:`Renderer.region`, :meth:`Renderer.render_region`): the same pass
 over some of the triangles, with a per-vertex alpha, under a scissor of their
 bounding box, and only the box read back (RGBA): inside the box, every covered
-pixel equals the whole-frame render's exactly. Output sizes are
-limited by MAX_RENDERBUFFER_SIZE, MAX_VIEWPORT_DIMS and MAX_FRAMEBUFFER_WIDTH/HEIGHT,
-base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
+pixel equals the whole-frame render's exactly. Output sizes are limited by
+MAX_TEXTURE_SIZE (the framebuffer's colour is a texture), MAX_VIEWPORT_DIMS and
+MAX_FRAMEBUFFER_WIDTH/HEIGHT, base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
 """
 
 from __future__ import annotations
@@ -306,8 +302,7 @@ class Renderer:
                 "the fragment shader is damaged"
             )
 
-        # A texture, not a renderbuffer, so that render_region can write a box of it
-        # (``under``); both hold the same RGBA8 pixels.
+        # A texture, not a renderbuffer: render_region writes a box of it (``under``).
         self._colour = self._own(ctx.texture(self.size, 4))
         self.fbo = self._own(ctx.framebuffer(color_attachments=[self._colour]))
         # Read-back that lets other threads run meanwhile (None: moderngl's read_into).
@@ -389,10 +384,8 @@ class Renderer:
         region : RenderRegion
             From :meth:`region` of this Renderer.
         under : (H, W, 4) uint8, optional
-            A frame of the output size to draw the region over: the box is filled
-            from it before the draw, so the pixels no triangle covers come back as
-            ``under``'s (a static background, without a paste on the CPU).
-            Default: transparent black.
+            A frame to draw over: the box is filled from it before the draw, so
+            uncovered pixels come back as ``under``'s (default transparent black).
 
         Returns
         -------
@@ -429,36 +422,26 @@ class Renderer:
         if out.size == 0:
             return out, box
         viewport = (x0, y0, box[2] - x0, box[3] - y0)
-        try:
-            with current(self.ctx, self.backend):
-                self._pos_buffer.write(self._positions)
-                self._weights_uniform.write(w)
-                self._mouth_uniform.write(w_mouth)
-                self.texture.use(location=0)
-                self.fbo.use()
-                # Row 0 of the framebuffer is image row 0, so the box needs no flip.
-                if under is None:
-                    self.fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=viewport)
-                else:
-                    box_under = np.ascontiguousarray(under[y0 : box[3], x0 : box[2]])
-                    self._colour.write(box_under, viewport=viewport)
-                self.fbo.scissor = viewport
-                try:
-                    region.vao.render()  # the one draw call, only the region's triangles
-                finally:
-                    self.fbo.scissor = None
-                if self._readback is not None:
-                    # The checked ctypes glReadPixels of whole frames, for the box in RGBA:
-                    # the GIL is released while the region is drawn (decoder and encoder
-                    # threads run meanwhile).
-                    self._readback._store(_GL_PACK_ALIGNMENT, 1)
-                    self._readback._read(*viewport, _GL_RGBA, _GL_UNSIGNED_BYTE, out.ctypes.data)
-                else:
-                    self.fbo.read_into(out, viewport=viewport, components=4, alignment=1)
-        except LipglError:
-            raise
-        except Exception as exc:
-            raise RenderError(f"the GL draw failed: {type(exc).__name__}: {exc}") from exc
+        with self._pass(w, w_mouth):
+            # Row 0 of the framebuffer is image row 0, so the box needs no flip.
+            if under is None:
+                self.fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=viewport)
+            else:
+                self._colour.write(
+                    np.ascontiguousarray(under[y0 : box[3], x0 : box[2]]), viewport=viewport
+                )
+            self.fbo.scissor = viewport
+            try:
+                region.vao.render()  # the one draw call, only the region's triangles
+            finally:
+                self.fbo.scissor = None
+            if self._readback is not None:
+                # The checked ctypes glReadPixels of whole frames, for the box in RGBA:
+                # the GIL is released while the region is drawn.
+                self._readback._store(_GL_PACK_ALIGNMENT, 1)
+                self._readback._read(*viewport, _GL_RGBA, _GL_UNSIGNED_BYTE, out.ctypes.data)
+            else:
+                self.fbo.read_into(out, viewport=viewport, components=4, alignment=1)
         return out, box
 
     def _set_points(self, points) -> None:
@@ -521,27 +504,32 @@ class Renderer:
             self._positions[:, 2] = 1.0
             self._alpha_is_one = True
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
+        with self._pass(w, w_mouth):
+            if self._clear:
+                self.fbo.clear(*self.clear_color, 1.0)
+            self.vao.render()  # the one draw call
+            if self._readback is not None:
+                self._readback(out)  # the GIL is released while the frame is drawn
+            else:
+                self.fbo.read_into(out, components=3, alignment=1)
+        return out
+
+    @contextlib.contextmanager
+    def _pass(self, w: np.ndarray, w_mouth: np.ndarray) -> Iterator[None]:
+        """Our context current (restored after), the frame's buffers written, fbo bound."""
         try:
-            # make our context current (another one may be), restore the previous one after
             with current(self.ctx, self.backend):
                 self._pos_buffer.write(self._positions)
                 self._weights_uniform.write(w)
                 self._mouth_uniform.write(w_mouth)
                 self.texture.use(location=0)
                 self.fbo.use()
-                if self._clear:
-                    self.fbo.clear(*self.clear_color, 1.0)
-                self.vao.render()  # the one draw call
-                if self._readback is not None:
-                    self._readback(out)  # the GIL is released while the frame is drawn
-                else:
-                    self.fbo.read_into(out, components=3, alignment=1)
+                yield
         except LipglError:
             raise
         except Exception as exc:  # moderngl.Error and the like: a lipgl error, so the
             # Synthesizer's loop can say which frame it was and the CLI reports it plainly
             raise RenderError(f"the GL draw failed: {type(exc).__name__}: {exc}") from exc
-        return out
 
     def close(self) -> None:
         """Free every GL object and the context. Safe to call twice, from any thread."""
