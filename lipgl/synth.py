@@ -411,16 +411,16 @@ class _RegionDraw:
         self._under: np.ndarray | None = None  # the background as RGBA, for render_region
 
     def __call__(self, points: np.ndarray, weights: np.ndarray, mouth=None) -> np.ndarray:
-        more = () if mouth is None else (mouth,)  # the paper's rule: one weight vector
+        # mouth None: the paper's rule, one weight vector everywhere
         if self.background is None or self.region is None:
-            frame = self.renderer.render(points, weights, *more)
+            frame = self.renderer.render(points, weights, mouth)
             self.background = frame
             self._under = np.concatenate([frame, np.zeros_like(frame[..., :1])], axis=2)
             return frame.copy()
         # The region drawn over the background's box on the GL side: the box read back
         # is the finished pixels, pasted whole (no masked copy on the CPU).
         rgba, (x0, y0, x1, y1) = self.renderer.render_region(
-            points, weights, self.region, *(more or (None,)), under=self._under
+            points, weights, self.region, mouth, under=self._under
         )
         frame = self.background.copy()
         frame[y0:y1, x0:x1] = rgba[..., :3]

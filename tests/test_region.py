@@ -8,6 +8,7 @@ import pytest
 from lipgl.drive import KeyframeDriver
 from lipgl.errors import InputError
 from lipgl.gl.renderer import Renderer
+from lipgl.model.blend import Blend
 from lipgl.synth import Synthesizer
 from lipgl.testing import synthetic_baseset
 
@@ -114,6 +115,24 @@ def test_synthesizer_region_auto(baseset):
             outside = np.ones(frame.shape[:2], bool)
             outside[y0:y1, x0:x1][covered] = False
             assert np.array_equal(frame[outside], frames[0][outside])  # the still background
+
+
+def test_synthesizer_region_auto_keeps_a_mouth_blend(baseset):
+    # A blend with mouth weights of their own draws the same region pixels either way.
+    blend = Blend(mouth=tuple(range(8)), mouth_top=1)
+    driver = KeyframeDriver([(0.0, baseset.labels[0]), (0.2, baseset.labels[2])], fps=25)
+    with Synthesizer(baseset, blend=blend) as full:
+        steps = list(full.render_steps(full.motion(driver)))
+    with Synthesizer(baseset, blend=blend, region="auto") as auto:
+        frames = list(auto.frames(driver))
+    assert steps[1].mouth_weights is not None and len(frames) == len(steps)
+    with Renderer(baseset, mouth=blend.mouth) as r:
+        reg = r.region(_inner(r))
+        for step, frame in zip(steps[1:], frames[1:], strict=True):
+            w, mouth = step.weights, step.mouth_weights
+            rgba, (x0, y0, x1, y1) = r.render_region(step.shape, w, reg, mouth)
+            covered = rgba[..., 3] > 0
+            assert np.array_equal(frame[y0:y1, x0:x1][covered], step.frame[y0:y1, x0:x1][covered])
 
 
 def test_synthesizer_region_bad_value(baseset):
