@@ -109,7 +109,7 @@ def speech_driver(args: argparse.Namespace, work: str, **options):
 
     ``speak`` and ``dub`` share it; ``work`` is a folder for the speech --text makes.
     """
-    if getattr(args, "map", None):
+    if args.map:
         options["mapping"] = load_map(args.map)
     if args.text is not None:
         return from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
