@@ -10,7 +10,9 @@ __all__ = [
     "FPS_MAX",
     "FPS_MIN",
     "WEIGHT_SUM_TOL",
+    "check_colour",
     "check_fps",
+    "check_indices",
     "check_points",
     "check_rgb_image",
     "check_size",
@@ -117,6 +119,26 @@ def check_size(size, what: str = "size") -> tuple[int, int]:
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
             raise InputError(f"{what} must be two positive integers (width, height), got {size!r}")
     return int(w), int(h)
+
+
+def check_colour(colour, what: str = "colour") -> tuple[float, float, float]:
+    """``colour`` (r, g, b) in 0..255 as three floats in 0..1, else InputError."""
+    rgb = np.asarray(colour)
+    if (
+        rgb.shape != (3,)
+        or not np.issubdtype(rgb.dtype, np.number)
+        or not ((rgb >= 0) & (rgb <= 255)).all()
+    ):
+        raise InputError(f"{what} must be (r, g, b) in 0..255, got {colour!r}")
+    return tuple(float(c) / 255.0 for c in rgb)
+
+
+def check_indices(indices, n: int, what: str) -> tuple[int, ...]:
+    """Point indices in ``0..n-1`` as a tuple of ints (None: none), else InputError."""
+    out = tuple(int(i) for i in (() if indices is None else indices))
+    if any(not 0 <= i < n for i in out):
+        raise InputError(f"{what} {list(out)} must be in 0..{n - 1}")
+    return out
 
 
 # --------------------------------------------------------------------------- JSON values

@@ -252,10 +252,11 @@ class Synthesizer:
     def weights(self, track) -> np.ndarray:
         """The texture weights of every frame, ``(T, m)`` float64 (the face's under a blend)."""
         motion = self.motion(track)
-        if self.blend is None:
+        rule = self._rule(motion)
+        if rule is None:
             return motion.texture_weights(self.power)
         steps = zip(motion.coeffs, motion.shapes(), strict=True)
-        return np.stack([self._weights_of(motion.model, c, s)[0] for c, s in steps])
+        return np.stack([self._weights_of(motion.model, c, s, rule)[0] for c, s in steps])
 
     # ------------------------------------------------------------------ frames
 
@@ -328,7 +329,10 @@ class Synthesizer:
         check_model_for(motion.model, self.baseset)
         model = motion.model
         coeffs = motion.coeffs
+        rule = self._rule(motion)
         renderer = self.renderer
+        if renderer.mouth != (() if rule is None else rule.mouth):
+            renderer.set_mouth(None if rule is None else rule.mouth)
         source = getattr(self.baseset, "source", None)
 
         draw = renderer.render if self.region is None else _RegionDraw(renderer)
@@ -338,8 +342,8 @@ class Synthesizer:
                 # A failing frame of a long video names itself (and the base set's file).
                 with errors_at(f"frame {t}" if source is None else f"{source}, frame {t}"):
                     # Frame by frame, not vectorised over T: only one frame is alive at a time.
-                    points = model.reconstruct(c)
-                    weights, mouth = self._weights_of(model, c, points)
+                    points = motion.shape(t)
+                    weights, mouth = self._weights_of(model, c, points, rule)
                     # the paper's rule draws as it always did: one weight vector
                     frame = draw(points, weights) if mouth is None else draw(points, weights, mouth)
                 yield RenderStep(t, c, points, weights, frame, mouth)
@@ -366,16 +370,23 @@ class Synthesizer:
         if weights is None:
             model = self._target_model
             coeffs = model.project(check_points(points, self.baseset.n))
-            weights, mouth = self._weights_of(model, coeffs, points)
+            weights, mouth = self._weights_of(model, coeffs, points, self.blend)
         if mouth is None:
             return self.renderer.render(points, weights)
         return self.renderer.render(points, weights, mouth)
 
-    def _weights_of(self, model, coeffs, points):
-        """(face weights, mouth weights or None) of one frame: the paper's, or the blend's."""
-        if self.blend is None:
+    def _rule(self, motion: Motion) -> Blend | None:
+        """The texture rule of a motion: this Synthesizer's blend, else the motion's own."""
+        rule = self.blend if self.blend is not None else motion.blend
+        if rule is not None:
+            rule.check_points(self.baseset.n)
+        return None if rule is None or rule.is_paper else rule
+
+    def _weights_of(self, model, coeffs, points, rule: Blend | None):
+        """(face weights, mouth weights or None) of one frame: the paper's, or the rule's."""
+        if rule is None:
             return model.texture_weights(coeffs, power=self.power), None
-        return blend_weights(self.blend, model, coeffs, self.power, shape=points)
+        return blend_weights(rule, model, coeffs, self.power, shape=points)
 
     # ------------------------------------------------------------------ lifecycle
 

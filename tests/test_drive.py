@@ -18,6 +18,7 @@ from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
+from lipgl.realface.retarget import RETARGET_BLEND
 from lipgl.settings import DEFAULTS
 from lipgl.synth import Synthesizer
 from lipgl.testing import LIP_INDICES, smooth_images, tiny_baseset
@@ -368,7 +369,8 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
     result = eval_run.evaluate(bases, clip, align="none", sheet_frames=4)
     assert result.frames == (0, 1, 2, 3)
     sheet = [images["lipgl"] for _, images in result.sheet]
-    # 3. experiment B, retargeted (the target's model fitted: the same coefficients)
+    # 3. experiment B, retargeted (the target's model fitted: the same coefficients, but
+    # the retargeted lips drawn as they are: checked against that motion drawn directly)
     fits.clear()
     seen.clear()
     eval_run.transfer_motion(bases, clip, method="joint", power=3.0)
@@ -378,9 +380,17 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
     for call in spy.calls:
         assert call["baseset"] is bases
         np.testing.assert_array_equal(call["motion"].coeffs, fixed)
-    for route in (sheet, spy.calls[1]["frames"], spy.calls[2]["frames"], scored_b):
+    for route in (sheet, spy.calls[1]["frames"]):
         assert len(route) == len(direct)
         for got, want in zip(route, direct, strict=True):
+            np.testing.assert_array_equal(got, want)
+    retargeted = spy.calls[2]["motion"]
+    assert retargeted.points is not None and retargeted.blend is RETARGET_BLEND
+    with Synthesizer(bases, method="joint", power=3.0) as synth:
+        drawn = list(synth.render_motion(retargeted))
+    for route in (spy.calls[2]["frames"], scored_b):
+        assert len(route) == len(drawn)
+        for got, want in zip(route, drawn, strict=True):
             np.testing.assert_array_equal(got, want)
     # and it is the loop as it was written before drivers
     for got, want in zip(direct, reference_frames(bases, model, fixed, 3.0), strict=True):

@@ -24,6 +24,7 @@ from lipgl.dub.run import (
 )
 from lipgl.errors import InputError
 from lipgl.geometry import Similarity
+from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
@@ -460,3 +461,27 @@ def test_dub_frames_map_each_motion_by_its_head(bases48, footage):
             mean = head_similarity(points.mean(axis=0)[stable], face)(shape)
             assert np.abs(own[mouth] - mean[mouth]).max() > 1.0  # the two heads differ here
             np.testing.assert_allclose(d.shape, own if head == "shape" else mean, atol=1e-9)
+
+
+def test_dub_draws_a_retargeted_motions_own_lips_with_its_mouth_rule(bases48, footage):
+    path, faces = footage
+    track = _track(bases48, 12)
+    track = Track(track.points * 1.2 + 5.0, track.indices, track.fps, (200, 200))  # another face
+    motion = mouth_driver(track, bases48, retarget=True).motion(bases48)
+    assert motion.points is not None and motion.blend is not None
+    calls = []
+    original = Renderer.render_region
+
+    def spy(self, points, weights, region, mouth_weights=None, under=None):
+        calls.append((self.mouth, mouth_weights))
+        return original(self, points, weights, region, mouth_weights, under)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Renderer, "render_region", spy)
+        out = list(dub_frames(path, bases48, motion, loop="none", faces=lambda i, f: faces[i]))
+    mean = bases48.points.mean(axis=0)[list(lm.STABLE)]
+    for d in out:  # the drawn points are the motion's, not its model's reconstruction
+        want = head_similarity(mean, faces[d.footage_index])(motion.points[d.index])
+        np.testing.assert_allclose(d.shape, want, atol=1e-9)
+    assert len(calls) == 12 and all(mouth == motion.blend.mouth for mouth, _ in calls)
+    assert all(w is not None and w.sum() == pytest.approx(1.0) for _, w in calls)

@@ -11,11 +11,15 @@ import pytest
 from lipgl.errors import InputError, LipglWarning, TrackError
 from lipgl.eval.run import base_frames_of, evaluate
 from lipgl.model.baseset import BaseSet
+from lipgl.model.blend import blend_weights
+from lipgl.model.fit import smooth_frames
 from lipgl.model.provenance import Clip, FrameSource, Scheme
+from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import align_to_stable
 from lipgl.realface.retarget import (
+    RETARGET_BLEND,
     MouthDriver,
     check_track,
     default_transfer,
@@ -151,6 +155,38 @@ def test_retarget_driver_moves_the_lips_like_the_driver():
     assert np.abs(neutral - closed[0][mouth]).max() > 0.1  # the alignment moves them here
     np.testing.assert_allclose(lips[0], neutral, atol=1e-9)  # the still frames: closed mouth
     np.testing.assert_allclose(lips[2] - neutral, np.tile([0.0, 3.0], (len(mouth), 1)), atol=1e-9)
+
+
+def test_retargeted_motion_draws_the_retargeted_lips():
+    bases = _bases()
+    rng = np.random.default_rng(4)
+    driver = np.repeat(bases.points.mean(axis=0)[None], 6, axis=0) * 1.5 + 7.0
+    mouth = list(lm.MOUTH)
+    driver[:, mouth] += rng.normal(0, 1.5, (6, len(mouth), 2))  # lips the bases cannot hold
+    track = _track_of(driver, size=(200, 200))
+    for smooth in (0.0, 0.5):
+        drive = MouthDriver(track, smooth=smooth, retarget=True)
+        motion = drive.motion(bases)
+        assert motion.head == "mean" and motion.blend is RETARGET_BLEND
+        lips = drive.lip_points(bases)
+        np.testing.assert_allclose(motion.points[:, mouth], smooth_frames(lips, smooth))
+        fitted = motion.model.reconstruct(motion.coeffs)
+        rest = [i for i in range(lm.SCHEME.n) if i not in set(mouth)]
+        np.testing.assert_array_equal(motion.points[:, rest], fitted[:, rest])
+        assert np.abs(fitted[:, mouth] - motion.points[:, mouth]).max() > 0.5  # not the fit's
+    # the same person's lips stay the fit's (experiment A, the dub)
+    assert MouthDriver(track).motion(bases).points is None
+
+
+def test_retargeted_mouth_takes_the_cavity_of_the_bases_open_as_far():
+    bases = _bases()
+    model = ShapeModel.from_baseset(bases, method="joint")
+    shape = bases.points[0].copy()
+    for a, b in RETARGET_BLEND.mouth_gaps:  # base 1's inner-lip gaps, base 0's lips otherwise
+        shape[b] = shape[a] + (bases.points[1][b] - bases.points[1][a])
+    _, mouth = blend_weights(RETARGET_BLEND, model, model.base_coeffs[0], 3.0, shape=shape)
+    np.testing.assert_allclose(mouth, [0.0, 1.0, 0.0], atol=1e-12)
+    assert RETARGET_BLEND.mouth == tuple(lm.INNER_LIP)
 
 
 @pytest.mark.realdata

@@ -749,6 +749,23 @@ def test_mouth_renderer_without_mouth_weights_is_the_plain_render_exactly():
             assert np.array_equal(r.render(pts, w, w), want)  # equal vectors: the same frame
 
 
+def test_set_mouth_is_a_renderer_made_with_that_mouth():
+    bs, mesh, rng, mouth, _, _ = _mouth_scene()
+    target = bs.points[1] + rng.uniform(-1, 1, bs.points[1].shape)
+    face_w, mouth_w = np.array([0.4, 0.3, 0.2, 0.1]), np.array([0.0, 0.0, 0.0, 1.0])
+    with Renderer(bs, mesh=mesh) as r, Renderer(bs, mesh=mesh, mouth=mouth) as made:
+        want = made.render(target, face_w, mouth_w)
+        plain = r.render(target, face_w, mouth_w)  # no mouth: the face's weights everywhere
+        r.set_mouth(mouth)
+        assert r.mouth == tuple(mouth)
+        assert np.array_equal(r.render(target, face_w, mouth_w), want)
+        r.set_mouth(None)
+        assert r.mouth == () and np.array_equal(r.render(target, face_w, mouth_w), plain)
+        assert not np.array_equal(want, plain)
+        with pytest.raises(InputError, match="mouth points"):
+            r.set_mouth([len(bs.points[0])])
+
+
 def test_region_render_takes_the_mouth_weights_too():
     bs, mesh, rng, mouth, inside, _ = _mouth_scene()
     face_w, mouth_w = random_weights(4, rng, zeros=False), np.array([0.0, 1.0, 0.0, 0.0])

@@ -12,7 +12,7 @@ from lipgl.drive.base import Motion
 from lipgl.errors import FitError, InputError, LipglWarning, RenderError, TrackError
 from lipgl.gl import renderer as render_mod
 from lipgl.model.baseset import BaseSet
-from lipgl.model.blend import Blend, blend_weights, inverse_distance, keep_top
+from lipgl.model.blend import Blend, blend_weights, gap_distances, inverse_distance, keep_top
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.synth import Synthesizer
@@ -373,6 +373,10 @@ def test_blend_weights_follow_the_rule(face_a):
         ({"mouth_power": float("nan"), "mouth": (1,)}, "mouth_power"),
         ({"mouth_power": 4.0}, "need mouth="),
         ({"mouth": (-1,)}, "mouth"),
+        ({"mouth": (1,), "mouth_gaps": ((0, 1, 2),)}, "point pairs"),
+        ({"mouth": (1,), "mouth_gaps": ((0, -1),)}, "mouth_gaps"),
+        ({"mouth": (1,), "mouth_gaps": ((0, 1),), "mouth_points": (0,)}, "not both"),
+        ({"mouth_gaps": ((0, 1),)}, "need mouth="),
     ],
 )
 def test_bad_blend_rules_are_refused(kwargs, match):
@@ -380,9 +384,36 @@ def test_bad_blend_rules_are_refused(kwargs, match):
         Blend(**kwargs)
 
 
+def test_gap_distances_by_hand():
+    bases = np.zeros((2, 4, 2))
+    bases[:, 1, 1] = [2.0, 6.0]  # point 1 sits 2 and 6 px below point 0
+    bases[:, 3, 0] = [1.0, 1.0]  # points 2 and 3: 1 px apart in both
+    shape = np.zeros((4, 2))
+    shape[1, 1], shape[3, 0] = 5.0, 4.0
+    # gaps (5, 4) against (2, 1) and (6, 1): rms of (3, 3) and of (1, 3)
+    np.testing.assert_allclose(gap_distances(shape, bases, ((0, 1), (2, 3))), [3.0, np.sqrt(5.0)])
+
+
+def test_mouth_gaps_give_the_mouth_to_the_bases_open_as_far(face_a):
+    model, coeffs = _drive(face_a)
+    pairs = ((int(LIP_INDICES[1]), int(LIP_INDICES[-1])),)
+    rule = Blend(mouth=(0,), mouth_gaps=pairs)
+    shape = face_a.points[0].copy()
+    a, b = pairs[0]
+    # this shape's gap is base 2's, wherever its other points are
+    shape[b] = shape[a] + (face_a.points[2][b] - face_a.points[2][a])
+    w, mouth = blend_weights(rule, model, coeffs[0], 3.0, shape=shape)
+    assert np.array_equal(w, model.texture_weights(coeffs[0], power=3.0))
+    gaps = np.linalg.norm(face_a.points[:, a] - face_a.points[:, b], axis=-1)
+    assert len(np.unique(np.round(gaps, 6))) == face_a.m  # the bases' gaps all differ
+    np.testing.assert_allclose(mouth, np.eye(face_a.m)[2], atol=1e-12)
+
+
 def test_synthesizer_refuses_a_blend_for_other_points(face_a):
     with pytest.raises(InputError, match="out of range"):
         Synthesizer(face_a, blend=Blend(mouth=(0, face_a.n)))
+    with pytest.raises(InputError, match="mouth_gaps indices"):
+        Synthesizer(face_a, blend=Blend(mouth=(0,), mouth_gaps=((0, face_a.n),)))
     with pytest.raises(InputError, match="blend must be"):
         Synthesizer(face_a, blend={"top": 2})
 
@@ -440,3 +471,44 @@ def test_region_auto_draws_the_mouth_blend_like_whole_frames(face_a):
     assert np.array_equal(got[1][differ], got[0][differ])
     redrawn = (got[1] != got[0]).any(axis=2)  # the region did move: it is not frame 0 again
     assert redrawn.sum() > 100 and not (redrawn & differ).any()
+
+
+def test_a_motion_draws_its_own_points_with_its_own_mouth_rule(face_a):
+    model, coeffs = _drive(face_a)
+    rng = np.random.default_rng(5)
+    points = model.reconstruct(coeffs) + rng.uniform(-1.0, 1.0, (len(coeffs), face_a.n, 2))
+    pairs = ((int(LIP_INDICES[1]), int(LIP_INDICES[-1])),)
+    rule = Blend(mouth=tuple(int(i) for i in LIP_INDICES), mouth_gaps=pairs)
+    own = Motion(model, coeffs, 25.0, points=points, blend=rule)
+    plain = Motion(model, coeffs, 25.0)
+    assert np.array_equal(own.shapes(), points) and np.array_equal(own.shape(1), points[1])
+    with Synthesizer(face_a, method="joint", power=3.0) as synth:
+        steps = list(synth.render_steps(own))
+        after = list(synth.render_motion(plain))  # the mouth rule does not stay behind
+    with render_mod.Renderer(face_a, mouth=rule.mouth) as r, render_mod.Renderer(face_a) as bare:
+        for step, c, p in zip(steps, coeffs, points, strict=True):
+            w, mouth = blend_weights(rule, model, c, 3.0, shape=p)
+            assert np.array_equal(step.shape, p) and np.array_equal(step.mouth_weights, mouth)
+            assert np.array_equal(step.frame, r.render(p, w, mouth))
+        for frame, shape, c in zip(after, model.reconstruct(coeffs), coeffs, strict=True):
+            assert np.array_equal(frame, bare.render(shape, model.texture_weights(c, power=3.0)))
+    # a Synthesizer's own blend wins over the motion's
+    with Synthesizer(face_a, method="joint", power=3.0, blend=Blend(top=1)) as synth:
+        assert all(s.mouth_weights is None for s in synth.render_steps(own))
+
+
+def test_motion_points_are_checked_and_stay_on_their_base_set(face_a):
+    model, coeffs = _drive(face_a)
+    shapes = model.reconstruct(coeffs)
+    with pytest.raises(InputError, match=r"motion points must be \(2, "):
+        Motion(model, coeffs, 25.0, points=shapes[:, :-1])
+    bad = shapes.copy()
+    bad[1, 3, 0] = np.nan
+    with pytest.raises(InputError, match="frame 1"):
+        Motion(model, coeffs, 25.0, points=bad)
+    with pytest.raises(InputError, match="blend must be"):
+        Motion(model, coeffs, 25.0, blend={"top": 1})
+    motion = Motion(model, coeffs, 25.0, points=shapes)
+    assert not motion.points.flags.writeable
+    with pytest.raises(InputError, match="points of its own"):
+        motion.transfer(model)

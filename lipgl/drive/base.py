@@ -15,6 +15,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from lipgl.errors import InputError
+from lipgl.model.blend import Blend
 from lipgl.model.shape import ShapeModel
 from lipgl.settings import DEFAULTS
 
@@ -73,17 +74,29 @@ class Motion:
         their head). ``"mean"``: on the bases' mean face's, because only the lips
         were fitted, in that face's frame, and the shape's other points are not a
         head pose (:class:`lipgl.realface.retarget.MouthDriver`).
+    points : (T, model.n, 2) float or None
+        The points drawn in each frame where they are not the model's
+        reconstruction of ``coeffs`` (None: they are). Another person's lips are
+        drawn as they are retargeted, since the bases' m - 1 components cannot
+        hold them (:class:`~lipgl.realface.retarget.MouthDriver`); the
+        coefficients still give the face's texture weights. Stored read-only.
+    blend : lipgl.model.blend.Blend or None
+        The texture rule such points need (a mouth of their own), used where the
+        Synthesizer is given none; None: the Synthesizer's.
 
     Raises
     ------
     InputError
-        Coefficients of the wrong shape or not finite, a bad ``fps`` or ``head``.
+        Coefficients or points of the wrong shape or not finite, a bad ``fps`` or
+        ``head``.
     """
 
     model: ShapeModel
     coeffs: np.ndarray
     fps: float
     head: str = "shape"
+    points: np.ndarray | None = None
+    blend: Blend | None = None
 
     def __post_init__(self) -> None:
         coeffs = np.array(self.coeffs, dtype=np.float64, copy=True)
@@ -104,6 +117,21 @@ class Motion:
             raise InputError(f"head must be one of {', '.join(HEADS)}, got {self.head!r}")
         object.__setattr__(self, "coeffs", coeffs)
         object.__setattr__(self, "fps", fps)
+        if self.points is not None:
+            object.__setattr__(self, "points", self._checked_points(self.points))
+        if self.blend is not None and not isinstance(self.blend, Blend):
+            raise InputError(f"blend must be a Blend or None, got {type(self.blend).__name__}")
+
+    def _checked_points(self, points) -> np.ndarray:
+        drawn = np.array(points, dtype=np.float64, copy=True)
+        want = (self.T, self.model.n, 2)
+        if drawn.shape != want:
+            raise InputError(f"motion points must be {want}, got shape {drawn.shape}")
+        bad = np.flatnonzero(~np.isfinite(drawn).all(axis=(1, 2)))
+        if bad.size:
+            raise InputError(f"motion points of frame {int(bad[0])} are NaN or inf")
+        drawn.flags.writeable = False
+        return drawn
 
     @property
     def T(self) -> int:  # noqa: N802 (the paper's and Track's name for the frame count)
@@ -119,8 +147,16 @@ class Motion:
         return self.T / self.fps
 
     def shapes(self) -> np.ndarray:
-        """The reconstructed points of every frame, ``(T, n, 2)`` float64 (Eq. 3)."""
+        """The drawn points of every frame, ``(T, n, 2)`` float64: ``points``, or Eq. 3's."""
+        if self.points is not None:
+            return self.points
         return np.asarray(self.model.reconstruct(self.coeffs), dtype=np.float64)
+
+    def shape(self, t: int) -> np.ndarray:
+        """The drawn points of frame ``t``, ``(n, 2)`` float64."""
+        if self.points is not None:
+            return self.points[t]
+        return np.asarray(self.model.reconstruct(self.coeffs[t]), dtype=np.float64)
 
     def texture_weights(self, power: float = DEFAULTS.power) -> np.ndarray:
         """The texture weights of every frame, ``(T, m)`` float64 (Fig. 1)."""
@@ -138,7 +174,17 @@ class Motion:
         -------
         Motion
             ``(T, target.n_coeffs)`` coefficients at the same fps.
+
+        Raises
+        ------
+        InputError
+            The motion draws points of its own: they belong to this base set's face.
         """
+        if self.points is not None:
+            raise InputError(
+                "this motion draws points of its own (a retargeted mouth) on its base set's "
+                "face: it cannot be carried to another base set by label"
+            )
         return Motion(target, self.model.transfer(self.coeffs, target), self.fps, self.head)
 
     def motion(self, baseset) -> Motion:

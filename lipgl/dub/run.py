@@ -49,6 +49,7 @@ from lipgl.dub.region import mouth_region
 from lipgl.errors import InputError, VideoError
 from lipgl.geometry import Similarity
 from lipgl.gl.renderer import Renderer
+from lipgl.model.blend import blend_weights
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.retarget import MouthDriver
@@ -375,18 +376,22 @@ def _faces_ahead(footage, times, faces, every, region, motion, to_base, power, m
         find = tracker.find if tracker is not None else faces
         found = frame_faces(footage_frames(footage, times), find, every, remember=remember)
         for t, (fi, frame, face) in enumerate(found):
-            job = None  # (vertices in base pixels, texture weights, shape), or why not
+            job = None  # (vertices in base pixels, face and mouth weights, shape), or why not
             if face is None:
                 job = "no_face"
             else:
-                shape = model.reconstruct(coeffs[t])
+                shape = motion.shape(t)
                 sim = head_similarity(mean if motion.head == "mean" else shape[stable], face)
                 if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
                     job = "bad_size"
                 else:
                     placed = sim(shape)
                     verts = region.vertices(placed, ring_from=face) * to_base
-                    job = (verts, model.texture_weights(coeffs[t], power=power), placed)
+                    if motion.blend is None:
+                        weights = (model.texture_weights(coeffs[t], power=power), None)
+                    else:  # the motion's points need a mouth of their own (MouthDriver)
+                        weights = blend_weights(motion.blend, model, coeffs[t], power, shape=shape)
+                    job = (verts, *weights, placed)
             yield t, fi, frame, face, job
     finally:
         if tracker is not None:
@@ -407,13 +412,15 @@ def _generate(footage, baseset, region, motion, times, size, power, backend, sta
     try:
         renderer, rr = region_renderer(baseset, region, size, backend)
         with renderer:
+            if motion.blend is not None:
+                renderer.set_mouth(motion.blend.mouth)
             for t, fi, frame, face, job in jobs:
                 box = alpha = shape = None
                 if isinstance(job, str):  # passed through: why
                     getattr(stats, job).append(t)
                 else:
-                    verts, weights, shape = job
-                    rgba, box = renderer.render_region(verts, weights, rr)
+                    verts, weights, mouth, shape = job
+                    rgba, box = renderer.render_region(verts, weights, rr, mouth)
                     x0, y0, x1, y1 = box
                     now = colour_offset(rgba, frame[y0:y1, x0:x1])
                     # Smoothed over time: a per-frame offset would flicker.

@@ -55,7 +55,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from lipgl._checks import check_points, check_size, check_weights
+from lipgl._checks import check_colour, check_indices, check_points, check_size, check_weights
 from lipgl.errors import InputError, LipglError, RenderError
 from lipgl.gl.context import choose_backend, create_context, current, gl_limits
 from lipgl.gl.readback import GilFreeReadback
@@ -166,17 +166,10 @@ class Renderer:
         self.size = (w, h) if size is None else check_size(size, "size")
         # Clear only where it can matter: an explicit colour, or a mesh lipgl did not build.
         self._clear = clear_color is not None or mesh is not None
-        colour = np.asarray((0, 0, 0) if clear_color is None else clear_color)
-        if (
-            colour.shape != (3,)
-            or not np.issubdtype(colour.dtype, np.number)
-            or not ((colour >= 0) & (colour <= 255)).all()
-        ):
-            raise InputError(f"clear_color must be (r, g, b) in 0..255, got {clear_color!r}")
-        self.clear_color = tuple(float(c) / 255.0 for c in colour)
-        self.mouth = tuple(int(i) for i in (() if mouth is None else mouth))
-        if any(not 0 <= i < self.n for i in self.mouth):
-            raise InputError(f"mouth points {list(self.mouth)} must be in 0..{self.n - 1}")
+        self.clear_color = check_colour(
+            (0, 0, 0) if clear_color is None else clear_color, "clear_color"
+        )
+        self.mouth = check_indices(mouth, self.n, "mouth points")
 
         # The mesh is built long after the base set was read: name its file in errors.
         self.source: str | None = getattr(baseset, "source", None)
@@ -286,8 +279,6 @@ class Renderer:
         # column 3 the mouth factor (which of the two weight vectors a vertex takes).
         self._positions = np.ones((n_vertices, 4), dtype=np.float32)
         self._positions[:, :2] = verts[0]
-        self._positions[:, 3] = 0.0
-        self._positions[list(self.mouth), 3] = 1.0
         self._alpha_is_one = True
         self._pos_buffer = self._own(ctx.buffer(self._positions.tobytes(), dynamic=True))
         self.vao = self._vertex_array(triangles)
@@ -295,7 +286,7 @@ class Renderer:
         self.program["u_bases"].value = 0
         self._weights_uniform = self.program["u_weights"]
         self._mouth_uniform = self.program["u_mouth_weights"]
-        self.program["u_mouth_on"].value = bool(self.mouth)
+        self.set_mouth(self.mouth)
         if self._weights_uniform.array_length != m:
             raise RenderError(
                 f"the shader kept {self._weights_uniform.array_length} of {m} weights; "
@@ -367,6 +358,15 @@ class Renderer:
             vao = self._vertex_array(tri)
         used = np.unique(tri)
         return RenderRegion(tri, a.astype(np.float32), used, vao, self)
+
+    def set_mouth(self, mouth) -> None:
+        """Make the vertices of these points (None: none) the ones taking the mouth weights."""
+        self._check_thread()
+        self.mouth = check_indices(mouth, self.n, "mouth points")
+        self._positions[:, 3] = 0.0
+        self._positions[list(self.mouth), 3] = 1.0
+        with current(self.ctx, self.backend):
+            self.program["u_mouth_on"].value = bool(self.mouth)
 
     def render_region(
         self, points, weights, region: RenderRegion, mouth_weights=None, under=None

@@ -9,12 +9,13 @@ says how to sharpen that, on the CPU, in weights only:
 
 - ``power`` / ``top``: the whole face's weights with another exponent, or only
   the ``top`` largest kept (renormalised);
-- ``mouth`` with ``mouth_power`` / ``mouth_top`` / ``mouth_points``: a second
-  weight vector for the mouth region. The Renderer gives the vertices of the
-  ``mouth`` points a mouth factor of 1 (every other vertex 0), interpolated
-  across each triangle, and the fragment shader mixes the two vectors by it: the
-  triangles inside the inner lip contour take the mouth weights, the lips fade
-  between them, the skin keeps the face's. Still one pass, uniform weights.
+- ``mouth`` with ``mouth_power`` / ``mouth_top`` / ``mouth_points`` /
+  ``mouth_gaps``: a second weight vector for the mouth region. The Renderer
+  gives the vertices of the ``mouth`` points a mouth factor of 1 (every other
+  vertex 0), interpolated across each triangle, and the fragment shader mixes
+  the two vectors by it: the triangles inside the inner lip contour take the
+  mouth weights, the lips fade between them, the skin keeps the face's. Still
+  one pass, uniform weights.
 
 The default ``Blend()`` is the paper's rule exactly.
 """
@@ -28,7 +29,14 @@ import numpy as np
 
 from lipgl.errors import InputError
 
-__all__ = ["Blend", "blend_weights", "inverse_distance", "keep_top", "point_distances"]
+__all__ = [
+    "Blend",
+    "blend_weights",
+    "gap_distances",
+    "inverse_distance",
+    "keep_top",
+    "point_distances",
+]
 
 
 @dataclass(frozen=True)
@@ -54,6 +62,13 @@ class Blend:
         Measure the mouth's distances on these points of the shape against the
         same points of each base (pixels), instead of in PC space (the face's
         distances weigh the jaw and the whole lip contour alike).
+    mouth_gaps : tuple of (int, int)
+        Measure the mouth's distances on the lengths of these point pairs (the
+        inner lips' gaps: how far the cavity is open) against each base's, instead:
+        the cavity then comes from the bases that are open as far. For shapes that
+        are no combination of the bases (another person's lips drawn as they are,
+        :class:`lipgl.realface.retarget.MouthDriver`), whose PC-space distances
+        say little about the mouth. One of ``mouth_points`` and ``mouth_gaps``.
     """
 
     power: float | None = None
@@ -62,6 +77,7 @@ class Blend:
     mouth_power: float | None = None
     mouth_top: int | None = None
     mouth_points: tuple[int, ...] = ()
+    mouth_gaps: tuple[tuple[int, int], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("power", "mouth_power"):
@@ -77,13 +93,31 @@ class Blend:
             if any(i < 0 for i in value):
                 raise InputError(f"{name} must hold point indices >= 0, got {value}")
             object.__setattr__(self, name, value)
+        try:
+            gaps = tuple((int(a), int(b)) for a, b in self.mouth_gaps)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"mouth_gaps must hold (i, j) point pairs, got {self.mouth_gaps!r}"
+            ) from None
+        if any(i < 0 for pair in gaps for i in pair):
+            raise InputError(f"mouth_gaps must hold point indices >= 0, got {gaps}")
+        object.__setattr__(self, "mouth_gaps", gaps)
+        if self.mouth_points and gaps:
+            raise InputError("give one of mouth_points and mouth_gaps, not both")
         if not self.mouth and self.has_mouth_rule:
-            raise InputError("mouth_power, mouth_top and mouth_points need mouth= (point indices)")
+            raise InputError(
+                "mouth_power, mouth_top, mouth_points and mouth_gaps need mouth= (point indices)"
+            )
 
     @property
     def has_mouth_rule(self) -> bool:
         """Whether the mouth gets weights of its own."""
-        return self.mouth_power is not None or self.mouth_top is not None or bool(self.mouth_points)
+        return (
+            self.mouth_power is not None
+            or self.mouth_top is not None
+            or bool(self.mouth_points)
+            or bool(self.mouth_gaps)
+        )
 
     @property
     def is_paper(self) -> bool:
@@ -92,8 +126,12 @@ class Blend:
 
     def check_points(self, n: int) -> None:
         """Refuse point indices outside a base set of ``n`` points."""
-        for name in ("mouth", "mouth_points"):
-            bad = [i for i in getattr(self, name) if i >= n]
+        for name, indices in (
+            ("mouth", self.mouth),
+            ("mouth_points", self.mouth_points),
+            ("mouth_gaps", [i for pair in self.mouth_gaps for i in pair]),
+        ):
+            bad = [i for i in indices if i >= n]
             if bad:
                 raise InputError(f"{name} indices {bad} are out of range for {n} points")
 
@@ -159,6 +197,27 @@ def point_distances(shape: np.ndarray, base_points: np.ndarray, indices: Sequenc
     return np.sqrt(np.mean(np.sum(diff**2, axis=-1), axis=-1))
 
 
+def gap_distances(shape: np.ndarray, base_points: np.ndarray, pairs) -> np.ndarray:
+    """Distance of a shape to each base in its gaps: rms over the pairs' lengths (px).
+
+    Parameters
+    ----------
+    shape : (n, 2) float
+    base_points : (m, n, 2) float
+    pairs : sequence of (i, j) point indices
+
+    Returns
+    -------
+    (m,) float64
+    """
+    a, b = (list(side) for side in zip(*pairs, strict=True))
+    bases = np.asarray(base_points, dtype=np.float64)
+    shape = np.asarray(shape, dtype=np.float64)
+    gap = np.linalg.norm(shape[a] - shape[b], axis=-1)  # (p,)
+    base_gaps = np.linalg.norm(bases[:, a] - bases[:, b], axis=-1)  # (m, p)
+    return np.sqrt(np.mean((base_gaps - gap) ** 2, axis=-1))
+
+
 def blend_weights(rule: Blend, model, coeffs: np.ndarray, power: float, shape=None):
     """The face's and the mouth's texture weights of one frame under a rule.
 
@@ -172,7 +231,7 @@ def blend_weights(rule: Blend, model, coeffs: np.ndarray, power: float, shape=No
     power : float
         The Synthesizer's power (used where the rule gives none).
     shape : (n, 2) float or None
-        The reconstructed points (needed with ``mouth_points``; default
+        The drawn points (needed with ``mouth_points`` / ``mouth_gaps``; default
         ``model.reconstruct(coeffs)``).
 
     Returns
@@ -186,9 +245,12 @@ def blend_weights(rule: Blend, model, coeffs: np.ndarray, power: float, shape=No
     if not rule.has_mouth_rule:
         return weights, None
     mouth_power = face_power if rule.mouth_power is None else rule.mouth_power
-    if rule.mouth_points:
+    if rule.mouth_points or rule.mouth_gaps:
         points = model.reconstruct(coeffs) if shape is None else shape
-        d = point_distances(points, model.base_points, rule.mouth_points)
+        if rule.mouth_points:
+            d = point_distances(points, model.base_points, rule.mouth_points)
+        else:
+            d = gap_distances(points, model.base_points, rule.mouth_gaps)
         mouth = inverse_distance(d, mouth_power)
     else:
         mouth = model.texture_weights(coeffs, power=mouth_power)

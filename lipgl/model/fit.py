@@ -38,6 +38,7 @@ __all__ = [
     "fit_noise_gain",
     "fit",
     "fit_track",
+    "smooth_frames",
 ]
 
 #: rounds of the alternating alignment / fit before fit(align=True) gives up converging
@@ -408,6 +409,22 @@ def fit_track(
             coeffs[t] = _solve(model, sample, rows, solver, offset, bool(align), clamp)
         except FitError as e:
             raise FitError(f"frame {t}: {e}") from None
-    if smooth > 0.0 and len(coeffs) > 1:
-        coeffs = gaussian_filter1d(coeffs, smooth, axis=0, mode="nearest")
-    return coeffs
+    return smooth_frames(coeffs, smooth)
+
+
+def smooth_frames(values: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian smoothing over the first axis (frames), ``sigma`` in frames (0: as given).
+
+    Parameters
+    ----------
+    values : (T, ...) float
+    sigma : float >= 0
+
+    Returns
+    -------
+    (T, ...) float64, the ends held (``mode="nearest"``)
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if sigma > 0.0 and len(values) > 1:
+        return gaussian_filter1d(values, sigma, axis=0, mode="nearest")
+    return values

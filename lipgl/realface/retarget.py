@@ -4,11 +4,14 @@ Experiment B of the paper carries "the same coefficients" to another person's
 bases of the same label. Bases chosen automatically (B0..B5) from two clips do
 not hold the same lip shapes under the same label, so lipgl offers two ways:
 
-- ``"retarget"`` (:class:`MouthDriver` with ``retarget=True``, the default: 0.97 mean opening
-  correlation over the shared GRID/CREMA-D pairs, docs/results.md): the lip
-  points' displacement from the driver's most closed mouth, pose and face size
-  removed, is added to the target's most closed base mouth, and the target's
-  model is fitted to the result;
+- ``"retarget"`` (:class:`MouthDriver` with ``retarget=True``, the default for
+  automatic bases, measured in docs/results.md): the lip points' displacement
+  from the driver's most closed mouth, pose and face size removed, is added to
+  the target's most closed base mouth. Those lips are drawn as they are (the
+  target's m - 1 components cannot hold another person's lip motion), the
+  rest of the face and its texture weights come from the target's model fitted
+  to them, and the mouth's cavity from the bases open as far
+  (:data:`RETARGET_BLEND`);
 - ``"match"`` (:func:`match_labels`): the target's bases are relabelled after
   the driver's bases of the nearest lip shape, then the paper's label transfer.
 
@@ -30,6 +33,8 @@ from lipgl.drive.transfer import TransferDriver
 from lipgl.errors import InputError, LipglWarning
 from lipgl.geometry import Similarity
 from lipgl.model.baseset import BaseSet
+from lipgl.model.blend import Blend
+from lipgl.model.fit import smooth_frames
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import align_to_stable, lip_motion, retarget_mouth
@@ -37,6 +42,7 @@ from lipgl.settings import DEFAULTS
 
 __all__ = [
     "MouthDriver",
+    "RETARGET_BLEND",
     "scheme_track",
     "match_labels",
     "automatic_labels",
@@ -54,6 +60,17 @@ TRANSFER_MODES = ("retarget", "match", "labels")
 is the paper's transfer by the labels as they are (A I U E O N marked alike)."""
 
 _AUTOMATIC = re.compile(r"^B\d+$")
+
+_GAPS = tuple(
+    (lm.SCHEME.index(f"lip_inner_{upper}"), lm.SCHEME.index(f"lip_inner_{lower}"))
+    for upper, lower in (("upper_1", "lower_1"), ("upper_mid", "lower_mid"), ("upper_3", "lower_3"))
+)
+RETARGET_BLEND = Blend(mouth=lm.INNER_LIP, mouth_gaps=_GAPS)
+"""The texture rule of retargeted lips: the face's weights from the fit, the mouth's
+(the inner lip contour's triangles) from the bases whose inner lips are as far apart.
+The fit's weights follow the target's own lip shapes, not another person's: a driver
+whose lips rest parted was drawn parted with a closed base's cavity, which reads as
+closed (experiment B's lowest pairs, docs/results.md)."""
 
 # Non-mouth points of a face after similarity alignment: the same person's two
 # clips differ by 0.03-0.04 of the inter-ocular distance on the shared clips,
@@ -148,7 +165,12 @@ class MouthDriver:
         )
         fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth, align=False)
         # Only the lips were fitted, in the mean face's frame: that is where the head is.
-        return replace(fit.motion(baseset), head="mean")
+        motion = replace(fit.motion(baseset), head="mean")
+        if not self.retarget:
+            return motion
+        points = motion.shapes().copy()
+        points[:, list(lm.MOUTH)] = smooth_frames(lips.points, self.smooth)
+        return replace(motion, points=points, blend=RETARGET_BLEND)
 
 
 def scheme_track(track: Track, baseset: BaseSet) -> bool:
