@@ -98,10 +98,12 @@ def parse_rule(text: str):
 
     Keys are :class:`lipgl.model.blend.Blend`'s fields; ``mouth`` and
     ``mouth_points`` take point groups of the lipgl scheme: ``inner`` (the inner
-    lip contour), ``outer`` or ``lips`` (both contours), joined by ``+``.
+    lip contour), ``outer`` or ``lips`` (both contours), joined by ``+``;
+    ``mouth_gaps=inner`` the inner lips' three gaps (as ``RETARGET_BLEND``).
     """
     from lipgl.model.blend import Blend
     from lipgl.realface import landmarks as lm
+    from lipgl.realface.retarget import RETARGET_BLEND
 
     groups = {"inner": lm.INNER_LIP, "outer": lm.OUTER_LIP, "lips": lm.MOUTH}
     fields = {}
@@ -109,6 +111,8 @@ def parse_rule(text: str):
         key, _, value = part.partition("=")
         if key in ("mouth", "mouth_points"):
             fields[key] = tuple(sorted({i for g in value.split("+") for i in groups[g]}))
+        elif key == "mouth_gaps" and value == "inner":
+            fields[key] = RETARGET_BLEND.mouth_gaps
         elif key in ("top", "mouth_top"):
             fields[key] = int(value)
         else:

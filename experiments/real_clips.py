@@ -361,10 +361,22 @@ def _b_section(rows) -> list[str]:
         "speaker's first clip, then `lipgl transfer TARGET_BASES DRIVER_CLIP --json` "
         "(`--transfer retarget`, the default for automatic bases: the driver's lip "
         "displacement from its most closed mouth, pose and size removed, added to the "
-        "target's closed mouth) and `--transfer match --transfer-from DRIVER_BASES` (the "
-        "paper's same coefficients, the two base sets' labels paired by lip shape). No "
-        "ground truth: the score is the correlation over time of the driver's mouth opening "
-        "with the opening re-detected on the output.",
+        "target's closed mouth; those lips are drawn as they are, the rest of the face and "
+        "its texture weights come from the target's model fitted to them, and the mouth's "
+        "cavity from the bases whose inner lips are as far apart) and `--transfer match "
+        "--transfer-from DRIVER_BASES` (the paper's same coefficients, the two base sets' "
+        "labels paired by lip shape). No ground truth: the score is the correlation over "
+        "time of the driver's mouth opening with the opening re-detected on the output.",
+        "",
+        "How retarget came to draw the lips: in the version before, the target's model was "
+        "fitted to the retargeted lips and its reconstruction drawn; the lowest pairs "
+        "(brbk7n → 1001 0.875, bbaf2n → brbk7n 0.897) lost their opening in that fit (m - 1 "
+        "components cannot hold another person's lip displacements: 0.83 at the points on "
+        "the lowest pair). Drawing the lips alone lost brbk7n → s2 instead (0.922 → 0.895): "
+        "brbk7n's lips rest parted, and a parted mouth drawn with a closed base's cavity is "
+        "re-detected as closed; hence the mouth rule. Both steps were found on these pairs "
+        "(there is no held-out pair) and checked on all 30 with a throwaway script before "
+        "they were built.",
         "",
         "| driver → target | retarget | match | output frames without a face (retarget / match) |",
         "|---|---|---|---|",

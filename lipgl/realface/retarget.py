@@ -334,9 +334,8 @@ def default_transfer(target: BaseSet, source: BaseSet | None = None) -> str:
     Bases labelled by hand (A I U E O N in both sets, the paper's experiment B)
     hold the same lip shape under the same label, and the paper's transfer uses
     them as they are. Automatic labels B0.. name nothing: "retarget" measured
-    best there (mean opening correlation 0.97 against 0.89 for "match" and
-    0.82 for the paper's transfer on frames matched by lip shape,
-    docs/results.md).
+    best there (mean opening correlation 0.976 against 0.857 for "match" over
+    the 30 ordered pairs of shared speakers, docs/results.md).
     """
     if source is not None and not (automatic_labels(target) and automatic_labels(source)):
         return "labels"
