@@ -23,6 +23,13 @@ inner lip contour (grey levels, open-mouth frames). The mediapipe tracks of the
 clips are cached (``--cache``, default a folder under the system's temporary
 folder), written through :mod:`lipgl._io`.
 
+``--oracle`` adds two bounds that no method can reach, because they see the real
+frame: ``oracle`` draws each frame with the uniform texture weights that best
+fit the real frame's mouth box (non-negative least squares, summing to 1, on the
+same fitted shape), ``oracle_single`` with the single base that fits it best.
+They say how much any texture-weight rule of this one-pass design could gain over
+``nearest_warped`` (measured: +2.40 and +1.25 dB mean mouth PSNR, lipgl +0.98).
+
 Where the data folder is absent the script says so and exits with status 0.
 """
 
@@ -191,6 +198,64 @@ def register(names: list[str], power: float) -> None:
         register_baseline(name, CandidateRenderer(parse_rule(name), power), replace=True)
 
 
+class Oracle:
+    """The bounds of ``--oracle``: texture weights chosen by looking at the real frame.
+
+    :func:`lipgl.eval.run.evaluate` gives a baseline only what lipgl gets (no real
+    frame), so the oracle wraps the module's ``warp_image``, which maps each real
+    frame onto the bases just before the baselines run, and keeps the last one.
+    The box is the evaluation's: the real frame's re-detected lip points, padded 25 %.
+    """
+
+    def __init__(self) -> None:
+        import lipgl.eval.run as eval_run
+
+        self.real = None
+        warp = eval_run.warp_image
+
+        def keep(frame, sim, size):
+            self.real = warp(frame, sim, size)
+            return self.real
+
+        eval_run.warp_image = keep
+
+    def _fit(self, inputs):
+        from scipy.optimize import nnls
+
+        from lipgl.eval import metrics
+        from lipgl.realface import landmarks as lm
+
+        real = self.real
+        found = lm.detect_landmarks(real)
+        points = inputs.shape if found is None else found
+        size = (real.shape[1], real.shape[0])
+        x0, y0, x1, y1 = metrics.points_box(points[list(lm.MOUTH)], size, pad=0.25)
+        m = inputs.baseset.m
+        alone = [inputs.renderer.render(inputs.shape, np.eye(m)[j]) for j in range(m)]
+        a = np.stack([im[y0:y1, x0:x1].ravel() for im in alone], axis=1).astype(np.float64)
+        b = real[y0:y1, x0:x1].ravel().astype(np.float64)
+        heavy = 1e3 * 255.0 * math.sqrt(len(b))  # the row that makes the weights sum to 1
+        w, _ = nnls(np.vstack([a, np.full((1, m), heavy)]), np.append(b, heavy))
+        errors = ((a - b[:, None]) ** 2).mean(axis=0)
+        return alone, w / w.sum(), int(np.argmin(errors))
+
+    def blend(self, inputs):
+        alone, w, _ = self._fit(inputs)
+        mixed = sum(wj * im.astype(np.float64) for wj, im in zip(w, alone, strict=True))
+        return np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
+
+    def single(self, inputs):
+        alone, _, j = self._fit(inputs)
+        return alone[j]
+
+    def register(self) -> list[str]:
+        from lipgl.eval.baselines import register_baseline
+
+        register_baseline("oracle", self.blend, replace=True)
+        register_baseline("oracle_single", self.single, replace=True)
+        return ["oracle", "oracle_single"]
+
+
 def drives(data: Path, only: list[str] | None) -> list[tuple[str, str, str]]:
     """(name, base clip, driving clip) of the 8 drives, in order."""
     out = []
@@ -203,11 +268,12 @@ def drives(data: Path, only: list[str] | None) -> list[tuple[str, str, str]]:
     return out
 
 
-def run(data: Path, names: list[str], m: int, max_frames, only, power: float) -> dict:
+def run(data: Path, names: list[str], m: int, max_frames, only, power: float, bounds=()) -> dict:
     from lipgl.eval.run import evaluate
     from lipgl.realface.bases import select_bases
 
     register(names, power)
+    names = [*names, *bounds]
     selections = {}
     results = {}
     for drive, base_clip, clip in drives(data, only):
@@ -293,6 +359,9 @@ def main(argv=None) -> int:
     parser.add_argument("--only", nargs="*", default=None, help="drives whose name contains ...")
     parser.add_argument("--json", type=Path, default=None, help="write the scores here")
     parser.add_argument(
+        "--oracle", action="store_true", help="add the bounds that see the real frame"
+    )
+    parser.add_argument(
         "--show",
         type=Path,
         nargs="+",
@@ -320,9 +389,12 @@ def main(argv=None) -> int:
         return 0
     cache_tracks(args.cache)
     started = time.time()
-    results = run(args.data, args.candidates, args.m, args.max_frames, args.only, args.power)
+    bounds = Oracle().register() if args.oracle else []
+    results = run(
+        args.data, args.candidates, args.m, args.max_frames, args.only, args.power, bounds
+    )
     print(f"== means over {len(results)} drives ({time.time() - started:.0f} s)")
-    print(table(results, ["lipgl", *BASELINES, *args.candidates]))
+    print(table(results, ["lipgl", *BASELINES, *args.candidates, *bounds]))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, json.dumps(_plain(results), indent=1) + "\n")
