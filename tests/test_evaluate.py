@@ -19,7 +19,13 @@ from lipgl.geometry import Similarity, warp_image
 from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import BaseSet
 from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import lip_motion, retarget_mouth, select_base_frames, select_bases
+from lipgl.realface.bases import (
+    lip_motion,
+    retarget_mouth,
+    select_base_frames,
+    select_bases,
+    select_open_eyed,
+)
 from lipgl.video import write_video
 
 
@@ -51,6 +57,34 @@ def test_select_picks_the_extremes_generic_points():
     # excluded frames are never picked
     chosen = select_base_frames(points, m=4, exclude=[30])
     assert 30 not in chosen.tolist() and chosen[0] == 10
+
+
+def test_select_open_eyed_leaves_out_the_blinks():
+    rng = np.random.default_rng(0)
+    a, b = _latent_clip(rng)
+    angle = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    mean = np.stack([50 + 20 * np.cos(angle), 80 + 8 * np.sin(angle)], axis=1)
+    p1 = np.stack([np.zeros(8), np.sign(np.sin(angle))], axis=1) * 10 / np.sqrt(8)
+    p2 = np.stack([np.cos(angle), np.zeros(8)], axis=1) * 10 / 2.0
+    points = mean + a[:, None, None] * p1 + b[:, None, None] * p2
+    openness = {i: 0.35 for i in range(len(points))}
+    openness[20] = 0.06  # an extreme frame caught mid-blink
+    openness[21] = None  # no face found by the eye measure: taken as open
+    asked = []
+
+    def measure(frames):
+        asked.append(list(frames))
+        return {f: openness[f] for f in frames}
+
+    plain = select_base_frames(points, m=4)
+    assert 20 in plain.tolist()
+    chosen = select_open_eyed(points, 4, [], measure)
+    assert 20 not in chosen.tolist() and len(set(chosen.tolist())) == 4
+    assert len(asked[0]) == 25 and all(len(q) <= 4 for q in asked[1:])  # sample, then picks
+    # with no open-eyed frames to spare, the blink stays rather than failing
+    few = points[[10, 20, 30, 40]]
+    kept = select_open_eyed(few, 4, [], lambda fr: {f: 0.06 if f == 1 else 0.35 for f in fr})
+    assert sorted(kept.tolist()) == [0, 1, 2, 3]
 
 
 def _scheme_mean():

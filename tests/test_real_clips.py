@@ -72,6 +72,30 @@ def test_bases_from_every_shared_clip(tmp_path):
 
 
 @pytest.mark.realdata
+def test_no_automatic_base_is_a_blink():
+    _need_data()
+    from lipgl.realface.bases import select_bases
+
+    for clip in _clips():
+        blinks = _blinks(clip)
+        chosen = select_bases(clip, m=6).frames.tolist()
+        assert not set(chosen) & set(blinks), (clip, chosen, blinks)
+    # the measure does see blinks: GRID s2's at frames 27-29 and 43-46 (43 was once a base)
+    assert {27, 28, 43, 44} <= set(_blinks(_data_dir() / "grid" / "id2_vcd_swwp2s.mpg"))
+
+
+def _blinks(clip) -> list[int]:
+    """Frames whose eye openness is under BLINK of the clip's median."""
+    from lipgl.realface import landmarks as lm
+    from lipgl.realface.bases import BLINK
+    from lipgl.video import read_frames
+
+    every = [lm.eye_openness(f) for f in read_frames(clip)]
+    median = float(np.median([v for v in every if v is not None]))
+    return [i for i, v in enumerate(every) if v is not None and v < BLINK * median]
+
+
+@pytest.mark.realdata
 def test_bases_at_outside_the_clip_is_a_clear_error():
     _need_data()
     from lipgl.errors import InputError

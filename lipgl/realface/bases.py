@@ -9,7 +9,8 @@ it starts from the most closed mouth (the paper's "N") and then adds, one at a
 time, the frame farthest (in the top principal components) from all frames
 chosen so far (farthest-point sampling). Farthest-point sampling reaches the
 extremes of each component first, so the bases bracket the shapes of the clip
-and the fit interpolates rather than extrapolates.
+and the fit interpolates rather than extrapolates. :func:`select_open_eyed`
+leaves out frames caught mid-blink (measured on the frames picked).
 
 Across people (experiment B), :func:`lip_motion` removes pose and face size from
 a clip's lip points, :func:`match_bases` picks another person's frames whose lip
@@ -19,8 +20,9 @@ displacement onto another face.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +47,16 @@ __all__ = [
     "retarget_mouth",
     "select_base_frames",
     "select_bases",
+    "select_open_eyed",
+    "BLINK",
 ]
+
+#: A frame whose eyes are open less than this share of the clip's median
+#: (:func:`lipgl.realface.landmarks.eye_openness`) is a blink, or on its way there. The
+#: shared clips' blinks measure 0.12-0.45, their eyes at rest 0.75-1.3.
+BLINK = 0.75
+#: Frames measured for the clip's median eye openness (evenly spaced).
+_EYE_SAMPLE = 25
 
 
 def _default_indices(n: int) -> np.ndarray:
@@ -172,6 +183,69 @@ class BaseSelection:
     track: lm.TrackResult
 
 
+def select_open_eyed(
+    points: np.ndarray,
+    m: int,
+    exclude: Sequence[int],
+    measure: Callable[[Sequence[int]], Mapping[int, float | None]],
+) -> np.ndarray:
+    """:func:`select_base_frames`, never picking a blink.
+
+    A base caught mid-blink closes the eyes of every frame it weighs in, half-shut
+    and ghosted (three of the four shared clips' automatic base sets had one). The
+    frames picked are measured; any whose eye openness is under :data:`BLINK` of
+    the clip's median is left out and the pick made again.
+
+    Parameters
+    ----------
+    points, m, exclude :
+        As for :func:`select_base_frames`.
+    measure : callable(frames) -> dict of frame -> eye openness or None
+        Measures the frames given (None: no face found there, taken as open); called
+        first with an even sample of the clip for its median.
+
+    Returns
+    -------
+    (m,) int64 frame indices, as :func:`select_base_frames`.
+    """
+    count = len(points)
+    usable = [i for i in range(count) if i not in set(exclude)]
+    spots = np.linspace(0, len(usable) - 1, min(_EYE_SAMPLE, len(usable)))
+    seen = dict(measure(sorted({usable[int(j)] for j in spots})))
+    known = [v for v in seen.values() if v is not None]
+    if not known:
+        return select_base_frames(points, m=m, exclude=exclude)
+    limit = BLINK * float(np.median(known))
+    left_out = set(exclude)
+    while True:
+        frames = select_base_frames(points, m=m, exclude=sorted(left_out))
+        todo = [int(f) for f in frames if int(f) not in seen]
+        if todo:
+            seen.update(measure(todo))
+        blinks = {int(f) for f in frames if seen[int(f)] is not None and seen[int(f)] < limit}
+        if not blinks or count - len(left_out | blinks) < m:
+            return frames  # no blink, or no m open-eyed frames to pick from
+        left_out |= blinks
+
+
+def _frames_at(path: Path, frames: Sequence[int]) -> dict[int, np.ndarray]:
+    """The decoded frames of these indices, by index (one pass, stopping at the last)."""
+    want = set(int(f) for f in frames)
+    images = {}
+    for i, frame in enumerate(video.read_frames(path)):
+        if i in want:
+            images[i] = frame
+        if len(images) == len(want):
+            break
+    if len(images) != len(want):
+        raise InputError(f"{path}: frames {sorted(want - set(images))} could not be read")
+    return images
+
+
+def _eye_openness_at(path: Path, frames: Sequence[int]) -> dict[int, float | None]:
+    return {i: lm.eye_openness(image) for i, image in _frames_at(path, frames).items()}
+
+
 def select_bases(
     path: str | Path,
     m: int = 6,
@@ -232,21 +306,14 @@ def select_bases(
         if len(set(frames)) != len(frames):
             raise InputError(f"at= names the same frame twice in {path}: frames {frames}")
     else:
-        frames = [int(f) for f in select_base_frames(points, m=m, exclude=sorted(missing))]
+        measure = partial(_eye_openness_at, path)
+        frames = [int(f) for f in select_open_eyed(points, m, sorted(missing), measure)]
         # keep the clip's order so labels B0.. follow time
         frames.sort()
         names = [f"B{j}" for j in range(m)] if labels is None else [str(x) for x in labels]
         if len(names) != m:
             raise InputError(f"{len(names)} labels given for m = {m} bases: give exactly m labels")
-    want = set(frames)
-    images = {}
-    for i, frame in enumerate(video.read_frames(path)):
-        if i in want:
-            images[i] = frame
-        if len(images) == len(want):
-            break
-    if len(images) != len(want):
-        raise InputError(f"{path}: frames {sorted(want - set(images))} could not be read")
+    images = _frames_at(path, frames)
     clip = tracked.track.clip or Clip.of(path)
     baseset = BaseSet(
         images=np.stack([images[f] for f in frames]),

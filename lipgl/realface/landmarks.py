@@ -56,6 +56,7 @@ __all__ = [
     "STABLE",
     "EYE_OUTER",
     "detect_landmarks",
+    "eye_openness",
     "track_video",
     "TrackResult",
     "fill_gaps",
@@ -263,6 +264,24 @@ def _face_mesh():
         ) from exc
 
 
+def _face_marks(image: np.ndarray, what: str):
+    """FaceMesh's landmarks of the one face in ``image`` (None: no face), and (W, H)."""
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise LandmarkError(
+            f"{what} needs an (H, W, 3) uint8 RGB image, got shape {image.shape} "
+            f"dtype {image.dtype}"
+        )
+    height, width = image.shape[:2]
+    mesh = _face_mesh()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # protobuf's GetPrototype deprecation, once per process
+        result = mesh.process(np.ascontiguousarray(image))
+    if not result.multi_face_landmarks:
+        return None, (width, height)
+    return result.multi_face_landmarks[0].landmark, (width, height)
+
+
 def detect_landmarks(image: np.ndarray) -> np.ndarray | None:
     """Detect the scheme's landmarks on one image.
 
@@ -282,23 +301,46 @@ def detect_landmarks(image: np.ndarray) -> np.ndarray | None:
     LandmarkError
         mediapipe is missing, or ``image`` is not an (H, W, 3) uint8 array.
     """
-    image = np.asarray(image)
-    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise LandmarkError(
-            f"detect_landmarks needs an (H, W, 3) uint8 RGB image, got shape {image.shape} "
-            f"dtype {image.dtype}"
-        )
-    height, width = image.shape[:2]
-    mesh = _face_mesh()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # protobuf's GetPrototype deprecation, once per process
-        result = mesh.process(np.ascontiguousarray(image))
-    if not result.multi_face_landmarks:
+    marks, size = _face_marks(image, "detect_landmarks")
+    if marks is None:
         return None
-    marks = result.multi_face_landmarks[0].landmark
     xy = np.array([[marks[i].x, marks[i].y] for i in SCHEME.mesh_indices], dtype=np.float64)
     # mediapipe is normalised to the image: convert to pixels at the edge
-    return xy * np.array([width, height], dtype=np.float64)
+    return xy * np.array(size, dtype=np.float64)
+
+
+# FaceMesh indices per eye: upper lid, lower lid, the two corners. Not scheme points:
+# the lids are fitted by nobody, they only tell a blink (lipgl.realface.bases).
+_EYELIDS = ((159, 145, 33, 133), (386, 374, 362, 263))
+
+
+def eye_openness(image: np.ndarray) -> float | None:
+    """How open the eyes are on one image: lid gap over eye width, mean of both eyes.
+
+    About 0.25-0.4 for open eyes on the shared clips, under 0.1 mid-blink.
+
+    Returns
+    -------
+    float or None
+        None when no face is found.
+
+    Raises
+    ------
+    LandmarkError
+        As :func:`detect_landmarks`.
+    """
+    marks, (width, height) = _face_marks(image, "eye_openness")
+    if marks is None:
+        return None
+
+    def at(i: int) -> np.ndarray:
+        return np.array([marks[i].x * width, marks[i].y * height])
+
+    ratios = [
+        np.linalg.norm(at(up) - at(down)) / max(np.linalg.norm(at(a) - at(b)), 1e-9)
+        for up, down, a, b in _EYELIDS
+    ]
+    return float(np.mean(ratios))
 
 
 # ---------------------------------------------------------------------------
