@@ -133,6 +133,22 @@ def beats_all(scores: dict) -> dict[str, bool]:
     return flags
 
 
+_BUILT: set[Path] = set()  # the base sets this run has made
+
+
+def _bases(clip: Path, work: Path) -> Path:
+    """``lipgl bases CLIP`` into the work folder, once per run.
+
+    Made again in every run (never taken from an earlier run's folder): a base set
+    left by an older lipgl would be scored as if this one had chosen it.
+    """
+    folder = work / f"bases_{clip.stem}"
+    if folder not in _BUILT:
+        _cli("bases", str(clip), "-o", str(folder), "-q", "--overwrite")
+        _BUILT.add(folder)
+    return folder
+
+
 def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: Path) -> list:
     from lipgl.eval.report import write_sheet
     from lipgl.eval.run import base_frames_of, evaluate
@@ -140,10 +156,7 @@ def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: P
 
     results = []
     for speaker, base, clip in drives:
-        folder = work / f"bases_{Path(base).stem}"
-        if not (folder / "baseset.json").is_file():
-            _cli("bases", str(data / base), "-o", str(folder), "-q")
-        bases = BaseSet.load(folder)
+        bases = BaseSet.load(_bases(data / base, work))
         result = evaluate(
             bases,
             data / clip,
@@ -180,9 +193,7 @@ def experiment_b(data: Path, work: Path, pairs, max_frames, videos: Path) -> lis
         driver_clip = data / SPEAKERS[driver][0]
         bases = {}
         for who, clip in ((target, target_clip), (driver, driver_clip)):
-            bases[who] = work / f"bases_{clip.stem}"
-            if not (bases[who] / "baseset.json").is_file():
-                _cli("bases", str(clip), "-o", str(bases[who]), "-q")
+            bases[who] = _bases(clip, work)
         row = {"driver": driver, "target": target}
         for mode in ("retarget", "match"):
             out = work / f"b_{driver}_{target}_{mode}.json"
@@ -418,9 +429,8 @@ def run(data: Path, out: Path, work: Path, quick: bool, command: str) -> dict:
     max_frames = 12 if quick else None
 
     print("== Table 1")
-    s2_folder = work / "bases_id2_vcd_swwp2s"
-    if not (s2_folder / "baseset.json").is_file():
-        _cli("bases", str(data / SPEAKERS["s2"][0]), "-o", str(s2_folder), "-q")
+    _BUILT.clear()
+    s2_folder = _bases(data / SPEAKERS["s2"][0], work)
     demo_track = Track.load(demo_dir() / "konnichiwa.track.json")
     t1 = table_1(
         {
