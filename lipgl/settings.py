@@ -5,12 +5,14 @@ same inputs unless told otherwise. :data:`DEFAULTS` was chosen by measurement:
 
 - the centred "joint" model with inverse-distance power 3, fitted to the lip
   points of frames aligned on the stable points, against the paper's model at
-  power 1 on GRID s2 (docs/results.md, Table 1 section: 31.82 and 27.46 dB mouth
-  PSNR for the paper's model against 34.02 and 29.36 dB for the defaults);
+  power 1 on GRID s2 (docs/results.md, Table 1 section and experiment A: 32.25 and
+  28.46 dB mouth PSNR for the paper's model against 34.45 and 29.70 dB for the
+  defaults);
 - a smoothing of half a frame, chosen on the same two drives
   (``experiments/smoothing.py`` prints them): sigma 0 / 0.5 / 1 give mouth
   landmark errors 0.501 / 0.504 / 0.594 px within the clip and 0.700 / 0.695 /
-  0.750 px across, mouth PSNR 33.95 / 34.02 / 33.80 and 29.32 / 29.36 / 29.23 dB.
+  0.750 px across, mouth PSNR 33.95 / 34.02 / 33.80 and 29.32 / 29.36 / 29.23 dB
+  (measured on the base sets of an earlier lipgl, whose s2 set held a blink).
   The other six experiment-A drives of docs/results.md are the check.
 
 :data:`PAPER` is the paper read literally (Eq. 3 uncentred, Fig. 1's inverse

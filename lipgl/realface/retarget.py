@@ -334,7 +334,7 @@ def default_transfer(target: BaseSet, source: BaseSet | None = None) -> str:
     Bases labelled by hand (A I U E O N in both sets, the paper's experiment B)
     hold the same lip shape under the same label, and the paper's transfer uses
     them as they are. Automatic labels B0.. name nothing: "retarget" measured
-    best there (mean opening correlation 0.976 against 0.857 for "match" over
+    best there (mean opening correlation 0.974 against 0.840 for "match" over
     the 30 ordered pairs of shared speakers, docs/results.md).
     """
     if source is not None and not (automatic_labels(target) and automatic_labels(source)):
