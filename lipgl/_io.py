@@ -357,7 +357,7 @@ def _exchange(a: Path, b: Path) -> bool:
 
 
 @contextmanager
-def _signals_deferred() -> Iterator[None]:
+def signals_deferred() -> Iterator[None]:
     """Hold SIGINT and SIGTERM back for a few system calls that must not be cut apart."""
     wanted = {signal.SIGINT, signal.SIGTERM}
     try:
@@ -413,7 +413,7 @@ def atomic_folder(
                 if keep(entry.name) and not (temp / entry.name).exists():
                     _carry(entry, temp / entry.name)
         _fsync(temp)
-        with _signals_deferred():
+        with signals_deferred():
             if not root.exists():
                 os.rename(temp, root)
             elif not _exchange(temp, root):

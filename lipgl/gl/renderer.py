@@ -1,17 +1,14 @@
 """The GL renderer: one headless draw call that warps and blends the m base images.
 
 With :mod:`lipgl.gl.context` and :mod:`lipgl.gl.readback`, the only code that touches
-OpenGL. A :class:`Renderer` owns a headless
-moderngl context and, made once at construction:
+OpenGL. A :class:`Renderer` owns a headless moderngl context and, made once:
 
 - a texture array holding the m base images (RGBA8, linear, clamp to edge);
 - a static vertex buffer with, for every mesh vertex, one texture-coordinate set
   per base image (the vertex's position in that base divided by (W, H); border
   anchors map to themselves), packed two bases per ``vec4``;
-- a dynamic vertex buffer with the target positions, the only buffer written
-  per frame;
-- an index buffer with the triangles, the program, the vertex array and an
-  offscreen framebuffer of the output size.
+- a dynamic vertex buffer with the target positions, the only one written per frame;
+- the triangles, the program, the vertex array and an offscreen framebuffer.
 
 ``render(points, weights)`` writes the positions and the weight uniform, clears,
 issues ONE ``vao.render()`` and reads the framebuffer back. The projection maps
@@ -19,9 +16,8 @@ image row 0 to framebuffer row 0, so the read-back array is already top-left
 origin and needs no flip. Pixel (row r, column c) is sampled at its centre
 (c + 0.5, r + 0.5) in output pixels, y down.
 
-The read-back releases Python's GIL (``glReadPixels`` through ctypes, where the
-caller waits for the rasteriser), so other threads run while a frame is drawn:
-:class:`GilFreeReadback`, else moderngl's ``read_into``.
+The read-back releases Python's GIL (``glReadPixels`` through ctypes, waiting for the
+rasteriser), so other threads run while a frame is drawn (:class:`GilFreeReadback`).
 
 Limits (see :func:`gl_limits`): the number of bases m is at most
 
@@ -56,6 +52,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from lipgl._checks import check_colour, check_indices, check_points, check_size, check_weights
+from lipgl._io import signals_deferred
 from lipgl.errors import InputError, LipglError, RenderError
 from lipgl.gl.context import choose_backend, create_context, current, gl_limits
 from lipgl.gl.readback import GilFreeReadback
@@ -193,8 +190,9 @@ class Renderer:
 
         self.backend = choose_backend(backend)
         self._gl.backend = self.backend
-        self.ctx = self._gl.ctx = create_context(self.backend)
         try:
+            with signals_deferred():  # a Ctrl-C between the two must not strand a context
+                self.ctx = self._gl.ctx = create_context(self.backend)
             with current(self.ctx, self.backend):
                 self.limits = gl_limits(self.ctx)
                 with errors_at(self.source):
@@ -593,6 +591,7 @@ class _GLState:
         if self.ctx is None:
             return
         with current(self.ctx, self.backend):
+            self.ctx.finish()  # nothing still drawing (llvmpipe's threads) uses what goes
             for obj in reversed(self.objects):
                 obj.release()
         self.objects.clear()
