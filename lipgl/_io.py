@@ -41,6 +41,7 @@ __all__ = [
     "atomic_write_text",
     "check_output",
     "inside",
+    "signals_deferred",
     "temp_path",
 ]
 
