@@ -100,7 +100,7 @@ def test_rhubarb_round_trip(tmp_path):
     assert [c.label for c in lipgl_cues] == ["N", "A"]
 
 
-def test_bad_cue_files(tmp_path):
+def test_bad_cue_files(tmp_path, capsys):
     path = tmp_path / "bad.tsv"
     path.write_text("0.00\tX\n0.50\tA\n0.30\tD\n")
     with pytest.raises(SpeechError, match="out of order"):
@@ -109,6 +109,14 @@ def test_bad_cue_files(tmp_path):
     out = tmp_path / "o.mp4"
     assert main(["speak", str(FACE), "--cues", str(path), "-o", str(out), "-q"]) == 1
     assert not out.exists()
+    err = capsys.readouterr().err
+    assert "bad.tsv: unknown cue label(s) ['Q']" in err and len(err.strip().splitlines()) == 1
+    # unreadable audio: one line naming the file
+    noise = tmp_path / "noise.wav"
+    noise.write_bytes(b"RIFF not really a wave file" * 20)
+    assert main(["speak", str(FACE), "--audio", str(noise), "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "noise.wav" in err and "cannot decode" in err and len(err.strip().splitlines()) == 1
 
 
 def test_text_normalisation_and_romaji():
