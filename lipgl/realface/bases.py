@@ -209,14 +209,14 @@ def select_open_eyed(
     (m,) int64 frame indices, as :func:`select_base_frames`.
     """
     count = len(points)
-    usable = [i for i in range(count) if i not in set(exclude)]
+    left_out = {int(i) for i in exclude}
+    usable = [i for i in range(count) if i not in left_out]
     spots = np.linspace(0, len(usable) - 1, min(_EYE_SAMPLE, len(usable)))
     seen = dict(measure(sorted({usable[int(j)] for j in spots})))
     known = [v for v in seen.values() if v is not None]
     if not known:
         return select_base_frames(points, m=m, exclude=exclude)
     limit = BLINK * float(np.median(known))
-    left_out = set(exclude)
     while True:
         frames = select_base_frames(points, m=m, exclude=sorted(left_out))
         todo = [int(f) for f in frames if int(f) not in seen]
