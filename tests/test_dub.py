@@ -456,7 +456,7 @@ def test_dub_frames_map_each_motion_by_its_head(bases48, footage):
         assert motion.head == head and len(out) == 12
         for d in out:
             face = faces[d.footage_index]
-            shape = motion.model.reconstruct(motion.coeffs[d.index])
+            shape = motion.shape(d.index)  # the drawn points (the tracked brows among them)
             own = head_similarity(shape[stable], face)(shape)
             mean = head_similarity(points.mean(axis=0)[stable], face)(shape)
             assert np.abs(own[mouth] - mean[mouth]).max() > 1.0  # the two heads differ here

@@ -391,6 +391,39 @@ def test_a_registered_baseline_is_evaluated_tabulated_and_drawn(tmp_path, monkey
         assert result.scores[name] == plain.scores[name]
 
 
+def test_evaluate_draws_the_tracked_brows_for_every_method(tmp_path, monkeypatch):
+    """A clip whose brows rise in frame 2: drawn there (render's MouthDriver), or the fit's."""
+    pytest.importorskip("moderngl")
+
+    bases = _synthetic_baseset()
+    mean = bases.points.mean(axis=0)
+    lifted = mean.copy()
+    lifted[list(lm.BROWS), 1] -= 3.0
+    frames = [bases.images[1].copy() for _ in range(4)]
+    frames[2] = frames[2] + 40  # the frame the fake tracker sees with lifted brows
+    clip = write_video(tmp_path / "clip.mp4", frames, fps=25)
+    monkeypatch.setattr(lm, "_face_mesh", lambda: None)
+    monkeypatch.setattr(
+        lm, "detect_landmarks", lambda image: (lifted if image.mean() > 140 else mean).copy()
+    )
+    monkeypatch.setattr(baselines, "BASELINES", dict(baselines.BASELINES))
+    seen = []
+
+    def probe(inputs):  # what every baseline is drawn on: the shape lipgl draws
+        seen.append(inputs.shape.copy())
+        return inputs.renderer.render(inputs.shape, inputs.weights)
+
+    baselines.register_baseline("probe", probe)
+    brows = list(lm.BROWS)
+    for drawn in (True, False):
+        seen.clear()
+        result = evaluate(bases, clip, method="joint", smooth=0.0, sheet_frames=0, brows=drawn)
+        assert result.frames == (0, 1, 2, 3) and len(seen) == 4
+        gap = np.abs(seen[2][brows] - lifted[brows]).max()
+        assert gap < 1e-6 if drawn else gap > 1.0  # the lip fit does not lift the brows
+        assert math.isfinite(result.scores["lipgl"]["brow_px"])
+
+
 def test_lip_motion_ignores_head_pose_and_face_size():
     rng = np.random.default_rng(8)
     shapes = np.stack([_scheme_mean() for _ in range(4)])

@@ -171,11 +171,54 @@ def test_retargeted_motion_draws_the_retargeted_lips():
         lips = drive.lip_points(bases)
         np.testing.assert_allclose(motion.points[:, mouth], smooth_frames(lips, smooth))
         fitted = motion.model.reconstruct(motion.coeffs)
-        rest = [i for i in range(lm.SCHEME.n) if i not in set(mouth)]
+        rest = [i for i in range(lm.SCHEME.n) if i not in set(mouth) | set(lm.BROWS)]
         np.testing.assert_array_equal(motion.points[:, rest], fitted[:, rest])
         assert np.abs(fitted[:, mouth] - motion.points[:, mouth]).max() > 0.5  # not the fit's
     # the same person's lips stay the fit's (experiment A, the dub)
-    assert MouthDriver(track).motion(bases).points is None
+    same = MouthDriver(track).motion(bases)
+    np.testing.assert_array_equal(
+        same.points[:, mouth], same.model.reconstruct(same.coeffs)[:, mouth]
+    )
+    assert same.blend is None
+
+
+def _brow_track(bases, lift: float):
+    """A bigger, moved copy of the bases' mean face whose brows rise by ``lift`` in frame 2."""
+    driver = np.repeat(bases.points.mean(axis=0)[None], 5, axis=0) * 1.5 + 7.0
+    driver[2, list(lm.BROWS), 1] -= lift * 1.5  # up on the image (the face is 1.5x)
+    return _track_of(driver, size=(200, 200))
+
+
+def test_mouth_driver_draws_the_tracked_brows():
+    bases = _bases()
+    brows, mouth = list(lm.BROWS), list(lm.MOUTH)
+    mean = bases.points.mean(axis=0)
+    for retarget in (False, True):
+        track = _brow_track(bases, lift=4.0)
+        motion = MouthDriver(track, smooth=0.0, retarget=retarget).motion(bases)
+        # aligned on the stable points onto the mean face: the brows as tracked, un-scaled
+        lifted = mean[brows] - [0.0, 4.0]
+        np.testing.assert_allclose(motion.points[2, brows], lifted, atol=1e-9)
+        np.testing.assert_allclose(motion.points[0, brows], mean[brows], atol=1e-9)
+        fitted = motion.model.reconstruct(motion.coeffs)
+        assert np.abs(fitted[2, brows] - lifted).max() > 1.0  # the fit would not lift them
+        others = [i for i in range(lm.SCHEME.n) if i not in set(brows) | set(mouth)]
+        np.testing.assert_array_equal(motion.points[:, others], fitted[:, others])
+    # brows=False: the paper's lip-only fit, nothing drawn of its own
+    assert MouthDriver(_brow_track(bases, 4.0), brows=False).motion(bases).points is None
+
+
+def test_retargeted_brows_carry_the_displacement_not_the_shape():
+    bases = _bases()
+    brows = list(lm.BROWS)
+    driver = np.repeat(bases.points.mean(axis=0)[None], 5, axis=0) * 1.5 + 7.0
+    driver[:, brows, 1] -= 6.0  # another person's brows sit higher all along ...
+    driver[2, brows, 1] -= 3.0  # ... and rise once
+    drive = MouthDriver(_track_of(driver, size=(200, 200)), smooth=0.0, retarget=True)
+    drawn = drive.motion(bases).points[:, brows]
+    mean = bases.points.mean(axis=0)[brows]
+    np.testing.assert_allclose(drawn[0], mean, atol=1e-9)  # at rest: the target's own brows
+    np.testing.assert_allclose(drawn[2] - mean, np.tile([0.0, -2.0], (len(brows), 1)), atol=1e-9)
 
 
 def test_retargeted_mouth_takes_the_cavity_of_the_bases_open_as_far():

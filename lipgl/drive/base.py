@@ -182,8 +182,8 @@ class Motion:
         """
         if self.points is not None:
             raise InputError(
-                "this motion draws points of its own (a retargeted mouth) on its base set's "
-                "face: it cannot be carried to another base set by label"
+                "this motion draws points of its own (tracked brows, a retargeted mouth) on its "
+                "base set's face: it cannot be carried to another base set by label"
             )
         return Motion(target, self.model.transfer(self.coeffs, target), self.fps, self.head)
 

@@ -28,6 +28,7 @@ _COLUMNS = (
     ("mouth_iod", "mouth/IOD", "{:.4f}"),
     ("face_px", "face px", "{:.2f}"),
     ("face_iod", "face/IOD", "{:.4f}"),
+    ("brow_px", "brow px", "{:.2f}"),
     ("psnr_mouth", "PSNR mouth", "{:.2f}"),
     ("psnr_frame", "PSNR frame", "{:.2f}"),
     ("ssim_mouth", "SSIM mouth", "{:.4f}"),

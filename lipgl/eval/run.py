@@ -68,6 +68,7 @@ _SCORES = (
     "mouth_iod",
     "face_px",
     "face_iod",
+    "brow_px",
     "psnr_mouth",
     "psnr_frame",
     "ssim_mouth",
@@ -98,6 +99,7 @@ class EvalResult:
         error (px) between the landmarks re-detected on the output and those
         detected on the real frame, on the lip points / all scheme points;
         ``*_iod``: the same divided by the real frame's inter-ocular distance;
+        ``brow_px``: the same on the eyebrow points (``landmarks.BROWS``);
         ``psnr_*`` (dB) and ``ssim_*`` on the mouth box (around the real lip
         landmarks, padded) and the whole frame; on the mouth box also
         ``gmsd_mouth`` (gradient-magnitude similarity deviation, lower is better;
@@ -161,13 +163,14 @@ def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
     mouth = list(lm.MOUTH)
     row = {}
     if out_pts is None:
-        for key in ("mouth_px", "mouth_iod", "face_px", "face_iod"):
+        for key in ("mouth_px", "mouth_iod", "face_px", "face_iod", "brow_px"):
             row[key] = math.nan
     else:
         row["mouth_px"] = metrics.mean_point_error(out_pts, real_pts, indices=mouth)
         row["mouth_iod"] = row["mouth_px"] / iod
         row["face_px"] = metrics.mean_point_error(out_pts, real_pts)
         row["face_iod"] = row["face_px"] / iod
+        row["brow_px"] = metrics.mean_point_error(out_pts, real_pts, indices=list(lm.BROWS))
     row["psnr_mouth"] = metrics.psnr(out_img, real_img, box=box)
     row["psnr_frame"] = metrics.psnr(out_img, real_img)
     row["ssim_mouth"] = metrics.ssim(out_img, real_img, box=box)
@@ -218,6 +221,7 @@ def evaluate(
     origin: str | Sequence[float] = "centroid",
     smooth: float = DEFAULTS.smooth,
     blend=None,
+    brows: bool = True,
 ) -> EvalResult:
     """Re-synthesise a clip of the base set's person and score it against the real frames.
 
@@ -259,6 +263,9 @@ def evaluate(
     blend : lipgl.model.blend.Blend or None
         lipgl's texture-weight rule (``Synthesizer(blend=)``; the baselines keep
         the face weights).
+    brows : bool
+        Draw the tracked eyebrows, as ``render`` does (:class:`MouthDriver`; with
+        the defaults only). Every method is drawn on the same shape.
 
     With the defaults (lip points, similarity alignment) the coefficients are
     those ``lipgl render`` fits to the clip's track (:class:`MouthDriver`: the
@@ -327,7 +334,7 @@ def evaluate(
     # Map every evaluated frame into the base frame and fit it (Sec. 3, the fit is
     # tiny) before rendering, so that lipgl's frames come from the Synthesizer's one
     # loop, exactly as a track's would.
-    transforms, drivers, coeffs = {}, {}, []
+    transforms, drivers, coeffs, points = {}, {}, [], None
     for t in todo:
         to_base = _frame_transform(tracked.points[t], reference, align)
         transforms[t] = to_base
@@ -340,9 +347,11 @@ def evaluate(
     if as_render:
         # lipgl render's own driver of a scheme track (stable points aligned, lips fitted,
         # default k, smoothed), on the whole clip; the evaluated frames picked from it
-        whole = MouthDriver(tracked.track, k=k, method=method, smooth=smooth).motion(bases)
+        whole = MouthDriver(tracked.track, k=k, method=method, smooth=smooth, brows=brows)
+        whole = whole.motion(bases)
         model, coeffs = whole.model, whole.coeffs[todo]
-    motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
+        points = None if whole.points is None else whole.points[todo]  # the drawn brows
+    motion = Motion(model, np.stack(coeffs), float(tracked.track.fps), points=points)
     with Synthesizer(bases, k=k, method=method, power=power, blend=blend) as synth:
         renderer = synth.renderer
         gl_renderer = str(renderer.limits.get("GL_RENDERER", "?"))

@@ -55,6 +55,7 @@ __all__ = [
     "INNER_LIP",
     "STABLE",
     "EYE_OUTER",
+    "BROWS",
     "detect_landmarks",
     "eye_openness",
     "track_video",
@@ -148,8 +149,9 @@ class LandmarkScheme:
         (both lip contours: the points fitted by default, like the paper's 10
         tracked points), ``JAW``, ``NOSE``, ``EYES``, ``STABLE`` (points that do
         not move with speech, used for similarity alignment: eye corners and
-        nose bridge) and ``EYE_OUTER`` (the two outer eye corners whose distance
-        is the inter-ocular distance).
+        nose bridge), ``EYE_OUTER`` (the two outer eye corners whose distance
+        is the inter-ocular distance) and ``BROWS`` (the four eyebrow points,
+        drawn as tracked by :class:`~lipgl.realface.retarget.MouthDriver`).
     """
 
     names: tuple[str, ...]
@@ -191,6 +193,10 @@ def _build_scheme() -> LandmarkScheme:
         "JAW": span(_JAW),
         "NOSE": span(_NOSE),
         "EYES": eyes,
+        "BROWS": tuple(
+            names.index(n)
+            for n in ("brow_right_mid", "brow_right_inner", "brow_left_inner", "brow_left_mid")
+        ),
         "STABLE": eyes + bridge,
         "EYE_OUTER": (names.index("eye_right_outer"), names.index("eye_left_outer")),
     }
@@ -210,6 +216,7 @@ OUTER_LIP = SCHEME.groups["OUTER_LIP"]
 INNER_LIP = SCHEME.groups["INNER_LIP"]
 STABLE = SCHEME.groups["STABLE"]
 EYE_OUTER = SCHEME.groups["EYE_OUTER"]
+BROWS = SCHEME.groups["BROWS"]
 
 
 # ---------------------------------------------------------------------------

@@ -112,6 +112,13 @@ class MouthDriver:
     closed mouth is added to the most closed base's lips (:func:`retarget_mouth`)
     instead of fitting its lip shapes.
 
+    The eyebrows (``landmarks.BROWS``) are drawn where the track has them, aligned
+    like the lips and smoothed like the coefficients (retargeted: their
+    displacement from the track's median brows, added to the bases' mean brows).
+    Fitted with the lips, they would follow the lips, not the face: on the shared
+    clips the fitted brows' height is uncorrelated with the tracked one (-0.42 to
+    0.16) and wobbles more than the real brows on GRID.
+
     Parameters
     ----------
     track : Track
@@ -120,6 +127,8 @@ class MouthDriver:
         As for :class:`TrackDriver`.
     retarget : bool
         Carry lip displacements (another person), not lip shapes (the same person).
+    brows : bool
+        Draw the tracked eyebrows (False: the fit's, as the paper's lip-only fit).
     """
 
     def __init__(
@@ -129,17 +138,19 @@ class MouthDriver:
         method: str = DEFAULTS.method,
         smooth: float = DEFAULTS.smooth,
         retarget: bool = False,
+        brows: bool = True,
     ) -> None:
         self.track = track
         self.k = k
         self.method = method
         self.smooth = smooth
         self.retarget = retarget
+        self.brows = brows
 
     def __repr__(self) -> str:
         return (
             f"MouthDriver(T={self.track.T}, k={self.k!r}, method={self.method!r}, "
-            f"retarget={self.retarget})"
+            f"retarget={self.retarget}, brows={self.brows})"
         )
 
     def lip_points(self, baseset: BaseSet) -> np.ndarray:
@@ -166,11 +177,23 @@ class MouthDriver:
         fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth, align=False)
         # Only the lips were fitted, in the mean face's frame: that is where the head is.
         motion = replace(fit.motion(baseset), head="mean")
-        if not self.retarget:
+        if not (self.retarget or self.brows):
             return motion
         points = motion.shapes().copy()
+        if self.brows:
+            points[:, list(lm.BROWS)] = smooth_frames(self.brow_points(baseset), self.smooth)
+        if not self.retarget:
+            return replace(motion, points=points)
         points[:, list(lm.MOUTH)] = smooth_frames(lips.points, self.smooth)
         return replace(motion, points=points, blend=RETARGET_BLEND)
+
+    def brow_points(self, baseset: BaseSet) -> np.ndarray:
+        """(T, 4, 2) the eyebrow points to draw, in ``baseset``'s frame."""
+        mean = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
+        brows = align_to_stable(_full_points(self.track), reference=mean)[:, list(lm.BROWS)]
+        if not self.retarget:
+            return brows
+        return mean[list(lm.BROWS)] + (brows - np.median(brows, axis=0))
 
 
 def scheme_track(track: Track, baseset: BaseSet) -> bool:
