@@ -13,6 +13,9 @@ One command reproduces docs/results.md (from the repository root):
   clip, driven by the same clip (its base frames left out: recorded in the
   base set, left out by ``evaluate``) and by each other clip of that person.
   lipgl with the tool's defaults against the three baselines.
+- A, held-out check: each speaker with one clip (the four GRID speakers besides
+  s2) driven by its own clip, base frames left out. The defaults were chosen on
+  the drives above, not on these.
 - B (other people), through the command line: ``lipgl bases`` for every
   speaker, then ``lipgl transfer TARGET_BASES DRIVER_CLIP --json`` for every
   ordered pair of speakers, in the default mode (retarget) and with
@@ -49,7 +52,7 @@ SPEAKERS = {
     "swiz3n": ("grid/swiz3n.mpg",),
 }
 PAPER_TABLE_1 = (60.88, 29.25, 2.63, 2.13, 1.48)
-SCORES = ("psnr_mouth", "mouth_px", "gmsd_mouth", "sharp_mouth", "dark_mouth")
+SCORES = ("psnr_mouth", "mouth_px", "gmsd_mouth", "sharp_mouth", "dark_mouth", "brow_px")
 # (key, better: +1 higher / -1 lower / 0 closer to 1) of the scores lipgl must beat all on
 MUST_BEAT = (("psnr_mouth", 1), ("mouth_px", -1), ("gmsd_mouth", -1))
 
@@ -122,6 +125,17 @@ def a_drives(quick: bool) -> list[tuple[str, str, str]]:
     return drives
 
 
+def held_out_drives(quick: bool) -> list[tuple[str, str, str]]:
+    """(speaker, clip, clip) of the held-out check: each one-clip speaker on its own clip.
+
+    lipgl's defaults were chosen on the drives of :func:`a_drives`; these speakers
+    took no part in that, so they show whether the choice holds on other faces.
+    """
+    if quick:
+        return []
+    return [(s, clips[0], clips[0]) for s, clips in SPEAKERS.items() if len(clips) == 1]
+
+
 def beats_all(scores: dict) -> dict[str, bool]:
     """Does lipgl beat every baseline on each score of MUST_BEAT?"""
     from lipgl.eval.baselines import BASELINES
@@ -149,7 +163,8 @@ def _bases(clip: Path, work: Path) -> Path:
     return folder
 
 
-def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: Path) -> list:
+def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets) -> list:
+    """Every drive scored by ``evaluate``; mouth sheets written into ``sheets`` unless None."""
     from lipgl.eval.report import write_sheet
     from lipgl.eval.run import base_frames_of, evaluate
     from lipgl.model.baseset import BaseSet
@@ -170,7 +185,10 @@ def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets: P
             own = base_frames_of(bases, data / clip)
             assert own and not set(own) & set(result.frames), f"{clip}: base frames scored"
         tag = f"a_{Path(base).stem}_{Path(clip).stem}"
-        write_sheet(result, sheets / f"{tag}_mouth.png", cell_height=90, colors=256, region="mouth")
+        if sheets is not None:
+            write_sheet(
+                result, sheets / f"{tag}_mouth.png", cell_height=90, colors=256, region="mouth"
+            )
         flags = beats_all(result.scores)
         print(
             f"A {speaker} bases {Path(base).name} -> {Path(clip).name} ({kind}, "
@@ -224,13 +242,11 @@ def b_pairs(quick: bool) -> list[tuple[str, str]]:
 
 def _cell(scores: dict, key: str) -> str:
     value = scores[key]
-    return f"{value:.2f}" if key in ("psnr_mouth", "mouth_px", "dark_mouth") else f"{value:.3f}"
+    two = ("psnr_mouth", "mouth_px", "dark_mouth", "brow_px")
+    return f"{value:.2f}" if key in two else f"{value:.3f}"
 
 
 def results_page(**kw) -> str:
-    from lipgl.eval.baselines import BASELINES
-
-    names = ("lipgl", *BASELINES)
     t1 = kw["table_1"]
     lines = [
         "# lipgl on real faces: Table 1, experiments A and B",
@@ -294,15 +310,38 @@ def results_page(**kw) -> str:
         "blurred or a misplaced edge both raise it, so it cannot be won by blurring); "
         "sharpness ratio (gradient energy of the output over the real frame's, 1 = as "
         "sharp); darkness error (mean absolute luminance difference inside the real "
-        "inner-lip contour where the mouth is open, lower is better).",
+        "inner-lip contour where the mouth is open, lower is better). Brow px: the "
+        "landmark error on the four eyebrow points, which lipgl draws as tracked (every "
+        "method is drawn on lipgl's shape, so they share it).",
         "",
-        "| drive | frames | method | PSNR mouth | mouth px | GMSD mouth | sharp / real | "
-        "dark err |",
-        "|---|---|---|---|---|---|---|---|",
+        *_a_table(kw["a"]),
+        "",
+        *_a_summary(kw["a"]),
+        "",
     ]
-    for speaker, base, clip, kind, result, _flags, _tag in kw["a"]:
+    lines += ["Mouth close-ups (real | lipgl | nearest | nearest_warped | dissolve):", ""]
+    for speaker, base, clip, kind, _r, _f, tag in kw["a"]:
+        if base == SPEAKERS[speaker][0]:  # one base set per speaker: its own and other clip
+            lines += [f"{speaker}, {Path(base).stem} → {Path(clip).stem} ({kind}):", ""]
+            lines += [f"![{speaker} {kind}](figures/{tag}_mouth.png)", ""]
+    lines += _brows_section(kw["a"], kw["brows_fitted"])
+    lines += _held_out_section(kw["held_out"])
+    lines += [*_b_section(kw["b"]), "## Data and attribution", "", ATTRIBUTION, ""]
+    return "\n".join(lines)
+
+
+def _a_table(runs) -> list[str]:
+    """The markdown table of experiment-A drives: every method's scores, per drive."""
+    from lipgl.eval.baselines import BASELINES
+
+    lines = [
+        "| drive | frames | method | PSNR mouth | mouth px | GMSD mouth | sharp / real | "
+        "dark err | brow px |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for speaker, base, clip, kind, result, _flags, _tag in runs:
         label = f"{speaker}: {Path(base).stem} → {Path(clip).stem} ({kind})"
-        for name in names:
+        for name in ("lipgl", *BASELINES):
             s = result.scores[name]
             lines.append(
                 f"| {label if name == 'lipgl' else ''} | "
@@ -310,14 +349,26 @@ def results_page(**kw) -> str:
                 + " | ".join(_cell(s, key) for key in SCORES)
                 + " |"
             )
-    lines += ["", *_a_summary(kw["a"]), ""]
-    lines += ["Mouth close-ups (real | lipgl | nearest | nearest_warped | dissolve):", ""]
-    for speaker, base, clip, kind, _r, _f, tag in kw["a"]:
-        if base == SPEAKERS[speaker][0]:  # one base set per speaker: its own and other clip
-            lines += [f"{speaker}, {Path(base).stem} → {Path(clip).stem} ({kind}):", ""]
-            lines += [f"![{speaker} {kind}](figures/{tag}_mouth.png)", ""]
-    lines += [*_b_section(kw["b"]), "## Data and attribution", "", ATTRIBUTION, ""]
-    return "\n".join(lines)
+    return lines
+
+
+def _held_out_section(runs) -> list[str]:
+    if not runs:
+        return []
+    return [
+        "### Held-out check: the one-clip speakers",
+        "",
+        "lipgl's defaults (and every rule tried against them, `experiments/mouth.py`) were "
+        "chosen on the eight drives above. The four GRID speakers with one clip took no part "
+        "in that: each is driven by its own clip, base frames left out, with the same "
+        "defaults. They are not part of the acceptance (which asks for the speakers with two "
+        "clips); they show whether the choice holds on faces it was not made on.",
+        "",
+        *_a_table(runs),
+        "",
+        *_a_summary(runs),
+        "",
+    ]
 
 
 def _a_summary(runs) -> list[str]:
@@ -451,6 +502,10 @@ def run(data: Path, out: Path, work: Path, quick: bool, command: str) -> dict:
 
     print("== experiment A")
     a = experiment_a(data, work, a_drives(quick), max_frames, DEFAULTS, figures)
+    print("== experiment A, the brows fitted with the lips (the paper's lip-only fit)")
+    brows_fitted = [brows_of_fit(data, work, r, max_frames) for r in a]
+    print("== experiment A, held-out check")
+    held_out = experiment_a(data, work, held_out_drives(quick), max_frames, DEFAULTS, None)
     print("== experiment B (the CLI)")
     b = experiment_b(data, work, b_pairs(quick), max_frames, work)
     gl = a[0][4].settings.get("gl_renderer", "?") if a else "?"
@@ -458,6 +513,8 @@ def run(data: Path, out: Path, work: Path, quick: bool, command: str) -> dict:
         table_1=t1,
         origin_a=origin_a,
         a=a,
+        held_out=held_out,
+        brows_fitted=brows_fitted,
         b=b,
         settings=DEFAULTS,
         machine=_machine(gl),
@@ -466,7 +523,43 @@ def run(data: Path, out: Path, work: Path, quick: bool, command: str) -> dict:
     )
     atomic_write_text(out / "results.md", text)
     print(f"wrote {out / 'results.md'} and {figures}/a_*.png; videos and JSON in {work}")
-    return {"table_1": t1, "a": a, "b": b}
+    return {"table_1": t1, "a": a, "held_out": held_out, "b": b}
+
+
+def brows_of_fit(data: Path, work: Path, run, max_frames) -> float:
+    """lipgl's brow landmark error on one A drive when the brows are the lip fit's."""
+    from lipgl.eval.run import evaluate
+    from lipgl.model.baseset import BaseSet
+
+    speaker, base, clip = run[:3]
+    bases = BaseSet.load(_bases(data / base, work))
+    result = evaluate(bases, data / clip, max_frames=max_frames, sheet_frames=0, brows=False)
+    value = result.scores["lipgl"]["brow_px"]
+    print(f"brows fitted: {speaker} {Path(base).stem} -> {Path(clip).stem}: {value:.3f} px")
+    return value
+
+
+def _brows_section(runs, fitted) -> list[str]:
+    if not runs:
+        return []
+    lines = [
+        "### Eyebrows",
+        "",
+        "lipgl draws the tracked eyebrows (aligned like the lips, smoothed like the "
+        "coefficients); the paper fits the lip points alone, and the brows then follow "
+        "the lip fit, not the face. Re-detected brow error (px) on the same drives, "
+        "lipgl with the brows drawn (the default) and fitted (`MouthDriver(brows=False)`); "
+        "the mouth is the same in both.",
+        "",
+        "| drive | brows drawn | brows fitted |",
+        "|---|---|---|",
+    ]
+    for (speaker, base, clip, kind, result, _f, _t), before in zip(runs, fitted, strict=True):
+        lines.append(
+            f"| {speaker}: {Path(base).stem} → {Path(clip).stem} ({kind}) | "
+            f"{result.scores['lipgl']['brow_px']:.2f} | {before:.2f} |"
+        )
+    return [*lines, ""]
 
 
 def _paper_eval(evaluate, bases, clip, origin):
