@@ -28,7 +28,13 @@ frame: ``oracle`` draws each frame with the uniform texture weights that best
 fit the real frame's mouth box (non-negative least squares, summing to 1, on the
 same fitted shape), ``oracle_single`` with the single base that fits it best.
 They say how much any texture-weight rule of this one-pass design could gain over
-``nearest_warped`` (measured: +2.40 and +1.25 dB mean mouth PSNR, lipgl +0.98).
+``nearest_warped`` (measured: +2.55 and +1.22 dB mean mouth PSNR, lipgl +1.10).
+It also prints how often the best single base is lipgl's nearest in shape, and,
+within a clip, the base cut nearest in time. Measured: on GRID s2's within-clip
+drives 70-74 % in shape and 38-46 % in time; on CREMA-D's 22-27 % in shape and
+66-75 % in time. There the best base is the one whose frame is nearest in time
+(the face's look drifts over the clip), which nothing a track gives can tell, so
+part of the bound is out of reach of any rule.
 
 Where the data folder is absent the script says so and exits with status 0.
 """
@@ -211,6 +217,7 @@ class Oracle:
         import lipgl.eval.run as eval_run
 
         self.real = None
+        self.picks = []  # per evaluated frame: (best single base, lipgl's heaviest base)
         warp = eval_run.warp_image
 
         def keep(frame, sim, size):
@@ -246,7 +253,22 @@ class Oracle:
 
     def single(self, inputs):
         alone, _, j = self._fit(inputs)
+        self.picks.append((j, int(np.argmax(inputs.weights))))
         return alone[j]
+
+    def agreement(self, frames, base_frames) -> dict:
+        """How often the best single base is lipgl's nearest in shape, and nearest in time.
+
+        ``frames`` are the evaluated frames in order (``EvalResult.frames``), one per
+        pick; ``base_frames`` the frames the bases were cut from (within-clip drives).
+        """
+        picks, self.picks = self.picks, []
+        best = np.array([b for b, _ in picks])
+        shape = np.mean(best == np.array([n for _, n in picks]))
+        if not base_frames:
+            return {"shape": float(shape), "time": math.nan}
+        near = [int(np.argmin([abs(t - f) for f in base_frames])) for t in frames]
+        return {"shape": float(shape), "time": float(np.mean(best == np.array(near)))}
 
     def register(self) -> list[str]:
         from lipgl.eval.baselines import register_baseline
@@ -268,7 +290,9 @@ def drives(data: Path, only: list[str] | None) -> list[tuple[str, str, str]]:
     return out
 
 
-def run(data: Path, names: list[str], m: int, max_frames, only, power: float, bounds=()) -> dict:
+def run(
+    data: Path, names: list[str], m: int, max_frames, only, power: float, bounds=(), oracle=None
+) -> dict:
     from lipgl.eval.run import evaluate
     from lipgl.realface.bases import select_bases
 
@@ -298,11 +322,20 @@ def run(data: Path, names: list[str], m: int, max_frames, only, power: float, bo
             "scores": res.scores,
             "per_frame": res.per_frame,
         }
+        if oracle is not None:
+            results[drive]["best_single_is_nearest"] = oracle.agreement(res.frames, exclude)
         print(
             f"== {drive}: bases {sel.frames.tolist()} of {base_clip}, {len(res.frames)} frames, "
             f"{time.time() - started:.0f} s"
         )
         print(table({drive: results[drive]}, ["lipgl", *BASELINES, *names]))
+        if oracle is not None:
+            agree = results[drive]["best_single_is_nearest"]
+            in_time = "-" if math.isnan(agree["time"]) else f"{agree['time']:.0%}"
+            print(
+                f"best single base = lipgl's nearest in shape on {agree['shape']:.0%} of the "
+                f"frames, the base nearest in time on {in_time}"
+            )
         sys.stdout.flush()
     return results
 
@@ -389,9 +422,10 @@ def main(argv=None) -> int:
         return 0
     cache_tracks(args.cache)
     started = time.time()
-    bounds = Oracle().register() if args.oracle else []
+    oracle = Oracle() if args.oracle else None
+    bounds = oracle.register() if oracle else []
     results = run(
-        args.data, args.candidates, args.m, args.max_frames, args.only, args.power, bounds
+        args.data, args.candidates, args.m, args.max_frames, args.only, args.power, bounds, oracle
     )
     print(f"== means over {len(results)} drives ({time.time() - started:.0f} s)")
     print(table(results, ["lipgl", *BASELINES, *args.candidates, *bounds]))
