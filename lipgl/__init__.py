@@ -31,6 +31,7 @@ _EXPORTS = {
     "TrackDriver": "lipgl.drive",
     "TransferDriver": "lipgl.drive",
     "KeyframeDriver": "lipgl.drive",
+    "MouthDriver": "lipgl.realface.retarget",
     "Synthesizer": "lipgl.synth",
     "VideoWriter": "lipgl.video",
     "write_video": "lipgl.video",
@@ -72,6 +73,7 @@ if TYPE_CHECKING:  # what the lazy __getattr__ below returns, for IDEs and type 
     from lipgl.model.mesh import Mesh, build_mesh
     from lipgl.model.shape import ShapeModel, format_variance_table
     from lipgl.model.track import Track
+    from lipgl.realface.retarget import MouthDriver
     from lipgl.synth import Synthesizer
     from lipgl.video import VideoWriter, probe, read_frames, write_video
 

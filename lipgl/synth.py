@@ -86,9 +86,12 @@ class Synthesizer:
         Shape model variant, see :class:`lipgl.model.shape.ShapeModel`. ``method``
         and ``power`` default to the tool's (:data:`lipgl.settings.DEFAULTS`: "joint",
         3), the same as ``lipgl render``'s; the paper's literal settings are
-        :data:`lipgl.settings.PAPER` ("paper", 1). A track of lipgl's landmark
-        scheme is drawn as ``render`` and ``eval`` draw it (its head pose removed by
-        the stable points) through :class:`lipgl.realface.retarget.MouthDriver`.
+        :data:`lipgl.settings.PAPER` ("paper", 1). A Track given to :meth:`frames`
+        is fitted on its points as they are (:class:`TrackDriver`); to draw a
+        track of lipgl's landmark scheme as ``render`` and ``eval`` draw it (head
+        pose removed by the stable points, lips fitted, brows as tracked), pass
+        ``frames(MouthDriver(track))`` (:class:`lipgl.realface.retarget.MouthDriver`,
+        a layer above this one).
     size : (W_out, H_out), optional
         Output frame size; default the base image size.
     power : float
