@@ -111,7 +111,10 @@ class Synthesizer:
         background, and every later frame draws only the face region (the mesh
         triangles between feature points, not those reaching the frame's border
         anchors) over it (``Renderer.render_region``). Inside the region the pixels
-        equal the whole-frame render's; outside it they are the first frame's.
+        equal the whole-frame render's; outside it they are the first frame's. So
+        the region's edge must stay still: draw a ``MouthDriver`` with
+        ``brows=False`` (``lipgl render --region auto`` does), since the brows are
+        its top edge.
     blend : Blend, optional
         Another texture-weight rule (:class:`lipgl.model.blend.Blend`: fewer,
         nearer bases, or the mouth region's own weights); default None, the

@@ -242,3 +242,25 @@ def test_face_difference_tells_the_clear_cases_apart():
     bases = BaseSet(np.zeros((6, 288, 360, 3), np.uint8), s2[::4][:6], [f"B{j}" for j in range(6)])
     same, other = face_difference(s2_other, bases), face_difference(stranger, bases)
     assert same < 0.05 < other
+
+
+def test_render_draws_still_brows_with_region_auto():
+    """--region auto keeps the first frame outside the face region, whose top edge is
+    the brows: render's MouthDriver draws them as tracked only for whole frames."""
+    import argparse
+
+    from lipgl.cli.commands import _render_driver
+    from lipgl.settings import DEFAULTS
+
+    bases = _bases()
+    track = _track_of(np.repeat(bases.points[:1], 4, axis=0))  # the bases' own face
+    for region, transfer in (
+        (None, None),
+        ("auto", None),
+        (None, "retarget"),
+        ("auto", "retarget"),
+    ):
+        args = argparse.Namespace(k=None, transfer=transfer, region=region)
+        target, drive = _render_driver(args, track, bases, None, DEFAULTS)
+        assert isinstance(drive, MouthDriver) and target is bases
+        assert drive.brows is (region is None) and drive.retarget is (transfer == "retarget")

@@ -166,16 +166,17 @@ def settings_of(args: argparse.Namespace) -> Settings:
 def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None, settings):
     """(base set to render, what drives it) for render's --transfer modes."""
     mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
+    # --region auto keeps the first frame's pixels outside the face region, whose top
+    # edge is the brows: tracked brows moving there would tear the forehead.
+    brows = getattr(args, "region", None) is None
+    opts = {"k": args.k, "method": settings.method, "smooth": settings.smooth, "brows": brows}
     if mode is None:
         check_track(track, baseset, align=settings.align)
         if settings.align and scheme_track(track, baseset):
             # head pose off by the stable points, the lips fitted: what eval scores
-            driver = MouthDriver(track, k=args.k, method=settings.method, smooth=settings.smooth)
-            return baseset, driver
+            return baseset, MouthDriver(track, **opts)
         return baseset, track
-    return transfer_driver(
-        mode, track, baseset, source, k=args.k, method=settings.method, smooth=settings.smooth
-    )
+    return transfer_driver(mode, track, baseset, source, **opts)
 
 
 def cmd_render(args: argparse.Namespace) -> None:

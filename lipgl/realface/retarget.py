@@ -373,6 +373,7 @@ def transfer_driver(
     k: int | float | None = None,
     method: str = DEFAULTS.method,
     smooth: float = DEFAULTS.smooth,
+    brows: bool = True,
 ) -> tuple[BaseSet, object]:
     """The base set to render and the driver that carries another person's ``track`` onto it.
 
@@ -388,6 +389,8 @@ def transfer_driver(
         The driver's own base set.
     k, method, smooth :
         As for :class:`TrackDriver`.
+    brows : bool
+        For "retarget": draw the driver's brow motion (:class:`MouthDriver`).
 
     Returns
     -------
@@ -398,7 +401,8 @@ def transfer_driver(
     if mode not in TRANSFER_MODES:
         raise InputError(f"transfer must be one of {', '.join(TRANSFER_MODES)}, got {mode!r}")
     if mode == "retarget":
-        return target, MouthDriver(track, k=k, method=method, smooth=smooth, retarget=True)
+        drive = MouthDriver(track, k=k, method=method, smooth=smooth, retarget=True, brows=brows)
+        return target, drive
     if source is None:
         raise InputError(
             f"transfer={mode!r} carries the coefficients from the base set the track was made "
