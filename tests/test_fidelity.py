@@ -253,7 +253,7 @@ def test_render_draws_still_brows_with_region_auto():
     from lipgl.settings import DEFAULTS
 
     bases = _bases()
-    track = _track_of(np.repeat(bases.points[:1], 4, axis=0))  # the bases' own face
+    track = _track_of(np.repeat(bases.points.mean(axis=0)[None], 4, axis=0))  # their face
     for region, transfer in (
         (None, None),
         ("auto", None),
