@@ -4,7 +4,7 @@ A child process saves (or renders) while the test sends SIGINT or SIGTERM at a
 random moment; afterwards the output must be exactly the previous one or
 exactly the new one, and nothing hidden may be left beside it. The base-set
 child handles SIGTERM as the ``lipgl`` command does (an exit that runs the
-clean-up); the render child is the command's own main(), exit 130 or 143.
+clean-up); the render child is the command's own entry point, exit 130 or 143.
 """
 
 import json
@@ -13,6 +13,7 @@ import random
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -40,19 +41,26 @@ _SAVE = textwrap.dedent(
 )
 
 
-def _interrupt(script: str, args: list[str], delay: float, sig: int) -> int:
-    child = subprocess.Popen(
-        [sys.executable, "-c", script, *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    assert child.stdout.readline().strip() == "go"
-    time.sleep(delay)
-    child.send_signal(sig)
-    child.wait(timeout=60)
-    child.stdout.close()
-    return child.returncode
+def _interrupt(script: str, args: list[str], delay: float, sig: int) -> tuple[int, str]:
+    """(exit status, the end of stderr) of a child signalled ``delay`` s after "go".
+
+    The child runs with faulthandler on, so a crash leaves its Python stack in the
+    message of the assertion that catches the exit status.
+    """
+    with tempfile.TemporaryFile("w+") as err:
+        child = subprocess.Popen(
+            [sys.executable, "-X", "faulthandler", "-c", script, *args],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+        )
+        assert child.stdout.readline().strip() == "go"
+        time.sleep(delay)
+        child.send_signal(sig)
+        child.wait(timeout=60)
+        child.stdout.close()
+        err.seek(0)
+        return child.returncode, err.read()[-3000:]
 
 
 def _strays(folder: Path) -> list[str]:
@@ -87,14 +95,14 @@ def test_interrupted_baseset_save_is_old_or_new(tmp_path, sig):
     assert outcomes["old"] > 0 and outcomes["new"] > 0, outcomes
 
 
-# ``lipgl render`` itself: main() installs the SIGTERM handler, so the child only
-# says when the imports are done (the start-up before main() is not the command's).
+# ``lipgl render`` itself, as the console script runs it (run(): main(), then the
+# exit): main() installs the SIGTERM handler, so the child only says when the
+# imports are done (the start-up before main() is not the command's).
 _RENDER = textwrap.dedent(
     """
-    import sys
-    from lipgl.cli.main import main
+    from lipgl.cli.main import run
     print("go", flush=True)
-    sys.exit(main(sys.argv[1:]))
+    run()
     """
 )
 
@@ -134,15 +142,15 @@ def test_interrupted_lipgl_render_is_old_or_new(tmp_path, sig):
     for run in range(RUNS):
         if out.read_bytes() != previous:
             out.write_bytes(previous)
-        rc = _interrupt(_RENDER, args, rng.uniform(0.005, 1.2 * work), sig)
+        rc, err = _interrupt(_RENDER, args, rng.uniform(0.005, 1.2 * work), sig)
         if out.read_bytes() == previous:
             outcomes["old"] += 1
-            assert rc == code, f"run {run}: interrupted, yet exit status {rc}"
+            assert rc == code, f"run {run}: interrupted, yet exit status {rc}; stderr:\n{err}"
         else:
             outcomes["new"] += 1
             # complete; a signal after the commit may still give 130/143 (or end the
             # interpreter after main() returned)
             assert probe(out)["frames"] == _RENDER_FRAMES, f"run {run}: a partial video"
-            assert rc in (0, code, -sig), f"run {run}: exit status {rc}"
+            assert rc in (0, code, -sig), f"run {run}: exit status {rc}; stderr:\n{err}"
         assert _strays(folder) == [], f"run {run}"
     assert outcomes["old"] > 0, outcomes

@@ -19,6 +19,7 @@ the table :data:`_PARAMETER_FLAGS`.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import signal
 import sys
@@ -55,7 +56,7 @@ from lipgl.errors import InputError, LipglError, LipglWarning
 from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import DEFAULTS
 
-__all__ = ["main", "build_parser", "EXAMPLES"]
+__all__ = ["main", "run", "build_parser", "EXAMPLES"]
 
 EXAMPLES = {
     "demo": "lipgl demo -o demo.mp4",
@@ -396,6 +397,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, old_handler)
+
+
+def run() -> None:
+    """The ``lipgl`` program (console script, ``python -m lipgl.cli``): :func:`main`, then exit.
+
+    After an interruption (exit 130 or 143) the clean-up has already run inside
+    :func:`main`: the temporary files are gone and the previous outputs intact.
+    The process then ends at once (``os._exit``), skipping the interpreter's
+    teardown of the native libraries (Mesa's llvmpipe threads, EGL, FFmpeg). An
+    interrupted ``lipgl render`` was seen to end with SIGSEGV instead of 130/143
+    in CI (about once in 40 interrupted runs, its files safe; not reproduced on
+    its own), and that teardown is the one step left after the clean-up.
+    """
+    code = main()
+    if code in (130, 143):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe: nothing left to say
+                pass
+        os._exit(code)
+    sys.exit(code)
 
 
 def _main(argv: Sequence[str] | None) -> int:
