@@ -406,9 +406,9 @@ def run() -> None:
     :func:`main`: the temporary files are gone and the previous outputs intact.
     The process then ends at once (``os._exit``), skipping the interpreter's
     teardown of the native libraries (Mesa's llvmpipe threads, EGL, FFmpeg). An
-    interrupted ``lipgl render`` was seen to end with SIGSEGV instead of 130/143
-    in CI (about once in 40 interrupted runs, its files safe; not reproduced on
-    its own), and that teardown is the one step left after the clean-up.
+    interrupted ``lipgl render`` was seen, rarely, to end with SIGSEGV instead of
+    130/143 in ``tests/test_interrupt.py`` (its files safe; not reproduced on its
+    own), and that teardown is the one step left after the clean-up.
     """
     code = main()
     if code in (130, 143):

@@ -115,9 +115,9 @@ class MouthDriver:
     The eyebrows (``landmarks.BROWS``) are drawn where the track has them, aligned
     like the lips and smoothed like the coefficients (retargeted: their
     displacement from the track's median brows, added to the bases' mean brows).
-    Fitted with the lips, they would follow the lips, not the face: on the shared
-    clips the fitted brows' height is uncorrelated with the tracked one (-0.42 to
-    0.16) and wobbles more than the real brows on GRID.
+    Fitted with the lips, they would follow the lips, not the face: on experiment
+    A's drives the re-detected brow error is 0.64-4.65 px with the fit's brows and
+    0.36-1.31 px with the tracked ones (docs/results.md, "Eyebrows").
 
     Parameters
     ----------
