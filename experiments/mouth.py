@@ -36,6 +36,19 @@ drives 70-74 % in shape and 38-46 % in time; on CREMA-D's 22-27 % in shape and
 (the face's look drifts over the clip), which nothing a track gives can tell, so
 part of the bound is out of reach of any rule.
 
+Two more ways past lipgl's rule, each measured the same way (``--learned --morph
+none``, 9 minutes here):
+
+- ``learned`` (:class:`Learned`): weights predicted from the lip shape by kernel
+  regression on the oracle's weights of the *other* drive of the same base set
+  (real frames of the same person, never the scored ones). Measured: +1.02 dB
+  mean, below lipgl's +1.10: the oracle's weights follow the light and the look
+  of their own frames more than the lip shape, and that does not carry over.
+- ``morph`` (:class:`Morph`): lipgl's weights, the bases first aligned by dense
+  optical flow on every frame so the blend does not ghost (MikeTalk's morphing).
+  Measured: +1.15 dB, 0.05 over lipgl, for a per-frame CPU flow that the one-pass
+  design does not have.
+
 Where the data folder is absent the script says so and exits with status 0.
 """
 
@@ -218,6 +231,8 @@ class Oracle:
 
         self.real = None
         self.picks = []  # per evaluated frame: (best single base, lipgl's heaviest base)
+        self.drive = None  # set by run() before each drive
+        self.table = {}  # drive -> [(fitted lip points (20, 2), best weights (m,))], for Learned
         warp = eval_run.warp_image
 
         def keep(frame, sim, size):
@@ -247,7 +262,10 @@ class Oracle:
         return alone, w / w.sum(), int(np.argmin(errors))
 
     def blend(self, inputs):
+        from lipgl.realface import landmarks as lm
+
         alone, w, _ = self._fit(inputs)
+        self.table.setdefault(self.drive, []).append((inputs.shape[list(lm.MOUTH)].copy(), w))
         mixed = sum(wj * im.astype(np.float64) for wj, im in zip(w, alone, strict=True))
         return np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
 
@@ -278,6 +296,105 @@ class Oracle:
         return ["oracle", "oracle_single"]
 
 
+class Learned:
+    """``--learned``: texture weights predicted from the lip shape, learned on another clip.
+
+    The oracle's weights of one drive (``Oracle.table``: per frame the fitted lip
+    points and the weights that best fit the real frame) are the training table of
+    the *other* drive of the same base set: the within-clip drive learns from the
+    cross-clip drive's frames and the reverse, so no scored frame is ever learned
+    from. A frame's weights are the Gaussian-kernel mean of the table's weights over
+    the RMS distance of the lip points; the bandwidth is chosen by leave-one-out on
+    the table. Texture weights are all a rule of this one-pass design can choose,
+    so this says how far a rule learned from real frames of the person gets.
+    """
+
+    BANDWIDTHS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)  # px, RMS over the lip points
+
+    def __init__(self, tables: dict, partner: dict) -> None:
+        self.models = {}
+        for drive, other in partner.items():
+            shapes, weights = (np.stack(c) for c in zip(*tables[other], strict=True))
+            self.models[drive] = (shapes, weights, self._bandwidth(shapes, weights))
+        self.drive = None
+
+    @staticmethod
+    def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.sqrt(((a[:, None] - b[None]) ** 2).sum(-1).mean(-1))
+
+    def _bandwidth(self, shapes: np.ndarray, weights: np.ndarray) -> float:
+        d = self._distances(shapes, shapes)
+        errors = []
+        for h in self.BANDWIDTHS:
+            k = np.exp(-0.5 * (d / h) ** 2)
+            np.fill_diagonal(k, 0.0)
+            pred = k @ weights / np.maximum(k.sum(axis=1, keepdims=True), 1e-12)
+            errors.append(((pred - weights) ** 2).sum(axis=1).mean())
+        return self.BANDWIDTHS[int(np.argmin(errors))]
+
+    def __call__(self, inputs):
+        from lipgl.realface import landmarks as lm
+
+        shapes, weights, h = self.models[self.drive]
+        d = self._distances(inputs.shape[list(lm.MOUTH)][None], shapes)[0]
+        k = np.exp(-0.5 * (d / h) ** 2)
+        # a shape far from every training frame keeps lipgl's own weights
+        w = inputs.weights if k.sum() < 1e-12 else k @ weights / k.sum()
+        return inputs.renderer.render(inputs.shape, w / w.sum())
+
+
+class Morph:
+    """``--morph``: lipgl's weights, the bases first brought into line by optical flow.
+
+    A bound on what a flow-aligned blend (MikeTalk's morphing, Ezzat's multidimensional
+    morphable model) adds to the mesh warp: on every frame, the bases drawn alone on
+    the frame's shape are aligned by dense optical flow (OpenCV's Farneback, from the
+    tracking extra) to the heaviest one, and each is moved by its flow less the
+    weighted mean flow, so that the blend's features sit at the weighted mean place
+    (no ghosting) before they are blended with lipgl's weights. Flow per frame on
+    the CPU is not this design's one GL pass: it measures what the idea could give.
+    The region is the fitted mouth's box, padded 60 %, which holds the scored box.
+    """
+
+    def __call__(self, inputs):
+        import cv2
+
+        from lipgl.eval import metrics
+        from lipgl.realface import landmarks as lm
+
+        m = inputs.baseset.m
+        w = np.asarray(inputs.weights, dtype=np.float64)
+        w = w / w.sum()
+        alone = [inputs.renderer.render(inputs.shape, np.eye(m)[j]) for j in range(m)]
+        out = sum(wj * im.astype(np.float64) for wj, im in zip(w, alone, strict=True))
+        size = (out.shape[1], out.shape[0])
+        x0, y0, x1, y1 = metrics.points_box(inputs.shape[list(lm.MOUTH)], size, pad=0.6)
+        boxes = [im[y0:y1, x0:x1] for im in alone]
+        ref = int(np.argmax(w))
+        grey = [cv2.cvtColor(np.ascontiguousarray(b), cv2.COLOR_RGB2GRAY) for b in boxes]
+        flows = [
+            np.zeros(grey[ref].shape + (2,), np.float32)
+            if j == ref
+            else cv2.calcOpticalFlowFarneback(grey[ref], grey[j], None, 0.5, 3, 9, 3, 5, 1.1, 0)
+            for j in range(m)
+        ]
+        mean = sum(wj * f for wj, f in zip(w, flows, strict=True))
+        gy, gx = np.mgrid[0 : y1 - y0, 0 : x1 - x0].astype(np.float32)
+        box = np.zeros(boxes[0].shape, np.float64)
+        for wj, b, f in zip(w, boxes, flows, strict=True):
+            d = (f - mean).astype(np.float32)
+            moved = cv2.remap(
+                b.astype(np.float32),
+                gx + d[..., 0],
+                gy + d[..., 1],
+                cv2.INTER_LINEAR,
+                borderMode=cv2.BORDER_REPLICATE,
+            )
+            box += wj * moved
+        out[y0:y1, x0:x1] = box
+        return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def drives(data: Path, only: list[str] | None) -> list[tuple[str, str, str]]:
     """(name, base clip, driving clip) of the 8 drives, in order."""
     out = []
@@ -291,7 +408,15 @@ def drives(data: Path, only: list[str] | None) -> list[tuple[str, str, str]]:
 
 
 def run(
-    data: Path, names: list[str], m: int, max_frames, only, power: float, bounds=(), oracle=None
+    data: Path,
+    names: list[str],
+    m: int,
+    max_frames,
+    only,
+    power: float,
+    bounds=(),
+    oracle=None,
+    learned=None,
 ) -> dict:
     from lipgl.eval.run import evaluate
     from lipgl.realface.bases import select_bases
@@ -305,6 +430,9 @@ def run(
             selections[base_clip] = select_bases(data / base_clip, m=m)
         sel = selections[base_clip]
         exclude = sel.frames.tolist() if clip == base_clip else []
+        for bound in (oracle, learned):
+            if bound is not None:
+                bound.drive = drive
         started = time.time()
         res = evaluate(
             sel.baseset,
@@ -395,6 +523,14 @@ def main(argv=None) -> int:
         "--oracle", action="store_true", help="add the bounds that see the real frame"
     )
     parser.add_argument(
+        "--learned",
+        action="store_true",
+        help="add weights learned from the other drive's oracle weights (implies --oracle)",
+    )
+    parser.add_argument(
+        "--morph", action="store_true", help="add the flow-aligned blend bound (OpenCV)"
+    )
+    parser.add_argument(
         "--show",
         type=Path,
         nargs="+",
@@ -404,6 +540,7 @@ def main(argv=None) -> int:
     parser.add_argument(
         "candidates",
         nargs="*",
+        help="blend rules to score (key=value,...; see parse_rule), or 'none'",
         default=[
             "power=6",
             "top=2",
@@ -414,6 +551,8 @@ def main(argv=None) -> int:
         ],
     )
     args = parser.parse_args(argv)
+    if args.candidates == ["none"]:
+        args.candidates = []
     if args.show:
         show(args.show)
         return 0
@@ -422,17 +561,60 @@ def main(argv=None) -> int:
         return 0
     cache_tracks(args.cache)
     started = time.time()
-    oracle = Oracle() if args.oracle else None
+    oracle = Oracle() if args.oracle or args.learned else None
     bounds = oracle.register() if oracle else []
+    if args.morph:
+        from lipgl.eval.baselines import register_baseline
+
+        register_baseline("morph", Morph(), replace=True)
+        bounds.append("morph")
     results = run(
         args.data, args.candidates, args.m, args.max_frames, args.only, args.power, bounds, oracle
     )
+    if args.learned:
+        results = learn(args, results, oracle)
+        bounds.append("learned")
     print(f"== means over {len(results)} drives ({time.time() - started:.0f} s)")
     print(table(results, ["lipgl", *BASELINES, *args.candidates, *bounds]))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, json.dumps(_plain(results), indent=1) + "\n")
     return 0
+
+
+def learn(args, results: dict, oracle: Oracle) -> dict:
+    """The second pass of ``--learned``: every drive again, with weights learned from
+    its partner drive's oracle table; the scores are merged into ``results``."""
+    from lipgl.eval.baselines import BASELINES as registry
+    from lipgl.eval.baselines import register_baseline
+
+    partner = {}
+    for drive in results:
+        stem, kind = drive.rsplit(" ", 1)
+        other = f"{stem} {'cross' if kind == 'within' else 'within'}"
+        if other in oracle.table:
+            partner[drive] = other
+        else:
+            print(f"{drive}: its partner drive {other!r} was not run, so nothing to learn from")
+    learned = Learned(oracle.table, partner)
+    register_baseline("learned", learned, replace=True)
+    for name in list(registry):  # the candidates and bounds were scored by the first pass
+        if name not in (*BASELINES, "learned"):
+            registry.pop(name)
+    print("== learned weights: every drive again, learned from its partner drive")
+    again = run(
+        args.data,
+        [],
+        args.m,
+        args.max_frames,
+        sorted(partner),
+        args.power,
+        ["learned"],
+        learned=learned,
+    )
+    for drive, r in again.items():
+        results[drive]["scores"]["learned"] = r["scores"]["learned"]
+    return results
 
 
 def show(files: list[Path]) -> None:

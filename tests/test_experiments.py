@@ -1,0 +1,61 @@
+"""The experiment scripts' own parts that need no shared clips."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, REPO / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_blink_experiment_skips_cleanly_without_data(tmp_path, capsys):
+    out = tmp_path / "docs"
+    assert _script("blink").main(["--data", str(tmp_path / "absent"), "--out", str(out)]) == 0
+    assert "no data folder at" in capsys.readouterr().out
+    assert not out.exists()
+
+
+class _Echo:
+    """A renderer that returns the weights it is asked to draw with."""
+
+    def render(self, shape, weights):
+        return np.asarray(weights)
+
+
+def _lips(y: float) -> np.ndarray:
+    """(48, 2) a shape whose lip points all sit at height y."""
+    shape = np.zeros((48, 2))
+    shape[:20, 1] = y
+    return shape
+
+
+def test_learned_weights_come_from_the_partner_drive_only():
+    mouth = _script("mouth")
+    lips = list(range(20))
+    # The partner drive: shut lips (y=0) were best drawn by base 0, open (y=10) by base 1.
+    partner = [(_lips(y)[lips], np.array([1.0, 0.0])) for y in (0.0, 0.2, -0.2)]
+    partner += [(_lips(y)[lips], np.array([0.0, 1.0])) for y in (10.0, 10.2, 9.8)]
+    # The drive's own table says the opposite: it must never be read.
+    own = [(s, w[::-1]) for s, w in partner]
+    learned = mouth.Learned({"x within": own, "x cross": partner}, {"x within": "x cross"})
+    learned.drive = "x within"
+
+    def draw(y: float) -> np.ndarray:
+        return learned(
+            SimpleNamespace(shape=_lips(y), weights=np.array([0.5, 0.5]), renderer=_Echo())
+        )
+
+    assert draw(0.1)[0] > 0.99
+    assert draw(9.9)[1] > 0.99
+    # far from every training frame: lipgl's own weights
+    np.testing.assert_allclose(draw(500.0), [0.5, 0.5])
