@@ -404,11 +404,11 @@ def run() -> None:
 
     After an interruption (exit 130 or 143) the clean-up has already run inside
     :func:`main`: the temporary files are gone and the previous outputs intact.
-    The process then ends at once (``os._exit``), skipping the interpreter's
-    teardown of the native libraries (Mesa's llvmpipe threads, EGL, FFmpeg). An
-    interrupted ``lipgl render`` was seen, rarely, to end with SIGSEGV instead of
-    130/143 in ``tests/test_interrupt.py`` (its files safe; not reproduced on its
-    own), and that teardown is the one step left after the clean-up.
+    The process then ends at once (``os._exit``): nothing is left to do, and the
+    interpreter's teardown of the native libraries (Mesa's llvmpipe threads, EGL,
+    FFmpeg) after a signal gains nothing. The rare SIGSEGV an interrupted
+    ``lipgl render`` used to end with was the signal landing in Mesa's shader
+    compile, which :class:`~lipgl.gl.renderer.Renderer` now holds signals back from.
     """
     code = main()
     if code in (130, 143):
