@@ -531,6 +531,12 @@ def main(argv=None) -> int:
         "--morph", action="store_true", help="add the flow-aligned blend bound (OpenCV)"
     )
     parser.add_argument(
+        "--page",
+        type=Path,
+        default=None,
+        help="write the tables as a markdown page here (docs/mouth.md)",
+    )
+    parser.add_argument(
         "--show",
         type=Path,
         nargs="+",
@@ -575,11 +581,81 @@ def main(argv=None) -> int:
         results = learn(args, results, oracle)
         bounds.append("learned")
     print(f"== means over {len(results)} drives ({time.time() - started:.0f} s)")
-    print(table(results, ["lipgl", *BASELINES, *args.candidates, *bounds]))
+    methods = ["lipgl", *BASELINES, *args.candidates, *bounds]
+    print(table(results, methods))
+    if args.page is not None:
+        atomic_write_text(args.page, page(results, methods, argv))
+        print(f"wrote {args.page}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, json.dumps(_plain(results), indent=1) + "\n")
     return 0
+
+
+PAGE = """# How far texture weights can go: experiment A's mouth, against its bounds
+
+Written by `.venv/bin/python experiments/mouth.py {command}` (issue #11, part 3).
+
+lipgl draws each frame in one GL pass as a blend of the m base photos with uniform
+texture weights, so the weights are all a rule can choose. These are the 8
+experiment-A drives of `docs/results.md` (bases of one clip, driven by the same clip
+with the base frames left out, or by the person's other clip), each scored by one
+`lipgl.eval.run.evaluate` call in which every row below is a baseline drawn on the
+same fitted shape and re-detected the same way.
+
+- `lipgl`: the paper's rule (weights inverse to the distance in PC space), power 3.
+- `nearest`, `nearest_warped`, `dissolve`: the three baselines of `lipgl eval`.
+- `oracle`: sees the real frame: the weights (non-negative, summing to 1) that best
+  fit its mouth box. `oracle_single`: the single base that fits it best. No method
+  can see the frame it is scored on: these bound what any weight rule could reach.
+- `learned`: weights predicted from the lip shape by kernel regression on the
+  oracle weights of the *other* drive of the same base set (real frames of the same
+  person, never the scored ones).
+- `morph`: lipgl's weights, the bases aligned by dense optical flow on every frame
+  before they are blended (MikeTalk's morphing; per-frame CPU flow, not one GL pass).
+
+Columns: mouth PSNR (dB), re-detected mouth landmark error (px), GMSD on the mouth
+box (lower is better), sharpness against the real frame (1 = as sharp), darkness
+error inside the real inner lip contour, the margin over `nearest_warped`, on how
+many drives the row beats the three baselines on PSNR / landmark error / GMSD, and
+on how many its sharpness is within 15 % of the real frame's.
+
+## Means over the drives
+
+```
+{means}
+```
+
+{verdict}
+
+## Per drive
+
+{drives}
+"""
+
+
+def page(results: dict, methods: list[str], argv) -> str:
+    """docs/mouth.md: the run's tables, with the command that made them."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    drives = "\n\n".join(
+        f"### {drive}\n\n```\n{table({drive: r}, methods)}\n```" for drive, r in results.items()
+    )
+    margin = {
+        name: _mean(
+            r["scores"][name]["psnr_mouth"] - r["scores"]["nearest_warped"]["psnr_mouth"]
+            for r in results.values()
+        )
+        for name in methods
+    }
+    reach = [name for name in methods if margin[name] >= 1.5]
+    verdict = (
+        f"Rows whose mean margin over `nearest_warped` reaches #11's 1.5 dB: "
+        f"{', '.join(f'`{n}` ({margin[n]:+.2f} dB)' for n in reach) or 'none'}; "
+        f"lipgl's is {margin['lipgl']:+.2f} dB."
+    )
+    return PAGE.format(
+        command=" ".join(args), means=table(results, methods), verdict=verdict, drives=drives
+    )
 
 
 def learn(args, results: dict, oracle: Oracle) -> dict:
