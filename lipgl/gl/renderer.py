@@ -197,11 +197,7 @@ class Renderer:
                 self.limits = gl_limits(self.ctx)
                 with errors_at(self.source):
                     self._check_limits()
-                # Mesa compiles the shaders and fills its disk cache here; a signal
-                # arriving then (its system calls cut short with EINTR) was seen to
-                # crash the process inside ctx.program (SIGSEGV, tests/test_interrupt.py).
-                # Held back for these milliseconds, a Ctrl-C is handled right after.
-                with signals_deferred():
+                with signals_deferred():  # a signal in Mesa's shader compile: SIGSEGV
                     self._build(images, verts, triangles)
         except LipglError:
             self._release_all()
