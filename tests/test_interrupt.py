@@ -160,7 +160,8 @@ def test_the_shader_compile_holds_signals_back(monkeypatch):
     """A signal landing in Mesa's shader compile crashed the process (SIGSEGV inside
     ctx.program): the Renderer builds its GL objects with SIGINT and SIGTERM blocked,
     and unblocks them after. Measured with this file's render child, SIGINT 5-200 ms
-    after start: 5 crashes in 850 runs before, none in 850 after."""
+    after start (350 runs) and 50-120 ms (500 runs): 5 crashes in those 850 runs
+    before, none in 850 after."""
     from lipgl.gl.renderer import Renderer
 
     build = Renderer._build
