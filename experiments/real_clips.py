@@ -318,6 +318,10 @@ def results_page(**kw) -> str:
         "",
         *_a_summary(kw["a"]),
         "",
+        "How far any texture-weight rule could go on these eight drives (bounds that see the "
+        "real frame, weights learned from the person's other frames, a flow-aligned blend): "
+        "[docs/mouth.md](mouth.md), written by `experiments/mouth.py`.",
+        "",
     ]
     lines += ["Mouth close-ups (real | lipgl | nearest | nearest_warped | dissolve):", ""]
     for speaker, base, clip, kind, _r, _f, tag in kw["a"]:
