@@ -1,15 +1,19 @@
 """Dubbing real footage: scores, seam, head motion, contact sheets -> docs/dub.md.
 
-Run: ``.venv/bin/python experiments/dub.py`` (needs ``../shared/data`` and
-``lipgl[track]``; the new-speech part needs ``lipgl[speech]`` and is skipped, said
-so on the page, without it). Scored against real frames that are not bases: the
+Run: ``.venv/bin/python experiments/dub.py [--data DIR] [--out DOCS]`` (needs the
+shared clips, ``$LIPGL_DATA`` or ``../shared/data`` by default, and ``lipgl[track]``;
+the new-speech part needs ``lipgl[speech]`` and is skipped, said so on the page,
+without it). Scored against real frames that are not bases: the
 bases come from GRID s2 ``id2_vcd_swwp2s``, the footage is s2 ``pwij3p``.
 ``--speed-only`` rewrites only the Speed section, from ``benchmarks/results/dub.json``.
+``--out`` is the docs folder (default ``docs``): ``dub.md`` and ``figures/`` in it.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
+import os
 import sys
 import tempfile
 import time
@@ -34,7 +38,7 @@ from lipgl.synth import Synthesizer
 from lipgl.video import probe, read_frames
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data"
+DATA = Path(os.environ.get("LIPGL_DATA") or ROOT.parent / "shared" / "data")
 GRID = DATA / "grid"
 BASES = GRID / "id2_vcd_swwp2s.mpg"
 FOOTAGE = GRID / "pwij3p.mpg"
@@ -297,10 +301,27 @@ def _save_png(path: Path, image: np.ndarray, colors: int = 128) -> None:
     atomic_write(path, lambda p: img.save(p, format="PNG", optimize=True))
 
 
-def main() -> int:
-    if "--speed-only" in sys.argv[1:]:
+def _configure(data: Path, out: Path) -> None:
+    """Point the clips and the page at ``data`` and ``out`` (the script's paths are globals)."""
+    global DATA, GRID, BASES, FOOTAGE, OTHER, DOC, FIG
+    DATA, GRID = data, data / "grid"
+    BASES, FOOTAGE, OTHER = (GRID / clip.name for clip in (BASES, FOOTAGE, OTHER))
+    DOC, FIG = out / "dub.md", out / "figures"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--data", type=Path, default=DATA, help="the shared clips' folder")
+    parser.add_argument("--out", type=Path, default=DOC.parent, help="the docs folder")
+    parser.add_argument("--speed-only", action="store_true", help="rewrite only the Speed section")
+    args = parser.parse_args(argv)
+    _configure(args.data, args.out)
+    if args.speed_only:
         # Only the Speed section, from the benchmark's JSON (no dubbing): after a rerun
         # of benchmarks/dub.py alone.
+        if not DOC.is_file():
+            print(f"no {DOC} to rewrite the Speed section of: run without --speed-only first")
+            return 2
         text = DOC.read_text()
         head = text[: text.index("## Speed")] if "## Speed" in text else text + "\n"
         atomic_write_text(DOC, head + "\n".join(_speed_lines()))
@@ -309,6 +330,7 @@ def main() -> int:
     if not GRID.is_dir():
         print(f"skipped: {GRID} is missing", file=sys.stderr)
         return 0
+    FIG.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     bases = bases_from_video(BASES, m=6)
     footage_track = track_video(FOOTAGE).track

@@ -59,3 +59,15 @@ def test_learned_weights_come_from_the_partner_drive_only():
     assert draw(9.9)[1] > 0.99
     # far from every training frame: lipgl's own weights
     np.testing.assert_allclose(draw(500.0), [0.5, 0.5])
+
+
+def test_dub_experiment_reads_its_data_and_out_options(tmp_path, capsys):
+    dub = _script("dub")
+    out = tmp_path / "docs"
+    assert dub.main(["--data", str(tmp_path / "absent"), "--out", str(out)]) == 0
+    assert f"{tmp_path / 'absent' / 'grid'} is missing" in capsys.readouterr().err
+    assert not out.exists()
+    assert dub.DOC == out / "dub.md" and dub.FOOTAGE == tmp_path / "absent" / "grid" / "pwij3p.mpg"
+    # the Speed section alone needs a page to rewrite
+    assert dub.main(["--out", str(out), "--speed-only"]) == 2
+    assert "run without --speed-only first" in capsys.readouterr().out
