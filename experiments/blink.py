@@ -73,7 +73,8 @@ def measure(clip: Path):
     from lipgl.video.read import read_frames
 
     frames = [np.asarray(getattr(f, "image", f)) for f in read_frames(clip)]
-    openness = np.array([lm.eye_openness(f) or np.nan for f in frames])
+    seen = [lm.eye_openness(f) for f in frames]
+    openness = np.array([np.nan if o is None else o for o in seen])  # None: no face
     if not np.nanmin(openness) < BLINK:
         return None
     wide, shut = int(np.nanargmax(openness)), int(np.nanargmin(openness))
