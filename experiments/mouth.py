@@ -473,6 +473,14 @@ def _mean(values) -> float:
     return float(arr.mean()) if arr.size else math.nan
 
 
+def margin(results: dict, name: str) -> float:
+    """Mean mouth-PSNR margin of ``name`` over nearest_warped over the drives, dB."""
+    return _mean(
+        r["scores"][name]["psnr_mouth"] - r["scores"]["nearest_warped"]["psnr_mouth"]
+        for r in results.values()
+    )
+
+
 def table(results: dict, methods: list[str]) -> str:
     """Means over the drives given, one row per method, plus the margin over nearest_warped,
     on how many drives the method beats all three baselines on PSNR, mouth px and GMSD, and
@@ -483,11 +491,7 @@ def table(results: dict, methods: list[str]) -> str:
         cells = [name]
         for key, _, fmt in SCORES:
             cells.append(fmt.format(_mean(r["scores"][name][key] for r in results.values())))
-        margin = _mean(
-            r["scores"][name]["psnr_mouth"] - r["scores"]["nearest_warped"]["psnr_mouth"]
-            for r in results.values()
-        )
-        cells.append(f"{margin:+.2f}")
+        cells.append(f"{margin(results, name):+.2f}")
         wins = [0, 0, 0]
         for r in results.values():
             s = r["scores"]
@@ -640,18 +644,12 @@ def page(results: dict, methods: list[str], argv) -> str:
     drives = "\n\n".join(
         f"### {drive}\n\n```\n{table({drive: r}, methods)}\n```" for drive, r in results.items()
     )
-    margin = {
-        name: _mean(
-            r["scores"][name]["psnr_mouth"] - r["scores"]["nearest_warped"]["psnr_mouth"]
-            for r in results.values()
-        )
-        for name in methods
-    }
-    reach = [name for name in methods if margin[name] >= 1.5]
+    margins = {name: margin(results, name) for name in methods}
+    reach = [name for name in methods if margins[name] >= 1.5]
     verdict = (
         f"Rows whose mean margin over `nearest_warped` reaches #11's 1.5 dB: "
-        f"{', '.join(f'`{n}` ({margin[n]:+.2f} dB)' for n in reach) or 'none'}; "
-        f"lipgl's is {margin['lipgl']:+.2f} dB."
+        f"{', '.join(f'`{n}` ({margins[n]:+.2f} dB)' for n in reach) or 'none'}; "
+        f"lipgl's is {margins['lipgl']:+.2f} dB."
     )
     return PAGE.format(
         command=" ".join(args), means=table(results, methods), verdict=verdict, drives=drives
