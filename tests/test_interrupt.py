@@ -159,9 +159,9 @@ def test_interrupted_lipgl_render_is_old_or_new(tmp_path, sig):
 def test_the_shader_compile_holds_signals_back(monkeypatch):
     """A signal landing in Mesa's shader compile crashed the process (SIGSEGV inside
     ctx.program): the Renderer builds its GL objects with SIGINT and SIGTERM blocked,
-    and unblocks them after. Measured with this file's render child, SIGINT 5-200 ms
-    after start (350 runs) and 50-120 ms (500 runs): 5 crashes in those 850 runs
-    before, none in 850 after."""
+    and unblocks them after. Measured by experiments/interrupt_stress.py with this
+    file's render child, SIGINT 5-200 ms after start (350 runs) and 50-120 ms (500
+    runs): 5 crashes in those 850 runs before, none in 850 after."""
     from lipgl.gl.renderer import Renderer
 
     build = Renderer._build
