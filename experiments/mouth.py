@@ -588,7 +588,7 @@ def main(argv=None) -> int:
     methods = ["lipgl", *BASELINES, *args.candidates, *bounds]
     print(table(results, methods))
     if args.page is not None:
-        atomic_write_text(args.page, page(results, methods, argv))
+        atomic_write_text(args.page, page(results, methods, argv, args.max_frames))
         print(f"wrote {args.page}")
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
@@ -601,8 +601,8 @@ PAGE = """# How far texture weights can go: experiment A's mouth, against its bo
 Written by `.venv/bin/python experiments/mouth.py {command}` (issue #11, part 3).
 
 lipgl draws each frame in one GL pass as a blend of the m base photos with uniform
-texture weights, so the weights are all a rule can choose. These are the 8
-experiment-A drives of `docs/results.md` (bases of one clip, driven by the same clip
+texture weights, so the weights are all a rule can choose. These are {scope} of
+the 8 experiment-A drives of `docs/results.md` (bases of one clip, driven by the same clip
 with the base frames left out, or by the person's other clip), each scored by one
 `lipgl.eval.run.evaluate` call in which every row below is a baseline drawn on the
 same fitted shape and re-detected the same way.
@@ -638,8 +638,15 @@ on how many its sharpness is within 15 % of the real frame's.
 """
 
 
-def page(results: dict, methods: list[str], argv) -> str:
-    """docs/mouth.md: the run's tables, with the command that made them."""
+def page(results: dict, methods: list[str], argv, max_frames=None) -> str:
+    """docs/mouth.md: the run's tables, with the command that made them.
+
+    A run of fewer drives or frames says so where the page names the drives, so that
+    its verdict line is not taken for the whole experiment's.
+    """
+    scope = "all" if len(results) == len(CLIPS) * 2 else f"{len(results)}"
+    if max_frames is not None:
+        scope += f" (only the first {max_frames} frames of each clip: a quick run)"
     args = sys.argv[1:] if argv is None else list(argv)
     drives = "\n\n".join(
         f"### {drive}\n\n```\n{table({drive: r}, methods)}\n```" for drive, r in results.items()
@@ -652,7 +659,11 @@ def page(results: dict, methods: list[str], argv) -> str:
         f"lipgl's is {margins['lipgl']:+.2f} dB."
     )
     return PAGE.format(
-        command=" ".join(args), means=table(results, methods), verdict=verdict, drives=drives
+        command=" ".join(args),
+        scope=scope,
+        means=table(results, methods),
+        verdict=verdict,
+        drives=drives,
     )
 
 
