@@ -801,3 +801,44 @@ def test_scheme_given_by_name_is_kept_and_saved(tmp_path):
     assert BaseSet(images, points, labels, scheme="custom").scheme is None
     with pytest.raises(BaseSetError, match=r"^scheme must be a Scheme, a name or None, got 48$"):
         BaseSet(images, points, labels, scheme=48)
+
+
+# ------------------------------------------- load: each refusal worded once, provenance kept
+def test_load_refusals_name_the_file_once(tmp_path):
+    _, path, doc = _saved(tmp_path)
+    cases = [
+        ({"bases": 3}, '"bases" must be a non-empty list'),
+        ({"bases": []}, '"bases" must be a non-empty list'),
+        ({"triangles": [[0, 1, True]]}, '"triangles" must hold numbers only, found True'),
+        ({"scheme": 5}, '"scheme" must be {"name": ..., "version": ...} or "custom"'),
+    ]
+    for change, message in cases:
+        _rewrite(path, {**doc, **change})
+        with pytest.raises(BaseSetError) as info:
+            BaseSet.load(path)
+        assert str(info.value) == f"{path}: {message}", change
+
+
+def test_load_non_square_size_mismatch_gives_w_by_h(tmp_path):
+    bs = tiny_baseset(2, (20, 12))  # 20 wide, 12 high
+    path = bs.save(tmp_path / "set")
+    doc = json.loads(path.read_text())
+    _rewrite(path, {**doc, "image_size": [12, 20]})
+    with pytest.raises(
+        BaseSetError, match=r"'A.png' of base 'A' is 20x12 but image_size says 12x20"
+    ):
+        BaseSet.load(path)
+
+
+def test_load_keeps_the_file_and_the_frame_sources(tmp_path):
+    from lipgl.model.provenance import Clip, FrameSource
+
+    plain = tiny_baseset(3, (16, 16))
+    path = plain.save(tmp_path / "plain")
+    back = BaseSet.load(path)
+    assert back.source == str(path) and back.sources is None  # no base said where it came from
+    clip = Clip("talk.mp4", None, 1234)
+    sources = [FrameSource(clip, 5, 0.2), FrameSource(clip, 9, 0.36), FrameSource(clip, 40, 1.6)]
+    rich = BaseSet(plain.images, plain.points, plain.labels, sources=sources)
+    back = BaseSet.load(rich.save(tmp_path / "rich"))
+    assert back.sources == tuple(sources)

@@ -300,6 +300,8 @@ class BaseSet:
         triangles = doc.get("triangles")
         if triangles is not None:  # JSON triangles: integers only (true is no index)
             triangles = json_numbers(triangles, f'{where}: "triangles"', BaseSetError)
+        # outside the try: its message names the file already
+        scheme = Scheme.from_json(doc.get("scheme"), where, BaseSetError)
         try:
             return cls(
                 _stack_images(images, labels, bases),
@@ -308,7 +310,7 @@ class BaseSet:
                 triangles,
                 doc.get("point_names"),
                 source=where,
-                scheme=Scheme.from_json(doc.get("scheme"), where, BaseSetError),
+                scheme=scheme,
                 sources=sources if any(v is not None for v in sources) else None,
             )
         except BaseSetError as e:
