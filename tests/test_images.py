@@ -214,6 +214,8 @@ def test_deep_greyscale_scaled_exactly():
     assert wide.mode == "I" and to_rgb8(wide)[0, :, 2].tolist() == [0, 0, 100, 255, 255]
     floats = Image.fromarray(np.array([[-5.0, 12.4, 12.6, 254.6, 300.0]], dtype=np.float32))
     assert floats.mode == "F" and to_rgb8(floats)[0, :, 0].tolist() == [0, 12, 13, 255, 255]
+    for deep in (little, to_rgb8(big), to_rgb8(wide), to_rgb8(floats)):
+        assert deep.dtype == np.uint8 and deep.shape[2] == 3
 
 
 def test_other_modes_become_rgb():
@@ -252,6 +254,11 @@ def test_size_limit_message_gives_the_sizes(tmp_path):
         r"of 6\.0 Mpx; make it smaller, or pass max_pixels= to raise the limit$",
     ):
         read_image(tmp_path / "mid.png", "base 'B'", max_pixels=5_950_001)
+    _png_header_only(tmp_path / "tall.png", 2000, 3000, pixels=False)  # 6 Mpx, not W / H
+    with pytest.raises(
+        BaseSetError, match=r"is 2000x3000 pixels \(6\.0 Mpx\), more than the limit of 5\.0"
+    ):
+        read_image(tmp_path / "tall.png", "base 'B'", max_pixels=5_000_000)
 
 
 def test_read_error_gives_the_reason_once():
