@@ -437,7 +437,9 @@ def _paper_weights(d: np.ndarray, power: float = 1.0) -> np.ndarray:
 
 
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("offset", [1e-8, 1e-6, 1e-4, 1e-2])
+# 2e-9: twice the bound, yet within sqrt(m) = 2.4 times it (a spread summed over the
+# bases instead of averaged would snap it)
+@pytest.mark.parametrize("offset", [2e-9, 1e-8, 1e-6, 1e-4, 1e-2])
 def test_texture_weights_slightly_off_a_base_are_not_snapped(method, offset):
     """Only a shape within 1e-9 of the spread of a base is that base: one just off it
     (1e-8 .. 1e-2 of the spread) blends by Fig. 1, its other weights small but > 0."""
@@ -458,13 +460,14 @@ def test_texture_weights_slightly_off_a_base_are_not_snapped(method, offset):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_texture_weights_within_the_snap_bound_are_one_hot(method):
-    """1e-10 of the spread from a base (inside the 1e-9 bound): exactly that base."""
+    """1e-10 and 0.9e-9 of the spread from a base (inside the 1e-9 bound): that base."""
     model = ShapeModel(SHAPES, method=method)
     direction = np.random.default_rng(4).normal(size=model.n_coeffs)
     direction /= np.linalg.norm(direction)
     for j in range(model.m):
-        c = model.base_coeffs[j] + 1e-10 * _spread(model) * direction
-        np.testing.assert_array_equal(model.texture_weights(c), np.eye(model.m)[j])
+        for offset in (1e-10, 0.9e-9):
+            c = model.base_coeffs[j] + offset * _spread(model) * direction
+            np.testing.assert_array_equal(model.texture_weights(c), np.eye(model.m)[j])
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -929,3 +932,123 @@ def test_align_with_ridge_is_the_ridge_fit_of_the_aligned_sample():
     moved = Similarity.from_points(filmed, estimate)(filmed)
     np.testing.assert_allclose(model.fit(moved, idx, ridge=50.0), c, atol=1e-6)
     assert not np.allclose(c, model.fit(moved, idx), atol=1e-3)  # the ridge mattered
+
+
+# ---------------------------------------------- refusals, dtypes and conventions, pinned
+def test_model_refuses_shapes_that_are_not_m_by_n_by_2():
+    for bad in (np.zeros((3, 5, 3)), np.zeros((3, 10)), np.zeros((3, 0, 2)), np.zeros((1, 4, 2))):
+        with pytest.raises(InputError) as info:
+            ShapeModel(bad)
+        assert str(info.value) == (
+            f"base shapes have shape {bad.shape}; expected (m, n, 2) with m >= 2 bases"
+        )
+    one_point = ShapeModel(SHAPES[:, :1])  # a single tracked point still has a motion
+    assert one_point.n == 1 and one_point.k == 1
+
+
+def test_model_refusal_messages_are_whole():
+    with pytest.raises(InputError, match=r"^labels must be a sequence of strings, got 'abc'$"):
+        ShapeModel(SHAPES[:3], labels="abc")
+    with pytest.raises(
+        InputError, match=r"^all base shapes are identical: there is no motion to model$"
+    ):
+        ShapeModel(np.repeat(SHAPES[:1], 3, axis=0))
+    model = ShapeModel(SHAPES)
+    with pytest.raises(InputError, match=r"^coefficients contain NaN or inf$"):
+        model.texture_weights(np.full(model.n_coeffs, np.nan))
+    with pytest.raises(InputError, match=r"^origin must be 'centroid', 'corner' or \(x, y\)"):
+        ShapeModel(SHAPES, origin=("a", "b"))
+
+
+def test_identical_means_identical_to_1e12_of_the_coordinates():
+    """The "no motion" bound is relative to the coordinates' size, plus one pixel."""
+    far = np.repeat(SHAPES[:1] + 1e6, 3, axis=0)
+    far[1, 0, 0] += 1e-9  # 1e-15 of the coordinates: round-off, not motion
+    with pytest.raises(InputError, match=r"all base shapes are identical"):
+        ShapeModel(far)
+    near_zero = np.zeros((3, 4, 2))
+    near_zero[1, 0, 0] = 1.5e-12  # above 1e-12 * (1 + 1.5e-12): a (tiny) motion
+    assert ShapeModel(near_zero, origin="corner").rank >= 1
+    near_zero[1, 0, 0] = 0.5e-12
+    with pytest.raises(InputError, match=r"all base shapes are identical"):
+        ShapeModel(near_zero, origin="corner")
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_integer_input_is_read_as_float64(method):
+    ints = np.rint(SHAPES).astype(np.int64)
+    model = ShapeModel(ints, method=method, origin=(128, 128) if method == "paper" else "centroid")
+    assert model.base_points.dtype == np.float64
+    if method == "paper":
+        assert model.origin.dtype == np.float64
+    one_hot = [0, 0, 1, 0, 0, 0]
+    np.testing.assert_allclose(model.from_base_weights(one_hot), model.base_coeffs[2], atol=1e-9)
+    coeffs = np.rint(model.base_coeffs[2] * 0 + 1).astype(np.int64)  # integer coefficients
+    w = model.texture_weights(coeffs)
+    assert w.dtype == np.float64 and w.sum() == pytest.approx(1.0)
+    fitted = model.fit(ints[4], np.arange(model.n))
+    np.testing.assert_allclose(fitted, model.base_coeffs[4], atol=1e-6)
+    assert components_for_variance(np.array([3, 2, 1]), 0.8) == 2  # integers: 5 / 6 >= 0.8
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_model_arrays_are_read_only(method):
+    model = ShapeModel(SHAPES, method=method)
+    for array in (model.base_points, model.eigenvalues, model.base_coeffs):
+        with pytest.raises(ValueError, match="read-only"):
+            array.flat[0] = 1.0
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_each_component_has_its_largest_entry_positive(method):
+    """SVD signs are arbitrary; lipgl fixes them so that a model is the same on every machine."""
+    for seed in range(5):
+        shapes = SHAPES + np.random.default_rng(seed).normal(0, 2, SHAPES.shape)
+        for row in ShapeModel(shapes, method=method).components:
+            assert row[np.argmax(np.abs(row))] > 0
+
+
+def test_the_rank_cut_is_ten_n_eps_of_the_data_norm():
+    """The paper model's data matrix [x-rows; y-rows] (2m, n), built with chosen singular
+    values: one at 10.5 x the tolerance counts as a component, one at 9.5 x does not."""
+    m, n = 3, 4
+    rng = np.random.default_rng(0)
+    u, _ = np.linalg.qr(rng.normal(size=(2 * m, 3)))
+    v, _ = np.linalg.qr(rng.normal(size=(n, 3)))
+    for factor, rank in ((10.5, 3), (9.5, 2)):
+        s = np.array([1.0, 0.5, 0.0])
+        s[2] = factor * max(2 * m, n) * np.finfo(np.float64).eps * np.linalg.norm(s)
+        data = u @ np.diag(s) @ v.T + 10.0  # + 10: inside the frame, origin (10, 10) below
+        shapes = np.stack([data[:m], data[m:]], axis=2)  # (m, n, 2)
+        model = ShapeModel(shapes, origin=(10.0, 10.0))
+        assert model.rank == rank, factor
+
+
+def test_fit_says_fewer_only_when_there_are_fewer_points():
+    """k tracked points for k components that move alike are too few in kind, not in number."""
+    shapes = SHAPES.copy()
+    shapes[:, 1] = shapes[:, 0]  # point 1 sits on point 0 in every base
+    model = ShapeModel(shapes, k=2)
+    with pytest.raises(FitError) as info:
+        model.fit(shapes[2][[0, 1]], [0, 1])
+    assert "do not determine all 2 components" in str(info.value)
+    with pytest.raises(FitError, match=r"1 tracked points give 1 equations per axis, fewer"):
+        model.fit(shapes[2][[5]], [5])
+
+
+def test_aligned_fit_stops_once_it_has_converged(monkeypatch):
+    """Procrustes alternation ends when the estimate stops moving, not after all rounds."""
+    model = ShapeModel(SHAPES)
+    calls = []
+    real = fit_module.Similarity.from_points
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(fit_module.Similarity, "from_points", counting)
+    angle = 0.1
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    sample = (SHAPES[3] - 128) @ rot.T * 1.2 + 140  # base 3, rotated, scaled, moved
+    model.fit(sample, np.arange(model.n), align=True)
+    assert 1 < len(calls) < fit_module._ALIGN_ROUNDS // 2, len(calls)  # 17 here

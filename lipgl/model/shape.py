@@ -484,12 +484,13 @@ class ShapeModel:
         d = np.linalg.norm(scaled[..., None, :] - scaled_bases, axis=-1)  # (..., m), / 2**e
         d_min = d.min(axis=-1, keepdims=True)
         near = d_min <= np.ldexp(1e-9 * self._scale, -e[..., None])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            w = np.where(near, 0.0, (d_min / np.where(near, 1.0, d)) ** power)
+        # Off every base d > 0 (d_min > 0); at a base the one-hot row replaces the ratios,
+        # whose zero distances are divided as 1 so that no division by zero happens.
+        ratios = (d_min / np.where(near, 1.0, d)) ** power
         nearest = np.argmin(d, axis=-1)
         onehot = np.zeros_like(d)
         np.put_along_axis(onehot, nearest[..., None], 1.0, axis=-1)
-        w = np.where(near, onehot, w)
+        w = np.where(near, onehot, ratios)
         return w / w.sum(axis=-1, keepdims=True)
 
     # ------------------------------------------------------ base weights, B
