@@ -80,8 +80,10 @@ def align(samples: np.ndarray, transcript: str) -> tuple[list[Phone], list[Word]
         transcript the audio does not fit (the aligner finds no path).
     """
     words = normalise_text(transcript)
-    # Wide beams: the forced alignment has one word path, and the default beams lose it
-    # on sentences of 5 s and more ("no word path" on speech that does fit its text).
+    # The forced alignment has one word path. The default beams lose it on long
+    # sentences ("no word path" on 8 s of espeak-ng that fits its text: the wide beam and
+    # a wide word or phone beam are needed), and the bestpath search run after it fails
+    # them ("Failed to stop utterance"); tests/test_align.py aligns that sentence.
     _, decoder = _decoder(bestpath=False, beam=1e-80, wbeam=1e-60, pbeam=1e-80)
     unknown = [w for w in words if decoder.lookup_word(w) is None]
     if unknown:
@@ -159,8 +161,11 @@ def recognise(samples: np.ndarray) -> list[Phone]:
     # The phone LM weight and beams of pocketsphinx's allphone example: wider beams
     # than the word search, since the phone LM constrains far less.
     _, decoder = _decoder(allphone=lm, lm=None, lw=2.0, beam=1e-20, pbeam=1e-20, backtrace=True)
+    pcm = np.ascontiguousarray(samples, dtype=np.int16)
+    if pcm.size == 0 or pcm.min() == pcm.max():  # pocketsphinx hears one long S in it
+        raise SpeechError("no speech was recognised in the audio (it is digital silence)")
     decoder.start_utt()
-    decoder.process_raw(np.ascontiguousarray(samples, dtype=np.int16).tobytes(), full_utt=True)
+    decoder.process_raw(pcm.tobytes(), full_utt=True)
     decoder.end_utt()
     phones = [
         Phone(phone_label(seg.word), seg.start_frame * _FRAME, (seg.end_frame + 1) * _FRAME)
