@@ -88,7 +88,17 @@ PARTS = {
                 *FAST,
             ),
         ),
-        Part("gl", ("lipgl/gl/*",), ("tests/test_render.py", "tests/test_threads.py", *FAST)),
+        Part(
+            "gl",
+            ("lipgl/gl/*",),
+            (
+                "tests/test_render.py",
+                "tests/test_region.py",
+                "tests/test_readback.py",
+                "tests/test_threads.py",
+                *FAST,
+            ),
+        ),
     )
 }
 
