@@ -239,6 +239,19 @@ def test_without_pocketsphinx_the_extra_is_named(monkeypatch):
 
 
 # ------------------------------------------------------------ pocketsphinx, for real
+def test_a_missing_phone_model_is_named(monkeypatch):
+    from types import SimpleNamespace
+
+    elsewhere = SimpleNamespace(get_model_path=lambda *folder: "/nowhere")
+    monkeypatch.setattr(align_module, "_pocketsphinx", lambda: elsewhere)
+    with pytest.raises(SpeechError) as info:
+        recognise(SECOND)
+    assert str(info.value) == (
+        "pocketsphinx's phone language model is missing: /nowhere/en-us/en-us-phone.lm.bin; "
+        "install the speech extra: pip install 'lipgl[speech]'"
+    )
+
+
 def test_silence_has_no_speech():
     """Digital silence is refused before pocketsphinx, which hears one long S in it."""
     with pytest.raises(SpeechError, match=r"^no speech was recognised in the audio \(it is dig"):
@@ -261,7 +274,8 @@ def _frames(phones: list[Phone], count: int) -> np.ndarray:
 @needs_grid
 def test_recognised_phones_agree_with_the_forced_alignment():
     """Audio alone against the transcript's alignment, frame by frame, on six speakers'
-    clips: speech where it is speech (0.96 here), the same phone on 0.55 of it."""
+    clips: speech where it is speech (0.958 here), the same phone on 0.552 of it (without
+    the phone LM weight 0.909 and 0.435; without the phone LM 0.954 and 0.525)."""
     speech, same = [], []
     for name, sentence in SENTENCES.items():
         samples = read_audio(GRID / name)
@@ -273,8 +287,8 @@ def test_recognised_phones_agree_with_the_forced_alignment():
         guessed = _frames(heard, count)
         speech.append(np.mean((aligned == SILENCE) == (guessed == SILENCE)))
         same.append(np.mean((aligned == guessed)[aligned != SILENCE]))
-    assert np.mean(speech) >= 0.9, speech
-    assert np.mean(same) >= 0.4, same
+    assert np.mean(speech) >= 0.93, speech
+    assert np.mean(same) >= 0.5, same
 
 
 @needs_grid

@@ -156,11 +156,13 @@ def recognise(samples: np.ndarray) -> list[Phone]:
         Covering the audio from 0 s, silences and noise as ``SIL`` (a lone phone
         shorter than :data:`NOISE_LENGTH` between silences counts as noise).
     """
-    ps, _ = _decoder()
-    lm = os.path.join(ps.get_model_path(), "en-us", "en-us-phone.lm.bin")
+    lm = os.path.join(_pocketsphinx().get_model_path(), "en-us", "en-us-phone.lm.bin")
+    if not os.path.isfile(lm):  # pocketsphinx would go on without it, recognising worse
+        raise SpeechError(f"pocketsphinx's phone language model is missing: {lm}; {_INSTALL_HINT}")
     # The phone LM weight and beams of pocketsphinx's allphone example: wider beams
-    # than the word search, since the phone LM constrains far less.
-    _, decoder = _decoder(allphone=lm, lm=None, lw=2.0, beam=1e-20, pbeam=1e-20, backtrace=True)
+    # than the word search, since the phone LM constrains far less. lm=None: no word
+    # LM is loaded (the allphone search does not use one).
+    _, decoder = _decoder(allphone=lm, lm=None, lw=2.0, beam=1e-20, pbeam=1e-20)
     pcm = np.ascontiguousarray(samples, dtype=np.int16)
     if pcm.size == 0 or pcm.min() == pcm.max():  # pocketsphinx hears one long S in it
         raise SpeechError("no speech was recognised in the audio (it is digital silence)")
