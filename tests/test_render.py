@@ -30,6 +30,7 @@ from lipgl.errors import GLUnavailableError, InputError, LipglError, RenderError
 from lipgl.gl import context as context_mod
 from lipgl.gl import renderer as render_mod
 from lipgl.gl import shaders as shaders_mod
+from lipgl.gl.context import current
 from lipgl.gl.renderer import Renderer
 
 MAGENTA = (255, 0, 255)
@@ -835,3 +836,51 @@ def test_bad_mouth_points_and_mouth_weights_are_refused(scene):
         r.render(bs.points[0], np.eye(4)[0], np.array([0.5, 0.2, 0.0, 0.0]))
     with pytest.raises(InputError, match="negative"):
         r.render(bs.points[0], np.eye(4)[0], np.array([1.5, -0.5, 0.0, 0.0]))
+
+
+# ------------------------------------------------- messages and state, pinned whole
+def test_repr_and_the_closed_message():
+    bs, mesh, _ = grid_scene(m=2)
+    r = Renderer(bs, mesh=mesh)
+    assert repr(r) == f"Renderer(m=2, n={len(bs.points[0])}, size=(48, 40), open)"
+    r.close()
+    assert repr(r) == f"Renderer(m=2, n={len(bs.points[0])}, size=(48, 40), closed)"
+    with pytest.raises(RenderError) as info:
+        r.render(bs.points[0], [1.0, 0.0])
+    assert str(info.value) == "this Renderer is closed; create a new one to render more frames"
+
+
+def test_points_beyond_float32_are_named_without_a_warning():
+    import warnings
+
+    bs, mesh, _ = grid_scene(m=2)
+    points = bs.points[0].copy()
+    points[3] = (1e39, 5.0)
+    points[7] = (2.0, -1e39)
+    with Renderer(bs, mesh=mesh) as r:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # the float32 overflow is the message's, not numpy's
+            with pytest.raises(InputError) as info:
+                r.render(points, [0.5, 0.5])
+        assert str(info.value) == (
+            "point 3 is not finite as a 32-bit float, the GL vertex format ((1e+39, 5); |x| "
+            "and |y| must stay below 3.4e38; 2 such point(s)). Check the fit that produced them"
+        )
+        fine = r.render(bs.points[0], [0.5, 0.5])  # the renderer is still usable
+    assert fine.shape == (40, 48, 3)
+
+
+def test_closing_a_renderer_keeps_the_callers_context_current():
+    lib = context_mod.egl_library()
+    bs, mesh, _ = grid_scene(m=2)
+    first, second = Renderer(bs, mesh=mesh), Renderer(bs, mesh=mesh)
+    try:
+        if first.backend != "egl" or not lib:
+            pytest.skip("needs the EGL backend")
+        with current(first.ctx, first.backend):
+            mine = lib.eglGetCurrentContext()
+            second.close()
+            assert lib.eglGetCurrentContext() == mine
+    finally:
+        first.close()
+        second.close()
