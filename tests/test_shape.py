@@ -253,6 +253,8 @@ def test_clamp_limits_coefficients_to_sigmas_around_the_bases():
     assert (np.abs(clamped) <= 3 * sigma + 1e-9).all()
     inside = np.abs(free) <= 3 * sigma
     np.testing.assert_allclose(clamped[inside], free[inside])
+    # the others sit on the bound: 3 sigma of the bases' spread (variance with m - 1)
+    np.testing.assert_allclose(np.abs(clamped[~inside]), 3 * sigma[~inside], rtol=1e-9)
     with pytest.raises(InputError, match=r"clamp"):
         model.fit(wild[LIP_INDICES], LIP_INDICES, clamp=0)
 
@@ -1052,3 +1054,24 @@ def test_aligned_fit_stops_once_it_has_converged(monkeypatch):
     sample = (SHAPES[3] - 128) @ rot.T * 1.2 + 140  # base 3, rotated, scaled, moved
     model.fit(sample, np.arange(model.n), align=True)
     assert 1 < len(calls) < fit_module._ALIGN_ROUNDS // 2, len(calls)  # 17 here
+
+
+def test_ridge_fit_is_the_tikhonov_solution_written_out():
+    """Normal equations of |A c - b|^2 + ridge sum((c - mu)^2 / var), var the bases'
+    coefficient variance with m - 1, solved here without the code's stacked pinv."""
+    model = ShapeModel(SHAPES, k=4, method="joint")
+    target = _convex(SHAPES, 2)
+    idx = np.asarray(LIP_INDICES)
+    basis = model.components.T  # (2n, k): x rows, then y rows
+    rows = np.concatenate([idx, idx + model.n])
+    a = basis[rows]
+    mean = SHAPES.mean(axis=0)
+    b = np.concatenate([target[idx, 0] - mean[idx, 0], target[idx, 1] - mean[idx, 1]])
+    coeffs = np.stack([model.project(shape) for shape in SHAPES])
+    mu, var = coeffs.mean(axis=0), coeffs.var(axis=0, ddof=1)
+    for ridge in (0.1, 3.0):
+        lhs = a.T @ a + ridge * np.diag(1.0 / var)
+        rhs = a.T @ b + ridge * mu / var
+        want = np.linalg.solve(lhs, rhs)
+        got = model.fit(target[idx], idx, ridge=ridge)
+        np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-9)
