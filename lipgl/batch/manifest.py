@@ -27,6 +27,7 @@ import difflib
 import json
 import math
 import os
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any
@@ -110,6 +111,8 @@ class Problem:
     message: str
 
     def __str__(self) -> str:
+        if not self.line:  # the whole manifest's fault ("holds no job"): there is no line 0
+            return self.message
         where = f"line {self.line}" + (f", field {self.field!r}" if self.field else "")
         return f"{where}: {self.message}"
 
@@ -183,7 +186,10 @@ class _Bad(Exception):
 def _number(value: Any, what: str, low: float, strict: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _Bad(f"{what} must be a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # a JSON integer too long for a float: not finite either
+        value = math.inf if value > 0 else -math.inf
     if not math.isfinite(value) or value < low or (strict and value == low):
         raise _Bad(
             f"{what} must be a finite number {'>' if strict else '>='} {low:g}, got {value!r}"
@@ -192,16 +198,17 @@ def _number(value: Any, what: str, low: float, strict: bool = False) -> float:
 
 
 def _size(value: Any) -> tuple[int, int]:
+    pair = value  # the refusal shows the value as written ("0x5", not [0, 5])
     if isinstance(value, str):
         parts = value.lower().split("x")
-        if len(parts) == 2 and all(p.isdigit() for p in parts):
-            value = [int(p) for p in parts]
+        if len(parts) == 2 and all(p.isdecimal() for p in parts):
+            pair = [int(p) for p in parts]
     if (
-        isinstance(value, list)
-        and len(value) == 2
-        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)
+        isinstance(pair, list)
+        and len(pair) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in pair)
     ):
-        return int(value[0]), int(value[1])
+        return int(pair[0]), int(pair[1])
     raise _Bad(f'size must be "WxH" or [W, H] with whole numbers > 0, got {value!r}')
 
 
@@ -210,7 +217,8 @@ def _k(value: Any) -> int | float | None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise _Bad(f"k must be a number, got {value!r}")
-    if float(value).is_integer() and value >= 1:
+    # float() of a JSON integer too long for a float overflows: ints are whole already
+    if (isinstance(value, int) or value.is_integer()) and value >= 1:
         return int(value)
     if 0 < value < 1:
         return float(value)
@@ -229,7 +237,11 @@ def _path(value: Any, root: Path, what: str, folder: bool | None) -> Path:
     path = Path(value)
     path = path if path.is_absolute() else root / path
     path = Path(os.path.abspath(path))
-    if not path.exists():
+    try:
+        exists = path.exists()
+    except OSError as exc:  # e.g. a name too long: a fault of this line, not a crash
+        raise _Bad(f"{what} {value!r}: {exc.strerror or exc} ({path})") from None
+    if not exists:
         raise _Bad(f"{what} {value!r}: no such file or folder ({path})")
     if folder is True and not path.is_dir():
         raise _Bad(f"{what} {value!r} is not a folder")
@@ -381,7 +393,7 @@ def _job(data: Any, number: int, root: Path, defaults: Options) -> tuple[Job | N
     if "id" in data and (
         isinstance(job_id, bool) or not isinstance(job_id, (str, int)) or str(job_id) == ""
     ):
-        bad("id", f"id must be a non-empty string or a number, got {job_id!r}")
+        bad("id", f"id must be a non-empty string or a whole number, got {job_id!r}")
     options, option_problems = parse_options(data.get("options", {}), root, defaults)
     for name, message in option_problems:
         bad(f"options.{name}" if name else "options", message)
@@ -428,7 +440,8 @@ def load_manifest(
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        # utf-8-sig: a byte-order mark, as some Windows editors write, is no JSON of line 1
+        text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the manifest {str(path)!r}: {exc}") from exc
     if isinstance(defaults, dict):
@@ -442,14 +455,21 @@ def load_manifest(
     problems: list[Problem] = []
     ids: dict[str, int] = {}
     outputs: dict[str, int] = {}
-    for number, raw in enumerate(text.splitlines(), start=1):
+    # Lines end at \n (\r\n, \r): not splitlines(), which also breaks at U+2028, U+0085
+    # ..., characters a JSON string may hold raw, and would misnumber every later line.
+    for number, raw in enumerate(re.split(r"\r\n|\r|\n", text), start=1):
         stripped = raw.strip()
         if not stripped or stripped.startswith("#"):
             continue
         try:
             data = json.loads(stripped)
         except json.JSONDecodeError as exc:
-            problems.append(Problem(number, "", f"not valid JSON: {exc.msg} (column {exc.colno})"))
+            # the column in the line as written, its leading blanks (stripped above) counted
+            column = exc.colno + len(raw) - len(raw.lstrip())
+            problems.append(Problem(number, "", f"not valid JSON: {exc.msg} (column {column})"))
+            continue
+        except (ValueError, RecursionError) as exc:  # > 4300 digits, nesting too deep
+            problems.append(Problem(number, "", f"cannot be read as JSON: {exc}"))
             continue
         job, faults = _job(data, number, root, defaults)
         problems += faults

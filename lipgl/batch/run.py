@@ -92,7 +92,7 @@ def default_threads(workers: int, cores: int | None = None) -> int:
     N times as many rasteriser threads as there are cores.
     """
     text = os.environ.get("LP_NUM_THREADS", "").strip()
-    if text.isdigit() and int(text) > 0:
+    if text.isdecimal() and int(text) > 0:  # isdigit() passes "²", which int() refuses
         return int(text)
     return max(1, (cores or usable_cpus()) // max(1, workers))
 
