@@ -57,7 +57,11 @@ PARTS = {
         Part("align", ("lipgl/speech/align.py",), ("tests/test_speech.py", "tests/test_align.py")),
         Part("io", ("lipgl/_io.py",), ("tests/test_io.py", "tests/test_outputs.py")),
         Part("video", ("lipgl/video/write.py",), ("tests/test_video.py", *FAST)),
-        Part("batch", ("lipgl/batch/*",), ("tests/test_batch.py", *FAST)),
+        Part(
+            "batch",
+            ("lipgl/batch/*",),
+            ("tests/test_batch_manifest.py", "tests/test_batch.py", *FAST),
+        ),
         Part(
             "shape",
             ("lipgl/model/shape.py", "lipgl/model/fit.py", "lipgl/model/blend.py"),
