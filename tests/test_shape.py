@@ -1075,3 +1075,35 @@ def test_ridge_fit_is_the_tikhonov_solution_written_out():
         want = np.linalg.solve(lhs, rhs)
         got = model.fit(target[idx], idx, ridge=ridge)
         np.testing.assert_allclose(got, want, rtol=1e-8, atol=1e-9)
+
+
+def test_float32_input_is_read_as_float64():
+    """Every entry point converts first: float32 values give the float64 answer exactly."""
+    model = ShapeModel(SHAPES)
+    sample = (SHAPES[2] * 1.1 + 3.0).astype(np.float32)
+    wide = sample.astype(np.float64)
+    idx = np.arange(model.n)
+    np.testing.assert_array_equal(
+        model.fit(sample, idx, align=True), model.fit(wide, idx, align=True)
+    )
+    coeffs = model.project(wide).astype(np.float32)
+    np.testing.assert_array_equal(
+        model.texture_weights(coeffs), model.texture_weights(coeffs.astype(np.float64))
+    )
+    w = np.full(model.m, 1 / 3, dtype=np.float32)
+    np.testing.assert_array_equal(model.from_base_weights(w), model.from_base_weights(w * 1.0))
+    # in float32, 1 + 3e-8 is 1: the first component would seem to hold all the variance
+    eig = np.array([1.0, 3e-8], dtype=np.float32)
+    assert components_for_variance(eig, 0.99999999) == 2
+
+
+def test_weights_at_a_base_warn_of_nothing():
+    import warnings
+
+    model = ShapeModel(SHAPES)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a 0 / 0 at the base itself would warn
+        for j in range(model.m):
+            np.testing.assert_array_equal(
+                model.texture_weights(model.base_coeffs[j]), np.eye(model.m)[j]
+            )
