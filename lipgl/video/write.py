@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import queue
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from fractions import Fraction
 from pathlib import Path
@@ -466,6 +467,7 @@ def write_video(
         failure: list[BaseException] = []  # the encoder thread's exception, if any
 
         def encode() -> None:
+            started.set()
             try:
                 while True:
                     try:
@@ -482,7 +484,14 @@ def write_video(
                         progress(writer.frames_written)
             except BaseException as exc:  # handed to the calling thread
                 failure.append(exc)
+            finally:
+                finished.set()
 
+        # What the clean-up waits on, rather than join() / is_alive(): on Python 3.10
+        # and 3.11 a Ctrl-C inside join() marks the running thread as stopped
+        # (bpo-45274), and is_alive() then says False.
+        started = threading.Event()  # set by the encoder as it begins
+        finished = threading.Event()  # and as it returns
         encoder = threading.Thread(target=encode, name="lipgl-video-encoder", daemon=True)
 
         def hand_over(item: Any) -> None:
@@ -515,9 +524,9 @@ def write_video(
         # while waiting (a second Ctrl-C) must not skip the clean-up, so it waits on;
         # the first exception is the one raised.
         stop.set()
-        while encoder is not None and encoder.is_alive():
+        while encoder is not None and started.is_set() and not finished.is_set():
             try:
-                encoder.join()
+                time.sleep(0.01)
             except BaseException:  # noqa: S112 - keep waiting, then clean up
                 continue
         writer.abort()
