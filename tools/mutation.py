@@ -56,7 +56,11 @@ PARTS = {
         Part("cues", ("lipgl/speech/cues.py",), ("tests/test_cues.py", "tests/test_speech.py")),
         Part("align", ("lipgl/speech/align.py",), ("tests/test_speech.py", "tests/test_align.py")),
         Part("io", ("lipgl/_io.py",), ("tests/test_io.py", "tests/test_outputs.py")),
-        Part("video", ("lipgl/video/write.py",), ("tests/test_video.py", *FAST)),
+        Part(
+            "video",
+            ("lipgl/video/write.py",),
+            ("tests/test_video_writer.py", "tests/test_video.py", *FAST),
+        ),
         Part(
             "batch",
             ("lipgl/batch/*",),
