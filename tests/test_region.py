@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lipgl.drive import KeyframeDriver
-from lipgl.errors import InputError
+from lipgl.errors import InputError, RenderError
 from lipgl.gl.renderer import Renderer
 from lipgl.model.blend import Blend
 from lipgl.synth import Synthesizer
@@ -159,3 +159,92 @@ def test_cli_render_region_auto(tmp_path):
     assert len(a) == len(b) == 5
     # The same pictures up to x264 (whose rate control looks ahead at the other frames).
     assert max(np.abs(x.astype(int) - y).mean() for x, y in zip(a, b, strict=True)) < 2.0
+
+
+# ------------------------------------------------------------ pinned: box, read, refusals
+def _expected_box(points, vertices, scale, size):
+    """floor / ceil of the region's vertices (as the GL's 32-bit floats), scaled, clipped."""
+    used = np.asarray(points, dtype=np.float32)[vertices].astype(np.float64)
+    (sx, sy), (w, h) = scale, size
+    x0 = int(np.clip(np.floor(used[:, 0].min() * sx), 0, w))
+    x1 = int(np.clip(np.ceil(used[:, 0].max() * sx), 0, w))
+    y0 = int(np.clip(np.floor(used[:, 1].min() * sy), 0, h))
+    y1 = int(np.clip(np.ceil(used[:, 1].max() * sy), 0, h))
+    return x0, y0, max(x0, x1), max(y0, y1)
+
+
+@pytest.mark.parametrize("shift", [(0.0, 0.0), (-40.0, -30.0), (45.0, 50.0), (-50.0, 40.0)])
+def test_region_box_is_its_vertices_bounding_box(baseset, shift):
+    """At an output size scaled unequally (0.75 wide, 0.625 high), inside the frame and
+    cut by each of its edges; uncovered pixels of the box are transparent black."""
+    w = np.full(baseset.m, 1.0 / baseset.m)
+    with Renderer(baseset, size=(120, 80)) as r:
+        tri = _inner(r)
+        region = r.region(tri)
+        points = baseset.points[1] + np.asarray(shift)
+        rgba, box = r.render_region(points, w, region)
+        assert box == _expected_box(points, np.unique(tri), (0.75, 0.625), (120, 80))
+        assert rgba.shape == (box[3] - box[1], box[2] - box[0], 4)
+        covered = rgba[..., 3] > 0
+        assert covered.any() and (~covered).any()
+        assert (rgba[~covered] == 0).all()
+        full = r.render(points, w)
+        x0, y0, x1, y1 = box
+        assert np.array_equal(rgba[..., :3][covered], full[y0:y1, x0:x1][covered])
+
+
+def test_region_reads_the_same_without_the_fast_read_back(baseset):
+    """A box away from the origin, read by moderngl and by the ctypes glReadPixels."""
+    w = np.full(baseset.m, 1.0 / baseset.m)
+    with Renderer(baseset) as r:
+        region = r.region(_inner(r))
+        points = baseset.points[2] + (9.0, 13.0)
+        fast, box = r.render_region(points, w, region)
+        assert box[0] > 0 and box[1] > 0 and r._readback is not None
+        saved, r._readback = r._readback, None
+        try:
+            slow, box2 = r.render_region(points, w, region)
+        finally:
+            r._readback = saved
+    assert box2 == box and np.array_equal(fast, slow)
+
+
+def test_region_refusals_are_whole(baseset):
+    w = np.full(baseset.m, 1.0 / baseset.m)
+    r = Renderer(baseset)
+    with r, Renderer(baseset) as other:
+        n_vertices = r.mesh.n_vertices
+        tri = _inner(r)
+        for bad in (np.zeros((0, 3), int), np.zeros((4, 2), int), np.zeros(3, int)):
+            with pytest.raises(InputError) as info:
+                r.region(bad)
+            assert str(info.value) == (
+                f"triangles must be a non-empty (t, 3) array, got {bad.shape}"
+            )
+        for bad in (tri + 0.0, tri - tri.min() - 1, tri * 0 + n_vertices):
+            with pytest.raises(InputError) as info:
+                r.region(bad)
+            assert str(info.value) == f"triangles must index vertices 0..{n_vertices - 1}"
+        r.region(tri * 0 + n_vertices - 1)  # the last vertex is a vertex
+        for bad in (
+            np.full(n_vertices, 1.001),
+            np.full(n_vertices, -0.001),
+            np.full(n_vertices, np.nan),
+            np.ones(n_vertices - 1),
+        ):
+            with pytest.raises(InputError) as info:
+                r.region(tri, alpha=bad)
+            assert str(info.value) == f"alpha must be ({n_vertices},) finite values in [0, 1]"
+        r.region(tri, alpha=np.linspace(0.0, 1.0, n_vertices))  # both ends allowed
+        with pytest.raises(InputError) as info:
+            r.render_region(baseset.points[0], w, other.region(_inner(other)))
+        assert str(info.value) == "region must come from this Renderer's region()"
+        with pytest.raises(InputError) as info:
+            r.render_region(
+                baseset.points[0], w, r.region(tri), under=np.zeros((2, 2, 4), np.uint8)
+            )
+        h, wd = baseset.size[1], baseset.size[0]
+        assert str(info.value) == f"under must be a ({h}, {wd}, 4) uint8 frame, got (2, 2, 4) uint8"
+    with pytest.raises(RenderError) as info:
+        r.region(tri)
+    assert str(info.value) == "this Renderer is closed; create a new one to render more frames"

@@ -274,11 +274,10 @@ class Renderer:
 
         # Positions: the anchors never move, so they are written once into this
         # staging array; a frame copies its n points into the first rows. Column 2
-        # is the vertex alpha (1 for whole frames, a region's feather otherwise),
+        # is the vertex alpha (a region's feather; whole frames read no alpha),
         # column 3 the mouth factor (which of the two weight vectors a vertex takes).
         self._positions = np.ones((n_vertices, 4), dtype=np.float32)
         self._positions[:, :2] = verts[0]
-        self._alpha_is_one = True
         self._pos_buffer = self._own(ctx.buffer(self._positions.tobytes(), dynamic=True))
         self.vao = self._vertex_array(triangles)
         self.program["u_to_ndc"].value = (2.0 / w, 2.0 / h)
@@ -407,8 +406,9 @@ class Renderer:
                 )
         self._set_points(points)
         w, w_mouth = self._check_weights(weights, mouth_weights)
+        # the region's feather: only its RGBA read-back sees it (whole frames read RGB
+        # and nothing blends), so render() need not set the alpha back to 1
         self._positions[:, 2] = region.alpha
-        self._alpha_is_one = False
         sx = self.size[0] / self.base_size[0]
         sy = self.size[1] / self.base_size[1]
         used = self._positions[region.vertices, :2].astype(np.float64)
@@ -499,9 +499,6 @@ class Renderer:
         """
         self._set_points(points)
         w, w_mouth = self._check_weights(weights, mouth_weights)
-        if not self._alpha_is_one:  # a region render left its feather in the buffer
-            self._positions[:, 2] = 1.0
-            self._alpha_is_one = True
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
         with self._pass(w, w_mouth):
             if self._clear:
