@@ -35,8 +35,11 @@ def _frames_both_ways(size, out_size=None):
 def test_both_lookups_find_functions_that_read_what_moderngl_reads(
     through, fresh_lookup, monkeypatch
 ):
+    # Each lookup alone: the other hidden, so a broken one cannot pass as the other.
     if through == "eglGetProcAddress":  # a machine with no libGL, only libEGL
         monkeypatch.setattr(readback, "find_library", lambda name: None)
+    else:
+        monkeypatch.setattr(readback, "egl_library", lambda: None)
     funcs = readback._gl_read_functions_or_none()
     assert funcs is not None and len(funcs) == 2 and all(callable(f) for f in funcs)
     assert readback._gl_read_functions_or_none() is funcs  # looked up once
