@@ -11,8 +11,9 @@ gets a folder of its own under ``build/mutation/PART`` (links to the tree, a gen
 ``pyproject.toml``) and mutmut's ``mutants/`` copy lives there, never in the tree.
 After a run the part's verdicts are saved as ``build/mutation/PART.json``.
 
-A mutant is *killed* when a test fails (or runs out of CPU time, mutmut's "timeout")
-with it in place; every survivor is triaged in ``tools/mutation_triage/PART.toml``: either
+A mutant is *killed* when a test fails (or runs out of CPU time, mutmut's "timeout", or
+the test process crashes, its "segfault") with it in place; every survivor is triaged in
+``tools/mutation_triage/PART.toml``: either
 ``equivalent`` (no input can tell it from the original: the reason says why) or a
 ``gap`` closed by the test named. The page's score is killed / (mutants - equivalent).
 Needs the ``mutation`` extra (``pip install -e ".[mutation]"``): a developer's tool, not CI's.
@@ -111,6 +112,11 @@ PARTS = {
 }
 
 
+# What mutmut calls a mutant the tests caught: a failing test, a test run out of CPU
+# time, or a test process the mutant crashed (a ctypes call given the wrong signature).
+KILLED = ("killed", "timeout", "segfault")
+
+
 def _toml_list(items) -> str:
     return "[" + ", ".join(json.dumps(str(i)) for i in items) + "]"
 
@@ -202,7 +208,7 @@ def score(verdicts: dict[str, str], triage: dict[str, dict]) -> dict[str, int]:
     counts = dict.fromkeys(keys, 0)
     for name, status in verdicts.items():
         counts["mutants"] += 1
-        if status in ("killed", "timeout"):
+        if status in KILLED:
             counts["killed"] += 1
         elif status == "not checked":
             counts["unchecked"] += 1
@@ -213,7 +219,7 @@ def score(verdicts: dict[str, str], triage: dict[str, dict]) -> dict[str, int]:
 
 
 def _survived(status: str) -> bool:
-    return status not in ("killed", "timeout", "not checked")
+    return status not in (*KILLED, "not checked")
 
 
 def page(path: Path) -> None:
@@ -244,7 +250,8 @@ def page(path: Path) -> None:
         "Written by `.venv/bin/python tools/mutation.py --page docs/mutation.md` from the runs",
         "`tools/mutation.py PART` saved (mutmut 3; each part's mutants judged by the tests named",
         "in the script). Score = killed / (mutants − equivalent − unchecked); a mutant that",
-        "exhausts its CPU time (mutmut's *timeout*) counts as killed; *unchecked* ones were",
+        "exhausts its CPU time (mutmut's *timeout*) or crashes the test process (*segfault*)",
+        "counts as killed; *unchecked* ones were",
         "not reached by an interrupted run (`--save PART` keeps such a run's verdicts).",
         "",
         "| part | modules | mutants | killed | equivalent | not killed | unchecked | score |",
