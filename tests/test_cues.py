@@ -336,3 +336,26 @@ def test_phones_to_cues_refuses_unknown_labels() -> None:
         phones_to_cues(phones, "arpabet")
     with pytest.raises(SpeechError, match="no entry for 'QQ'"):
         phones_to_cues(_seq(("AA", 0.0, 0.2), ("QQ", 0.2, 0.3)), "lipgl")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("0 inf A\n", r"item 0 \('A'\) spans 0\.\.inf s; times must be finite numbers of seconds$"),
+        ("0 nan A\n", r"item 0 \('A'\) spans 0\.\.nan s; times must be finite numbers of seconds$"),
+        ("0 A\ninf X\n", r"item 0 \('A'\) spans 0\.\.inf s; times must be finite"),
+        ("0 1e12 A\n", r"item 0 \('A'\) ends at 1e\+12 s, after 86400 s \(24 h\), the longest"),
+        (
+            '{"mouthCues": [{"start": 0, "end": 1e400, "value": "A"}]}',
+            r"item 0 \('A'\) spans 0\.\.inf s",
+        ),
+    ],
+)
+def test_times_past_any_speech_are_refused(tmp_path: Path, text: str, message: str) -> None:
+    """Infinite or absurd times (a day and more) would ask for billions of frames."""
+    path = tmp_path / "cues.txt"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(SpeechError, match=rf"^cue file {re.escape(str(path))}: {message}"):
+        read_cues(path)
+    (tmp_path / "ok.txt").write_text("0 86400 A\n", encoding="utf-8")
+    assert read_cues(tmp_path / "ok.txt")[0] == [Phone("A", 0.0, 86400.0)]

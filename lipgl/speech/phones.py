@@ -9,6 +9,7 @@ spelled out) so that the aligner sees dictionary words.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -62,8 +63,13 @@ class Phone:
         return self.end - self.start
 
 
+#: The longest speech lipgl animates (seconds): a cue or phone ending later is a typo
+#: (milliseconds as seconds) or a hostile file, and would ask for millions of frames.
+MAX_SECONDS = 24 * 3600.0
+
+
 def check_phones(phones: Sequence[Phone], what: str = "phones") -> list[Phone]:
-    """Refuse an empty list, a span of zero length or times out of order.
+    """Refuse an empty list, a span of zero length, times out of order or past 24 h.
 
     Raises
     ------
@@ -75,6 +81,16 @@ def check_phones(phones: Sequence[Phone], what: str = "phones") -> list[Phone]:
         raise SpeechError(f"{what}: nothing to say (no phones or cues)")
     previous = 0.0
     for i, phone in enumerate(phones):
+        if not (math.isfinite(phone.start) and math.isfinite(phone.end)):
+            raise SpeechError(
+                f"{what}: item {i} ({phone.label!r}) spans {phone.start:g}..{phone.end:g} s; "
+                "times must be finite numbers of seconds"
+            )
+        if phone.end > MAX_SECONDS:
+            raise SpeechError(
+                f"{what}: item {i} ({phone.label!r}) ends at {phone.end:g} s, after "
+                f"{MAX_SECONDS:g} s (24 h), the longest speech lipgl animates"
+            )
         if not (phone.start >= 0 and phone.end > phone.start):
             raise SpeechError(
                 f"{what}: item {i} ({phone.label!r}) spans {phone.start:g}..{phone.end:g} s; "
