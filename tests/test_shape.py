@@ -1107,3 +1107,15 @@ def test_weights_at_a_base_warn_of_nothing():
             np.testing.assert_array_equal(
                 model.texture_weights(model.base_coeffs[j]), np.eye(model.m)[j]
             )
+
+
+def test_an_origin_too_far_for_float64_is_named():
+    with pytest.raises(InputError) as info:
+        ShapeModel(SHAPES, origin=(1e308, 1e308))
+    assert str(info.value) == (
+        "the base shapes measured from origin (1e+308, 1e+308) reach 1e+308, too large to "
+        "square in float64; keep coordinates (and the origin) within 1e150"
+    )
+    with pytest.raises(InputError, match=r"^the base shapes reach 1e\+200, too large to square"):
+        ShapeModel(SHAPES * 1e200 / SHAPES.max(), method="joint")
+    assert ShapeModel(SHAPES, origin=(1e6, 1e6)).rank == ShapeModel(SHAPES).rank

@@ -222,6 +222,16 @@ class ShapeModel:
         self._points = pts.copy()
         self._points.setflags(write=False)
         z = to_vector(pts)  # (m, 2n)
+        # The eigenvalues and norms square the coordinates: beyond 1e150 they overflow.
+        big = float(np.abs(pts - self._origin if method == "paper" else pts).max())
+        if big > 1e150:
+            where = (
+                f" measured from origin {tuple(self._origin.tolist())}" if method == "paper" else ""
+            )
+            raise InputError(
+                f"the base shapes{where} reach {big:g}, too large to square in float64; "
+                "keep coordinates (and the origin) within 1e150"
+            )
         if method == "paper":
             # Eq. 3 has no mean term: the coordinates are measured from the origin.
             rel = pts - self._origin
