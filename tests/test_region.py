@@ -248,3 +248,35 @@ def test_region_refusals_are_whole(baseset):
     with pytest.raises(RenderError) as info:
         r.region(tri)
     assert str(info.value) == "this Renderer is closed; create a new one to render more frames"
+
+
+def test_region_off_frame_boxes_stay_on_the_frame(baseset):
+    """Wholly right of / below the frame: the empty box at (W, H); left of / above it: at 0."""
+    w = np.full(baseset.m, 1.0 / baseset.m)
+    width, height = baseset.size
+    with Renderer(baseset) as r:
+        region = r.region(_inner(r))
+        assert r.render_region(baseset.points[0] + 1000.0, w, region)[1] == (
+            width,
+            height,
+            width,
+            height,
+        )
+        rgba, box = r.render_region(baseset.points[0] - 1000.0, w, region)
+        assert box == (0, 0, 0, 0) and rgba.shape == (0, 0, 4)
+
+
+def test_region_repr_and_the_callers_context(baseset):
+    from lipgl.gl.context import current, egl_library
+
+    first, second = Renderer(baseset), Renderer(baseset)
+    with first, second:
+        tri = _inner(second)
+        assert repr(second.region(tri)) == f"RenderRegion({len(tri)} triangles)"
+        lib = egl_library()
+        if first.backend != "egl" or not lib:
+            pytest.skip("needs the EGL backend")
+        with current(first.ctx, first.backend):
+            mine = lib.eglGetCurrentContext()
+            second.region(tri)  # made in its own context, then the caller's is back
+            assert lib.eglGetCurrentContext() == mine

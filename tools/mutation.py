@@ -12,8 +12,8 @@ gets a folder of its own under ``build/mutation/PART`` (links to the tree, a gen
 After a run the part's verdicts are saved as ``build/mutation/PART.json``.
 
 A mutant is *killed* when a test fails (or runs out of CPU time, mutmut's "timeout", or
-the test process crashes, its "segfault") with it in place; every survivor is triaged in
-``tools/mutation_triage/PART.toml``: either
+the test process dies, its "segfault" and "suspicious") with it in place; every
+survivor is triaged in ``tools/mutation_triage/PART.toml``: either
 ``equivalent`` (no input can tell it from the original: the reason says why) or a
 ``gap`` closed by the test named. The page's score is killed / (mutants - equivalent).
 Needs the ``mutation`` extra (``pip install -e ".[mutation]"``): a developer's tool, not CI's.
@@ -113,8 +113,9 @@ PARTS = {
 
 
 # What mutmut calls a mutant the tests caught: a failing test, a test run out of CPU
-# time, or a test process the mutant crashed (a ctypes call given the wrong signature).
-KILLED = ("killed", "timeout", "segfault")
+# time, or a test process the mutant killed: "segfault" (SIGSEGV, SIGKILL) or
+# "suspicious", mutmut's name for any other exit code (an abort, a read past a buffer).
+KILLED = ("killed", "timeout", "segfault", "suspicious")
 
 
 def _toml_list(items) -> str:
@@ -250,8 +251,8 @@ def page(path: Path) -> None:
         "Written by `.venv/bin/python tools/mutation.py --page docs/mutation.md` from the runs",
         "`tools/mutation.py PART` saved (mutmut 3; each part's mutants judged by the tests named",
         "in the script). Score = killed / (mutants − equivalent − unchecked); a mutant that",
-        "exhausts its CPU time (mutmut's *timeout*) or crashes the test process (*segfault*)",
-        "counts as killed; *unchecked* ones were",
+        "exhausts its CPU time (mutmut's *timeout*) or kills the test process (*segfault*,",
+        "*suspicious*) counts as killed; *unchecked* ones were",
         "not reached by an interrupted run (`--save PART` keeps such a run's verdicts).",
         "",
         "| part | modules | mutants | killed | equivalent | not killed | unchecked | score |",

@@ -35,9 +35,9 @@ but one varying vector: a context with fewer than 16 varying vectors blends at
 most ``2 * (MAX_VARYING_VECTORS - 1)`` (checked; llvmpipe and NVIDIA have 32).
 
 Regions (:meth:`Renderer.region`, :meth:`Renderer.render_region`): the same pass
-over some of the triangles, with a per-vertex alpha, under a scissor of their
-bounding box, and only the box read back (RGBA): inside the box, every covered
-pixel equals the whole-frame render's exactly. Output sizes are limited by
+over some of the triangles, with a per-vertex alpha, and only their bounding box
+cleared and read back (RGBA): inside the box, every covered pixel equals the
+whole-frame render's exactly. Output sizes are limited by
 MAX_TEXTURE_SIZE (the framebuffer's colour is a texture), MAX_VIEWPORT_DIMS and
 MAX_FRAMEBUFFER_WIDTH/HEIGHT, base images by MAX_TEXTURE_SIZE (16384 on llvmpipe).
 """
@@ -371,9 +371,10 @@ class Renderer:
     ) -> tuple[np.ndarray, tuple]:
         """Draw only ``region``'s triangles and read back only their bounding box.
 
-        The same pass as :meth:`render` (same transform, same shaders), limited by a
-        scissor to the box: inside it every pixel a region triangle covers equals
-        the whole-frame render's pixel exactly, so the cost follows the region.
+        The same pass as :meth:`render` (same transform, same shaders) over the
+        region's triangles only, which lie inside their box: there every pixel a
+        region triangle covers equals the whole-frame render's pixel exactly, and
+        the cost follows the region.
 
         Parameters
         ----------
@@ -429,11 +430,7 @@ class Renderer:
                 self._colour.write(
                     np.ascontiguousarray(under[y0 : box[3], x0 : box[2]]), viewport=viewport
                 )
-            self.fbo.scissor = viewport
-            try:
-                region.vao.render()  # the one draw call, only the region's triangles
-            finally:
-                self.fbo.scissor = None
+            region.vao.render()  # the one draw call: its triangles cover only the box
             if self._readback is not None:
                 # The checked ctypes glReadPixels of whole frames, for the box in RGBA:
                 # the GIL is released while the region is drawn.
@@ -502,7 +499,7 @@ class Renderer:
         out = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
         with self._pass(w, w_mouth):
             if self._clear:
-                self.fbo.clear(*self.clear_color, 1.0)
+                self.fbo.clear(*self.clear_color)  # alpha unread: whole frames read RGB
             self.vao.render()  # the one draw call
             if self._readback is not None:
                 self._readback(out)  # the GIL is released while the frame is drawn
