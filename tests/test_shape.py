@@ -1119,3 +1119,16 @@ def test_an_origin_too_far_for_float64_is_named():
     with pytest.raises(InputError, match=r"^the base shapes reach 1e\+200, too large to square"):
         ShapeModel(SHAPES * 1e200 / SHAPES.max(), method="joint")
     assert ShapeModel(SHAPES, origin=(1e6, 1e6)).rank == ShapeModel(SHAPES).rank
+
+
+def test_smoothing_longer_than_any_clip_is_refused():
+    """A sigma of 1e12 frames asked scipy for a kernel of 58 TiB (issue #27)."""
+    values = np.arange(10.0)[:, None]
+    with pytest.raises(InputError) as info:
+        fit_module.smooth_frames(values, 1e12)
+    assert str(info.value) == (
+        "smooth (sigma in frames) must be at most 100000, got 1e+12: a sigma longer than "
+        "the clip already holds the motion still"
+    )
+    held = fit_module.smooth_frames(values, fit_module.MAX_SMOOTH)  # the bound itself: fine
+    assert np.ptp(held) < 1e-3 and held.mean() == pytest.approx(4.5, abs=1e-3)

@@ -425,6 +425,15 @@ def smooth_frames(values: np.ndarray, sigma: float) -> np.ndarray:
     (T, ...) float64, the ends held (``mode="nearest"``)
     """
     values = np.asarray(values, dtype=np.float64)
+    if sigma > MAX_SMOOTH:  # the kernel has 8 sigma + 1 taps: 1e12 would need 58 TiB
+        raise InputError(
+            f"smooth (sigma in frames) must be at most {MAX_SMOOTH:g}, got {sigma:g}: "
+            "a sigma longer than the clip already holds the motion still"
+        )
     if sigma > 0.0 and len(values) > 1:
         return gaussian_filter1d(values, sigma, axis=0, mode="nearest")
     return values
+
+
+#: The largest temporal smoothing sigma (frames) :func:`smooth_frames` takes.
+MAX_SMOOTH = 1e5
