@@ -884,3 +884,61 @@ def test_closing_a_renderer_keeps_the_callers_context_current():
     finally:
         first.close()
         second.close()
+
+
+def test_gl_messages_are_whole(scene, tmp_path, monkeypatch):
+    import threading
+
+    bs, mesh, r = scene
+    n = len(bs.points[0])
+    with pytest.raises(InputError) as info:
+        r.set_mouth([n])
+    assert str(info.value) == f"mouth points [{n}] must be in 0..{n - 1}"
+    failures = []
+
+    def elsewhere():
+        try:
+            r.render(bs.points[0], np.eye(4)[0])
+        except RenderError as exc:
+            failures.append(str(exc))
+
+    worker = threading.Thread(target=elsewhere, name="other")
+    worker.start()
+    worker.join()
+    assert failures == [
+        f"this Renderer was made in thread {threading.current_thread().name!r} and is used "
+        "from thread 'other': an OpenGL context belongs to one thread, so make a Renderer "
+        "(or Synthesizer) in each thread that renders"
+    ]
+    monkeypatch.setattr(shaders_mod, "shader_dirs", lambda: [tmp_path / "a", tmp_path / "b"])
+    with pytest.raises(RenderError) as info:
+        shaders_mod.load_shader("nope.frag")
+    assert str(info.value) == (
+        f"shader 'nope.frag' not found (tried {tmp_path / 'a' / 'nope.frag'}, "
+        f"{tmp_path / 'b' / 'nope.frag'}); the lipgl installation is incomplete: reinstall "
+        "lipgl (`pip install --force-reinstall lipgl`), or run from a source checkout that "
+        "has the top-level shaders/ folder"
+    )
+
+
+def test_defines_go_right_after_the_version_line():
+    source = "// a comment\n  #version 330 core\nvoid main() {}\n"
+    assert shaders_mod.with_defines(source, {"M": 3, "K": "2.0"}) == (
+        "// a comment\n  #version 330 core\n#define M 3\n#define K 2.0\nvoid main() {}\n"
+    )
+    with pytest.raises(RenderError) as info:
+        shaders_mod.with_defines("void main() {}\n", {"M": 3})
+    assert str(info.value) == "shader source has no #version line; the shader file is damaged"
+
+
+def test_a_shader_that_fails_to_compile_is_named(monkeypatch):
+    bs, mesh, _ = grid_scene(m=2)
+    real = shaders_mod.load_shader
+
+    def broken(name):
+        source = real(name)
+        return source.replace("void main", "void mian") if name == "blend.frag" else source
+
+    monkeypatch.setattr(render_mod, "load_shader", broken)  # the renderer's own import
+    with pytest.raises(RenderError, match=r"^the lipgl shaders failed to compile or link: "):
+        Renderer(bs, mesh=mesh)
