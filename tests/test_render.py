@@ -942,3 +942,111 @@ def test_a_shader_that_fails_to_compile_is_named(monkeypatch):
     monkeypatch.setattr(render_mod, "load_shader", broken)  # the renderer's own import
     with pytest.raises(RenderError, match=r"^the lipgl shaders failed to compile or link: "):
         Renderer(bs, mesh=mesh)
+
+
+# ----------------------------------------------- the limits, from a context's info by hand
+_INFO = {
+    "GL_RENDERER": "fake",
+    "GL_VERSION": "3.3 fake",
+    "GL_MAX_VERTEX_ATTRIBS": 16,  # 2 * (16 - 1) = 30 bases by attributes
+    "GL_MAX_VERTEX_OUTPUT_COMPONENTS": 128,  # 32 vectors
+    "GL_MAX_FRAGMENT_INPUT_COMPONENTS": 128,
+    "GL_MAX_VARYING_VECTORS": 31,  # 62 bases by varyings
+    "GL_MAX_ARRAY_TEXTURE_LAYERS": 256,
+    "GL_MAX_FRAGMENT_UNIFORM_COMPONENTS": 1024,  # 1008 bases by uniforms
+    "GL_MAX_TEXTURE_SIZE": 8192,
+    "GL_MAX_RENDERBUFFER_SIZE": 4096,
+    "GL_MAX_VIEWPORT_DIMS": (16384, 7000),
+    "GL_MAX_FRAMEBUFFER_WIDTH": 6000,
+    "GL_MAX_FRAMEBUFFER_HEIGHT": 5000,
+}
+
+
+class _Context:
+    def __init__(self, **changes):
+        self.info = {k: v for k, v in {**_INFO, **changes}.items() if v is not None}
+
+
+def test_gl_limits_from_a_contexts_info():
+    lim = context_mod.gl_limits(_Context())
+    assert lim == {
+        "GL_RENDERER": "fake",
+        "GL_VERSION": "3.3 fake",
+        "GL_MAX_VERTEX_ATTRIBS": 16,
+        "GL_MAX_VARYING_VECTORS": 31,
+        "GL_MAX_ARRAY_TEXTURE_LAYERS": 256,
+        "GL_MAX_FRAGMENT_UNIFORM_COMPONENTS": 1024,
+        "GL_MAX_TEXTURE_SIZE": 8192,
+        "GL_MAX_RENDERBUFFER_SIZE": 4096,
+        "GL_MAX_VIEWPORT_DIMS": (16384, 7000),
+        "max_bases": 30,  # the attributes bind
+        "max_output_size": (6000, 5000),  # the framebuffer limits bind
+        "max_texture_size": 8192,
+    }
+    # each term of max_bases binding in turn
+    assert context_mod.gl_limits(_Context(GL_MAX_VARYING_VECTORS=9))["max_bases"] == 18
+    assert context_mod.gl_limits(_Context(GL_MAX_FRAGMENT_INPUT_COMPONENTS=40))["max_bases"] == 20
+    assert context_mod.gl_limits(_Context(GL_MAX_VERTEX_OUTPUT_COMPONENTS=44))["max_bases"] == 22
+    assert context_mod.gl_limits(_Context(GL_MAX_ARRAY_TEXTURE_LAYERS=12))["max_bases"] == 12
+    assert context_mod.gl_limits(_Context(GL_MAX_FRAGMENT_UNIFORM_COMPONENTS=40))["max_bases"] == 24
+    # no GL_MAX_VARYING_VECTORS (core profiles drop it): the output components say
+    no_vectors = context_mod.gl_limits(_Context(GL_MAX_VARYING_VECTORS=None))
+    assert no_vectors["GL_MAX_VARYING_VECTORS"] == 32
+    # each side of the output size binding in turn
+    size = context_mod.gl_limits(_Context(GL_MAX_TEXTURE_SIZE=3000))["max_output_size"]
+    assert size == (3000, 3000)
+    size = context_mod.gl_limits(_Context(GL_MAX_VIEWPORT_DIMS=(2000, 1000)))["max_output_size"]
+    assert size == (2000, 1000)
+    unnamed = _Context(GL_MAX_FRAMEBUFFER_WIDTH=None, GL_MAX_FRAMEBUFFER_HEIGHT=None)
+    assert context_mod.gl_limits(unnamed)["max_output_size"] == (4096, 4096)  # renderbuffer
+    assert context_mod.gl_limits(_Context(GL_RENDERER=None, GL_VERSION=None))["GL_RENDERER"] == "?"
+
+
+def test_each_limit_refusal_is_whole(scene, monkeypatch):
+    bs, mesh, _ = scene  # 4 bases of 48 x 40
+    real = render_mod.gl_limits
+
+    def limited(**changes):
+        def small(ctx):
+            lim = real(ctx)
+            lim.update(GL_RENDERER="fake", **changes)
+            return lim
+
+        monkeypatch.setattr(render_mod, "gl_limits", small)
+
+    def refusal(**kwargs) -> str:
+        with pytest.raises(RenderError) as info:
+            Renderer(bs, mesh=mesh, **kwargs)
+        return str(info.value)
+
+    limited(
+        max_bases=3,
+        GL_MAX_VERTEX_ATTRIBS=2,
+        GL_MAX_VARYING_VECTORS=5,
+        GL_MAX_ARRAY_TEXTURE_LAYERS=7,
+    )
+    assert refusal() == (
+        "the base set has 4 bases, this OpenGL context (fake) renders at most 3 in one pass "
+        "(vertex attributes 2, varying vectors 5, texture layers 7); use fewer base images"
+    )
+    limited(GL_MAX_VARYING_VECTORS=2)  # (4 + 1) // 2 + 1 = 3 vectors needed
+    assert refusal() == (
+        "the base set has 4 bases; this OpenGL context (fake) has 2 varying vectors, so it "
+        "blends at most 2 in one pass; use fewer base images"
+    )
+    limited(GL_MAX_VARYING_VECTORS=3)
+    Renderer(bs, mesh=mesh).close()  # exactly enough
+    limited(max_texture_size=47)
+    assert refusal() == (
+        "base images are 48x40, larger than this context's largest texture 47x47; "
+        "downscale the base set"
+    )
+    limited(max_texture_size=48)
+    Renderer(bs, mesh=mesh).close()
+    limited(max_output_size=(100, 60))
+    assert refusal(size=(101, 60)) == (
+        "output size 101x60 exceeds this context's largest framebuffer 100x60; choose a "
+        "smaller size"
+    )
+    assert refusal(size=(100, 61)).startswith("output size 100x61 exceeds")
+    Renderer(bs, mesh=mesh, size=(100, 60)).close()
