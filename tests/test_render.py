@@ -1050,3 +1050,170 @@ def test_each_limit_refusal_is_whole(scene, monkeypatch):
     )
     assert refusal(size=(100, 61)).startswith("output size 100x61 exceeds")
     Renderer(bs, mesh=mesh, size=(100, 60)).close()
+
+
+# ------------------------------------------------- construction: defaults, checks, failures
+def test_renderer_defaults_and_whole_refusals(scene, tmp_path):
+    bs, mesh, _ = scene
+    with Renderer(bs, mesh=mesh) as r:
+        assert r.clear_color == (0.0, 0.0, 0.0) and r.closed is False
+    with pytest.raises(InputError) as info:
+        Renderer(bs, mesh=mesh, size=(0, 10))
+    assert str(info.value) == "size must be two positive integers (width, height), got (0, 10)"
+    with pytest.raises(InputError) as info:
+        Renderer(bs, mesh=mesh, clear_color=(-1, 0, 0))
+    assert str(info.value) == "clear_color must be (r, g, b) in 0..255, got (-1, 0, 0)"
+    with pytest.raises(InputError) as info:
+        Renderer(bs, mesh=mesh, mouth=[999])
+    assert str(info.value) == f"mouth points [999] must be in 0..{len(bs.points[0]) - 1}"
+
+
+def _one_edge_flipped(tri, points):
+    """The triangulation with one inner edge of a convex quad flipped (still a tiling)."""
+    simplices = tri.simplices.copy()
+    for i, neighbours in enumerate(tri.neighbors):
+        for k, j in enumerate(neighbours):
+            if j < 0:
+                continue
+            a = simplices[i][k]  # opposite the shared edge in i
+            shared = [v for v in simplices[i] if v != a]
+            b = next(v for v in simplices[j] if v not in shared)
+            p, q = points[shared[0]], points[shared[1]]
+            pa, pb = points[a], points[b]
+
+            def side(u, v, w):
+                return np.sign((v[0] - u[0]) * (w[1] - u[1]) - (v[1] - u[1]) * (w[0] - u[0]))
+
+            if side(pa, pb, p) * side(pa, pb, q) < 0:  # the quad is convex: a-b crosses p-q
+                simplices[i] = [a, b, shared[0]]
+                simplices[j] = [a, b, shared[1]]
+                return simplices
+    raise AssertionError("no flippable edge")
+
+
+def test_a_loaded_base_sets_file_and_triangles_are_used(tmp_path, monkeypatch):
+    from lipgl.model.baseset import BaseSet
+    from lipgl.model.mesh import build_mesh
+    from lipgl.testing import tiny_baseset
+
+    plain = tiny_baseset(3, (48, 40))
+    from scipy.spatial import Delaunay
+
+    mean = np.asarray(plain.points).mean(axis=0)
+    own = _one_edge_flipped(Delaunay(mean), mean)  # a tiling that is not lipgl's own
+    path = BaseSet(plain.images, plain.points, plain.labels, own).save(tmp_path / "set")
+    loaded = BaseSet.load(path)
+    with Renderer(loaded) as r:
+        assert r.source == str(path)
+        want = build_mesh(np.asarray(loaded.points), (48, 40), loaded.triangles)
+        assert np.array_equal(np.asarray(r.mesh.triangles), np.asarray(want.triangles))
+        auto = build_mesh(np.asarray(loaded.points), (48, 40))
+        assert not np.array_equal(np.asarray(want.triangles), np.asarray(auto.triangles))
+    real = render_mod.gl_limits
+
+    def small(ctx):
+        return {**real(ctx), "max_texture_size": 32}
+
+    monkeypatch.setattr(render_mod, "gl_limits", small)
+    with pytest.raises(RenderError) as info:
+        Renderer(loaded)
+    assert str(info.value) == (
+        f"{path}: base images are 48x40, larger than this context's largest texture 32x32; "
+        "downscale the base set"
+    )
+
+
+class _Mesh:
+    """A stand-in mesh: the real one's vertices, chosen triangles, optionally reordered."""
+
+    def __init__(self, mesh, triangles, anchors_first=False):
+        self._mesh, self.triangles, self.anchors_first = mesh, triangles, anchors_first
+
+    def vertices(self, points):
+        v = np.asarray(self._mesh.vertices(points))
+        return v[::-1] if self.anchors_first else v
+
+
+def test_a_mesh_that_breaks_the_renderers_contract_is_named(scene):
+    bs, mesh, _ = scene
+    count = len(np.asarray(mesh.vertices(bs.points[0])))
+    good = np.asarray(mesh.triangles)
+    with pytest.raises(RenderError) as info:
+        Renderer(bs, mesh=_Mesh(mesh, good, anchors_first=True))
+    assert str(info.value) == "mesh.vertices(points) must return the n points first, then anchors"
+    for bad in (np.zeros((0, 3), int), good - good.min() - 1, np.where(good == 0, count, good)):
+        with pytest.raises(RenderError) as info:
+            Renderer(bs, mesh=_Mesh(mesh, bad))
+        assert str(info.value) == (
+            f"mesh triangles index vertices outside 0..{count - 1}; rebuild the mesh"
+        )
+    Renderer(bs, mesh=_Mesh(mesh, np.where(good == 0, count - 1, good))).close()  # the last
+
+
+def test_a_gl_allocation_failure_is_named(scene, monkeypatch):
+    bs, mesh, _ = scene
+
+    def fail(self, *args):
+        raise MemoryError("out of GL memory")
+
+    monkeypatch.setattr(Renderer, "_build", fail)
+    with pytest.raises(RenderError) as info:
+        Renderer(bs, mesh=mesh, size=(60, 30))
+    assert str(info.value) == (
+        "could not create the GL objects for 4 bases of 48x40 pixels at output size 60x30: "
+        "MemoryError: out of GL memory; try a smaller output size or fewer/smaller base images"
+    )
+
+
+def test_create_context_asks_for_gl_3_3_and_names_what_it_got(monkeypatch):
+    import moderngl
+
+    asked = []
+
+    class Old:
+        version_code = 320
+        info = {"GL_VERSION": "3.2 old"}
+        released = False
+
+        def release(self):
+            Old.released = True
+
+    def standalone(**kwargs):
+        asked.append(kwargs)
+        return Old()
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", standalone)
+    with pytest.raises(GLUnavailableError) as info:
+        context_mod.create_context("egl")
+    assert asked == [{"backend": "egl", "require": 330}] and Old.released
+    assert str(info.value) == (
+        "the OpenGL context from backend 'egl' has version 3.2 old, lipgl needs 3.3. Fix: "
+        + context_mod.GL_FIX
+    )
+    Old.info = {}
+    with pytest.raises(GLUnavailableError, match=r"has version 320, lipgl needs 3\.3"):
+        context_mod.create_context("egl")
+    Old.version_code = 330
+    assert isinstance(context_mod.create_context("egl"), Old)  # 3.3 itself is enough
+
+    def broken(**kwargs):
+        raise RuntimeError("no display")
+
+    monkeypatch.setattr(moderngl, "create_standalone_context", broken)
+    with pytest.raises(GLUnavailableError) as info:
+        context_mod.create_context("x11")
+    assert str(info.value) == (
+        "could not create a headless OpenGL 3.3 context with backend 'x11': RuntimeError: "
+        "no display. Fix: " + context_mod.GL_FIX
+    )
+
+
+def test_no_libegl_is_remembered(monkeypatch):
+    monkeypatch.setattr(context_mod, "_egl_lib", None)
+
+    def refuse(name, *args, **kwargs):
+        raise OSError(f"{name}: cannot open shared object file")
+
+    monkeypatch.setattr(context_mod.ctypes, "CDLL", refuse)
+    assert context_mod.egl_library() is False
+    assert context_mod._egl_lib is False
