@@ -1217,3 +1217,17 @@ def test_no_libegl_is_remembered(monkeypatch):
     monkeypatch.setattr(context_mod.ctypes, "CDLL", refuse)
     assert context_mod.egl_library() is False
     assert context_mod._egl_lib is False
+
+
+def test_points_of_a_base_set_like_object_may_be_float32(scene):
+    """Renderer reads any object with images, points and labels: float32 points (as a
+    caller's own arrays may be) draw the same frame as their float64 values."""
+    from make_golden import SimpleBaseSet
+
+    bs, mesh, _ = scene
+    narrow = SimpleBaseSet(bs.images, np.asarray(bs.points, dtype=np.float32), bs.labels)
+    wide = SimpleBaseSet(bs.images, narrow.points.astype(np.float64), bs.labels)
+    target = wide.points[1] * 0.5 + wide.points[2] * 0.5
+    weights = np.array([0.1, 0.4, 0.4, 0.1])
+    with Renderer(narrow, mesh=mesh) as a, Renderer(wide, mesh=mesh) as b:
+        assert np.array_equal(a.render(target, weights), b.render(target, weights))
