@@ -865,6 +865,14 @@ def test_a_producer_failure_waits_for_the_encoder(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.fixture
+def python_ctrl_c():
+    """Python's own SIGINT handler (KeyboardInterrupt), whatever the runner installed."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 class CtrlC:
     """Send SIGINT (Ctrl-C) to the main thread ``seconds`` after start(), unless disarmed
     first: a writer that returned too early must not get a stray Ctrl-C into pytest."""
@@ -887,7 +895,9 @@ class CtrlC:
         self.timer.join()
 
 
-def test_a_second_ctrl_c_while_cleaning_up_still_waits_for_the_encoder(tmp_path: Path) -> None:
+def test_a_second_ctrl_c_while_cleaning_up_still_waits_for_the_encoder(
+    tmp_path: Path, python_ctrl_c
+) -> None:
     """The producer fails; a Ctrl-C lands while write_video waits for the busy encoder:
     it waits on, then raises the first error; the encoder was done before the file went."""
     progress, started, finished = slow_last_frame(0.6)
@@ -909,7 +919,9 @@ def test_a_second_ctrl_c_while_cleaning_up_still_waits_for_the_encoder(tmp_path:
     assert list(tmp_path.iterdir()) == []
 
 
-def test_ctrl_c_while_waiting_for_the_encoder_to_finish_waits_for_it(tmp_path: Path) -> None:
+def test_ctrl_c_while_waiting_for_the_encoder_to_finish_waits_for_it(
+    tmp_path: Path, python_ctrl_c
+) -> None:
     """All frames are handed over; a Ctrl-C lands while write_video waits for the encoder
     to drain: KeyboardInterrupt is raised only once the encoder is done; no file is left."""
     progress, started, finished = slow_last_frame(0.6)
