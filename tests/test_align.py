@@ -323,3 +323,60 @@ def test_a_long_sentence_aligns():
     phones, words = align(samples, text)
     assert [w for w, _, _ in words] == text.split()
     assert words[-1][2] > 6.0
+
+
+def test_helpers_at_their_exact_bounds():
+    """Each bound of _tidy, _drop_noise and _plausible, met exactly (times chosen so the
+    float subtraction is exact)."""
+    # _tidy: a phone of exactly 1 us is dropped; a gap of exactly 1 us is not silence
+    assert _tidy([P("A", 0.0, 1e-6), P("B", 1e-6, 1.0)], 1.0) == [P("B", 1e-6, 1.0)]
+    after = 0.5 + 1e-6
+    assert _tidy([P("A", 0.0, 0.5), P("B", after, 1.0)], 1.0) == [
+        P("A", 0.0, 0.5),
+        P("B", after, 1.0),
+    ]
+    assert _tidy([P("A", 0.0, 1.0)], 1.0 + 1e-6) == [P("A", 0.0, 1.0)]  # no 1 us tail
+    # an empty phone in the middle is skipped, and the ones after it kept
+    assert _tidy([P("A", 0.0, 0.5), P("X", 0.5, 0.5), P("B", 0.5, 1.0)], 1.0) == [
+        P("A", 0.0, 0.5),
+        P("B", 0.5, 1.0),
+    ]
+    # _drop_noise: exactly NOISE_LENGTH is speech; the first phone has silence before it
+    assert _drop_noise([P("TH", 0.0, NOISE_LENGTH), P(SILENCE, NOISE_LENGTH, 1.0)]) == [
+        P("TH", 0.0, NOISE_LENGTH),
+        P(SILENCE, NOISE_LENGTH, 1.0),
+    ]
+    first = [P("TH", 0.0, 0.05), P(SILENCE, 0.05, 1.0), P("AA", 1.0, 2.0)]
+    assert _drop_noise(first) == [P(SILENCE, 0.0, 1.0), P("AA", 1.0, 2.0)]
+    second = [P("AA", 0.0, 1.0), P("TH", 1.0, 1.05), P(SILENCE, 1.05, 2.0)]
+    assert _drop_noise(second) == second  # after a vowel: not alone
+    # _plausible: a word of exactly 45 ms is not short
+    assert _plausible([Word("a", 0.0, 0.045), Word("b", 0.0, 0.045), Word("c", 0.0, 0.3)])
+
+
+class _Segment:
+    def __init__(self, word, start_frame, end_frame):
+        self.word, self.start_frame, self.end_frame = word, start_frame, end_frame
+
+
+class _Recogniser(_Decoder):
+    def __init__(self, segments):
+        super().__init__([])
+        self.segments = segments
+
+    def seg(self):
+        return self.segments
+
+
+def test_recognised_segments_become_phones_to_the_frame(monkeypatch):
+    """pocketsphinx's segments count frames inclusively: frames 10..29 end at 0.30 s."""
+    segments = [_Segment("sil", 0, 9), _Segment("T", 10, 29), _Segment("UW1", 30, 59)]
+    monkeypatch.setattr(align_module, "_decoder", lambda **options: (None, _Recogniser(segments)))
+    hiss = np.random.default_rng(1).normal(0, 30, RATE).astype(np.int16)  # one second
+    phones = recognise(hiss)
+    assert [(p.label, round(p.start, 9), round(p.end, 9)) for p in phones] == [
+        (SILENCE, 0.0, 0.1),
+        ("T", 0.1, 0.3),
+        ("UW", 0.3, 0.6),
+        (SILENCE, 0.6, 1.0),
+    ]

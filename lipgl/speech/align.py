@@ -36,9 +36,9 @@ def _pocketsphinx():
 def phone_label(name: str) -> str:
     """A pocketsphinx phone as lipgl's label: stress digits dropped, fillers are silence."""
     name = re.sub(r"\d", "", name.upper())
-    if name in ("SIL", "<SIL>") or name.startswith("+") or name.startswith("["):
+    if name == "<SIL>" or name.startswith("+") or name.startswith("["):
         return SILENCE
-    return name
+    return name  # "SIL" is SILENCE already
 
 
 class Word(tuple):
