@@ -25,6 +25,8 @@ def _frames_both_ways(size, out_size=None):
     weights = np.array([0.1, 0.4, 0.3, 0.2])
     with Renderer(bs, size=out_size) as r:
         assert r._readback is not None, "the GIL-free read-back failed its self-test"
+        with current(r.ctx, r.backend):  # leave GL_PACK_ALIGNMENT at 4: the fast read
+            r.fbo.read(components=3, alignment=4)  # must set its own (odd widths)
         fast = r.render(shape, weights)
         saved, r._readback = r._readback, None
         slow = r.render(shape, weights)
