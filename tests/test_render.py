@@ -999,7 +999,15 @@ def test_gl_limits_from_a_contexts_info():
     assert size == (2000, 1000)
     unnamed = _Context(GL_MAX_FRAMEBUFFER_WIDTH=None, GL_MAX_FRAMEBUFFER_HEIGHT=None)
     assert context_mod.gl_limits(unnamed)["max_output_size"] == (4096, 4096)  # renderbuffer
-    assert context_mod.gl_limits(_Context(GL_RENDERER=None, GL_VERSION=None))["GL_RENDERER"] == "?"
+    unknown = context_mod.gl_limits(_Context(GL_RENDERER=None, GL_VERSION=None))
+    assert unknown["GL_RENDERER"] == unknown["GL_VERSION"] == "?"
+    for changes in (
+        {},
+        {"GL_MAX_VERTEX_OUTPUT_COMPONENTS": 44},
+        {"GL_MAX_FRAGMENT_INPUT_COMPONENTS": 42},
+    ):
+        lim = context_mod.gl_limits(_Context(**changes))  # whole numbers, not 10.5 vectors
+        assert type(lim["GL_MAX_VARYING_VECTORS"]) is int and type(lim["max_bases"]) is int
 
 
 def test_each_limit_refusal_is_whole(scene, monkeypatch):
@@ -1231,3 +1239,19 @@ def test_points_of_a_base_set_like_object_may_be_float32(scene):
     weights = np.array([0.1, 0.4, 0.4, 0.1])
     with Renderer(narrow, mesh=mesh) as a, Renderer(wide, mesh=mesh) as b:
         assert np.array_equal(a.render(target, weights), b.render(target, weights))
+
+
+def test_a_shader_that_drops_a_weight_is_refused(monkeypatch):
+    """The guard against a damaged fragment shader: one whose loop skips the last base
+    keeps M - 1 weights in its uniform array (the compiler drops the unused one)."""
+    bs, mesh, _ = grid_scene(m=4)
+    real = shaders_mod.load_shader
+
+    def short_loop(name):
+        source = real(name)
+        return source.replace("j < M;", "j < M - 1;") if name == "blend.frag" else source
+
+    monkeypatch.setattr(render_mod, "load_shader", short_loop)
+    with pytest.raises(RenderError) as info:
+        Renderer(bs, mesh=mesh)
+    assert str(info.value) == "the shader kept 3 of 4 weights; the fragment shader is damaged"

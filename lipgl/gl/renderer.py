@@ -227,7 +227,7 @@ class Renderer:
             )
         # One vec4 varying per two bases, plus the region feather's alpha (a float, but
         # a varying vector of its own): binding only where fewer than 32 vectors exist.
-        varyings = int(lim.get("GL_MAX_VARYING_VECTORS", 32) or 32)
+        varyings = lim["GL_MAX_VARYING_VECTORS"]  # gl_limits always gives it
         if (self.m + 1) // 2 + 1 > varyings:
             raise RenderError(
                 f"the base set has {self.m} bases; this OpenGL context ({lim['GL_RENDERER']}) "
