@@ -1255,3 +1255,39 @@ def test_a_shader_that_drops_a_weight_is_refused(monkeypatch):
     with pytest.raises(RenderError) as info:
         Renderer(bs, mesh=mesh)
     assert str(info.value) == "the shader kept 3 of 4 weights; the fragment shader is damaged"
+
+
+def test_a_loaded_sets_mesh_errors_name_its_file(tmp_path):
+    from lipgl.errors import MeshError
+    from lipgl.model.baseset import BaseSet
+    from lipgl.testing import tiny_baseset
+
+    plain = tiny_baseset(3, (48, 40))
+    gappy = np.array([[0, 1, 2]])  # one triangle cannot tile the points' hull
+    path = BaseSet(plain.images, plain.points, plain.labels, gappy).save(tmp_path / "set")
+    with pytest.raises(MeshError) as info:
+        Renderer(BaseSet.load(path))
+    assert str(info.value).startswith(f"{path}: the 1 triangles cover ")
+
+
+def test_any_object_with_images_points_and_labels_renders(scene):
+    from types import SimpleNamespace
+
+    bs, mesh, _ = scene
+    bare = SimpleNamespace(images=bs.images, points=bs.points, labels=bs.labels)  # no triangles
+    with Renderer(bare) as r, Renderer(bs) as full:
+        assert r.source is None
+        target, weights = bs.points[2], np.eye(4)[2]
+        assert np.array_equal(r.render(target, weights), full.render(target, weights))
+
+
+def test_making_a_renderer_keeps_the_callers_context_current(scene):
+    bs, mesh, _ = scene
+    lib = context_mod.egl_library()
+    with Renderer(bs, mesh=mesh) as first:
+        if first.backend != "egl" or not lib:
+            pytest.skip("needs the EGL backend")
+        with current(first.ctx, first.backend):
+            mine = lib.eglGetCurrentContext()
+            Renderer(bs, mesh=mesh).close()
+            assert lib.eglGetCurrentContext() == mine

@@ -50,6 +50,16 @@ def create_context(backend: str | None = None):
         If no context can be made; the message has the underlying cause and the fix.
     """
     chosen = choose_backend(backend)
+    # Creating a context makes it current: put back the caller's (as current() does).
+    saved = _current_egl(egl_library() if chosen == "egl" else False)
+    try:
+        return _new_context(chosen)
+    finally:
+        if saved is not None:
+            egl_library().eglMakeCurrent(*saved)
+
+
+def _new_context(chosen: str):
     try:
         import moderngl
 
@@ -93,18 +103,23 @@ def egl_library():
     return _egl_lib
 
 
+def _current_egl(lib) -> tuple | None:
+    """(display, draw, read, context) of the current EGL context, or None (no EGL, none)."""
+    if not lib or not lib.eglGetCurrentContext():
+        return None
+    return (
+        lib.eglGetCurrentDisplay(),
+        lib.eglGetCurrentSurface(_EGL_DRAW),
+        lib.eglGetCurrentSurface(_EGL_READ),
+        lib.eglGetCurrentContext(),
+    )
+
+
 @contextmanager
 def current(ctx, backend: str):
     """Make ``ctx`` current for the block, then restore the previously current EGL context."""
     lib = egl_library() if backend == "egl" else False
-    saved = None
-    if lib and lib.eglGetCurrentContext():
-        saved = (
-            lib.eglGetCurrentDisplay(),
-            lib.eglGetCurrentSurface(_EGL_DRAW),
-            lib.eglGetCurrentSurface(_EGL_READ),
-            lib.eglGetCurrentContext(),
-        )
+    saved = _current_egl(lib)
     try:
         with ctx:
             yield ctx
