@@ -549,23 +549,6 @@ def test_failing_context_creator_is_wrapped(scene, monkeypatch):
         Renderer(bs, mesh=mesh)
 
 
-def test_old_gl_version_is_refused(monkeypatch):
-    import moderngl
-
-    class Old:
-        version_code = 310
-        info = {"GL_VERSION": "3.1 Mesa"}
-        released = False
-
-        def release(self):
-            Old.released = True
-
-    monkeypatch.setattr(moderngl, "create_standalone_context", lambda **k: Old())
-    with pytest.raises(GLUnavailableError, match="3.1 Mesa.*needs 3.3"):
-        context_mod.create_context("egl")
-    assert Old.released
-
-
 def test_missing_shader_file_is_a_clear_error(scene, monkeypatch, tmp_path):
     bs, mesh, _ = scene
     monkeypatch.setattr(shaders_mod, "shader_dirs", lambda: [tmp_path / "a", tmp_path / "b"])

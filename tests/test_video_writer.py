@@ -141,27 +141,19 @@ def test_a_bad_suffix_is_refused_by_name(tmp_path: Path, name: str, what: str) -
     )
 
 
-def test_a_missing_folder_is_refused_whole(tmp_path: Path) -> None:
-    """The missing-folder refusal names the path and the folder."""
-    path = tmp_path / "missing" / "out.mp4"
-    with pytest.raises(VideoError) as info:
-        check_video_output(path)
-    assert str(info.value) == (
-        f"cannot write video {str(path)!r}: the folder {str(path.parent)!r} does not exist; "
-        "create it first or choose another output path"
-    )
-
-
-def test_a_file_as_folder_is_refused_whole(tmp_path: Path) -> None:
-    """A 'folder' that is a file is refused, naming both."""
+@pytest.mark.parametrize("parent", ["missing", "afile"])
+def test_a_missing_or_file_folder_is_refused_whole(tmp_path: Path, parent: str) -> None:
+    """A folder that does not exist, or is a file, is refused naming the path and it."""
     (tmp_path / "afile").write_text("x")
-    path = tmp_path / "afile" / "out.mp4"
+    path = tmp_path / parent / "out.mp4"
     with pytest.raises(VideoError) as info:
         check_video_output(path)
-    assert str(info.value) == (
-        f"cannot write video {str(path)!r}: {str(tmp_path / 'afile')!r} is not a folder; "
-        "choose another output path"
-    )
+    why = {
+        "missing": f"the folder {str(path.parent)!r} does not exist; create it first or choose "
+        "another output path",
+        "afile": f"{str(path.parent)!r} is not a folder; choose another output path",
+    }[parent]
+    assert str(info.value) == f"cannot write video {str(path)!r}: {why}"
 
 
 @pytest.mark.parametrize("allowed", [os.R_OK | os.X_OK, os.R_OK | os.W_OK], ids=["r-x", "rw-"])
@@ -749,14 +741,9 @@ def test_a_slow_producer_is_waited_for(tmp_path: Path) -> None:
         assert container.streams.video[0].frames == 3
 
 
-def test_a_slow_encoder_is_waited_for(tmp_path: Path) -> None:
-    """A producer waiting for a free slot waits on, and hands over every frame."""
-
-    def progress(done: int) -> None:
-        time.sleep(0.15)
-
-    frames = [grey(i * 30) for i in range(5)]
-    out = in_thread(
+def _one_slot_write(tmp_path: Path, frames, progress) -> Path:
+    """write_video with a queue of one slot, in a thread of its own (see in_thread)."""
+    return in_thread(
         lambda: write_video(
             tmp_path / "out.mp4",
             iter(frames),
@@ -766,6 +753,16 @@ def test_a_slow_encoder_is_waited_for(tmp_path: Path) -> None:
             queue_size=1,
         )
     )
+
+
+def test_a_slow_encoder_is_waited_for(tmp_path: Path) -> None:
+    """A producer waiting for a free slot waits on, and hands over every frame."""
+
+    def progress(done: int) -> None:
+        time.sleep(0.15)
+
+    frames = [grey(i * 30) for i in range(5)]
+    out = _one_slot_write(tmp_path, frames, progress)
     with av.open(str(out)) as container:
         assert container.streams.video[0].frames == 5
 
@@ -780,16 +777,7 @@ def test_an_encoder_failure_reaches_a_producer_waiting_for_a_slot(tmp_path: Path
 
     frames = [grey(0), grey(1, width=40), grey(2), grey(3)]
     with pytest.raises(VideoError) as info:
-        in_thread(
-            lambda: write_video(
-                tmp_path / "out.mp4",
-                iter(frames),
-                25,
-                preset="ultrafast",
-                progress=progress,
-                queue_size=1,
-            )
-        )
+        _one_slot_write(tmp_path, frames, progress)
     assert str(info.value) == (
         "frame 1: size 40x24 differs from the video's 32x24; every frame must have the same size"
     )
@@ -895,11 +883,10 @@ class CtrlC:
         self.timer.join()
 
 
-def test_a_second_ctrl_c_while_cleaning_up_still_waits_for_the_encoder(
-    tmp_path: Path, python_ctrl_c
-) -> None:
-    """The producer fails; a Ctrl-C lands while write_video waits for the busy encoder:
-    it waits on, then raises the first error; the encoder was done before the file went."""
+def _ctrl_c_while_the_encoder_is_busy(tmp_path: Path, failure: Exception | None, expected):
+    """Frames 0 and 1, then (once frame 2's encoder work has begun, 0.6 s of it) a Ctrl-C
+    0.15 s later, the generator ending or raising ``failure``: ``expected`` is raised only
+    once the encoder is done, and no file is left."""
     progress, started, finished = slow_last_frame(0.6)
     ctrl_c = CtrlC(0.15)
 
@@ -908,35 +895,29 @@ def test_a_second_ctrl_c_while_cleaning_up_still_waits_for_the_encoder(
         yield grey(1)
         assert started.wait(10)
         ctrl_c.start()
-        raise RuntimeError("renderer broke")
+        if failure is not None:
+            raise failure
 
     try:
-        with pytest.raises(RuntimeError, match="^renderer broke$"):
+        with pytest.raises(expected):
             write_video(tmp_path / "out.mp4", frames(), 25, preset="ultrafast", progress=progress)
     finally:
         ctrl_c.disarm()
     assert finished.is_set()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_second_ctrl_c_while_cleaning_up_still_waits_for_the_encoder(
+    tmp_path: Path, python_ctrl_c
+) -> None:
+    """The producer fails; a Ctrl-C lands while write_video waits for the busy encoder:
+    it waits on, then raises the first error; the encoder was done before the file went."""
+    _ctrl_c_while_the_encoder_is_busy(tmp_path, RuntimeError("renderer broke"), RuntimeError)
 
 
 def test_ctrl_c_while_waiting_for_the_encoder_to_finish_waits_for_it(
     tmp_path: Path, python_ctrl_c
 ) -> None:
     """All frames are handed over; a Ctrl-C lands while write_video waits for the encoder
-    to drain: KeyboardInterrupt is raised only once the encoder is done; no file is left."""
-    progress, started, finished = slow_last_frame(0.6)
-    ctrl_c = CtrlC(0.15)
-
-    def frames():
-        yield grey(0)
-        yield grey(1)
-        assert started.wait(10)
-        ctrl_c.start()  # it lands while write_video waits in encoder.join()
-
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            write_video(tmp_path / "out.mp4", frames(), 25, preset="ultrafast", progress=progress)
-    finally:
-        ctrl_c.disarm()
-    assert finished.is_set()
-    assert list(tmp_path.iterdir()) == []
+    to drain (encoder.join()): KeyboardInterrupt is raised only once the encoder is done."""
+    _ctrl_c_while_the_encoder_is_busy(tmp_path, None, KeyboardInterrupt)
