@@ -65,7 +65,14 @@ PARTS = {
         Part(
             "batch",
             ("lipgl/batch/*",),
-            ("tests/test_batch_manifest.py", "tests/test_batch.py", *FAST),
+            (
+                "tests/test_batch_manifest.py",
+                "tests/test_batch.py",
+                *FAST,
+                # a CLI run in a child process, which judges no mutant; under mutmut's
+                # stats run it finished before its Ctrl-C arrived
+                "--deselect=tests/test_batch.py::test_ctrl_c_stops_cleanly_and_the_rerun_carries_on",
+            ),
         ),
         Part(
             "shape",
