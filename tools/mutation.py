@@ -72,6 +72,8 @@ PARTS = {
                 # a CLI run in a child process, which judges no mutant; under mutmut's
                 # stats run it finished before its Ctrl-C arrived
                 "--deselect=tests/test_batch.py::test_ctrl_c_stops_cleanly_and_the_rerun_carries_on",
+                # the README's block, run by the CLI too (and README.md is not in mutants/)
+                "--deselect=tests/test_batch.py::test_the_readme_batch_block_runs_as_written",
             ),
         ),
         Part(
