@@ -458,9 +458,18 @@ def _open(driver, app: _App):
 
 
 def _wav_seconds(text: str, folder: Path) -> float:
-    from lipgl.speech.tts import synthesize
+    """The length of espeak-ng's speech of ``text``, made in a fresh process as the app's
+    server makes it: espeak-ng keeps state between calls in one process (English after
+    Japanese comes out 7 % slower), so this test process's own engine could differ."""
+    import subprocess
+    import sys
 
-    with wave.open(str(synthesize(text, folder / "expected.wav"))) as w:
+    path = folder / "expected.wav"
+    code = (
+        "import sys; from lipgl.speech.tts import synthesize; synthesize(sys.argv[1], sys.argv[2])"
+    )
+    subprocess.run([sys.executable, "-c", code, text, str(path)], check=True, timeout=60)
+    with wave.open(str(path)) as w:
         return w.getnframes() / w.getframerate()
 
 
