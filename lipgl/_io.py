@@ -28,6 +28,7 @@ import secrets
 import shutil
 import signal
 import stat
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath, PureWindowsPath
@@ -41,6 +42,7 @@ __all__ = [
     "atomic_write_text",
     "check_output",
     "inside",
+    "remove_pending",
     "signals_deferred",
     "temp_path",
 ]
@@ -154,27 +156,77 @@ def check_output(
     return Path(shown)
 
 
+# The temporary files and folders of this process that are neither committed nor
+# removed yet. A name goes in *before* its file is made and leaves only after the file
+# is renamed or removed: a signal raised between two bytecodes of the making (after
+# os.open returned, before its caller kept the name) leaves no stray that nothing knows
+# of. The CLI removes what is left as it exits on a signal (remove_pending).
+_PENDING: set[Path] = set()
+# A forked child must not remove its parent's files.
+os.register_at_fork(after_in_child=_PENDING.clear)
+
+
+def remove_pending() -> list[Path]:
+    """Remove every temporary file and folder this process made and has not finished.
+
+    For the end of an interrupted run, when nothing will commit them any more:
+    the atomic writers clean up after themselves, but an interruption landing
+    between a temporary file's creation and the moment its writer holds on to it
+    would otherwise leave the file behind. Only lipgl's own hidden
+    ``.NAME.partial-XXXXXXXX`` names are ever in the list.
+
+    Returns
+    -------
+    list of Path
+        The paths that were removed.
+    """
+    removed = []
+    for temp in sorted(_PENDING):
+        if temp.is_dir() and not temp.is_symlink():
+            shutil.rmtree(temp, ignore_errors=True)
+        else:
+            try:
+                temp.unlink()
+            except FileNotFoundError:  # renamed into place, or removed already
+                _PENDING.discard(temp)
+                continue
+            except OSError:
+                continue
+        if not os.path.lexists(temp):
+            removed.append(temp)
+            _PENDING.discard(temp)
+    return removed
+
+
 def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
     """Create an empty, unique file next to ``path`` (``O_EXCL``, mode 0o666 & ~umask)."""
     _refuse_non_regular(path, error)
     suffix = path.suffix or ".tmp"
     for _ in range(100):
         temp = path.with_name(f".{path.name}.partial-{secrets.token_hex(4)}{suffix}")
+        _PENDING.add(temp)
         try:
-            fd = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        except FileExistsError:
+            os.close(os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:  # another writer's file: not ours to remove
+            _PENDING.discard(temp)
             continue
         except OSError as exc:
+            _PENDING.discard(temp)
             raise error(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
         except ValueError as exc:  # an embedded NUL byte
+            _PENDING.discard(temp)
             raise error(f"cannot write {str(path)!r}: {exc}") from exc
-        try:
-            os.close(fd)
         except BaseException:  # an interruption here must not leave the file behind
-            temp.unlink(missing_ok=True)
+            _forget(temp)
             raise
         return temp
     raise error(f"cannot create a temporary file next to {str(path)!r}")  # pragma: no cover
+
+
+def _forget(temp: Path) -> None:
+    """Remove a temporary file of ours (if it is there) and drop it from the pending list."""
+    temp.unlink(missing_ok=True)
+    _PENDING.discard(temp)
 
 
 def _fsync(path: Path) -> None:
@@ -235,6 +287,7 @@ class PendingFile:
             # Checked again: something may have been made at the target meanwhile.
             _refuse_non_regular(self.path, self._error)
             os.replace(self.temp, self.path)
+            _PENDING.discard(self.temp)
         except BaseException:
             self.abort()
             raise
@@ -246,7 +299,7 @@ class PendingFile:
         if self._done:
             return
         self._done = True
-        self.temp.unlink(missing_ok=True)
+        _forget(self.temp)
 
     def __enter__(self) -> PendingFile:
         return self
@@ -359,17 +412,40 @@ def _exchange(a: Path, b: Path) -> bool:
 
 @contextmanager
 def signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back for a few system calls that must not be cut apart."""
-    wanted = {signal.SIGINT, signal.SIGTERM}
+    """Hold SIGINT and SIGTERM back for a few steps that must not be cut apart.
+
+    Two holds, because a signal reaches Python code in two ways. The signals are
+    blocked in this thread, so no system call of the block is interrupted. And in
+    the main thread the Python handlers (KeyboardInterrupt, lipgl's SIGTERM) are
+    swapped for ones that only take note: blocking alone is not enough once other
+    threads exist (llvmpipe's, the video encoder), since the signal is then
+    delivered to one of them and Python still raises it in the main thread at the
+    next bytecode. A signal taken note of is raised, by its own handler, as the
+    block ends.
+    """
+    wanted = (signal.SIGINT, signal.SIGTERM)
+    caught: list[tuple[int, object]] = []
+    held: dict[int, Callable] = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in wanted:
+            handler = signal.getsignal(sig)
+            if callable(handler):  # a Python handler; SIG_IGN / SIG_DFL need no hold
+                held[sig] = handler
+                signal.signal(sig, lambda signum, frame: caught.append((signum, frame)))
     try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, wanted)
+        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, wanted)
     except (AttributeError, OSError, ValueError):  # no pthread_sigmask here
-        yield
-        return
+        old_mask = None
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        if old_mask is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
+        for sig, handler in held.items():
+            signal.signal(sig, handler)
+        if caught:
+            signum, frame = caught[0]
+            held[signum](signum, frame)
 
 
 def atomic_folder(
@@ -403,10 +479,17 @@ def atomic_folder(
     """
     root = Path(root)
     temp = root.with_name(f".{root.name}.partial-{secrets.token_hex(4)}")
+    _PENDING.add(temp)  # before it exists: see remove_pending
     try:
         temp.mkdir()  # mode 0o777 & ~umask, like any new folder
     except OSError as exc:
+        _PENDING.discard(temp)
         raise InputError(f"cannot write {str(root)!r}: {exc.strerror or exc}") from exc
+    except BaseException:
+        shutil.rmtree(temp, ignore_errors=True)
+        _PENDING.discard(temp)
+        raise
+    made = temp
     try:
         write(temp)
         if root.is_dir():
@@ -422,9 +505,11 @@ def atomic_folder(
                 os.rename(root, old)
                 os.rename(temp, root)
                 temp = old
+            _PENDING.discard(made)  # in place now: no longer ours to remove
             shutil.rmtree(temp, ignore_errors=True)  # the old folder, after a swap
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
+        _PENDING.discard(made)
         raise
     return root
 

@@ -343,6 +343,102 @@ def test_an_interruption_while_closing_the_new_temp_file_removes_it(tmp_path, mo
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("make", ["file", "folder"])
+def test_an_interruption_as_the_temp_is_made_removes_it(tmp_path, monkeypatch, make):
+    # The signal lands as os.open / mkdir returns, before the name is held by anyone
+    # (a signal is raised at the next bytecode): what the CI saw once in 20 SIGTERMs.
+    real_open, real_mkdir = os.open, Path.mkdir
+
+    def open_then_signal(*args, **kwargs):
+        real_open(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    def mkdir_then_signal(self, *args, **kwargs):
+        real_mkdir(self, *args, **kwargs)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        if make == "file":
+            monkeypatch.setattr(os, "open", open_then_signal)
+            _io.PendingFile(tmp_path / "x.json")
+        else:
+            monkeypatch.setattr(Path, "mkdir", mkdir_then_signal)
+            _io.atomic_folder(tmp_path / "set", _write_new)
+    monkeypatch.undo()
+    assert list(tmp_path.iterdir()) == [] and not _io._PENDING
+
+
+def test_remove_pending_removes_only_the_unfinished_temps(tmp_path):
+    # A writer interrupted after its temp file was made but before it held on to it
+    # (the file is made, its name lost to the caller): remove_pending() finds it.
+    lost = _io._new_temp(tmp_path / "a.mp4")
+    committed = _io.PendingFile(tmp_path / "b.json")
+    committed.commit()
+    aborted = _io.PendingFile(tmp_path / "c.json")
+    aborted.abort()
+    held = _io.PendingFile(tmp_path / "d.json")
+    held.temp.unlink()  # its writer removed it already: nothing to do, no error
+    folder = tmp_path / ".set.partial-00000000"
+    folder.mkdir()
+    (folder / "A.png").write_bytes(b"x")
+    _io._PENDING.add(folder)
+    (tmp_path / ".e.json.partial-12345678.json").write_bytes(b"not ours")
+    assert sorted(_io.remove_pending()) == sorted([lost, folder])
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        ".e.json.partial-12345678.json",
+        "b.json",
+    ]
+    assert not _io._PENDING and _io.remove_pending() == []
+
+
+def test_an_interrupted_command_removes_its_unheld_temps(tmp_path, monkeypatch, capsys):
+    # The signal between the temporary file's making and the writer holding it:
+    # main() removes what is left, and says "interrupted" as always.
+    import lipgl.cli.commands as commands
+
+    def interrupted_write(path, frames, **kwargs):
+        _io._new_temp(Path(path))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(commands, "write_video", interrupted_write)
+    out = tmp_path / "out.mp4"
+    args = ["render", str(DEMO / "face_a"), str(DEMO / "konnichiwa.track.json"), "-o", str(out)]
+    assert main(args + ["-q"]) == 130
+    assert list(tmp_path.iterdir()) == []
+    assert capsys.readouterr().err.strip().endswith("lipgl: interrupted")
+
+
+def test_signals_deferred_holds_a_signal_another_thread_receives():
+    # With other threads alive (llvmpipe's, the encoder) a SIGINT may be delivered to
+    # one of them; Python still raises it in the main thread at its next bytecode.
+    # Blocking the signal in this thread alone would not hold it back.
+    import signal
+    import threading
+
+    ready, go, done = threading.Event(), threading.Event(), threading.Event()
+
+    def other():
+        ready.set()
+        go.wait()
+        done.set()
+
+    thread = threading.Thread(target=other)
+    thread.start()
+    ready.wait()
+    steps = []
+    with pytest.raises(KeyboardInterrupt):
+        with _io.signals_deferred():
+            signal.pthread_kill(thread.ident, signal.SIGINT)
+            go.set()
+            done.wait()
+            for _ in range(1000):  # many bytecodes: the signal had every chance
+                steps.append(1)
+            steps.append("end")
+    thread.join()
+    assert steps[-1] == "end" and len(steps) == 1001
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 # --- PendingFile: commit and abort, each once -----------------------------------
 
 

@@ -29,6 +29,7 @@ from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
+from lipgl._io import remove_pending
 from lipgl.batch.jobs import JobQueue, JobResult, JobRunner, remove_partials
 from lipgl.batch.manifest import Job
 from lipgl.errors import LipglError
@@ -61,7 +62,10 @@ def _worker_main(conn: Connection, outdir: str, threads: int, backend: str | Non
                 return
             conn.send(("result", runner.run(job)))
     except (KeyboardInterrupt, BrokenPipeError):
-        return  # stopped: the job's temporary file is already removed
+        # Stopped: the job's writer removed its temporary file, or (a signal between
+        # the file's making and the writer holding it) it is still pending here.
+        remove_pending()
+        return
     finally:
         runner.close()
 

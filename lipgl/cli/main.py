@@ -29,6 +29,7 @@ import warnings
 from collections.abc import Sequence
 
 from lipgl import __version__
+from lipgl._io import remove_pending, signals_deferred
 from lipgl.cli.app import EXAMPLE as APP_EXAMPLE
 from lipgl.cli.app import add_app_command
 from lipgl.cli.batch import EXAMPLE as BATCH_EXAMPLE
@@ -391,13 +392,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     in_main_thread = threading.current_thread() is threading.main_thread()
     old_handler = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
     try:
-        return _main(argv)
-    except _Terminated:
-        print("lipgl: terminated", file=sys.stderr)
-        return 143
-    except KeyboardInterrupt:  # during start-up, before the command's own handler
-        print("lipgl: interrupted", file=sys.stderr)
-        return 130
+        try:
+            code = _main(argv)
+        except _Terminated:
+            print("lipgl: terminated", file=sys.stderr)
+            code = 143
+        except KeyboardInterrupt:  # during start-up, before the command's own handler
+            print("lipgl: interrupted", file=sys.stderr)
+            code = 130
+        if code in (130, 143):
+            # A signal that landed between a temporary file's making and the moment its
+            # writer held on to it left the file to nobody: remove it. A second Ctrl-C
+            # waits until this is done, and then changes nothing.
+            try:
+                with signals_deferred():
+                    remove_pending()
+            except (KeyboardInterrupt, _Terminated):
+                pass
+        return code
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, old_handler)
