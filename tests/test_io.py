@@ -31,6 +31,15 @@ from lipgl.model.track import Track
 from lipgl.video import VideoWriter, probe, write_video
 
 REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(autouse=True)
+def _nothing_left_pending():
+    """Every write here ends committed or removed: none stays on lipgl._io's pending list."""
+    yield
+    left = sorted(_io._PENDING)
+    _io._PENDING.clear()
+    assert left == [], "left pending"
 DEMO = demo_dir()
 CLIP = "grid/id2_vcd_swwp2s.mpg"
 
@@ -389,6 +398,50 @@ def test_remove_pending_removes_only_the_unfinished_temps(tmp_path):
         "b.json",
     ]
     assert not _io._PENDING and _io.remove_pending() == []
+
+
+def test_remove_pending_keeps_what_it_cannot_remove(tmp_path, monkeypatch):
+    # A temp that cannot be removed stays listed (no error: the run is ending anyway),
+    # and the ones after it are still removed.
+    stuck_file = tmp_path / ".a.mp4.partial-00000000.mp4"
+    stuck_folder = tmp_path / ".b.partial-00000000"
+    free = tmp_path / ".c.json.partial-00000000.json"
+    stuck_file.write_bytes(b"x")
+    stuck_folder.mkdir()
+    free.write_bytes(b"x")
+    _io._PENDING.update({stuck_file, stuck_folder, free})
+    real_unlink, real_rmdir = Path.unlink, os.rmdir
+
+    def unlink(self, *args, **kwargs):
+        if self == stuck_file:
+            raise PermissionError(errno.EACCES, "Permission denied", str(self))
+        return real_unlink(self, *args, **kwargs)
+
+    def rmdir(path, *args, **kwargs):
+        if os.fspath(path).endswith(stuck_folder.name):
+            raise PermissionError(errno.EACCES, "Permission denied", os.fspath(path))
+        return real_rmdir(path, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "unlink", unlink)
+    monkeypatch.setattr(os, "rmdir", rmdir)
+    assert _io.remove_pending() == [free]
+    assert _io._PENDING == {stuck_file, stuck_folder}
+    monkeypatch.undo()
+    assert sorted(_io.remove_pending()) == [stuck_file, stuck_folder]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interruption_before_the_temp_folder_exists(tmp_path, monkeypatch):
+    # The signal lands inside mkdir, before the folder is made: the clean-up finds
+    # nothing to remove and the interruption is what the caller sees.
+    def mkdir(self, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(Path, "mkdir", mkdir)
+    with pytest.raises(KeyboardInterrupt):
+        _io.atomic_folder(tmp_path / "set", _write_new)
+    monkeypatch.undo()
+    assert list(tmp_path.iterdir()) == [] and not _io._PENDING
 
 
 def test_an_interrupted_command_removes_its_unheld_temps(tmp_path, monkeypatch, capsys):
