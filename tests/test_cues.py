@@ -1,12 +1,14 @@
 """Cue files, row by row: every format lipgl writes reads back as the cues written.
 
-lipgl writes and reads three cue formats (``CUE_FORMATS``): Rhubarb Lip Sync's
-TSV (``time<TAB>shape``, each cue lasting until the next line, the last line
-marking the end), Rhubarb's JSON (``mouthCues``) and a plain 3-column TSV
-(``start end label``). A reader that drops or shifts one row (the first, the
-last) still yields a non-empty, plausible list, so every test here compares
-every cue: label, start and end, exactly. Times are written with two decimals,
-so the cues are chosen on a 10 ms grid, where the text round trip is exact.
+lipgl writes and reads five cue formats (``CUE_FORMATS``): Rhubarb Lip Sync's
+four — TSV (``time<TAB>shape``, each cue lasting until the next line, the last
+line marking the end), XML and JSON (``mouthCues``), Moho's switch DAT (frame
+numbers) — and a plain 3-column TSV (``start end label``). The expected texts
+below are Rhubarb's documented layouts, written out by hand. A reader that drops
+or shifts one row (the first, the last) still yields a non-empty, plausible
+list, so every test here compares every cue: label, start and end, exactly.
+Times are written with two decimals, so the cues are chosen on a 10 ms grid
+(DAT's: Moho's 24 fps frames), where the text round trip is exact.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from lipgl.speech import Phone, SpeechError
 from lipgl.speech.cues import (
     CUE_FORMATS,
     check_cue_labels,
+    cue_format_of,
+    format_cues,
     phones_to_cues,
     read_cues,
     write_cues,
@@ -48,18 +52,34 @@ LIPGL_CUES = [
 
 
 def _names(fmt: str) -> str:
-    return {"rhubarb-tsv": "cues.tsv", "rhubarb-json": "cues.json", "tsv": "cues.tsv"}[fmt]
+    return {
+        "tsv": "cues.tsv",
+        "xml": "cues.xml",
+        "json": "cues.json",
+        "dat": "cues.dat",
+        "plain": "cues.tsv",
+    }[fmt]
 
 
 def test_every_cue_format_is_tested() -> None:
     """A format added to CUE_FORMATS must get a round trip here too."""
-    assert set(CUE_FORMATS) == {"rhubarb-tsv", "rhubarb-json", "tsv"}
+    assert set(CUE_FORMATS) == {"tsv", "xml", "json", "dat", "plain"}
+
+
+#: Cues on Moho's 24 fps frame grid, the only times a .dat file can hold.
+DAT_CUES = [
+    Phone("X", 0 / 24, 3 / 24),
+    Phone("B", 3 / 24, 5 / 24),
+    Phone("D", 5 / 24, 11 / 24),
+    Phone("A", 11 / 24, 12 / 24),
+    Phone("X", 12 / 24, 31 / 24),
+]
 
 
 @pytest.mark.parametrize("fmt", CUE_FORMATS)
 def test_written_cues_read_back_exactly(tmp_path: Path, fmt: str) -> None:
     """Written, then read: the same cues, the first and the last included, and the format."""
-    for cues in (RHUBARB_CUES, LIPGL_CUES):
+    for cues in (DAT_CUES,) if fmt == "dat" else (RHUBARB_CUES, LIPGL_CUES):
         path = write_cues(tmp_path / _names(fmt), cues, fmt)
         back, found = read_cues(path)
         assert found == fmt
@@ -79,7 +99,7 @@ def test_rhubarb_tsv_as_rhubarb_documents_it(tmp_path: Path) -> None:
     path = tmp_path / "hi.tsv"
     path.write_text("0.00\tX\n0.05\tD\n0.27\tC\n0.31\tB\n0.43\tX\n0.47\tX\n")
     cues, found = read_cues(path)
-    assert found == "rhubarb-tsv"
+    assert found == "tsv"
     assert cues == [
         Phone("X", 0.0, 0.05),
         Phone("D", 0.05, 0.27),
@@ -94,7 +114,7 @@ def test_three_column_tsv_every_row(tmp_path: Path) -> None:
     path = tmp_path / "cues.tsv"
     path.write_text("# start end label\n0.10 0.30 N\n\n0.30\t0.55\tA\n0.55 0.80 O\n0.9 1.2 U\n")
     cues, found = read_cues(path)
-    assert found == "tsv"
+    assert found == "plain"
     assert cues == [
         Phone("N", 0.1, 0.3),
         Phone("A", 0.3, 0.55),
@@ -118,46 +138,237 @@ def test_rhubarb_json_as_rhubarb_documents_it(tmp_path: Path) -> None:
     path = tmp_path / "hi.json"
     path.write_text(json.dumps(doc, indent=2))
     cues, found = read_cues(path)
-    assert found == "rhubarb-json"
+    assert found == "json"
     assert cues == [Phone(c["value"], c["start"], c["end"]) for c in doc["mouthCues"]]
 
 
 def test_each_format_is_written_as_its_tools_read_it(tmp_path: Path) -> None:
-    """The exact text of each format: two decimals, Rhubarb's indented JSON with metadata."""
+    """The exact text of each format, laid out as Rhubarb's exporters write it."""
     cues = [Phone("X", 0.0, 0.1234), Phone("D", 0.1234, 0.5), Phone("A", 0.5, 1.3149)]
     rounded = [Phone("X", 0.0, 0.12), Phone("D", 0.12, 0.5), Phone("A", 0.5, 1.31)]
-    doc = {
-        "metadata": {"soundFile": "", "duration": 1.31},
-        "mouthCues": [
-            {"start": 0.0, "end": 0.12, "value": "X"},
-            {"start": 0.12, "end": 0.5, "value": "D"},
-            {"start": 0.5, "end": 1.31, "value": "A"},
-        ],
+    sound = tmp_path / "hi & bye.wav"  # absolute in the metadata, escaped for each format
+    texts = {
+        "tsv": "0.00\tX\n0.12\tD\n0.50\tA\n1.31\tX\n",
+        "plain": "0.00\t0.12\tX\n0.12\t0.50\tD\n0.50\t1.31\tA\n",
+        "json": (
+            "{\n"
+            '  "metadata": {\n'
+            f'    "soundFile": "{tmp_path}/hi & bye.wav",\n'
+            '    "duration": 1.31\n'
+            "  },\n"
+            '  "mouthCues": [\n'
+            '    { "start": 0.00, "end": 0.12, "value": "X" },\n'
+            '    { "start": 0.12, "end": 0.50, "value": "D" },\n'
+            '    { "start": 0.50, "end": 1.31, "value": "A" }\n'
+            "  ]\n"
+            "}\n"
+        ),
+        "xml": (
+            '<?xml version="1.0" encoding="utf-8"?>\n'
+            "<rhubarbResult>\n"
+            "  <metadata>\n"
+            f"    <soundFile>{tmp_path}/hi &amp; bye.wav</soundFile>\n"
+            "    <duration>1.31</duration>\n"
+            "  </metadata>\n"
+            "  <mouthCues>\n"
+            '    <mouthCue start="0.00" end="0.12">X</mouthCue>\n'
+            '    <mouthCue start="0.12" end="0.50">D</mouthCue>\n'
+            '    <mouthCue start="0.50" end="1.31">A</mouthCue>\n'
+            "  </mouthCues>\n"
+            "</rhubarbResult>\n"
+        ),
+        # frames from 1 at 24 fps: 0.1234 s is frame 3, 0.5 s frame 13, the end 32
+        "dat": "MohoSwitch1\n1 X\n3 D\n13 A\n32 X\n",
     }
     # the format follows the suffix, whatever its case, unless it is named
-    json_path = write_cues(tmp_path / "cues.JSON", cues)
-    assert json_path == tmp_path / "cues.JSON"
-    assert json.loads(json_path.read_text(encoding="utf-8")) == doc
-    assert json_path.read_text(encoding="utf-8") == json.dumps(doc, indent=2) + "\n"
-    texts = {
-        "rhubarb-tsv": "0.00\tX\n0.12\tD\n0.50\tA\n1.31\tX\n",
-        "tsv": "0.00\t0.12\tX\n0.12\t0.50\tD\n0.50\t1.31\tA\n",
-    }
-    for name, fmt in (("a.txt", None), ("b.tsv", None), ("c.json", "rhubarb-tsv"), ("d", "tsv")):
-        path = write_cues(tmp_path / name, cues, fmt)
-        assert path.read_text(encoding="utf-8") == texts[fmt or "rhubarb-tsv"], name
-    for path in tmp_path.iterdir():
-        assert read_cues(path)[0] == rounded, path.name
-    # paths as str too
-    path = write_cues(str(tmp_path / "e.json"), cues)
-    assert path == tmp_path / "e.json" and read_cues(str(path)) == (rounded, "rhubarb-json")
+    named = {
+        "a.txt": None, "b.tsv": None, "c.JSON": None, "d.Xml": None, "e.dat": None,
+        "f.json": "tsv", "g": "plain", "h.txt": "xml",
+    }  # fmt: skip
+    found = {"a.txt": "tsv", "b.tsv": "tsv", "c.JSON": "json", "d.Xml": "xml", "e.dat": "dat"}
+    for name, fmt in named.items():
+        path = write_cues(tmp_path / name, cues, fmt, sound_file=sound)
+        assert path == tmp_path / name
+        assert path.read_text(encoding="utf-8") == texts[fmt or found[name]], name
+        back, got = read_cues(path)
+        assert got == (fmt or found[name])
+        if got == "dat":
+            assert back == [
+                Phone("X", 0.0, 2 / 24),
+                Phone("D", 2 / 24, 0.5),
+                Phone("A", 0.5, 31 / 24),
+            ]
+        else:
+            assert back == rounded, name
+    assert json.loads(texts["json"])["metadata"]["soundFile"] == str(sound)
+    # without a sound file the metadata names none, as an empty string
+    path = write_cues(str(tmp_path / "i.json"), cues)
+    assert json.loads(path.read_text())["metadata"] == {"soundFile": "", "duration": 1.31}
+    assert read_cues(str(path)) == (rounded, "json")
+
+
+def test_dat_as_rhubarb_writes_it(tmp_path: Path) -> None:
+    """Moho's switch file: a cue on the frame of the one before is dropped (one shape a
+    frame), the end comes at least a frame after the last cue, at the frame rate asked."""
+    cues = [Phone("X", 0.0, 0.01), Phone("B", 0.01, 0.1), Phone("C", 0.1, 0.11)]
+    assert format_cues(cues, "dat") == "MohoSwitch1\n1 X\n3 C\n4 X\n"
+    assert format_cues(cues, "dat", dat_fps=100) == "MohoSwitch1\n1 X\n2 B\n11 C\n12 X\n"
+    # 0.7 s at 30 fps is frame 22, though 0.7 * 30 is 20.999999999999996 in binary
+    assert format_cues([Phone("A", 0.7, 1.0)], "dat", dat_fps=30) == "MohoSwitch1\n22 A\n31 X\n"
+    assert format_cues([Phone("N", 0.0, 0.5)], "dat") == "MohoSwitch1\n1 N\n13 N\n"
+    with pytest.raises(
+        SpeechError, match=r"^dat_fps must be a frame rate from 1 to 1000 fps, got 0"
+    ):
+        format_cues(cues, "dat", dat_fps=0)
+
+
+def test_dat_files_read_with_their_frame_rate_and_preston_blair_names(tmp_path: Path) -> None:
+    """Frame numbers count from 1; Rhubarb's Preston Blair names are its letters."""
+    path = tmp_path / "moho.dat"
+    path.write_text("MohoSwitch1\n1 rest\n5 MBP\n9 etc\n12 AI\n20 E\n30 rest\n")
+    assert read_cues(path, dat_fps=10) == (
+        [
+            Phone("X", 0.0, 0.4),
+            Phone("A", 0.4, 0.8),
+            Phone("B", 0.8, 1.1),
+            Phone("D", 1.1, 1.9),
+            Phone("C", 1.9, 2.9),
+        ],
+        "dat",
+    )
+    cues, fmt = read_cues(path)  # 24 fps, Rhubarb's default
+    assert fmt == "dat" and cues[1] == Phone("A", 4 / 24, 8 / 24) and cues[-1].end == 29 / 24
+    names = "MohoSwitch1\n" + "".join(
+        f"{i + 1} {name}\n" for i, name in enumerate(["O", "U", "FV", "L", "X"])
+    )
+    path.write_text(names)
+    assert [c.label for c in read_cues(path)[0]] == ["E", "F", "G", "H"]
+
+
+def test_xml_as_rhubarb_documents_it(tmp_path: Path) -> None:
+    """Rhubarb's README example in XML, with its metadata, read cue by cue."""
+    path = tmp_path / "hi.xml"
+    path.write_text(
+        '<?xml version="1.0" encoding="utf-8"?>\n<rhubarbResult>\n  <metadata>\n'
+        "    <soundFile>C:\\Users\\Daniel\\Desktop\\av\\hi.wav</soundFile>\n"
+        "    <duration>0.47</duration>\n  </metadata>\n  <mouthCues>\n"
+        '    <mouthCue start="0.00" end="0.05">X</mouthCue>\n'
+        '    <mouthCue start="0.05" end="0.27">D</mouthCue>\n'
+        '    <mouthCue start="0.27" end="0.31">C</mouthCue>\n'
+        '    <mouthCue start="0.31" end="0.43">B</mouthCue>\n'
+        '    <mouthCue start="0.43" end="0.47">X</mouthCue>\n'
+        "  </mouthCues>\n</rhubarbResult>\n"
+    )
+    assert read_cues(path) == (
+        [
+            Phone("X", 0.0, 0.05),
+            Phone("D", 0.05, 0.27),
+            Phone("C", 0.27, 0.31),
+            Phone("B", 0.31, 0.43),
+            Phone("X", 0.43, 0.47),
+        ],
+        "xml",
+    )
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "message"),
+    [
+        (
+            "bad.dat",
+            "MohoSwitch1\n1 X\n",
+            r": a Moho switch file needs a cue and the end line, found 1 line\(s\) of cues$",
+        ),
+        (
+            "bad.dat",
+            "MohoSwitch1\n",
+            r": a Moho switch file needs a cue and the end line, found 0 line\(s\)",
+        ),
+        (
+            "bad.dat",
+            "MohoSwitch1\n1 X\n0 A\n",
+            r", line 3: '0 A' is not 'FRAME SHAPE' \(a frame number",
+        ),
+        ("bad.dat", "MohoSwitch1\n1 X\n1.5 A\n", r", line 3: '1\.5 A' is not 'FRAME SHAPE'"),
+        ("bad.dat", "MohoSwitch1\n1 X\n\u00b2 A\n", r", line 3: '\u00b2 A' is not 'FRAME SHAPE'"),
+        ("bad.dat", "MohoSwitch1\n1 X\n4\n", r", line 3: '4' is not 'FRAME SHAPE'"),
+        ("bad.dat", "MohoSwitch1\n1 X Y\n", r", line 2: '1 X Y' is not 'FRAME SHAPE'"),
+        ("bad.dat", "MohoSwitch1\n1 X\nMohoSwitch1\n", r", line 3: 'MohoSwitch1' is not"),
+        (
+            "bad.dat",
+            "MohoSwitch1\n5 X\n3 A\n",
+            r", line 3: frame 3 does not come after frame 5 \(line 2\)$",
+        ),
+        (
+            "bad.dat",
+            "MohoSwitch1\n5 X\n5 A\n",
+            r", line 3: frame 5 does not come after frame 5 \(line 2\)$",
+        ),
+        ("bad.xml", "<rhubarbResult><mouthCues>", r": not XML \(.+\)$"),
+        (
+            "bad.xml",
+            "<cues><mouthCues/></cues>",
+            r": not Rhubarb XML \(a <rhubarbResult> with <mouthCues> expected, found <cues>\)$",
+        ),
+        ("bad.xml", "<rhubarbResult/>", r": not Rhubarb XML .*found <rhubarbResult>\)$"),
+        (
+            "bad.xml",
+            '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
+            '<mouthCue start="1">B</mouthCue></mouthCues></rhubarbResult>',
+            r": mouthCue 1 needs start and end times in seconds, got start='1' end=None$",
+        ),
+        (
+            "bad.xml",
+            '<rhubarbResult><mouthCues><mouthCue start="zero" end="1">A</mouthCue>'
+            "</mouthCues></rhubarbResult>",
+            r": mouthCue 0 needs start and end times .* got start='zero' end='1'$",
+        ),
+        (
+            "bad.xml",
+            '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
+            '<mouthCue start="1" end="2"> </mouthCue></mouthCues></rhubarbResult>',
+            r": mouthCue 1 has no shape$",
+        ),
+        (
+            "bad.xml",
+            '<rhubarbResult><mouthCues><mouthCue start="0.5" end="1">A</mouthCue>'
+            '<mouthCue start="0.2" end="2">B</mouthCue></mouthCues></rhubarbResult>',
+            r": item 1 \('B'\) starts at 0\.2 s, before the previous one",
+        ),
+        ("bad.xml", "<rhubarbResult><mouthCues/></rhubarbResult>", r": nothing to say"),
+    ],
+)
+def test_bad_dat_and_xml_files_are_named(
+    tmp_path: Path, name: str, text: str, message: str
+) -> None:
+    """Each refusal names the file, and the line or element at fault."""
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(SpeechError, match=rf"^cue file {re.escape(str(path))}{message}"):
+        read_cues(path)
+
+
+def test_an_unknown_suffix_is_refused_before_anything_is_written(tmp_path: Path) -> None:
+    """Without a named format the suffix decides; one that names none is refused."""
+    for name, shown in (("cues.srt", "its suffix '.srt'"), ("cues", "it has no suffix, which")):
+        with pytest.raises(SpeechError) as caught:
+            write_cues(tmp_path / name, RHUBARB_CUES)
+        assert str(caught.value) == (
+            f"cannot tell the cue format of {str(tmp_path / name)!r}: {shown} is not one of "
+            ".tsv .txt .xml .json .dat; name the format with fmt= (one of tsv, xml, json, dat, "
+            "plain)"
+        )
+    assert [cue_format_of(f"a{s}") for s in (".tsv", ".TXT", ".xml", ".json", ".Dat")] == [
+        "tsv", "tsv", "xml", "json", "dat",
+    ]  # fmt: skip
+    assert not list(tmp_path.iterdir())
 
 
 def test_write_cues_refuses_bad_formats_and_cues(tmp_path: Path) -> None:
     """An unknown format is named with the known ones; bad cues are named as ``cues``."""
     with pytest.raises(
         SpeechError,
-        match=re.escape("fmt must be one of ['rhubarb-tsv', 'rhubarb-json', 'tsv'], got 'srt'"),
+        match=re.escape("fmt must be one of ['tsv', 'xml', 'json', 'dat', 'plain'], got 'srt'"),
     ):
         write_cues(tmp_path / "cues.srt", RHUBARB_CUES, "srt")
     with pytest.raises(SpeechError, match=r"^cues: nothing to say"):
@@ -244,7 +455,9 @@ def test_cue_files_are_utf8_whatever_the_locale(tmp_path: Path) -> None:
     old = locale.setlocale(locale.LC_CTYPE)
     try:
         locale.setlocale(locale.LC_CTYPE, "C")
-        for name, fmt in (("a.tsv", "rhubarb-tsv"), ("b.json", "rhubarb-json"), ("c.tsv", "tsv")):
+        for name, fmt in (
+            ("a.tsv", "tsv"), ("b.json", "json"), ("c.tsv", "plain"), ("d.xml", "xml"),
+        ):  # fmt: skip
             path = write_cues(tmp_path / name, cues, fmt)
             assert read_cues(path) == (cues, fmt)
     finally:
@@ -262,14 +475,14 @@ def test_cue_file_layouts_read(tmp_path: Path) -> None:
         ]
     }
     path.write_text("\n  \n" + json.dumps(doc), encoding="utf-8")
-    assert read_cues(path) == ([Phone("A", 0.1, 0.3), Phone("5", 0.3, 0.7)], "rhubarb-json")
+    assert read_cues(path) == ([Phone("A", 0.1, 0.3), Phone("5", 0.3, 0.7)], "json")
     path = tmp_path / "cues.tsv"
     path.write_text("  # time shape\n\t# more\n0.00 X\n0.25 D\n")
-    assert read_cues(path) == ([Phone("X", 0.0, 0.25)], "rhubarb-tsv")
+    assert read_cues(path) == ([Phone("X", 0.0, 0.25)], "tsv")
     path.write_text("0.50\tB\n")
-    assert read_cues(path) == ([Phone("B", 0.5, 0.54)], "rhubarb-tsv")
+    assert read_cues(path) == ([Phone("B", 0.5, 0.54)], "tsv")
     path.write_text("# plain\n  # indented\n0.10 0.50 N\n")
-    assert read_cues(path) == ([Phone("N", 0.1, 0.5)], "tsv")
+    assert read_cues(path) == ([Phone("N", 0.1, 0.5)], "plain")
 
 
 def test_check_cue_labels_names_the_unknown_ones() -> None:

@@ -40,6 +40,8 @@ def _nothing_left_pending():
     left = sorted(_io._PENDING)
     _io._PENDING.clear()
     assert left == [], "left pending"
+
+
 DEMO = demo_dir()
 CLIP = "grid/id2_vcd_swwp2s.mpg"
 

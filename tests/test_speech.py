@@ -90,7 +90,7 @@ def test_rhubarb_round_trip(tmp_path):
     phones = _phones(("SIL", 0.2), ("M", 0.1), ("AA", 0.2), ("UW", 0.2), ("SIL", 0.1))
     cues = phones_to_cues(phones, "rhubarb")
     assert [c.label for c in cues] == ["X", "A", "D", "F", "X"]
-    for name, fmt in (("c.tsv", "rhubarb-tsv"), ("c.json", "rhubarb-json")):
+    for name, fmt in (("c.tsv", "tsv"), ("c.json", "json"), ("c.xml", "xml")):
         write_cues(tmp_path / name, cues)
         back, found = read_cues(tmp_path / name)
         assert found == fmt

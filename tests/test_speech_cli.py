@@ -130,12 +130,14 @@ def test_cues_export(tmp_path):
     from lipgl.speech.cues import read_cues
 
     clip = GRID / "id2_vcd_swwp2s.mpg"
-    for name, labels in (("c.tsv", "rhubarb"), ("c.json", "lipgl")):
+    for name, labels in (("c.tsv", "rhubarb"), ("c.json", "lipgl"), ("c.xml", "rhubarb")):
         out = tmp_path / name
         args = ["cues", str(clip), "--transcript", "set white with p two soon", "-o", str(out)]
         assert main([*args, "--labels", labels, "-q"]) == 0
         cues, fmt = read_cues(out)
-        assert fmt == ("rhubarb-tsv" if name.endswith("tsv") else "rhubarb-json")
+        assert fmt == name[2:]
+        if fmt != "tsv":  # the sound the cues time, by its absolute path, as Rhubarb writes it
+            assert f"{clip.resolve()}" in out.read_text()
         shapes = {c.label for c in cues}
         assert shapes <= (set("ABCDEFGHX") if labels == "rhubarb" else set("AIUEON"))
         closed = "A" if labels == "rhubarb" else "N"
@@ -143,3 +145,45 @@ def test_cues_export(tmp_path):
         assert any(c.label == closed for c in p_word)
     # the output may not replace the input
     assert main(["cues", str(clip), "-o", str(clip), "-q"]) == 1
+
+
+def test_cues_to_stdout_by_format_and_suffix(tmp_path, capsys, monkeypatch):
+    """-o - writes the cues to stdout (Rhubarb TSV unless -f says), and no file named -;
+    -f names the format whatever the suffix; a suffix of no format is refused at once."""
+    clip = GRID / "id2_vcd_swwp2s.mpg"
+    monkeypatch.chdir(tmp_path)
+    said = ["cues", str(clip), "--transcript", "set white with p two soon"]
+    assert main([*said, "-o", "-"]) == 0
+    tsv = capsys.readouterr().out
+    assert main([*said, "-o", "-", "-f", "dat", "--dat-fps", "25"]) == 0
+    dat = capsys.readouterr().out
+    assert main([*said, "-o", "moho.txt", "-f", "dat", "--dat-fps", "25"]) == 0
+    assert capsys.readouterr().out == "wrote moho.txt (rhubarb cues, dat)\n"
+    assert list(tmp_path.iterdir()) == [tmp_path / "moho.txt"]
+    assert (tmp_path / "moho.txt").read_text() == dat
+    tsv_cues = read_cues_text(tmp_path, tsv, "a.tsv")
+    dat_cues = read_cues_text(tmp_path, dat, "b.dat", dat_fps=25)
+    assert tsv_cues[1] == "tsv" and dat_cues[1] == "dat"
+    # the same cues on 25 fps frames: each DAT cue is a TSV cue, from the frame it starts in
+    # (a cue that starts on the frame of the one before is dropped, as Rhubarb does)
+    assert len(dat_cues[0]) > 10
+    for cue in dat_cues[0]:
+        assert any(c.label == cue.label and 0 <= c.start - cue.start < 0.04 for c in tsv_cues[0]), (
+            cue
+        )
+    assert abs(dat_cues[0][-1].end - tsv_cues[0][-1].end) < 0.04
+    assert main([*said, "-o", "cues.srt"]) == 1
+    err = capsys.readouterr().err
+    assert err == (
+        "lipgl cues: error: cannot tell the cue format of 'cues.srt': its suffix '.srt' is not "
+        "one of .tsv .txt .xml .json .dat; name the format with --format (one of tsv, xml, "
+        "json, dat, plain)\n"
+    )
+
+
+def read_cues_text(folder, text, name, **kwargs):
+    from lipgl.speech.cues import read_cues
+
+    path = folder / name
+    path.write_text(text)
+    return read_cues(path, **kwargs)

@@ -251,7 +251,7 @@ def _speak_tab(gr) -> SimpleNamespace:
             )
             transcript = gr.Textbox(value="", label="Its words (optional)", elem_id="transcript")
             cues = gr.File(
-                label="Or a cue file: Rhubarb TSV/JSON, or 'start end label' TSV",
+                label="Or a cue file: Rhubarb TSV, XML, JSON or Moho DAT, or 'start end label' TSV",
                 elem_id="cues",
             )
             speak = gr.Button("Speak", variant="primary", elem_id="speak")

@@ -10,7 +10,7 @@ from pathlib import Path
 from lipgl._io import check_output
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
-from lipgl.cli.speak import check_text_alone, speech_driver
+from lipgl.cli.speak import CUES_HELP, add_dat_fps_argument, check_text_alone, speech_driver
 from lipgl.dub.footage import LOOPS
 from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
@@ -57,7 +57,8 @@ def add_dub_command(
         help="track JSON of all 48 scheme points (`lipgl track`), of any person: its lip motion",
     )
     what.add_argument("--text", help="text to say, made into speech by espeak-ng (lipgl[speech])")
-    what.add_argument("--cues", help="mouth cues: Rhubarb TSV/JSON or 'start end label' TSV")
+    what.add_argument("--cues", help=CUES_HELP)
+    add_dat_fps_argument(p)
     p.add_argument(
         "--audio",
         help="speech audio that drives the mouth (lipgl[speech]); with --track or --cues, only "

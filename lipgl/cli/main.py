@@ -496,6 +496,8 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("max_frames", "--max-frames", False, frozenset({"track", "eval"})),
     ("step", "--step", False, frozenset({"track"})),
     ("mapping", "--map", False, frozenset({"speak", "dub"})),
+    ("dat_fps", "--dat-fps", False, frozenset({"speak", "dub", "cues"})),
+    ("fmt", "--format", False, frozenset({"cues"})),
     ("fit_indices", "--fit-points", False, frozenset({"eval"})),
     ("exclude_frames", "--exclude-frames", False, frozenset({"eval"})),
 )

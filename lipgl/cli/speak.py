@@ -8,6 +8,7 @@ by :class:`lipgl.synth.Synthesizer` and written with its sound by
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
@@ -19,7 +20,14 @@ from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import read_audio
-from lipgl.speech.cues import phones_to_cues, write_cues
+from lipgl.speech.cues import (
+    CUE_FORMATS,
+    DAT_FPS,
+    cue_format_of,
+    format_cues,
+    phones_to_cues,
+    write_cues,
+)
 from lipgl.speech.inputs import from_audio, from_cues, from_text
 from lipgl.speech.learn import learn_visemes
 from lipgl.speech.phones import read_transcript
@@ -63,7 +71,8 @@ def add_speech_commands(sub, parents) -> None:
     )
     what = p.add_mutually_exclusive_group()
     what.add_argument("--text", help="text to say, made into speech by espeak-ng")
-    what.add_argument("--cues", help="mouth cues: Rhubarb TSV/JSON or 'start end label' TSV")
+    what.add_argument("--cues", help=CUES_HELP)
+    add_dat_fps_argument(p)
     p.add_argument("--audio", help="speech audio (any file with sound); with --cues, its sound")
     p.add_argument("--transcript", help="the words of --audio: text or a text file")
     p.add_argument(
@@ -84,7 +93,20 @@ def add_speech_commands(sub, parents) -> None:
     )
     p.add_argument("speech", metavar="AUDIO", help="speech audio (any file with sound)")
     p.add_argument("--transcript", help="the words said: text or a text file")
-    p.add_argument("-o", "--output", required=True, help="cues.tsv (Rhubarb TSV) or cues.json")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="cue file: .tsv or .txt (Rhubarb TSV), .xml, .json or .dat (Moho), or - for stdout",
+    )
+    p.add_argument(
+        "-f",
+        "--format",
+        choices=CUE_FORMATS,
+        help="cue format whatever the name (default: the suffix's; tsv for -o -); plain is "
+        "'start end label' lines",
+    )
+    add_dat_fps_argument(p)
     p.add_argument("--labels", choices=("rhubarb", "lipgl"), default="rhubarb", help="cue labels")
     p.set_defaults(func=cmd_cues)
 
@@ -97,6 +119,20 @@ def add_speech_commands(sub, parents) -> None:
     p.add_argument("--bases", required=True, help="base-set folder (made by lipgl bases)")
     p.add_argument("--transcript", help="the clip's words: text or a text file")
     p.set_defaults(func=cmd_visemes)
+
+
+#: --cues of speak and dub.
+CUES_HELP = "mouth cues: Rhubarb TSV, XML, JSON or Moho DAT, or 'start end label' lines"
+
+
+def add_dat_fps_argument(parser: argparse.ArgumentParser) -> None:
+    """``--dat-fps``: the frame rate of a Moho .dat cue file (speak, dub, cues)."""
+    parser.add_argument(
+        "--dat-fps",
+        type=float,
+        default=DAT_FPS,
+        help=f"frame rate of a .dat cue file's frame numbers (default {DAT_FPS:g}, Rhubarb's)",
+    )
 
 
 def _inputs(args) -> list[str]:
@@ -120,7 +156,7 @@ def speech_driver(args: argparse.Namespace, work: str, **options):
     if args.text is not None:
         return from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
     if args.cues:
-        return from_cues(args.cues, audio=args.audio, **options)
+        return from_cues(args.cues, audio=args.audio, dat_fps=args.dat_fps, **options)
     transcript = read_transcript(args.transcript) if args.transcript else None
     return from_audio(args.audio, transcript, **options)
 
@@ -161,18 +197,25 @@ def cmd_speak(args: argparse.Namespace) -> None:
 
 
 def cmd_cues(args: argparse.Namespace) -> None:
+    to_stdout = args.output == "-"
+    # The format is settled before the audio is read: a name that says none fails at once.
+    fmt = args.format or ("tsv" if to_stdout else cue_format_of(args.output))
     inputs = [args.speech] + (
         [args.transcript] if args.transcript and Path(args.transcript).is_file() else []
     )
-    output = check_output(args.output, inputs=inputs)
+    output = None if to_stdout else check_output(args.output, inputs=inputs)
     samples = read_audio(args.speech)
     if args.transcript:
         phones = align(samples, read_transcript(args.transcript))[0]
     else:
         phones = recognise(samples)
-    path = write_cues(output, phones_to_cues(phones, args.labels))
+    cues = phones_to_cues(phones, args.labels)
+    if output is None:
+        sys.stdout.write(format_cues(cues, fmt, sound_file=args.speech, dat_fps=args.dat_fps))
+        return
+    path = write_cues(output, cues, fmt, sound_file=args.speech, dat_fps=args.dat_fps)
     if not args.quiet:
-        print(f"wrote {path} ({args.labels} cues)")
+        print(f"wrote {path} ({args.labels} cues, {fmt})")
 
 
 def cmd_visemes(args: argparse.Namespace) -> None:

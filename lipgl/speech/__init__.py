@@ -2,7 +2,7 @@
 
 - phones: :mod:`~lipgl.speech.align` (pocketsphinx forced alignment and phone
   recognition), :mod:`~lipgl.speech.tts` (espeak-ng), :mod:`~lipgl.speech.romaji`,
-  :mod:`~lipgl.speech.cues` (Rhubarb TSV/JSON, plain TSV);
+  :mod:`~lipgl.speech.cues` (Rhubarb TSV, XML, JSON, Moho DAT; plain TSV);
 - :mod:`~lipgl.speech.visemes`: phone -> viseme label maps, learned shapes;
 - :mod:`~lipgl.speech.coarticulation`: dominance functions (Cohen & Massaro);
 - :mod:`~lipgl.speech.driver`: :class:`SpeechDriver`, a driver for ``Synthesizer``;

@@ -17,7 +17,7 @@ import numpy as np
 
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio, voiced_span
-from lipgl.speech.cues import check_cue_labels, read_cues
+from lipgl.speech.cues import DAT_FPS, check_cue_labels, read_cues
 from lipgl.speech.driver import SpeechDriver
 from lipgl.speech.phones import SILENCE, Phone, SpeechError
 from lipgl.speech.romaji import romaji_phones
@@ -101,17 +101,19 @@ def from_cues(
     audio: str | os.PathLike[str] | None = None,
     fps: float = 25.0,
     mapping: Mapping[str, object] | None = None,
+    dat_fps: float = DAT_FPS,
     **options,
 ) -> SpeechDriver:
-    """A driver from a cue file (Rhubarb TSV/JSON or plain TSV).
+    """A driver from a cue file (Rhubarb TSV, XML, JSON, Moho DAT, or a plain TSV).
 
     Rhubarb's shapes map by :data:`~lipgl.speech.visemes.RHUBARB_MAP` unless
     ``mapping`` is given; a plain TSV of lipgl labels maps each label to itself.
+    ``dat_fps`` is the frame rate of a ``.dat`` file's frame numbers.
     """
-    phones, fmt = read_cues(cues)
+    phones, fmt = read_cues(cues, dat_fps=dat_fps)
     if mapping is None:
         labels = {p.label for p in phones}
-        if fmt != "tsv" or labels <= set(RHUBARB_SHAPES):
+        if fmt != "plain" or labels <= set(RHUBARB_SHAPES):
             mapping = RHUBARB_MAP
         else:
             mapping = {label: label for label in labels}
