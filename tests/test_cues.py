@@ -271,81 +271,71 @@ def test_xml_as_rhubarb_documents_it(tmp_path: Path) -> None:
     )
 
 
-@pytest.mark.parametrize(
-    ("name", "text", "message"),
-    [
-        (
-            "bad.dat",
-            "MohoSwitch1\n1 X\n",
-            r": a Moho switch file needs a cue and the end line, found 1 line\(s\) of cues$",
-        ),
-        (
-            "bad.dat",
-            "MohoSwitch1\n",
-            r": a Moho switch file needs a cue and the end line, found 0 line\(s\)",
-        ),
-        (
-            "bad.dat",
-            "MohoSwitch1\n1 X\n0 A\n",
-            r", line 3: '0 A' is not 'FRAME SHAPE' \(a frame number",
-        ),
-        ("bad.dat", "MohoSwitch1\n1 X\n1.5 A\n", r", line 3: '1\.5 A' is not 'FRAME SHAPE'"),
-        ("bad.dat", "MohoSwitch1\n1 X\n\u00b2 A\n", r", line 3: '\u00b2 A' is not 'FRAME SHAPE'"),
-        ("bad.dat", "MohoSwitch1\n1 X\n4\n", r", line 3: '4' is not 'FRAME SHAPE'"),
-        ("bad.dat", "MohoSwitch1\n1 X Y\n", r", line 2: '1 X Y' is not 'FRAME SHAPE'"),
-        ("bad.dat", "MohoSwitch1\n1 X\nMohoSwitch1\n", r", line 3: 'MohoSwitch1' is not"),
-        (
-            "bad.dat",
-            "MohoSwitch1\n5 X\n3 A\n",
-            r", line 3: frame 3 does not come after frame 5 \(line 2\)$",
-        ),
-        (
-            "bad.dat",
-            "MohoSwitch1\n5 X\n5 A\n",
-            r", line 3: frame 5 does not come after frame 5 \(line 2\)$",
-        ),
-        ("bad.xml", "<rhubarbResult><mouthCues>", r": not XML \(.+\)$"),
-        (
-            "bad.xml",
-            "<cues><mouthCues/></cues>",
-            r": not Rhubarb XML \(a <rhubarbResult> with <mouthCues> expected, found <cues>\)$",
-        ),
-        ("bad.xml", "<rhubarbResult/>", r": not Rhubarb XML .*found <rhubarbResult>\)$"),
-        (
-            "bad.xml",
-            '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
-            '<mouthCue start="1">B</mouthCue></mouthCues></rhubarbResult>',
-            r": mouthCue 1 needs start and end times in seconds, got start='1' end=None$",
-        ),
-        (
-            "bad.xml",
-            '<rhubarbResult><mouthCues><mouthCue start="zero" end="1">A</mouthCue>'
-            "</mouthCues></rhubarbResult>",
-            r": mouthCue 0 needs start and end times .* got start='zero' end='1'$",
-        ),
-        (
-            "bad.xml",
-            '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
-            '<mouthCue start="1" end="2"> </mouthCue></mouthCues></rhubarbResult>',
-            r": mouthCue 1 has no shape$",
-        ),
-        (
-            "bad.xml",
-            '<rhubarbResult><mouthCues><mouthCue start="0.5" end="1">A</mouthCue>'
-            '<mouthCue start="0.2" end="2">B</mouthCue></mouthCues></rhubarbResult>',
-            r": item 1 \('B'\) starts at 0\.2 s, before the previous one",
-        ),
-        ("bad.xml", "<rhubarbResult><mouthCues/></rhubarbResult>", r": nothing to say"),
-    ],
-)
-def test_bad_dat_and_xml_files_are_named(
-    tmp_path: Path, name: str, text: str, message: str
-) -> None:
-    """Each refusal names the file, and the line or element at fault."""
-    path = tmp_path / name
-    path.write_text(text, encoding="utf-8")
-    with pytest.raises(SpeechError, match=rf"^cue file {re.escape(str(path))}{message}"):
-        read_cues(path)
+#: Bad DAT and XML cue files: (name, text, the message after "cue file PATH").
+_BAD_DAT_XML = [
+    (
+        "bad.dat",
+        "MohoSwitch1\n1 X\n",
+        r": a Moho switch file needs a cue and the end line, found 1 line\(s\) of cues$",
+    ),
+    (
+        "bad.dat",
+        "MohoSwitch1\n",
+        r": a Moho switch file needs a cue and the end line, found 0 line\(s\)",
+    ),
+    (
+        "bad.dat",
+        "MohoSwitch1\n1 X\n0 A\n",
+        r", line 3: '0 A' is not 'FRAME SHAPE' \(a frame number",
+    ),
+    ("bad.dat", "MohoSwitch1\n1 X\n1.5 A\n", r", line 3: '1\.5 A' is not 'FRAME SHAPE'"),
+    ("bad.dat", "MohoSwitch1\n1 X\n\u00b2 A\n", r", line 3: '\u00b2 A' is not 'FRAME SHAPE'"),
+    ("bad.dat", "MohoSwitch1\n1 X\n4\n", r", line 3: '4' is not 'FRAME SHAPE'"),
+    ("bad.dat", "MohoSwitch1\n1 X Y\n", r", line 2: '1 X Y' is not 'FRAME SHAPE'"),
+    ("bad.dat", "MohoSwitch1\n1 X\nMohoSwitch1\n", r", line 3: 'MohoSwitch1' is not"),
+    (
+        "bad.dat",
+        "MohoSwitch1\n5 X\n3 A\n",
+        r", line 3: frame 3 does not come after frame 5 \(line 2\)$",
+    ),
+    (
+        "bad.dat",
+        "MohoSwitch1\n5 X\n5 A\n",
+        r", line 3: frame 5 does not come after frame 5 \(line 2\)$",
+    ),
+    ("bad.xml", "<rhubarbResult><mouthCues>", r": not XML \(.+\)$"),
+    (
+        "bad.xml",
+        "<cues><mouthCues/></cues>",
+        r": not Rhubarb XML \(a <rhubarbResult> with <mouthCues> expected, found <cues>\)$",
+    ),
+    ("bad.xml", "<rhubarbResult/>", r": not Rhubarb XML .*found <rhubarbResult>\)$"),
+    (
+        "bad.xml",
+        '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
+        '<mouthCue start="1">B</mouthCue></mouthCues></rhubarbResult>',
+        r": mouthCue 1 needs start and end times in seconds, got start='1' end=None$",
+    ),
+    (
+        "bad.xml",
+        '<rhubarbResult><mouthCues><mouthCue start="zero" end="1">A</mouthCue>'
+        "</mouthCues></rhubarbResult>",
+        r": mouthCue 0 needs start and end times .* got start='zero' end='1'$",
+    ),
+    (
+        "bad.xml",
+        '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
+        '<mouthCue start="1" end="2"> </mouthCue></mouthCues></rhubarbResult>',
+        r": mouthCue 1 has no shape$",
+    ),
+    (
+        "bad.xml",
+        '<rhubarbResult><mouthCues><mouthCue start="0.5" end="1">A</mouthCue>'
+        '<mouthCue start="0.2" end="2">B</mouthCue></mouthCues></rhubarbResult>',
+        r": item 1 \('B'\) starts at 0\.2 s, before the previous one",
+    ),
+    ("bad.xml", "<rhubarbResult><mouthCues/></rhubarbResult>", r": nothing to say"),
+]
 
 
 def test_an_unknown_suffix_is_refused_before_anything_is_written(tmp_path: Path) -> None:
@@ -427,6 +417,10 @@ def test_write_cues_refuses_bad_formats_and_cues(tmp_path: Path) -> None:
             r"^cue file .*plain\.tsv: item 1 \('B'\) starts at 0\.2 s, before the previous one",
         ),
         ("zero.tsv", "0.1 0.1 A\n", r"^cue file .*zero\.tsv: item 0 \('A'\) spans 0\.1\.\.0\.1 s"),
+    ]
+    + [
+        (name, text, rf"^cue file .*{re.escape(name)}{message}")
+        for name, text, message in _BAD_DAT_XML
     ],
 )
 def test_bad_cue_files_are_named_with_the_line(
