@@ -177,6 +177,8 @@ def run_local(
                         continue
                     worker.job, worker.group, worker.started = job, job.group, time.monotonic()
             if not any(w.job for w in pool):
+                if len(queue):  # put back: its worker died before taking it
+                    continue
                 break
             ready = wait([w.conn for w in pool] + [w.process.sentinel for w in pool])
             for worker in list(pool):
