@@ -68,6 +68,8 @@ PARTS = {
             (
                 "tests/test_batch_manifest.py",
                 "tests/test_batch.py",
+                # the engines and JobRunner in this process (stand-in processes, Ray)
+                "tests/test_batch_engines.py",
                 *FAST,
                 # a CLI run in a child process, which judges no mutant; under mutmut's
                 # stats run it finished before its Ctrl-C arrived
