@@ -4,7 +4,9 @@
 - Every module of lipgl has ``__all__``, and every name in it exists.
 - No module passes ~600 lines.
 - Imports sit at the top of a module, except the optional or GL start-up ones.
-- A layer imports only from itself and the layers listed before it.
+- A layer imports only from itself and the layers listed before it; the package root
+  ``lipgl`` (the API layer over all of them) is imported by no module of the package,
+  save for its version string (see ``ROOT_NAMES_ALLOWED``).
 """
 
 import ast
@@ -57,6 +59,17 @@ def _path(module: str) -> Path:
 def _is_module(name: str) -> bool:
     base = ROOT.joinpath(*name.split("."))
     return base.is_dir() or base.with_suffix(".py").is_file()
+
+
+#: The only names a module of the package may take from the package root ``lipgl``: its
+#: version string is data of the package, not code of a layer (``lipgl --version`` prints it,
+#: and ``lipgl/__init__.py`` is already running whenever a submodule is imported). Anything
+#: else (``import lipgl``, ``from lipgl import Synthesizer``) reaches into the API layer,
+#: whose lazy names hide the layer they come from: import the defining module instead.
+#: ``from lipgl import video`` and ``import lipgl.video as v`` import the submodule, checked
+#: like any other import. The root itself (``lipgl/__init__.py``) is the API: its
+#: TYPE_CHECKING imports name every layer, and it imports them only when a name is asked for.
+ROOT_NAMES_ALLOWED = {"__version__"}
 
 
 def _layer(module: str) -> int:
@@ -151,11 +164,26 @@ def test_imports_are_at_the_top(module):
             )
 
 
+def _from_root(node) -> set[str]:
+    """What an import statement takes from the package root itself (not from a submodule)."""
+    if isinstance(node, ast.Import):
+        return {"lipgl" for alias in node.names if alias.name == "lipgl"}  # import lipgl [as x]
+    if node.module == "lipgl" and not node.level:
+        return {alias.name for alias in node.names if not _is_module(f"lipgl.{alias.name}")}
+    return set()
+
+
 @pytest.mark.parametrize("module", _modules())
 def test_layers_import_only_downwards(module):
     rank = _layer(module)
     tree = ast.parse(_path(module).read_text(encoding="utf-8"))
     for node, _ in _imports(tree):
+        taken = _from_root(node) - ROOT_NAMES_ALLOWED
+        assert module == "lipgl" or not taken, (
+            f"{module}, line {node.lineno}: takes {sorted(taken)} from the package root lipgl, "
+            "the API layer over every layer; import the module that defines it (for the "
+            "package's folder: Path(__file__))"
+        )
         for name in _imported(node):
             if not name.startswith("lipgl.") or module == "lipgl":
                 continue

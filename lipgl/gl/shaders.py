@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import lipgl
 from lipgl.errors import RenderError
 
 __all__ = ["VERTEX_SHADER", "FRAGMENT_SHADER", "shader_dirs", "load_shader", "with_defines"]
@@ -19,7 +18,7 @@ def shader_dirs() -> list[Path]:
     The installed wheel ships them as ``lipgl/shaders/``; a source checkout keeps
     them in the top-level ``shaders/`` next to the ``lipgl`` package.
     """
-    package = Path(lipgl.__file__).resolve().parent
+    package = Path(__file__).resolve().parents[1]  # lipgl/, from lipgl/gl/shaders.py
     return [package / "shaders", package.parent / "shaders"]
 
 
