@@ -241,7 +241,12 @@ def _speak_tab(gr) -> SimpleNamespace:
                 lines=2,
                 elem_id="text",
             )
-            lang = gr.Radio(["en", "ja"], value="en", label="Language (ja: romaji)", elem_id="lang")
+            lang = gr.Radio(
+                ["en", "ja"],
+                value="en",
+                label="Language (ja: romaji, kana or kanji)",
+                elem_id="lang",
+            )
             audio = gr.Audio(
                 type="filepath",
                 format=None,

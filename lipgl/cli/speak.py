@@ -76,7 +76,10 @@ def add_speech_commands(sub, parents) -> None:
     p.add_argument("--audio", help="speech audio (any file with sound); with --cues, its sound")
     p.add_argument("--transcript", help="the words of --audio: text or a text file")
     p.add_argument(
-        "--lang", choices=("en", "ja"), default="en", help="--text language (ja: romaji)"
+        "--lang",
+        choices=("en", "ja"),
+        default="en",
+        help="--text language (ja: romaji, kana or kanji)",
     )
     p.add_argument("-o", "--output", required=True, help="MP4 to write")
     p.add_argument("--fps", type=fps_value, default=25.0, help="frame rate (default 25)")

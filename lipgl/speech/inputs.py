@@ -16,11 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from lipgl.speech.align import align, recognise
-from lipgl.speech.audio import RATE, read_audio, voiced_span
+from lipgl.speech.audio import RATE, read_audio
 from lipgl.speech.cues import DAT_FPS, check_cue_labels, read_cues
 from lipgl.speech.driver import SpeechDriver
-from lipgl.speech.phones import SILENCE, Phone, SpeechError
-from lipgl.speech.romaji import romaji_phones
+from lipgl.speech.phones import SpeechError
 from lipgl.speech.tts import synthesize_timed
 from lipgl.speech.visemes import RHUBARB_MAP, RHUBARB_SHAPES
 
@@ -73,25 +72,22 @@ def from_text(
 
     Parameters
     ----------
+    text : str
+        English, or Japanese (``lang="ja"``) in romaji, kana or kanji.
     timing : {"espeak", "align"}
-        English phone times from the synthesiser's own phoneme events (exact, and no
-        alignment to pay), or from aligning the WAV to the text with pocketsphinx.
-        Japanese romaji is always timed by the mora model over the WAV's voiced span
-        (its moraic ``n`` is the paper's closed N, which espeak-ng's phonemes lose).
+        Phone times from the synthesiser's own phoneme events (exact, and no
+        alignment to pay), or, for English, from aligning the WAV to the text with
+        pocketsphinx (its acoustic model is English; Japanese is always timed by
+        espeak-ng, its moraic ``ん`` as the paper's closed N).
     """
     if timing not in ("espeak", "align"):
         raise SpeechError(f"timing must be 'espeak' or 'align', got {timing!r}")
+    if timing == "align" and lang != "en":
+        raise SpeechError(f"timing='align' is for English (pocketsphinx en-us), not lang={lang!r}")
     path, phones = synthesize_timed(text, wav, lang=lang)
     samples = read_audio(path)
     duration = len(samples) / RATE
-    if lang == "ja":
-        start, end = voiced_span(samples)
-        phones = romaji_phones(text, start, end)
-        if end < duration:
-            phones.append(Phone(SILENCE, end, duration))
-        if start > 0:
-            phones.insert(0, Phone(SILENCE, 0.0, start))
-    elif timing == "align":
+    if timing == "align":
         phones = align(samples, text)[0]
     return SpeechDriver(phones, fps, duration=duration, audio=path, **options)
 

@@ -1,4 +1,4 @@
-"""Japanese romaji (the paper's language): morae -> the vowels A I U E O and N.
+"""Japanese text (the paper's language): romaji morae, kana for espeak-ng, kanji read as kana.
 
 ``konnichiwa`` -> ko n ni chi wa. Each mora is a consonant (or none) and a vowel,
 the moraic nasal ``n`` (the paper's N base), or the first half of a double
@@ -13,7 +13,7 @@ import re
 
 from lipgl.speech.phones import SILENCE, Phone, SpeechError
 
-__all__ = ["MORA_SECONDS", "morae", "romaji_phones", "to_kana"]
+__all__ = ["MORA_SECONDS", "japanese_kana", "morae", "romaji_phones", "to_kana"]
 
 #: A mora's length at an ordinary speaking rate (about 7 morae a second).
 MORA_SECONDS = 0.14
@@ -37,7 +37,9 @@ def morae(text: str) -> list[str]:
     """
     words = re.findall(r"[a-zA-Z']+", text)
     if not words:
-        raise SpeechError(f"the text {text!r} is empty: it holds no romaji to say")
+        raise SpeechError(
+            f"the text {text!r} holds no Japanese to say (write it in romaji, kana or kanji)"
+        )
     out: list[str] = []
     for word in words:
         word = word.lower().replace("'", "")
@@ -131,3 +133,51 @@ def to_kana(text: str) -> str:
             kana = row[_KANA_VOWELS.index(vowel)]
             out.append(kana if kana != "\0" else _KANA[""][_KANA_VOWELS.index(vowel)])
     return "".join(out)
+
+
+# Kana and kanji: everything from hiragana to the CJK ideographs, and the
+# half-width katakana; a text with none of them is romaji.
+_JAPANESE = re.compile(r"[\u3040-\u30ff\u3400-\u9fff\uf900-\ufaff\uff66-\uff9f]")
+# The particles は, へ, を are said わ, え, お; pykakasi reads each as its own token.
+_PARTICLES = {"は": "わ", "へ": "え", "を": "お"}
+_KAKASI: list = []  # one converter: building its dictionary takes about 2 s
+
+
+def japanese_kana(text: str) -> str:
+    """Japanese in romaji, kana or kanji, as the hiragana espeak-ng's ``ja`` voice reads.
+
+    Romaji goes through :func:`to_kana`. Text with kana or kanji is read by
+    ``pykakasi`` (part of ``lipgl[speech]``): kanji and katakana become hiragana,
+    the particles は, へ and を (tokens of their own) are written as said (わ, え,
+    お), and romaji words among them go through :func:`to_kana`.
+
+    Raises
+    ------
+    SpeechError
+        Nothing to say, letters that are no romaji, or kanji without pykakasi.
+    """
+    if not _JAPANESE.search(text):
+        return to_kana(text)
+    if not _KAKASI:
+        try:
+            import pykakasi
+        except ImportError:
+            raise SpeechError(
+                "kana and kanji are read by pykakasi: pip install 'lipgl[speech]' "
+                "(or write the text in romaji)"
+            ) from None
+        _KAKASI.append(pykakasi.kakasi())
+    out = []
+    for token in _KAKASI[0].convert(text):
+        orig = token["orig"]
+        if re.search(r"[a-zA-Z]", orig) and not _JAPANESE.search(orig):
+            out.append(to_kana(orig))
+        else:
+            out.append(_PARTICLES.get(orig, token["hira"]))
+    kana = "".join(out)
+    if not re.search(r"[\u3041-\u3096]", kana):
+        raise SpeechError(
+            f"the text {text!r} holds no Japanese to say (write it in romaji, kana or kanji)"
+        )
+    # the greetings end in the particle は too, though pykakasi reads them as one word
+    return re.sub(r"(んにち|んばん)は", r"\1わ", kana)

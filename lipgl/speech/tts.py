@@ -22,7 +22,7 @@ import numpy as np
 
 from lipgl._io import atomic_write
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, normalise_text
-from lipgl.speech.romaji import to_kana
+from lipgl.speech.romaji import japanese_kana
 
 __all__ = ["LANGUAGES", "ESPEAK_TO_ARPABET", "espeak_phone", "synthesize", "synthesize_timed"]
 
@@ -82,6 +82,26 @@ def espeak_phone(name: str) -> str:
     return vowels.get(first.lower(), "HH")  # HH: a consonant with no lip shape of its own
 
 
+_VOWELS = frozenset("AA AE AH AO AW AY EH ER EY IH IY OW OY UH UW".split())
+_NASALS = frozenset({"n", "m", "n^", "J"})
+_UVULAR = frozenset({"N", "N\\"})  # only ever ん
+
+
+def _moraic_nasals(names: list[str], labels: list[str]) -> list[str]:
+    """Japanese: the moraic ん as ``NN`` (the paper's closed N base), not an onset n.
+
+    espeak-ng's ``ja`` voice says ん as a nasal that no vowel follows (``n`` before
+    ``t``, ``N`` at the end) or as a nasalised vowel (``u~`` before ``p``); an
+    ``n`` or ``m`` before a vowel starts a mora (な, ま) and keeps its label.
+    """
+    out = list(labels)
+    for i, name in enumerate(names):
+        before_vowel = i + 1 < len(labels) and labels[i + 1] in _VOWELS
+        if name.endswith("~") or name in _UVULAR or (name in _NASALS and not before_vowel):
+            out[i] = "NN"
+    return out
+
+
 def _library():
     if "lib" not in _STATE:
         name = ctypes.util.find_library("espeak-ng") or "libespeak-ng.so.1"
@@ -125,7 +145,7 @@ def synthesize_timed(
     if lang not in LANGUAGES:
         raise SpeechError(f"lang must be one of {sorted(LANGUAGES)}, got {lang!r}")
     if lang == "ja":
-        spoken = to_kana(text)  # refuses text without morae
+        spoken = japanese_kana(text)  # romaji, kana or kanji; refuses text without morae
     else:
         normalise_text(text)  # refuses text without words, before espeak-ng says nothing
         spoken = text
@@ -138,8 +158,10 @@ def synthesize_timed(
         event = ctypes.cast(event_pointer, ctypes.POINTER(_Event))
         i = 0
         while event and event[i].type != _EVENT_END:
-            if event[i].type == _EVENT_PHONEME:
-                events.append((event[i].sample, event[i].id.decode("ascii", "replace")))
+            name = event[i].id.decode("ascii", "replace")
+            # "(en)", "(ja)": a switch of language, not a sound
+            if event[i].type == _EVENT_PHONEME and not name.startswith("("):
+                events.append((event[i].sample, name))
             i += 1
         return 0
 
@@ -170,7 +192,11 @@ def synthesize_timed(
     written = atomic_write(path, write)
     duration = audio.size / rate
     phones: list[Phone] = []
-    marks = [(s / rate, espeak_phone(n)) for s, n in events] + [(duration, SILENCE)]
+    labels = [espeak_phone(n) for _, n in events]
+    if lang == "ja":
+        labels = _moraic_nasals([n for _, n in events], labels)
+    marks = [(s / rate, label) for (s, _), label in zip(events, labels, strict=True)]
+    marks.append((duration, SILENCE))
     if marks[0][0] > 0:
         marks.insert(0, (0.0, SILENCE))
     for (start, label), (end, _) in zip(marks, marks[1:], strict=False):
