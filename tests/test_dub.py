@@ -495,3 +495,128 @@ def test_dub_draws_a_retargeted_motions_own_lips_with_its_mouth_rule(bases48, fo
         np.testing.assert_allclose(d.shape, want, atol=1e-9)
     assert len(calls) == 12 and all(mouth == motion.blend.mouth for mouth, _ in calls)
     assert all(w is not None and w.sum() == pytest.approx(1.0) for _, w in calls)
+
+
+# -- frame rate: speech at the footage's, tracks at their own ------------------------------
+
+NTSC = 30000 / 1001  # 29.97 fps, as the writer keeps it: exactly 30000/1001
+
+
+@pytest.fixture(scope="module")
+def ntsc_footage(tmp_path_factory, footage):
+    """The 12 frames of ``footage`` written at 29.97 fps, and their true points."""
+    path, faces = footage
+    folder = tmp_path_factory.mktemp("ntsc")
+    out = write_video(folder / "ntsc.mp4", list(read_frames(path)), fps=NTSC, preset="ultrafast")
+    return out, faces
+
+
+def _speech(fps=25.0, seconds=12 / NTSC):
+    from lipgl.speech.driver import SpeechDriver
+    from lipgl.speech.phones import Phone
+
+    phones = [Phone("N", 0.0, 0.1), Phone("A", 0.1, 0.25), Phone("O", 0.25, seconds)]
+    return SpeechDriver(phones, fps, duration=seconds, mapping={"N": "N", "A": "A", "O": "O"})
+
+
+def _stream_rate(path):
+    import av
+
+    with av.open(str(path)) as container:
+        return container.streams.video[0].average_rate
+
+
+def test_footage_rate_snaps_an_average_to_the_standard_rate_it_is():
+    from fractions import Fraction
+
+    from lipgl.dub.footage import footage_rate
+
+    assert footage_rate(989 / 33) == (NTSC, True)  # CREMA-D's FLV: 29.9697 from ms times
+    assert footage_rate(NTSC) == (NTSC, True) and footage_rate(25.0) == (25.0, True)
+    assert footage_rate(24.0) == (24.0, True) and footage_rate(24000 / 1001)[0] != 24.0
+    assert footage_rate(27.3) == (27.3, False)  # odd, or a variable rate's average: kept
+    assert footage_rate(0.0) == (None, False) and footage_rate(float("nan")) == (None, False)
+    assert Fraction(footage_rate(29.9697)[0]).limit_denominator(100_000) == Fraction(30000, 1001)
+
+
+@pytest.mark.parametrize("fps", [25.0, 50.0])
+def test_speech_dub_of_29_97_fps_footage_writes_every_footage_frame_at_its_rate(
+    tmp_path, bases48, ntsc_footage, fps
+):
+    from fractions import Fraction
+
+    path, faces = ntsc_footage
+    driver = _speech(fps)
+    out = list(dub_frames(path, bases48, driver, faces=lambda i, f: faces[i], loop="none"))
+    assert [f.footage_index for f in out] == list(range(12))  # none dropped, none twice
+    result = dub(path, bases48, driver, tmp_path / "o.mp4", faces=lambda i, f: faces[i],
+                 preset="ultrafast")  # fmt: skip
+    assert result.frames == 12 and result.fps == NTSC and not result.notes
+    assert len(list(read_frames(result.path))) == 12
+    assert _stream_rate(result.path) == Fraction(30000, 1001)
+    assert driver.fps == fps  # the caller's driver is left at its own rate
+
+
+def test_speech_dub_of_25_fps_footage_is_unchanged(tmp_path, bases48, footage):
+    path, faces = footage
+    driver = _speech(25.0, seconds=0.48)
+    result = dub(path, bases48, driver, tmp_path / "o.mp4", faces=lambda i, f: faces[i],
+                 preset="ultrafast")  # fmt: skip
+    assert result.frames == 12 and result.fps == 25.0 and _stream_rate(result.path) == 25
+
+
+def test_track_dub_of_29_97_fps_footage_keeps_the_tracks_rate(tmp_path, bases48, ntsc_footage):
+    path, faces = ntsc_footage
+    stats = DubStats()
+    out = list(dub_frames(path, bases48, _track(bases48, 10), faces=lambda i, f: faces[i],
+                          loop="none", stats=stats))  # fmt: skip
+    # 25 fps frames, each showing the footage frame at its time: t * 30000/1001 / 25
+    assert stats.fps == 25.0 and len(out) == 10
+    assert [f.footage_index for f in out] == [0, 1, 2, 3, 4, 5, 7, 8, 9, 10]
+
+
+def test_speech_dub_notes_an_odd_or_unknown_footage_rate(tmp_path, bases48, footage):
+    from lipgl import video
+
+    path, faces = footage
+    odd = write_video(tmp_path / "odd.mp4", list(read_frames(path)), fps=27.3, preset="ultrafast")
+    stats = DubStats()
+    out = list(dub_frames(odd, bases48, _speech(25.0, 12 / 27.3), faces=lambda i, f: faces[i],
+                          stats=stats))  # fmt: skip
+    assert stats.fps == 27.3 and len(out) == 12
+    assert len(stats.notes) == 1 and "27.3 fps is no standard frame rate" in stats.notes[0]
+    probe = video.probe
+    with pytest.MonkeyPatch.context() as mp:  # a file that gives no rate: the speech's own
+        mp.setattr(video, "probe", lambda p: {**probe(p), "fps": 0.0})
+        stats = DubStats()
+        out = list(dub_frames(path, bases48, _speech(25.0, 0.48), faces=lambda i, f: faces[i],
+                              stats=stats))  # fmt: skip
+    assert stats.fps == 25.0 and len(out) == 12
+    assert stats.notes == [
+        f"{path} gives no frame rate: its frames are taken as the speech's 25 fps"
+    ]
+
+
+@pytest.mark.skipif(
+    not (HAS_MEDIAPIPE and GRID.is_dir() and importlib.util.find_spec("pocketsphinx")),
+    reason=f"needs lipgl[track], lipgl[speech] and the GRID clips at {GRID} (set LIPGL_DATA)",
+)
+def test_cli_speech_dub_of_a_real_29_97_fps_clip_has_every_footage_frame(tmp_path, capsys):
+    """The issue's acceptance: 29.97 fps footage dubbed with speech, every frame, at 29.97."""
+    from fractions import Fraction
+
+    from lipgl.demo import grid_face_dir
+    from lipgl.video import probe
+
+    # 1.5 s of GRID s2 at 29.97 fps with its sound (the writer cuts the sound to the video)
+    clip = GRID / "pwij3p.mpg"
+    frames = list(read_frames(clip))[:45]
+    ntsc = write_video(tmp_path / "ntsc.mp4", frames, fps=NTSC, preset="ultrafast", audio=clip)
+    out = tmp_path / "dubbed.mp4"
+    argv = ["dub", str(ntsc), "--bases", str(grid_face_dir()), "--audio", str(ntsc)]
+    assert main([*argv, "-o", str(out), "--preset", "ultrafast"]) == 0
+    said = capsys.readouterr().out
+    assert "(45 frames at 29.97 fps," in said and "passed through unchanged: 0" in said, said
+    info = probe(out)
+    assert info["frames"] == 45 and _stream_rate(out) == Fraction(30000, 1001)
+    assert info["has_audio"] and abs(info["audio_duration"] - info["duration"]) < 1 / NTSC

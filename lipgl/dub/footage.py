@@ -23,6 +23,7 @@ import queue
 import threading
 import warnings
 from collections.abc import Callable, Iterable, Iterator
+from fractions import Fraction
 from functools import partial
 from pathlib import Path
 from typing import TypeVar
@@ -33,12 +34,64 @@ from lipgl import video
 from lipgl.errors import InputError, LandmarkError, VideoError
 from lipgl.realface import landmarks as lm
 
-__all__ = ["FaceTracker", "LOOPS", "footage_frames", "footage_indices", "frame_faces", "run_ahead"]
+__all__ = [
+    "FaceTracker",
+    "LOOPS",
+    "STANDARD_RATES",
+    "footage_frames",
+    "footage_indices",
+    "footage_rate",
+    "frame_faces",
+    "run_ahead",
+]
 
 LOOPS = ("pingpong", "repeat", "none")
 _END = object()
 _DECODER = "lipgl-dub-decoder"
 _T = TypeVar("_T")
+
+
+#: The frame rates footage is made at (film, PAL, NTSC and their multiples, exact).
+STANDARD_RATES = tuple(
+    Fraction(n, d)
+    for n, d in (
+        (10, 1), (12, 1), (25, 2), (15000, 1001), (15, 1), (24000, 1001), (24, 1), (25, 1),
+        (30000, 1001), (30, 1), (48, 1), (50, 1), (60000, 1001), (60, 1), (100, 1),
+        (120000, 1001), (120, 1),
+    )
+)  # fmt: skip
+# An average rate this close (relative) to a standard one is that rate: 24 and 24000/1001
+# lie 0.1 % apart, and a container that stores times in whole milliseconds (FLV) makes
+# 2 s of 30000/1001 footage average 29.9697 fps (CREMA-D's clips), 0.0011 % off.
+_RATE_TOLERANCE = 4e-4
+
+
+def footage_rate(fps: float | None) -> tuple[float | None, bool]:
+    """The footage's frame rate from the probed one, and whether it is a standard rate.
+
+    Parameters
+    ----------
+    fps : float or None
+        ``lipgl.video.probe(path)["fps"]``: the stream's average rate (0 when the
+        file gives none).
+
+    Returns
+    -------
+    (float or None, bool)
+        The nearest of :data:`STANDARD_RATES` where ``fps`` lies within 0.04 % of it
+        (as a float: ``lipgl.video.write_video`` writes ``30000 / 1001`` as exactly
+        30000/1001 frames a second), else ``fps`` itself; None when the file gives no
+        rate. The flag is False for a rate that is no standard one: an odd rate, or
+        the average of a variable frame rate (a phone's recording), which
+        ``probe`` cannot tell apart.
+    """
+    if not fps or not (0 < float(fps) < float("inf")):
+        return None, False
+    value = float(fps)
+    nearest = min(STANDARD_RATES, key=lambda rate: abs(float(rate) - value))
+    if abs(float(nearest) - value) <= _RATE_TOLERANCE * float(nearest):
+        return float(nearest), True
+    return value, False
 
 
 def footage_indices(count: int, frames: int, loop: str = "pingpong") -> np.ndarray:

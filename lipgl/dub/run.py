@@ -14,7 +14,11 @@ in C code that releases the GIL):
 4. the encoder thread of :func:`lipgl.video.write_video`.
 
 Per frame ``t`` of the driver's motion: the footage frame at the same time (looped
-or cut, :func:`~lipgl.dub.footage.footage_indices`); the similarity from the
+or cut, :func:`~lipgl.dub.footage.footage_indices`). Speech (a
+:class:`~lipgl.speech.driver.SpeechDriver`, timed in seconds) is sampled at the
+footage's own frame rate, one output frame per footage frame; a track or any other
+driver keeps its frame rate and the footage frame at each of its frame times is
+taken. Then the similarity from the
 driver's head to the footage's on the STABLE points (eye corners, nose bridge;
 :func:`head_similarity`);
 the region's vertices at the mapped shape, its outer ring at the footage's own
@@ -24,6 +28,7 @@ usable face is passed through unchanged and counted.
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -42,6 +47,7 @@ from lipgl.dub.footage import (
     FaceTracker,
     footage_frames,
     footage_indices,
+    footage_rate,
     frame_faces,
     run_ahead,
 )
@@ -54,6 +60,7 @@ from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.retarget import MouthDriver
 from lipgl.settings import DEFAULTS
+from lipgl.speech.driver import SpeechDriver
 
 __all__ = [
     "DubFrame",
@@ -105,9 +112,14 @@ class DubFrame:
 
 @dataclass
 class DubStats:
-    """What :func:`dub_frames` did, filled in as frames are taken."""
+    """What :func:`dub_frames` did, filled in as frames are taken.
+
+    ``fps`` is the frames' rate, known once :func:`dub_frames` returns (before any
+    frame is taken): the footage's for speech, the driver's otherwise.
+    """
 
     frames: int = 0
+    fps: float = 0.0
     no_face: list[int] = field(default_factory=list)
     bad_size: list[int] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
@@ -120,7 +132,7 @@ class DubStats:
 
 @dataclass(frozen=True)
 class DubResult:
-    """The summary of :func:`dub`."""
+    """The summary of :func:`dub` (``fps``: the MP4's frame rate)."""
 
     path: Path
     frames: int
@@ -193,6 +205,40 @@ def mouth_driver(
     return MouthDriver(track, k=k, method=method, smooth=smooth, retarget=retarget)
 
 
+def _at_footage_rate(driver, footage, fps: float, notes: list[str]):
+    """``driver`` sampled at the footage's frame rate where it is speech; the rate used.
+
+    Speech is timed in seconds, so its motion can be sampled at any rate: at the
+    footage's, each output frame is a footage frame, none dropped or shown twice. A
+    track, a keyframe driver or a motion keeps its own frames (``fps`` is then only
+    where its frame times fall in the footage). The caller's driver is not changed.
+
+    Returns
+    -------
+    (driver, float or None)
+        The driver to use, and the footage's rate (None when the file gives none).
+    """
+    rate, standard = footage_rate(fps)
+    if not isinstance(driver, SpeechDriver):
+        return driver, rate
+    if rate is None:
+        notes.append(
+            f"{footage} gives no frame rate: its frames are taken as the speech's "
+            f"{driver.fps:g} fps"
+        )
+        return driver, rate
+    if not standard:
+        notes.append(
+            f"{footage}: {rate:.6g} fps is no standard frame rate (the average of a "
+            "variable one, as a phone records?): the speech is sampled at it, one frame "
+            "per footage frame, and runs ahead of or behind the pictures where the rate varies"
+        )
+    if driver.fps != rate:
+        driver = copy.copy(driver)  # the same phones, sampled at the footage's frame times
+        driver.fps = rate
+    return driver, rate
+
+
 def _motion(driver, baseset):
     if isinstance(driver, Track):
         driver = (
@@ -230,7 +276,10 @@ def dub_frames(
     baseset : BaseSet
         Bases in the 48-point scheme (``lipgl bases``), of this person or another.
     driver : Driver, Motion or Track
-        Any lipgl driver of ``baseset`` (a Track is fitted by a TrackDriver).
+        Any lipgl driver of ``baseset`` (a Track is fitted by a TrackDriver). A
+        SpeechDriver is sampled at the footage's frame rate, whatever its own
+        ``fps``: one frame per footage frame. Any other driver keeps its frame
+        rate, and each of its frames shows the footage frame at its time.
     loop : {"pingpong", "repeat", "none"}
         A footage shorter than the driver: back and forth, from the start again,
         or cut the output at the footage's end.
@@ -241,7 +290,7 @@ def dub_frames(
     backend : str, optional
         moderngl backend.
     stats : DubStats, optional
-        Filled in with the frame count, passed-through frames and notes.
+        Filled in with the frame rate, frame count, passed-through frames and notes.
     max_buffer_bytes : int
         Memory a back-and-forth loop may keep (one pass of decoded frames); a
         longer footage repeats from the start instead (noted in ``stats``).
@@ -274,14 +323,16 @@ def dub_frames(
         raise InputError(f"track_every must be a whole number >= 1, got {track_every!r}")
     check_scheme(baseset)
     info = video.probe(footage)  # VideoError naming the file when it has no video
+    driver, ffps = _at_footage_rate(driver, footage, info.get("fps"), stats.notes)
     motion = _motion(driver, baseset)
+    stats.fps = motion.fps
     frames = int(info.get("frames") or 0)
     if frames < 1:
         frames = sum(1 for _ in video.read_frames(footage))
         if frames < 1:
             raise VideoError(f"{footage} has no video frames")
     size = (int(info["width"]), int(info["height"]))
-    ffps = float(info.get("fps") or motion.fps)
+    ffps = ffps or motion.fps
     # The footage frame at each driver frame's time, then looped or cut.
     times = np.floor(np.arange(motion.T) * ffps / motion.fps + 1e-6).astype(np.int64)
     if loop == "pingpong" and frames * size[0] * size[1] * 3 > max_buffer_bytes:
@@ -452,6 +503,9 @@ def dub(
 ) -> DubResult:
     """Dub ``footage`` with ``driver``'s lip motion and write an MP4.
 
+    The MP4's frame rate is the footage's for speech (29.97 fps footage gives
+    exactly 30000/1001), the driver's for any other driver (:func:`dub_frames`).
+
     Parameters
     ----------
     footage, baseset, driver, loop, power, pad, backend, faces, track_every :
@@ -474,13 +528,10 @@ def dub(
     stats = DubStats()
     if audio is None:
         audio = getattr(driver, "audio", None)
-    check_scheme(baseset)
-    motion = _motion(driver, baseset)  # once: fitting a track or speech is not free
-    fps = motion.fps
-    frames = dub_frames(
+    frames = dub_frames(  # fits the driver and probes the footage before it returns
         footage,
         baseset,
-        motion,
+        driver,
         loop=loop,
         power=power,
         pad=pad,
@@ -492,7 +543,7 @@ def dub(
     path = video.write_video(
         output,
         (f.frame for f in frames),
-        fps=fps,
+        fps=stats.fps,
         crf=crf,
         preset=preset,
         audio=audio,
@@ -501,7 +552,7 @@ def dub(
     return DubResult(
         path=Path(path),
         frames=stats.frames,
-        fps=fps,
+        fps=stats.fps,
         passed_through=stats.passed_through,
         no_face=tuple(stats.no_face),
         bad_size=tuple(stats.bad_size),
