@@ -7,6 +7,7 @@
 - A layer imports only from itself and the layers listed before it; the package root
   ``lipgl`` (the API layer over all of them) is imported by no module of the package,
   save for its version string (see ``ROOT_NAMES_ALLOWED``).
+- No two modules of lipgl import each other, directly or round a longer circle.
 """
 
 import ast
@@ -191,3 +192,82 @@ def test_layers_import_only_downwards(module):
                 f"{module} (layer {rank}) imports {name} (layer {_layer(name)}), a layer "
                 "built on it; move the shared code down"
             )
+
+
+def _import_graph() -> dict[str, dict[str, int]]:
+    """module -> {lipgl module it imports: line of the first such import}, read statically.
+
+    Every import statement counts, wherever it stands: at module level, under ``if
+    TYPE_CHECKING:`` (a circle for type checkers and readers even if not at run time) and
+    inside functions (lazy imports of lipgl modules are refused by
+    test_imports_are_at_the_top anyway; counting them here means a lazy import cannot hide
+    a circle). ``from a.b import c`` is an edge to ``a.b.c`` when that is a module, else to
+    ``a.b``. Python's own import of a module's parent packages (``lipgl.model.fit`` runs
+    ``lipgl/__init__.py`` and ``lipgl/model/__init__.py`` first) is no edge: the module
+    states no dependency on them.
+    """
+    graph = {}
+    for module in _modules():
+        edges: dict[str, int] = {}
+        for node in ast.walk(ast.parse(_path(module).read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                targets = [
+                    f"{node.module}.{alias.name}"
+                    if _is_module(f"{node.module}.{alias.name}")
+                    else node.module
+                    for alias in node.names
+                ]
+            else:
+                continue
+            for target in targets:
+                if target.split(".")[0] == "lipgl" and target != module:
+                    edges.setdefault(target, node.lineno)
+        graph[module] = edges
+    return graph
+
+
+def _cycles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """Import circles of ``graph``, each as the modules in import order (the first repeated).
+
+    A depth-first search: every edge back to a module still on the search path closes one
+    circle, so a graph has none exactly when this list is empty.
+    """
+    found, state, path = [], {}, []
+
+    def visit(module: str) -> None:
+        state[module] = "open"
+        path.append(module)
+        for target in sorted(graph.get(module, {})):
+            if state.get(target) == "open":
+                found.append(path[path.index(target) :] + [target])
+            elif target not in state:
+                visit(target)
+        path.pop()
+        state[module] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module)
+    return found
+
+
+def test_the_cycle_finder_finds_circles_and_only_circles():
+    assert _cycles({"a": {"b": 1}, "b": {"c": 2}, "c": {"a": 3}, "d": {"a": 4}}) == [
+        ["a", "b", "c", "a"]
+    ]
+    assert _cycles({"a": {"b": 1, "c": 1}, "b": {"c": 2}, "c": {}}) == []
+
+
+def test_no_module_imports_itself_round_a_circle():
+    graph = _import_graph()
+    circles = [
+        " -> ".join(f"{a} (line {graph[a][b]})" for a, b in zip(c, c[1:], strict=False))
+        + f" -> {c[-1]}"
+        for c in _cycles(graph)
+    ]
+    assert not circles, (
+        "lipgl's modules import each other in a circle (each line number is where that "
+        "module imports the next):\n" + "\n".join(circles)
+    )

@@ -6,10 +6,14 @@ with a Gaussian prior on ``c`` (ridge), a clamp, and a similarity alignment of
 the sample frame onto the model frame. These are plain functions of a
 :class:`~lipgl.model.shape.ShapeModel`, and they are its methods of the same
 names too (``ShapeModel.fit = fit`` and so on: ``model.fit(...)`` is
-``fit(model, ...)``, the ``model`` parameter being ``self``). They read the
-model's arrays (``_basis``, ``_mean``, ``_prior_mean``, ``_prior_var``,
-``_all_components``): this module is the model's fitting half, kept apart only
-for size.
+``fit(model, ...)``, the ``model`` parameter being ``self``).
+
+The dependency runs one way: :mod:`lipgl.model.shape` imports this module, and
+this module imports nothing from it. It reads a model only through the public
+side that :class:`FitModel` lists (``basis``, ``mean_shape``, ``base_coeffs``,
+``all_components``, ...), so any object with those serves; the prior of the
+ridge and the clamp (the bases' own coefficients' mean and variance) is
+computed here, from ``base_coeffs``.
 
 Shapes are 2n-vectors ``[x_1 .. x_n, y_1 .. y_n]`` (:func:`to_vector`).
 """
@@ -18,7 +22,7 @@ from __future__ import annotations
 
 import numbers
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -26,11 +30,11 @@ from scipy.ndimage import gaussian_filter1d
 from lipgl.errors import FitError, InputError, TrackError
 from lipgl.geometry import Similarity
 
-if TYPE_CHECKING:  # shape.py imports this module, so only for the annotations
-    from lipgl.model.shape import ShapeModel
+if TYPE_CHECKING:
     from lipgl.model.track import Track
 
 __all__ = [
+    "FitModel",
     "to_vector",
     "to_points",
     "max_fit_components",
@@ -45,6 +49,45 @@ __all__ = [
 _ALIGN_ROUNDS = 100
 
 
+class FitModel(Protocol):
+    """What the fitting functions read of a model ``z = mean + A c``: ShapeModel has it all.
+
+    Arrays in :func:`to_vector`'s order; ``c`` is ``n_coeffs`` long.
+    """
+
+    @property
+    def method(self) -> str: ...  # "paper" (x and y share the components) or "joint"
+
+    @property
+    def n(self) -> int: ...  # points per shape
+
+    @property
+    def k(self) -> int: ...  # components kept (per axis for "paper")
+
+    @property
+    def rank(self) -> int: ...  # components the bases support
+
+    @property
+    def n_coeffs(self) -> int: ...
+
+    @property
+    def basis(self) -> np.ndarray: ...  # (2n, n_coeffs) A, orthonormal columns
+
+    @property
+    def mean_shape(self) -> np.ndarray: ...  # (n, 2) the mean, as points
+
+    @property
+    def all_components(self) -> np.ndarray: ...  # (n, rank) "paper", (2n, rank) "joint"
+
+    @property
+    def base_points(self) -> np.ndarray: ...  # (m, n, 2)
+
+    @property
+    def base_coeffs(self) -> np.ndarray: ...  # (m, n_coeffs) each base's projection
+
+    def with_k(self, k: int) -> FitModel: ...  # the same model with k components
+
+
 def to_vector(points: np.ndarray) -> np.ndarray:
     """(..., n, 2) points -> (..., 2n) vectors ``[x_1 .. x_n, y_1 .. y_n]``."""
     return np.concatenate([points[..., 0], points[..., 1]], axis=-1)
@@ -56,7 +99,7 @@ def to_points(z: np.ndarray) -> np.ndarray:
     return np.stack([z[..., :n], z[..., n:]], axis=-1)
 
 
-def _check_indices(model: ShapeModel, indices, of_track: bool = False) -> np.ndarray:
+def _check_indices(model: FitModel, indices, of_track: bool = False) -> np.ndarray:
     """(p,) int64 indices, checked; ``of_track``: they come from a Track (TrackError)."""
     idx = np.asarray(indices)
     if idx.ndim != 1 or idx.size == 0:
@@ -86,6 +129,17 @@ def _check_indices(model: ShapeModel, indices, of_track: bool = False) -> np.nda
     return idx
 
 
+def _prior(model: FitModel) -> tuple[np.ndarray, np.ndarray]:
+    """(n_coeffs,) mean and variance of the bases' own coefficients: the prior per component.
+
+    The variance is the sample one (``ddof=1``), floored at 1e-12 of the largest
+    (and above 0), so that every component has a finite weight.
+    """
+    coeffs = model.base_coeffs
+    var = coeffs.var(axis=0, ddof=1)
+    return coeffs.mean(axis=0), np.maximum(var, 1e-12 * max(float(var.max()), 1e-300))
+
+
 def _check_options(ridge, clamp) -> tuple[float, float | None]:
     ridge = float(ridge)
     if not (np.isfinite(ridge) and ridge >= 0.0):
@@ -97,7 +151,7 @@ def _check_options(ridge, clamp) -> tuple[float, float | None]:
     return ridge, clamp
 
 
-def _underdetermined(model: ShapeModel, idx: np.ndarray) -> str:
+def _underdetermined(model: FitModel, idx: np.ndarray) -> str:
     p, k = len(idx), model.k
     best = max_fit_components(model, idx)
     if model.method == "paper" and p < k:
@@ -119,7 +173,7 @@ def _underdetermined(model: ShapeModel, idx: np.ndarray) -> str:
 
 
 def _solver(
-    model: ShapeModel, idx: np.ndarray, ridge: float
+    model: FitModel, idx: np.ndarray, ridge: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Linear solver for the tracked rows: ``c = M @ (b - mean[rows]) + offset``.
 
@@ -130,7 +184,7 @@ def _solver(
     offset : (n_coeffs,) float64
     """
     rows = np.concatenate([idx, idx + model.n])
-    a = model._basis[rows]  # (2p, c)
+    a = model.basis[rows]  # (2p, c)
     c = model.n_coeffs
     if ridge == 0.0:
         s = np.linalg.svd(a, compute_uv=False)
@@ -139,14 +193,15 @@ def _solver(
         return rows, np.linalg.pinv(a), np.zeros(c)
     # Tikhonov: minimise |a c - b|^2 + ridge * sum((c - prior_mean)^2 / prior_var),
     # i.e. least squares on the stacked system [a; sqrt(ridge) W] c = [b; sqrt(ridge) W mu].
-    w = np.sqrt(ridge / model._prior_var)
+    prior_mean, prior_var = _prior(model)
+    w = np.sqrt(ridge / prior_var)
     stacked = np.concatenate([a, np.diag(w)], axis=0)
     pinv = np.linalg.pinv(stacked)
-    return rows, pinv[:, : len(rows)], pinv[:, len(rows) :] @ (w * model._prior_mean)
+    return rows, pinv[:, : len(rows)], pinv[:, len(rows) :] @ (w * prior_mean)
 
 
 def _solve(
-    model: ShapeModel,
+    model: FitModel,
     sample: np.ndarray,
     rows: np.ndarray,
     solver: np.ndarray,
@@ -155,7 +210,7 @@ def _solve(
     clamp: float | None,
 ) -> np.ndarray:
     """Coefficients (n_coeffs,) of one checked sample (p, 2) with a prepared solver."""
-    mean = model._mean[rows]
+    mean = to_vector(model.mean_shape)[rows]
     if align:
         # Procrustes: align the sample onto the current estimate of its points, refit,
         # repeat; the estimate starts at the mean base shape
@@ -169,24 +224,25 @@ def _solve(
                     f"cannot align sample_points onto the model (align=True): {e}"
                 ) from None
             coeffs = solver @ (to_vector(similarity(sample)) - mean) + offset
-            new = to_points(mean + model._basis[rows] @ coeffs)
+            new = to_points(mean + model.basis[rows] @ coeffs)
             if np.abs(new - target).max() < 1e-9 * (1.0 + np.abs(target).max()):
                 break
             target = new
     else:
         coeffs = solver @ (to_vector(sample) - mean) + offset
     if clamp is not None:
-        half = clamp * np.sqrt(model._prior_var)
-        coeffs = np.clip(coeffs, model._prior_mean - half, model._prior_mean + half)
+        prior_mean, prior_var = _prior(model)
+        half = clamp * np.sqrt(prior_var)
+        coeffs = np.clip(coeffs, prior_mean - half, prior_mean + half)
     return coeffs
 
 
-def max_fit_components(model: ShapeModel, tracked: int | Sequence[int] | np.ndarray) -> int:
+def max_fit_components(model: FitModel, tracked: int | Sequence[int] | np.ndarray) -> int:
     """The largest ``k`` that points tracked at ``tracked`` can determine.
 
     Parameters
     ----------
-    model : ShapeModel
+    model : ShapeModel or FitModel
         ``self`` as a method.
     tracked : int or (p,) int
         A number of tracked points p (an upper bound: p per axis for "paper",
@@ -204,7 +260,7 @@ def max_fit_components(model: ShapeModel, tracked: int | Sequence[int] | np.ndar
         p = int(tracked)
         return max(0, min(p if model.method == "paper" else 2 * p, model.rank))
     idx = _check_indices(model, tracked)
-    comp = model._all_components
+    comp = model.all_components
     rows = idx if model.method == "paper" else np.concatenate([idx, idx + model.n])
     for k in range(min(model.rank, len(rows)), 0, -1):
         s = np.linalg.svd(comp[rows, :k], compute_uv=False)
@@ -214,7 +270,7 @@ def max_fit_components(model: ShapeModel, tracked: int | Sequence[int] | np.ndar
 
 
 def default_fit_components(
-    model: ShapeModel, indices: Sequence[int] | np.ndarray, max_gain: float = 2.0
+    model: FitModel, indices: Sequence[int] | np.ndarray, max_gain: float = 2.0
 ) -> int:
     """The ``k`` lipgl uses when none is given: determined, and stable under noise.
 
@@ -227,7 +283,7 @@ def default_fit_components(
 
     Parameters
     ----------
-    model : ShapeModel
+    model : ShapeModel or FitModel
         ``self`` as a method; only its bases and method count, not its own k.
     indices : (p,) int
         The tracked points.
@@ -247,7 +303,7 @@ def default_fit_components(
 
 
 def fit_noise_gain(
-    model: ShapeModel, indices: Sequence[int] | np.ndarray, ridge: float = 0.0
+    model: FitModel, indices: Sequence[int] | np.ndarray, ridge: float = 0.0
 ) -> float:
     """How much tracking noise on ``indices`` moves the fitted full shape.
 
@@ -262,7 +318,7 @@ def fit_noise_gain(
 
     Parameters
     ----------
-    model : ShapeModel
+    model : ShapeModel or FitModel
         ``self`` as a method.
     indices : (p,) int
     ridge : float
@@ -285,7 +341,7 @@ def fit_noise_gain(
 
 
 def fit(
-    model: ShapeModel,
+    model: FitModel,
     sample_points: np.ndarray,
     indices: Sequence[int] | np.ndarray,
     align: bool = False,
@@ -301,7 +357,7 @@ def fit(
 
     Parameters
     ----------
-    model : ShapeModel
+    model : ShapeModel or FitModel
         ``self`` as a method.
     sample_points : (p, 2) float
         Tracked positions, in base-image pixels unless ``align``.
@@ -358,7 +414,7 @@ def fit(
 
 
 def fit_track(
-    model: ShapeModel,
+    model: FitModel,
     track: Track,
     smooth: float = 1.0,
     align: bool = False,
@@ -376,7 +432,7 @@ def fit_track(
 
     Parameters
     ----------
-    model : ShapeModel
+    model : ShapeModel or FitModel
         ``self`` as a method.
     track : Track
         ``track.points`` (T, p, 2), ``track.indices`` (p,).

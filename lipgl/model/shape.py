@@ -7,8 +7,8 @@ Every shape is handled internally as a 2n-vector ``z = [x_1 .. x_n, y_1 .. y_n]`
 (all x, then all y) and every model as ``z = mean + A c`` with an orthonormal
 basis ``A`` (2n, c) and a coefficient vector ``c`` (c,):
 
-- ``method="paper"``: ``mean = 0`` and ``A = [[P, 0], [0, P]]``, with P (n, k) the
-  top k principal components shared by both axes and ``c = [C^x, C^y]`` (2k,);
+- ``method="paper"``: ``mean`` the ``origin`` and ``A = [[P, 0], [0, P]]``, P (n, k)
+  the top k principal components shared by both axes, ``c = [C^x, C^y]`` (2k,);
 - ``method="joint"``: ``mean`` the mean shape and ``A`` the top k centred
   principal components of the 2n-vectors, ``c`` (k,).
 
@@ -264,9 +264,8 @@ class ShapeModel:
         self._base_coeffs.setflags(write=False)
         spread = self._base_coeffs - self._base_coeffs.mean(axis=0)
         self._scale = float(np.sqrt((spread**2).sum(axis=1).mean()))
-        var = self._base_coeffs.var(axis=0, ddof=1)
-        self._prior_mean = self._base_coeffs.mean(axis=0)
-        self._prior_var = np.maximum(var, 1e-12 * max(float(var.max()), 1e-300))
+        for array in (self._mean, self._all_components, self._basis):
+            array.setflags(write=False)  # public: the arrays lipgl.model.fit reads
 
     def _resolve_k(self, k) -> int:
         r = len(self._eigenvalues)
@@ -307,7 +306,6 @@ class ShapeModel:
         """(2,) the point the "paper" model's coordinates are measured from; None for "joint"."""
         return self._origin.copy() if self._method == "paper" else None
 
-    # ------------------------------------------------------------ properties
     @property
     def method(self) -> str:
         return self._method
@@ -340,6 +338,11 @@ class ShapeModel:
         return self._basis.shape[1]
 
     @property
+    def basis(self) -> np.ndarray:
+        """(2n, n_coeffs) the orthonormal ``A`` of ``z = mean + A c``; read-only."""
+        return self._basis
+
+    @property
     def eigenvalues(self) -> np.ndarray:
         """(rank,) all eigenvalues, descending."""
         return self._eigenvalues
@@ -350,8 +353,13 @@ class ShapeModel:
         return self._all_components[:, : self._k].T.copy()
 
     @property
+    def all_components(self) -> np.ndarray:
+        """(n, rank) "paper", (2n, rank) "joint": every component as a column; read-only."""
+        return self._all_components
+
+    @property
     def mean_shape(self) -> np.ndarray:
-        """(n, 2) the model's origin: zeros for "paper", the mean base shape for "joint"."""
+        """(n, 2) the ``mean`` of ``z = mean + A c``: the origin ("paper"), the mean base shape."""
         return to_points(self._mean)
 
     @property
@@ -365,16 +373,10 @@ class ShapeModel:
         return self._base_coeffs
 
     def __repr__(self) -> str:
-        return (
-            f"ShapeModel(method={self._method!r}, m={self.m}, n={self.n}, k={self._k}, "
-            f"rank={self.rank}"
-            + (
-                f", origin=({self._origin[0]:g}, {self._origin[1]:g})"
-                if self._method == "paper"
-                else ""
-            )
-            + ")"
-        )
+        x, y = self._origin
+        origin = f", origin=({x:g}, {y:g})" if self._method == "paper" else ""
+        head = f"ShapeModel(method={self._method!r}, m={self.m}, n={self.n}, k={self._k}"
+        return f"{head}, rank={self.rank}{origin})"
 
     def variance_table(self) -> list[tuple[int, float, float, float]]:
         """Rows ``(component, eigenvalue, proportion, cumulative)`` like the paper's Table 1.
@@ -443,8 +445,8 @@ class ShapeModel:
         return to_points(self._mean + c @ self._basis.T)
 
     # ------------------------------------------------------------------- fit
-    # Sec. 3 lives in lipgl.model.fit as functions of the model; bound here as they are,
-    # so model.fit(...) is lipgl.model.fit.fit(model, ...): one signature, one docstring.
+    # Sec. 3 lives in lipgl.model.fit as functions of any model with the public arrays above
+    # (it imports nothing from here); bound as they are, model.fit(...) is fit(model, ...).
     max_fit_components = _fit.max_fit_components
     default_fit_components = _fit.default_fit_components
     fit_noise_gain = _fit.fit_noise_gain
@@ -483,10 +485,8 @@ class ShapeModel:
         power = float(power)
         if not (np.isfinite(power) and power >= 0.0):
             raise InputError(f"power must be a finite number >= 0, got {power}")
-        # The squared distances of huge coefficients overflow (inf / inf is NaN), so
-        # measure them in units of 2**e, e the exponent of the largest magnitude
-        # (per frame): every scaled entry is below 1 and the differences below 2.
-        # A power of two scales exactly, so ordinary input gives the same bits.
+        # In units of 2**e, e the exponent of the largest magnitude (per frame): scaled
+        # entries below 1, differences below 2, no overflow; exact (a power of two).
         big = np.maximum(np.abs(c).max(axis=-1), np.abs(self._base_coeffs).max())  # (...,)
         e = np.frexp(big)[1]  # (...,) int
         scaled = np.ldexp(c, -e[..., None])  # (..., n_coeffs)
