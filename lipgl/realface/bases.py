@@ -13,8 +13,7 @@ and the fit interpolates rather than extrapolates. :func:`select_open_eyed`
 leaves out frames caught mid-blink (measured on the frames picked).
 
 Across people (experiment B), :func:`lip_motion` removes pose and face size from
-a clip's lip points, :func:`match_bases` picks another person's frames whose lip
-shapes match a base set's, and :func:`retarget_mouth` carries a driver's lip
+a clip's lip points, and :func:`retarget_mouth` carries a driver's lip
 displacement onto another face.
 """
 
@@ -43,7 +42,6 @@ __all__ = [
     "check_scheme",
     "bases_from_video",
     "lip_motion",
-    "match_bases",
     "retarget_mouth",
     "select_base_frames",
     "select_bases",
@@ -471,48 +469,3 @@ def lip_motion(points: np.ndarray) -> np.ndarray:
     mouth = aligned[:, list(lm.MOUTH)]
     neutral = mouth[int(np.argmin(lm.mouth_opening(aligned)))]
     return mouth - neutral
-
-
-def match_bases(path: str | Path, source: BaseSelection, max_gap: int = 5) -> BaseSelection:
-    """Bases from another person's clip whose lip shapes match the source's bases.
-
-    For the paper's experiment B the two base sets must hold the same lip
-    shapes under the same labels (A I U E O N in the paper). For automatically
-    chosen bases this picks, for each source base in turn, the target frame
-    whose :func:`lip_motion` is nearest to that base's (each frame once), and
-    gives it the source base's label.
-
-    Parameters
-    ----------
-    path : str or Path
-        The target person's clip.
-    source : BaseSelection
-        The driver's bases (from :func:`select_bases`, which keeps the track).
-
-    Returns
-    -------
-    BaseSelection with the source's labels.
-    """
-
-    tracked = lm.track_video(path, max_gap=max_gap)
-    wanted = lip_motion(source.track.points)[source.frames]
-    motion = lip_motion(tracked.points)
-    free = np.ones(len(motion), dtype=bool)
-    free[list(tracked.missing)] = False
-    frames = []
-    for j in range(len(wanted)):
-        cost = np.linalg.norm((motion - wanted[j]).reshape(len(motion), -1), axis=1)
-        cost[~free] = np.inf
-        best = int(np.argmin(cost))
-        if not np.isfinite(cost[best]):
-            raise InputError(f"{path} has too few frames with a face to match {len(wanted)} bases")
-        frames.append(best)
-        free[best] = False
-    want = set(frames)
-    images = {i: f for i, f in enumerate(video.read_frames(path)) if i in want}
-    baseset = BaseSet(
-        images=np.stack([images[f] for f in frames]),
-        points=np.stack([tracked.points[f] for f in frames]),
-        labels=tuple(source.baseset.labels),
-    )
-    return BaseSelection(baseset=baseset, frames=np.array(frames, dtype=np.int64), track=tracked)
