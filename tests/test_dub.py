@@ -597,6 +597,22 @@ def test_speech_dub_notes_an_odd_or_unknown_footage_rate(tmp_path, bases48, foot
     ]
 
 
+def test_cli_dub_refuses_fps_saying_the_rate_is_the_footages(
+    tmp_path, bases48, ntsc_footage, capsys
+):
+    bases, track, _ = _cli_files(tmp_path, bases48)
+    path, _ = ntsc_footage
+    out = tmp_path / "o.mp4"
+    argv = ["dub", str(path), "--bases", str(bases), "--track", str(track), "-o", str(out)]
+    assert main([*argv, "--fps", "25"]) == 1
+    err = capsys.readouterr().err
+    assert "dub takes no --fps" in err and "(29.97 fps for" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+    with pytest.raises(SystemExit):
+        main(["dub", "--help"])
+    assert "30000/1001" in capsys.readouterr().out  # --help says what the rate is
+
+
 @pytest.mark.skipif(
     not (HAS_MEDIAPIPE and GRID.is_dir() and importlib.util.find_spec("pocketsphinx")),
     reason=f"needs lipgl[track], lipgl[speech] and the GRID clips at {GRID} (set LIPGL_DATA)",

@@ -11,7 +11,7 @@ from lipgl._io import check_output
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
 from lipgl.cli.speak import CUES_HELP, add_dat_fps_argument, check_text_alone, speech_driver
-from lipgl.dub.footage import LOOPS
+from lipgl.dub.footage import LOOPS, footage_rate
 from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
@@ -33,6 +33,13 @@ colour-matched and pasted. Frames without a face are passed through and counted.
 The output is as long as the driver: a shorter footage plays back and forth
 (--loop pingpong), from the start (--loop repeat), or the output stops at its
 end (--loop none).
+
+Frame rate: speech (--text, --audio, --cues) is sampled at the footage's own
+frame times and written at the footage's rate, exactly (29.97 fps footage gives
+30000/1001 fps), one output frame per footage frame. A --track keeps its frame
+rate, each of its frames showing the footage frame at its time. There is no
+--fps: the rate is the footage's (or the track's); convert the footage first to
+dub at another.
 
 Python: lipgl.dub.dub(footage, baseset, driver, output)"""
 
@@ -83,6 +90,9 @@ def add_dub_command(
         help="find the face on every N-th footage frame only, interpolating between (faster, "
         "an approximation; default 1: every frame)",
     )
+    # Refused with the reason (the rate is the footage's), rather than argparse's
+    # "unrecognized arguments" for a flag that speak and render take.
+    p.add_argument("--fps", help=argparse.SUPPRESS)
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default="veryfast", help="x264 preset (default veryfast)")
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
@@ -109,7 +119,15 @@ def cmd_dub(args: argparse.Namespace) -> None:
         ],
         input_folders=[args.bases],
     )
-    probe(args.footage)  # one line naming the file when it has no video stream
+    info = probe(args.footage)  # one line naming the file when it has no video stream
+    if args.fps is not None:
+        rate = footage_rate(info.get("fps"))[0]
+        rate = f"{rate:.5g} fps" if rate else "none given"
+        raise InputError(
+            f"dub takes no --fps: speech is written at the footage's frame rate ({rate} for "
+            f"{args.footage}), one frame per footage frame, and a --track at its own rate; "
+            "to dub at another rate, convert the footage first"
+        )
     baseset = BaseSet.load(args.bases)
     check_scheme(baseset)
     with tempfile.TemporaryDirectory(prefix="lipgl-dub-") as work:
