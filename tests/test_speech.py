@@ -178,6 +178,24 @@ def test_bad_speech_inputs(tmp_path, capsys):
 
 @needs_speech
 @pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clip to align")
+@pytest.mark.parametrize("words", ["", "   ", " ,. "])
+def test_an_empty_transcript_is_refused_like_a_blank_one(tmp_path, capsys, words):
+    # "" used to run audio-only without a word, while "   " was refused
+    clip = str(GRID / "id2_vcd_swwp2s.mpg")
+    for args in (["speak", str(FACE), "--audio", clip], ["cues", clip]):
+        out = tmp_path / ("o.mp4" if args[0] == "speak" else "o.tsv")
+        assert main([*args, "--transcript", words, "-o", str(out)]) == 1, args
+        err = capsys.readouterr().err
+        assert err.endswith("is empty: it holds no words to say\n"), err
+        assert not out.exists()
+    # with --text, any --transcript (even an empty one) is refused: --text makes its own audio
+    out = tmp_path / "t.mp4"
+    assert main(["speak", str(FACE), "--text", "hello", "--transcript", "", "-o", str(out)]) == 1
+    assert "--text makes its own audio" in capsys.readouterr().err
+
+
+@needs_speech
+@pytest.mark.skipif(not GRID.is_dir(), reason="../shared/data is absent: no GRID clip to align")
 def test_alignment_matches_grid_align_file():
     from lipgl.speech.align import align
     from lipgl.speech.audio import read_audio

@@ -139,13 +139,15 @@ def add_dat_fps_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def _inputs(args) -> list[str]:
-    transcript = args.transcript if args.transcript and Path(args.transcript).is_file() else None
+    transcript = (
+        args.transcript if args.transcript is not None and Path(args.transcript).is_file() else None
+    )
     return [x for x in (args.audio, getattr(args, "cues", None), args.map, transcript) if x]
 
 
 def check_text_alone(args: argparse.Namespace) -> None:
     """Refuse --text with --audio or --transcript (speak and dub, before anything is read)."""
-    if args.text is not None and (args.audio or args.transcript):
+    if args.text is not None and (args.audio or args.transcript is not None):
         raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
 
 
@@ -160,7 +162,7 @@ def speech_driver(args: argparse.Namespace, work: str, **options):
         return from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
     if args.cues:
         return from_cues(args.cues, audio=args.audio, dat_fps=args.dat_fps, **options)
-    transcript = read_transcript(args.transcript) if args.transcript else None
+    transcript = read_transcript(args.transcript) if args.transcript is not None else None
     return from_audio(args.audio, transcript, **options)
 
 
@@ -168,7 +170,7 @@ def cmd_speak(args: argparse.Namespace) -> None:
     check_text_alone(args)
     if args.text is None and not args.cues and not args.audio:
         raise InputError("say what: give --text, --audio [--transcript] or --cues [--audio]")
-    if args.transcript and (not args.audio or args.cues):
+    if args.transcript is not None and (not args.audio or args.cues):
         raise InputError("--transcript goes with --audio (and not with --cues, which are timed)")
     output = check_video_output(args.output)
     folder = grid_face_dir() if args.baseset is None else args.baseset
@@ -204,11 +206,11 @@ def cmd_cues(args: argparse.Namespace) -> None:
     # The format is settled before the audio is read: a name that says none fails at once.
     fmt = args.format or ("tsv" if to_stdout else cue_format_of(args.output))
     inputs = [args.speech] + (
-        [args.transcript] if args.transcript and Path(args.transcript).is_file() else []
+        [args.transcript] if args.transcript is not None and Path(args.transcript).is_file() else []
     )
     output = None if to_stdout else check_output(args.output, inputs=inputs)
     samples = read_audio(args.speech)
-    if args.transcript:
+    if args.transcript is not None:
         phones = align(samples, read_transcript(args.transcript))[0]
     else:
         phones = recognise(samples)
@@ -223,7 +225,7 @@ def cmd_cues(args: argparse.Namespace) -> None:
 
 def cmd_visemes(args: argparse.Namespace) -> None:
     baseset = BaseSet.load(args.bases)
-    transcript = read_transcript(args.transcript) if args.transcript else None
+    transcript = read_transcript(args.transcript) if args.transcript is not None else None
     bar = Progress(0, label="tracking", enabled=not args.quiet)
     try:
         shapes = learn_visemes(args.clip, baseset, transcript, progress=bar)
