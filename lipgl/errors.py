@@ -4,6 +4,14 @@ Every user mistake raises a subclass of :class:`LipglError`; each message says
 what was wrong, where (file, base label, point index, frame) and what to do.
 The classes also derive from ``ValueError`` or ``RuntimeError`` so callers who
 do not know lipgl can still catch them the ordinary way.
+
+A layer with errors of its own subclasses these beside the code that raises them
+(``SpeechError`` in :mod:`lipgl.speech.phones` and ``ManifestError`` in
+:mod:`lipgl.batch.manifest` are InputErrors, ``AppError`` in :mod:`lipgl.app.jobs`
+a LipglError and ValueError), so ``except LipglError`` catches every one. The only
+exceptions lipgl defines outside this tree are its stops, BaseExceptions like
+KeyboardInterrupt (``JobStopped``, the CLI's SIGTERM), and one that never leaves
+its module; ``tests/test_architecture.py`` checks all of it.
 """
 
 __all__ = [

@@ -8,14 +8,19 @@
   ``lipgl`` (the API layer over all of them) is imported by no module of the package,
   save for its version string (see ``ROOT_NAMES_ALLOWED``).
 - No two modules of lipgl import each other, directly or round a longer circle.
+- Every exception class lipgl defines is a ``LipglError`` (a warning: a ``LipglWarning``),
+  save for the few listed in ``OUTSIDE_THE_TREE`` with the reason.
 """
 
 import ast
 import importlib
+import inspect
 import re
 from pathlib import Path
 
 import pytest
+
+from lipgl.errors import LipglError, LipglWarning
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "lipgl"
@@ -271,3 +276,75 @@ def test_no_module_imports_itself_round_a_circle():
         "lipgl's modules import each other in a circle (each line number is where that "
         "module imports the next):\n" + "\n".join(circles)
     )
+
+
+#: Exception classes of lipgl that are not LipglErrors, on purpose. The stops are
+#: BaseExceptions, like KeyboardInterrupt, so that no ``except Exception`` on the way swallows
+#: them and every clean-up runs as for Ctrl-C; the internal one never leaves its module.
+OUTSIDE_THE_TREE = {
+    "lipgl.cli.main._Terminated": "stop: SIGTERM, raised in the main thread like Ctrl-C",
+    "lipgl.batch.jobs.JobStopped": "stop: a running job asked to stop (Ray cancel, SIGTERM)",
+    "lipgl.batch.manifest._Bad": (
+        "internal: a value's fault, raised by the manifest's private value checks and caught "
+        "by parse_options and _job, which make it a Problem of a ManifestError"
+    ),
+}
+STOPS = {name for name, why in OUTSIDE_THE_TREE.items() if why.startswith("stop:")}
+
+
+def _exception_classes() -> dict[str, type]:
+    """``module.QualName`` -> class, for every exception class defined in lipgl.
+
+    Module-level classes and classes nested in them, found by importing every module; a
+    class defined inside a function cannot be found so, and is refused (test below).
+    """
+    found: dict[str, type] = {}
+
+    def walk(namespace, module: str) -> None:
+        for value in list(vars(namespace).values()):
+            if inspect.isclass(value) and value.__module__ == module and value is not namespace:
+                if issubclass(value, BaseException):
+                    found[f"{module}.{value.__qualname__}"] = value
+                walk(value, module)
+
+    for module in _modules():
+        walk(importlib.import_module(module), module)
+    return found
+
+
+def test_every_lipgl_exception_is_a_lipgl_error():
+    classes = _exception_classes()
+    assert "lipgl.speech.phones.SpeechError" in classes  # the walk reaches the layers' own
+    assert "lipgl.batch.manifest.ManifestError" in classes
+    outside = {
+        name: [base.__name__ for base in cls.__mro__[1:-1]]
+        for name, cls in classes.items()
+        if name not in OUTSIDE_THE_TREE
+        and not issubclass(cls, LipglWarning if issubclass(cls, Warning) else LipglError)
+    }
+    assert not outside, (
+        f"exception classes outside lipgl.errors' tree (their bases): {outside}; derive each "
+        "from the fitting LipglError subclass (InputError for a user's bad input), a warning "
+        "from LipglWarning, or list it in OUTSIDE_THE_TREE with the reason"
+    )
+    missing = sorted(set(OUTSIDE_THE_TREE) - set(classes))
+    assert not missing, f"OUTSIDE_THE_TREE names classes that are gone: {missing}"
+    for name in STOPS:
+        assert not issubclass(classes[name], Exception), f"{name} must be a BaseException only"
+
+
+_EXCEPTION_BASE = r"Error|Exception|Warning|Interrupt|Exit|Stop"
+
+
+def test_no_exception_class_is_defined_inside_a_function():
+    local = []
+    for module in _modules():
+        for node in ast.walk(ast.parse(_path(module).read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                local += [
+                    f"{module}, line {child.lineno}: class {child.name}"
+                    for child in ast.walk(node)
+                    if isinstance(child, ast.ClassDef)
+                    and any(re.search(_EXCEPTION_BASE, ast.unparse(b)) for b in child.bases)
+                ]
+    assert not local, f"define these at module level (the exception test cannot see them): {local}"
