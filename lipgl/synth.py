@@ -122,11 +122,25 @@ class Synthesizer:
 
     Examples
     --------
-    >>> with Synthesizer(baseset) as synth:                 # doctest: +SKIP
-    ...     for frame in synth.frames(track):               # (H, W, 3) uint8 each
+    >>> import pathlib, tempfile
+    >>> from lipgl.drive import KeyframeDriver
+    >>> from lipgl.model.track import Track
+    >>> from lipgl.testing import LIP_INDICES, tiny_baseset
+    >>> from lipgl.video import VideoWriter
+    >>> baseset = tiny_baseset()  # 6 bases of 64 x 64, labels A I U E O N
+    >>> track = Track(baseset.points[:3, LIP_INDICES], LIP_INDICES, fps=25)
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> out = pathlib.Path(folder.name) / "talk.mp4"
+    >>> with Synthesizer(baseset, method="joint") as synth, VideoWriter(out, fps=25) as writer:
+    ...     for frame in synth.frames(track):  # (H, W, 3) uint8 each
     ...         writer.write(frame)
-    >>> with Synthesizer(baseset) as synth:                 # doctest: +SKIP
-    ...     frames = synth.frames(KeyframeDriver([(0, "N"), (0.4, "A")], fps=25))
+    >>> writer.frames_written
+    3
+    >>> with Synthesizer(baseset) as synth:
+    ...     frames = list(synth.frames(KeyframeDriver([(0, "N"), (0.4, "A")], fps=25)))
+    >>> len(frames), frames[0].shape
+    (11, (64, 64, 3))
+    >>> folder.cleanup()
     """
 
     def __init__(

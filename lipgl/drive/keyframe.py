@@ -110,9 +110,16 @@ class KeyframeDriver:
 
     Examples
     --------
-    >>> drive = KeyframeDriver(                                       # doctest: +SKIP
-    ...     [(0.0, "N"), (0.3, "A"), (0.6, {"O": 0.5, "U": 0.5})], fps=25.0)
-    >>> frames = synth.frames(drive)                                  # doctest: +SKIP
+    >>> from lipgl.synth import Synthesizer
+    >>> from lipgl.testing import tiny_baseset
+    >>> bases = tiny_baseset()  # labels A I U E O N
+    >>> drive = KeyframeDriver([(0.0, "N"), (0.3, "A"), (0.6, {"O": 0.5, "U": 0.5})], fps=25.0)
+    >>> drive.motion(bases).coeffs.shape  # 0.6 s at 25 fps, both ends included
+    (16, 5)
+    >>> with Synthesizer(bases) as synth:
+    ...     frames = list(synth.frames(drive))  # (H, W, 3) uint8 each
+    >>> len(frames)
+    16
     """
 
     def __init__(

@@ -112,9 +112,13 @@ class TrackDriver:
 
     Examples
     --------
-    >>> motion = TrackDriver(track, method="joint").motion(bases)   # doctest: +SKIP
-    >>> motion.coeffs.shape                                         # doctest: +SKIP
-    (T, c)
+    >>> from lipgl.model.track import Track
+    >>> from lipgl.testing import LIP_INDICES, tiny_baseset
+    >>> bases = tiny_baseset()  # 6 bases of 32 points; LIP_INDICES: 10 of them
+    >>> track = Track(bases.points[:3, LIP_INDICES], LIP_INDICES, fps=25)  # 3 frames
+    >>> motion = TrackDriver(track, method="joint").motion(bases)
+    >>> motion.coeffs.shape  # (T, c)
+    (3, 5)
     """
 
     def __init__(

@@ -37,8 +37,17 @@ class TransferDriver:
 
     Examples
     --------
-    >>> drive = TransferDriver(face_a, TrackDriver(track_of_a, method="joint"))  # doctest: +SKIP
-    >>> frames = synth_of_face_b.frames(drive)                                   # doctest: +SKIP
+    >>> from lipgl.drive.track import TrackDriver
+    >>> from lipgl.model.track import Track
+    >>> from lipgl.synth import Synthesizer
+    >>> from lipgl.testing import LIP_INDICES, tiny_baseset
+    >>> face_a, face_b = tiny_baseset(seed=1), tiny_baseset(seed=2)  # the same labels
+    >>> track_of_a = Track(face_a.points[:4, LIP_INDICES], LIP_INDICES, fps=25)
+    >>> drive = TransferDriver(face_a, TrackDriver(track_of_a, method="joint"))
+    >>> with Synthesizer(face_b) as synth_of_face_b:
+    ...     frames = list(synth_of_face_b.frames(drive))  # face B, moving as A did
+    >>> len(frames), frames[0].shape
+    (4, (64, 64, 3))
     """
 
     def __init__(

@@ -130,8 +130,12 @@ class Renderer:
 
     Examples
     --------
-    >>> with Renderer(baseset) as r:                                # doctest: +SKIP
-    ...     frame = r.render(baseset.points[0], np.eye(baseset.m)[0])  # (H, W, 3) uint8
+    >>> from lipgl.testing import tiny_baseset
+    >>> baseset = tiny_baseset()  # 6 bases of 64 x 64
+    >>> with Renderer(baseset) as r:
+    ...     frame = r.render(baseset.points[0], np.eye(baseset.m)[0])  # base 0, one-hot
+    >>> frame.shape, frame.dtype, bool(np.abs(frame - baseset.images[0].astype(int)).max() <= 1)
+    ((64, 64, 3), dtype('uint8'), True)
     """
 
     def __init__(

@@ -217,13 +217,17 @@ class VideoWriter:
 
     Examples
     --------
-    >>> import numpy as np, tempfile, pathlib
-    >>> out = pathlib.Path(tempfile.mkdtemp()) / "grey.mp4"
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from lipgl.video import probe
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> out = pathlib.Path(folder.name) / "grey.mp4"
     >>> with VideoWriter(out, fps=25, preset="ultrafast") as writer:
     ...     for _ in range(3):
     ...         writer.write(np.full((64, 64, 3), 128, np.uint8))
     >>> probe(out)["frames"]
     3
+    >>> folder.cleanup()
     """
 
     def __init__(
