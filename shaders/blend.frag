@@ -1,6 +1,7 @@
 #version 330
 // lipgl warp pass, fragment stage: blend the M base textures with uniform weights.
-// render.py inserts "#define M <number of base images>" right after the #version line.
+// with_defines (lipgl/gl/shaders.py) adds "#define M <number of base images>" right after
+// the #version line when lipgl/gl/renderer.py builds the program.
 
 #define PAIRS ((M + 1) / 2)
 

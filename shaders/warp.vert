@@ -1,6 +1,7 @@
 #version 330
 // lipgl warp pass, vertex stage.
-// render.py inserts "#define M <number of base images>" right after the #version line.
+// with_defines (lipgl/gl/shaders.py) adds "#define M <number of base images>" right after
+// the #version line when lipgl/gl/renderer.py builds the program.
 
 // Two bases share one vec4: base 2i in .xy, base 2i+1 in .zw (keeps the attribute count low).
 #define PAIRS ((M + 1) / 2)
