@@ -222,6 +222,39 @@ def test_dat_as_rhubarb_writes_it(tmp_path: Path) -> None:
         format_cues(cues, "dat", dat_fps=0)
 
 
+@pytest.mark.parametrize("fps", [1, 1.0, 24, 1000, 1000.0])
+def test_dat_frame_rates_from_1_to_1000_are_taken(tmp_path: Path, fps: float) -> None:
+    text = format_cues([Phone("A", 0.0, 2.0)], "dat", dat_fps=fps)
+    assert text == f"MohoSwitch1\n1 A\n{1 + int(2 * fps)} X\n"
+    path = write_cues(tmp_path / "a.dat", [Phone("A", 0.0, 2.0)], dat_fps=fps)
+    assert path.read_text() == text  # write_cues passes the rate on
+    assert read_cues(path, dat_fps=fps)[0] == [Phone("A", 0.0, 2.0)]
+
+
+@pytest.mark.parametrize("fps", [0.999, 1000.001, 0, -24, float("nan"), float("inf"), "24", None])
+def test_dat_frame_rates_outside_1_to_1000_are_refused(tmp_path: Path, fps) -> None:
+    message = rf"^dat_fps must be a frame rate from 1 to 1000 fps, got {re.escape(repr(fps))}$"
+    with pytest.raises(SpeechError, match=message):
+        format_cues([Phone("A", 0.0, 2.0)], "dat", dat_fps=fps)
+    (tmp_path / "a.dat").write_text("MohoSwitch1\n1 A\n5 X\n")
+    with pytest.raises(SpeechError, match=message):
+        read_cues(tmp_path / "a.dat", dat_fps=fps)
+
+
+def test_the_shortest_dat_and_its_times_checked(tmp_path: Path) -> None:
+    """One cue and the end line is a whole file; its times are checked like any cue's."""
+    path = tmp_path / "short.dat"
+    path.write_text("MohoSwitch1\n1 A\n5 X\n")
+    assert read_cues(path) == ([Phone("A", 0.0, 4 / 24)], "dat")
+    path.write_text("\ufeffMohoSwitch1\n1 A\n3000000 X\n")  # with a BOM, as Windows tools write
+    with pytest.raises(SpeechError) as caught:
+        read_cues(path)
+    assert str(caught.value) == (
+        f"cue file {path}: item 0 ('A') ends at 125000 s, after 86400 s (24 h), the longest "
+        "speech lipgl animates"
+    )
+
+
 def test_dat_files_read_with_their_frame_rate_and_preston_blair_names(tmp_path: Path) -> None:
     """Frame numbers count from 1; Rhubarb's Preston Blair names are its letters."""
     path = tmp_path / "moho.dat"
@@ -327,6 +360,11 @@ _BAD_DAT_XML = [
         '<rhubarbResult><mouthCues><mouthCue start="0" end="1">A</mouthCue>'
         '<mouthCue start="1" end="2"> </mouthCue></mouthCues></rhubarbResult>',
         r": mouthCue 1 has no shape$",
+    ),
+    (
+        "bad.xml",
+        '<rhubarbResult><mouthCues><mouthCue start="0" end="1"/></mouthCues></rhubarbResult>',
+        r": mouthCue 0 has no shape$",
     ),
     (
         "bad.xml",
