@@ -3,7 +3,7 @@
 The paper's discussion asks for "objective evaluation methods ... such as
 calculating the errors of 2D coordinates of feature points between the
 synthesized views and real conversational image sequence"; these are plain
-functions over numpy arrays used by :mod:`lipgl.eval.run`.
+functions over numpy arrays used by :mod:`lipgl.eval.scoring` and :mod:`lipgl.eval.run`.
 
 Conventions: points are (..., n, 2) float (x, y) pixels; images are (H, W, 3)
 uint8 (or float in [0, 255]); a box is ``(x0, y0, x1, y1)`` in integer pixel

@@ -30,6 +30,7 @@ from lipgl.drive.base import Motion
 from lipgl.errors import FitError, InputError, LipglWarning
 from lipgl.eval import baselines, metrics
 from lipgl.eval.baselines import BaselineInputs
+from lipgl.eval.scoring import Tally
 from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
@@ -61,22 +62,6 @@ def methods() -> tuple[str, ...]:
     registered after import is evaluated, tabulated and drawn like the others.
     """
     return ("lipgl", *baselines.baseline_names())
-
-
-_SCORES = (
-    "mouth_px",
-    "mouth_iod",
-    "face_px",
-    "face_iod",
-    "brow_px",
-    "psnr_mouth",
-    "psnr_frame",
-    "ssim_mouth",
-    "ssim_frame",
-    "gmsd_mouth",
-    "sharp_mouth",
-    "dark_mouth",
-)
 
 
 @dataclass(frozen=True)
@@ -157,31 +142,6 @@ def _frame_transform(driver_points, reference, align: str) -> Similarity:
         stable = list(lm.STABLE)
         return Similarity.from_points(driver_points[stable], reference[stable])
     return Similarity.identity()
-
-
-def _scores(out_pts, real_pts, out_img, real_img, box, iod) -> dict[str, float]:
-    mouth = list(lm.MOUTH)
-    row = {}
-    if out_pts is None:
-        for key in ("mouth_px", "mouth_iod", "face_px", "face_iod", "brow_px"):
-            row[key] = math.nan
-    else:
-        row["mouth_px"] = metrics.mean_point_error(out_pts, real_pts, indices=mouth)
-        row["mouth_iod"] = row["mouth_px"] / iod
-        row["face_px"] = metrics.mean_point_error(out_pts, real_pts)
-        row["face_iod"] = row["face_px"] / iod
-        row["brow_px"] = metrics.mean_point_error(out_pts, real_pts, indices=list(lm.BROWS))
-    row["psnr_mouth"] = metrics.psnr(out_img, real_img, box=box)
-    row["psnr_frame"] = metrics.psnr(out_img, real_img)
-    row["ssim_mouth"] = metrics.ssim(out_img, real_img, box=box)
-    row["ssim_frame"] = metrics.ssim(out_img, real_img)
-    # Blur-aware scores on the mouth (PSNR rewards a blend's blur): gradient similarity
-    # (lower is better), gradient energy relative to the real frame's (1 = as sharp),
-    # and the grey-level error inside the real inner lip contour (NaN: mouth closed).
-    row["gmsd_mouth"] = metrics.gmsd(out_img, real_img, box=box)
-    row["sharp_mouth"] = metrics.sharpness_ratio(out_img, real_img, box=box)
-    row["dark_mouth"] = metrics.darkness_error(out_img, real_img, real_pts[list(lm.INNER_LIP)])
-    return row
 
 
 def base_frames_of(baseset, video: str | Path) -> tuple[int, ...]:
@@ -278,125 +238,33 @@ def evaluate(
     EvalResult
     """
 
-    if align is None:
-        align = "similarity" if DEFAULTS.align else "none"
-    if align not in ("similarity", "none"):
-        raise InputError(f"align must be 'similarity' or 'none', got {align!r}")
-    bases = _load_baseset(baseset)
-    _check_scheme_baseset(bases, "the base set")
-    fit_idx = np.array(lm.MOUTH if fit_indices is None else fit_indices, dtype=np.int64)
-    if fit_idx.size == 0 or fit_idx.min() < 0 or fit_idx.max() >= bases.n:
-        raise InputError(f"fit indices {fit_idx.tolist()} out of range for {bases.n} points")
-    tracked = lm.track_video(video, max_frames=max_frames)
-    width, height = bases.size
-    if align == "none" and tuple(tracked.image_size) != (width, height):
-        raise InputError(
-            f"{video} is {tracked.image_size[0]}x{tracked.image_size[1]} but the bases are "
-            f"{width}x{height}: use align='similarity'"
-        )
+    align, bases, fit_idx = _checked_inputs(baseset, fit_indices, align)
+    tracked = _tracked_clip(video, bases, align, max_frames)
     reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
     model = ShapeModel.from_baseset(bases, k=k, method=method, origin=origin)
     # The default (lip points, aligned): the frames lipgl render makes of this clip's track.
     as_render = fit_indices is None and align == "similarity" and origin == "centroid"
+    fit_each = not as_render  # else MouthDriver fits the whole track, as render does
     own = base_frames_of(bases, video)
-    excluded = set(int(f) for f in exclude_frames) | set(own)
-    no_face = set(tracked.missing)
-    skipped = {
-        # the two are disjoint, so the counts a report shows add up
-        "excluded": tuple(sorted((excluded - set(own)) & set(range(tracked.track.T)))),
-        "base_frames": tuple(sorted(set(own) & set(range(tracked.track.T)))),
-        "no_face": tuple(sorted(no_face - excluded)),
-    }
     if not own:
-        differs = face_difference(tracked.points, bases)
-        if differs > FAR_FACE:
-            warnings.warn(
-                f"{video} looks like another person than the bases (face shape differs by "
-                f"{differs:.1%} of the eye distance; the same person's clips differ by under "
-                f"{FAR_FACE:.0%}): experiment A scores a re-synthesis of the same person, "
-                "use transfer_motion for another person",
-                LipglWarning,
-                stacklevel=2,
-            )
-    todo = [t for t in range(tracked.track.T) if t not in excluded and t not in no_face]
-    if not todo:
-        raise InputError(f"no frame of {video} is left to evaluate (all excluded or without face)")
+        _warn_if_another_person(tracked, bases, video)
+    todo, skipped = _frames_to_score(tracked, own, exclude_frames, video)
     picks = {todo[i] for i in _sheet_picks(len(todo), sheet_frames)}
     # One snapshot of the registry for the whole run, so every frame has the same columns.
     baseline_fns = dict(baselines.BASELINES)
-    names = ("lipgl", *baseline_fns)
-    per_frame = {name: {key: [] for key in _SCORES} for name in names}
-    fitted_rows = {key: [] for key in ("mouth_px", "mouth_iod", "face_px", "face_iod")}
-    opening = {name: [] for name in ("real", *names)}
-    sheet = []
-    mouth = list(lm.MOUTH)
-    wanted = set(todo)
-    # Map every evaluated frame into the base frame and fit it (Sec. 3, the fit is
-    # tiny) before rendering, so that lipgl's frames come from the Synthesizer's one
-    # loop, exactly as a track's would.
-    transforms, drivers, coeffs, points = {}, {}, [], None
-    for t in todo:
-        to_base = _frame_transform(tracked.points[t], reference, align)
-        transforms[t] = to_base
-        drivers[t] = driver = to_base(tracked.points[t])
-        if not as_render:
-            try:
-                coeffs.append(model.fit(driver[fit_idx], fit_idx))
-            except FitError as exc:
-                raise FitError(f"{video}, frame {t}: {exc}") from exc
-    if as_render:
-        # lipgl render's own driver of a scheme track (stable points aligned, lips fitted,
-        # default k, smoothed), on the whole clip; the evaluated frames picked from it
-        whole = MouthDriver(tracked.track, k=k, method=method, smooth=smooth, brows=brows)
-        whole = whole.motion(bases)
-        model, coeffs = whole.model, whole.coeffs[todo]
-        points = None if whole.points is None else whole.points[todo]  # the drawn brows
-    motion = Motion(model, np.stack(coeffs), float(tracked.track.fps), points=points)
+    # Every evaluated frame is mapped into the base frame (and fitted: Sec. 3, tiny) before
+    # rendering, so that lipgl's frames come from the Synthesizer's one loop, exactly as a
+    # track's would.
+    mapped, coeffs = _map_and_fit(tracked, todo, reference, align, model, fit_idx, video, fit_each)
+    if fit_each:
+        motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
+    else:
+        motion = _render_motion(tracked.track, bases, todo, k, method, smooth, brows)
+    tally = Tally(("lipgl", *baseline_fns), bases.size, mouth_pad)
     with Synthesizer(bases, k=k, method=method, power=power, blend=blend) as synth:
-        renderer = synth.renderer
-        gl_renderer = str(renderer.limits.get("GL_RENDERER", "?"))
-        steps = synth.render_steps(motion)  # one step per frame of todo, in order
-        for t, frame in enumerate(vid.read_frames(video)):
-            if max_frames is not None and t >= max_frames:
-                break
-            if t not in wanted:
-                continue
-            to_base, driver = transforms[t], drivers[t]
-            real = warp_image(frame, to_base, (width, height))
-            step = next(steps)
-            shape = step.shape
-            inputs = BaselineInputs(bases, renderer, shape, step.weights)
-            outputs = {"lipgl": step.frame}
-            for name, baseline in baseline_fns.items():
-                outputs[name] = baseline(inputs)
-            real_pts = lm.detect_landmarks(real)
-            if real_pts is None:  # the warp lost the face: fall back on the mapped track
-                real_pts = driver
-            iod = float(lm.inter_ocular(real_pts))
-            box = metrics.points_box(real_pts[mouth], (width, height), pad=mouth_pad)
-            opening["real"].append(float(lm.mouth_opening(real_pts)))
-            for name, image in outputs.items():
-                out_pts = lm.detect_landmarks(image)
-                row = _scores(out_pts, real_pts, image, real, box, iod)
-                for key, value in row.items():
-                    per_frame[name][key].append(value)
-                opening[name].append(
-                    math.nan if out_pts is None else float(lm.mouth_opening(out_pts))
-                )
-            fitted_rows["mouth_px"].append(metrics.mean_point_error(shape, real_pts, indices=mouth))
-            fitted_rows["face_px"].append(metrics.mean_point_error(shape, real_pts))
-            fitted_rows["mouth_iod"].append(fitted_rows["mouth_px"][-1] / iod)
-            fitted_rows["face_iod"].append(fitted_rows["face_px"][-1] / iod)
-            if t in picks:
-                sheet.append((t, {"real": real, **outputs}))
-            if progress is not None:
-                progress(len(opening["real"]), len(todo))
-    scores = {}
-    for name in names:
-        rows = per_frame[name]
-        scores[name] = {key: _nanmean(rows[key]) for key in _SCORES}
-        scores[name]["no_face"] = int(np.sum(np.isnan(rows["mouth_px"])))
-    fitted = {key: _nanmean(vals) for key, vals in fitted_rows.items()}
+        gl_renderer = str(synth.renderer.limits.get("GL_RENDERER", "?"))
+        reals = _real_frames(video, mapped, bases.size, max_frames)
+        sheet = _draw_and_score(synth, motion, reals, baseline_fns, tally, picks, progress)
     settings = {
         "k": k,
         "method": method,
@@ -404,7 +272,7 @@ def evaluate(
         "align": align,
         "fit_indices": fit_idx.tolist(),
         "labels": list(bases.labels),
-        "n_coeffs": int(model.n_coeffs),
+        "n_coeffs": int(motion.model.n_coeffs),
         "mouth_pad": mouth_pad,
         "smooth": smooth if as_render else 0.0,
         "origin": origin if method == "paper" else None,
@@ -414,19 +282,137 @@ def evaluate(
         video=str(video),
         frames=tuple(todo),
         skipped=skipped,
-        scores=scores,
-        fitted=fitted,
-        per_frame=per_frame,
-        opening=opening,
+        scores=tally.scores(),
+        fitted=tally.fitted_means(),
+        per_frame=tally.per_frame,
+        opening=tally.opening,
         settings=settings,
         sheet=tuple(sheet),
     )
 
 
-def _nanmean(values) -> float:
-    arr = np.asarray(values, dtype=np.float64)
-    arr = arr[~np.isnan(arr)]
-    return float(arr.mean()) if arr.size else math.nan
+def _checked_inputs(baseset, fit_indices, align) -> tuple[str, BaseSet, np.ndarray]:
+    """evaluate's alignment (None: the tool's), base set and fit indices, checked."""
+    if align is None:
+        align = "similarity" if DEFAULTS.align else "none"
+    if align not in ("similarity", "none"):
+        raise InputError(f"align must be 'similarity' or 'none', got {align!r}")
+    bases = _load_baseset(baseset)
+    _check_scheme_baseset(bases, "the base set")
+    fit_idx = np.array(lm.MOUTH if fit_indices is None else fit_indices, dtype=np.int64)
+    if fit_idx.size == 0 or fit_idx.min() < 0 or fit_idx.max() >= bases.n:
+        raise InputError(f"fit indices {fit_idx.tolist()} out of range for {bases.n} points")
+    return align, bases, fit_idx
+
+
+def _tracked_clip(video, bases: BaseSet, align: str, max_frames: int | None):
+    """The clip's landmarks, tracked; without alignment it must have the bases' size."""
+    tracked = lm.track_video(video, max_frames=max_frames)
+    width, height = bases.size
+    if align == "none" and tuple(tracked.image_size) != (width, height):
+        raise InputError(
+            f"{video} is {tracked.image_size[0]}x{tracked.image_size[1]} but the bases are "
+            f"{width}x{height}: use align='similarity'"
+        )
+    return tracked
+
+
+def _warn_if_another_person(tracked, bases: BaseSet, video) -> None:
+    """Warn (at evaluate's caller) when the clip's face is not the bases' person."""
+    differs = face_difference(tracked.points, bases)
+    if differs > FAR_FACE:
+        warnings.warn(
+            f"{video} looks like another person than the bases (face shape differs by "
+            f"{differs:.1%} of the eye distance; the same person's clips differ by under "
+            f"{FAR_FACE:.0%}): experiment A scores a re-synthesis of the same person, "
+            "use transfer_motion for another person",
+            LipglWarning,
+            stacklevel=3,
+        )
+
+
+def _frames_to_score(tracked, own, exclude_frames, video) -> tuple[list[int], dict]:
+    """The frames to evaluate, and those left out by reason (``EvalResult.skipped``)."""
+    excluded = set(int(f) for f in exclude_frames) | set(own)
+    no_face = set(tracked.missing)
+    skipped = {
+        # the two are disjoint, so the counts a report shows add up
+        "excluded": tuple(sorted((excluded - set(own)) & set(range(tracked.track.T)))),
+        "base_frames": tuple(sorted(set(own) & set(range(tracked.track.T)))),
+        "no_face": tuple(sorted(no_face - excluded)),
+    }
+    todo = [t for t in range(tracked.track.T) if t not in excluded and t not in no_face]
+    if not todo:
+        raise InputError(f"no frame of {video} is left to evaluate (all excluded or without face)")
+    return todo, skipped
+
+
+def _map_and_fit(tracked, todo, reference, align, model, fit_idx, video, fit: bool):
+    """Each frame's transform into the base frame and mapped points; with ``fit``, its fit.
+
+    Returns ``{t: (transform, points)}`` in ``todo``'s order and the coefficients, one
+    (n_coeffs,) per frame (none without ``fit``). A FitError names the clip and frame.
+    """
+    mapped, coeffs = {}, []
+    for t in todo:
+        to_base = _frame_transform(tracked.points[t], reference, align)
+        driver = to_base(tracked.points[t])
+        mapped[t] = (to_base, driver)
+        if fit:
+            try:
+                coeffs.append(model.fit(driver[fit_idx], fit_idx))
+            except FitError as exc:
+                raise FitError(f"{video}, frame {t}: {exc}") from exc
+    return mapped, coeffs
+
+
+def _render_motion(track, bases: BaseSet, todo, k, method, smooth, brows) -> Motion:
+    """lipgl render's motion of the clip, at the evaluated frames.
+
+    render's own driver of a scheme track (stable points aligned, lips fitted,
+    default k, smoothed) on the whole clip; the evaluated frames picked from it.
+    """
+    whole = MouthDriver(track, k=k, method=method, smooth=smooth, brows=brows).motion(bases)
+    points = None if whole.points is None else whole.points[todo]  # the drawn brows
+    return Motion(whole.model, np.stack(whole.coeffs[todo]), float(track.fps), points=points)
+
+
+def _draw_and_score(synth, motion, reals, baseline_fns, tally, picks, progress) -> list:
+    """Draw each evaluated frame by lipgl and every baseline, and score it into ``tally``.
+
+    lipgl's frames come from the Synthesizer's one loop (``render_steps``); the
+    baselines get the same shape and weights. Returns the contact sheet's frames,
+    ``(t, {"real": ..., method: ...})`` for the frames in ``picks``.
+    """
+    sheet = []
+    steps = synth.render_steps(motion)  # one step per evaluated frame, in order
+    for (t, real, driver), step in zip(reals, steps, strict=False):
+        inputs = BaselineInputs(synth.baseset, synth.renderer, step.shape, step.weights)
+        outputs = {"lipgl": step.frame}
+        for name, baseline in baseline_fns.items():
+            outputs[name] = baseline(inputs)
+        real_pts = lm.detect_landmarks(real)
+        if real_pts is None:  # the warp lost the face: fall back on the mapped track
+            real_pts = driver
+        tally.add(real, real_pts, outputs, step.shape)
+        if t in picks:
+            sheet.append((t, {"real": real, **outputs}))
+        if progress is not None:
+            progress(tally.count, motion.T)
+    return sheet
+
+
+def _real_frames(video, mapped, size, max_frames):
+    """``(t, real frame in the base frame, mapped points)`` of each evaluated frame.
+
+    The clip is decoded once, in order; ``mapped`` is :func:`_map_and_fit`'s.
+    """
+    for t, frame in enumerate(vid.read_frames(video)):
+        if max_frames is not None and t >= max_frames:
+            break
+        if t in mapped:
+            to_base, driver = mapped[t]
+            yield t, warp_image(frame, to_base, size), driver
 
 
 @dataclass(frozen=True)
