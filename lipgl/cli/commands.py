@@ -293,7 +293,7 @@ def _bases_from_images(args: argparse.Namespace) -> None:
     for path in photos.values():
         _check_bases_output(args.output, path, args.overwrite)
     replacing = (Path(args.output) / JSON_NAME).is_file()
-    baseset = bases_from_images(photos)
+    baseset = bases_from_images(photos, allow_blink=args.allow_blink)
     path = baseset.save(args.output, overwrite=args.overwrite)
     how = "replaced the base set in" if replacing else "wrote"
     _say(args, f"{how} {path} ({baseset.m} bases from photos: {' '.join(baseset.labels)})")
@@ -310,7 +310,9 @@ def cmd_bases(args: argparse.Namespace) -> None:
     video = input_file(args.video, "video")
     _check_bases_output(args.output, video, args.overwrite)
     replacing = (Path(args.output) / JSON_NAME).is_file()
-    baseset = bases_from_video(video, m=args.m, at=at, labels=labels, max_gap=args.max_gap)
+    baseset = bases_from_video(
+        video, m=args.m, at=at, labels=labels, max_gap=args.max_gap, allow_blink=args.allow_blink
+    )
     path = baseset.save(args.output, overwrite=args.overwrite)
     how = "replaced the base set in" if replacing else "wrote"
     _say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")

@@ -275,6 +275,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at", help="frames named by label and time instead: A=1.04s,I=2.0s,...")
     p.add_argument("--labels", help="labels for the PCA-chosen bases, comma separated")
     p.add_argument("--overwrite", action="store_true", help="replace an existing base set")
+    p.add_argument(
+        "--allow-blink",
+        action="store_true",
+        help="keep a photo or --at frame whose eyes are shut (refused otherwise: every frame "
+        "it weighs in would squint)",
+    )
     _add_max_gap(p)
     p.set_defaults(func=cmd_bases)
 
@@ -475,6 +481,7 @@ def _main(argv: Sequence[str] | None) -> int:
 # "method='joint'" -> "--method joint" and a bare "k=" -> "--k".
 _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("overwrite", "--overwrite", True, frozenset({"bases", "batch"})),
+    ("allow_blink", "--allow-blink", True, frozenset({"bases"})),
     ("jobs", "--jobs", False, frozenset({"batch"})),
     ("engine", "--engine", False, frozenset({"batch"})),
     ("address", "--address", False, frozenset({"batch"})),

@@ -10,7 +10,9 @@ time, the frame farthest (in the top principal components) from all frames
 chosen so far (farthest-point sampling). Farthest-point sampling reaches the
 extremes of each component first, so the bases bracket the shapes of the clip
 and the fit interpolates rather than extrapolates. :func:`select_open_eyed`
-leaves out frames caught mid-blink (measured on the frames picked).
+leaves out frames caught mid-blink (measured on the frames picked); frames named
+by time and photos are measured too, and one with its eyes shut is refused
+(``allow_blink=True`` keeps it, with a warning).
 
 Across people (experiment B), :func:`lip_motion` removes pose and face size from
 a clip's lip points, and :func:`retarget_mouth` carries a driver's lip
@@ -19,6 +21,7 @@ displacement onto another face.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -27,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from lipgl import video
-from lipgl.errors import InputError, LandmarkError
+from lipgl.errors import InputError, LandmarkError, LipglWarning
 from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.images import read_image
@@ -47,14 +50,66 @@ __all__ = [
     "select_bases",
     "select_open_eyed",
     "BLINK",
+    "SHUT",
+    "SHUT_SHARE",
 ]
 
 #: A frame whose eyes are open less than this share of the clip's median
 #: (:func:`lipgl.realface.landmarks.eye_openness`) is a blink, or on its way there. The
 #: shared clips' blinks measure 0.12-0.45, their eyes at rest 0.75-1.3.
 BLINK = 0.75
+#: Eyes open less than this (lid gap over eye width) are shut, whatever the other
+#: frames or photos measure: open eyes measure 0.25-0.4 on the shared clips, and the
+#: lowest frame of each of their blinks 0.05-0.07.
+SHUT = 0.15
+#: A frame named by time or a photo is refused when its eyes are open less than this
+#: share of the face's at rest: the heart of a blink (the shared clips' lowest blink
+#: frames measure 0.12-0.24 of their median), not the lowered lids of a glance down
+#: (0.7-0.8), which the automatic choice, with frames to spare, leaves out at BLINK.
+SHUT_SHARE = 0.5
 #: Frames measured for the clip's median eye openness (evenly spaced).
 _EYE_SAMPLE = 25
+
+
+def _refuse_blinks(
+    measured: Mapping[str, float | None],
+    reference: float | None,
+    reference_name: str,
+    fix: str,
+    allow_blink: bool,
+) -> None:
+    """Refuse (or, with ``allow_blink``, warn about) bases whose eyes are shut.
+
+    A base caught mid-blink closes the eyes of every frame it weighs in. Each
+    base's eye openness is compared with ``reference`` (the clip's eyes at rest,
+    or the photos' median): under :data:`SHUT_SHARE` of it, or under :data:`SHUT`
+    whatever it is, is a blink.
+
+    Parameters
+    ----------
+    measured : dict of str -> float or None
+        What each base is (``"photo 'U' (u.jpg)"``) -> its eye openness (None: no
+        face measured, taken as open).
+    reference : float or None
+        Open eyes of this face; None: only :data:`SHUT` applies.
+    reference_name, fix : str
+        How the message names the reference, and what it suggests.
+    """
+    limit = max(SHUT, SHUT_SHARE * reference) if reference is not None else SHUT
+    shut = {what: v for what, v in measured.items() if v is not None and v < limit}
+    if not shut:
+        return
+    what, value = next(iter(shut.items()))
+    also = f" (and {', '.join(list(shut)[1:])})" if len(shut) > 1 else ""
+    told = (
+        f"{what}{also} has the eyes shut or closing (openness {value:.2f}; "
+        + (f"{reference_name} {reference:.2f}; " if reference is not None else "")
+        + f"a blink is under {limit:.2f}): every frame it weighs in would squint"
+    )
+    if allow_blink:
+        warnings.warn(f"{told}; kept, as allow_blink=True asks", LipglWarning, stacklevel=3)
+        return
+    raise LandmarkError(f"{told}; {fix}, or allow_blink=True to keep it")
 
 
 def _default_indices(n: int) -> np.ndarray:
@@ -250,6 +305,7 @@ def select_bases(
     at: Mapping[str, float] | None = None,
     labels: Sequence[str] | None = None,
     max_gap: int = 5,
+    allow_blink: bool = False,
 ) -> BaseSelection:
     """Build a base set from a clip: automatic PCA selection, or frames named by time.
 
@@ -266,10 +322,19 @@ def select_bases(
         Labels for the automatic selection; default ``"B0".."B{m-1}"``.
     max_gap : int
         Passed to :func:`lipgl.realface.landmarks.track_video`.
+    allow_blink : bool
+        Keep a frame named by ``at`` whose eyes are shut (with a warning) instead
+        of refusing it; the automatic selection never picks one.
 
     Returns
     -------
     BaseSelection
+
+    Raises
+    ------
+    LandmarkError
+        A frame named by ``at`` caught mid-blink (named, with its openness), unless
+        ``allow_blink``; no face at a named frame.
     """
 
     path = Path(path)
@@ -303,6 +368,21 @@ def select_bases(
             frames.append(frame)
         if len(set(frames)) != len(frames):
             raise InputError(f"at= names the same frame twice in {path}: frames {frames}")
+        usable = [i for i in range(count) if i not in missing]
+        spots = np.linspace(0, len(usable) - 1, min(_EYE_SAMPLE, len(usable)))
+        sample = sorted({usable[int(j)] for j in spots} | set(frames))
+        seen = _eye_openness_at(path, sample)
+        known = [v for v in seen.values() if v is not None]
+        _refuse_blinks(
+            {
+                f"{label} at {wanted[label]:g} s (frame {frame})": seen[frame]
+                for label, frame in zip(names, frames, strict=True)
+            },
+            float(np.median(known)) if known else None,
+            f"the eyes at rest in {path} measure",
+            "pick another time",
+            allow_blink,
+        )
     else:
         measure = partial(_eye_openness_at, path)
         frames = [int(f) for f in select_open_eyed(points, m, sorted(missing), measure)]
@@ -330,6 +410,7 @@ def bases_from_video(
     at: Mapping[str, float] | None = None,
     labels: Sequence[str] | None = None,
     max_gap: int = 5,
+    allow_blink: bool = False,
 ):
     """Base set from a clip (see :func:`select_bases`, which also says which frames).
 
@@ -337,10 +418,12 @@ def bases_from_video(
     -------
     lipgl.model.baseset.BaseSet
     """
-    return select_bases(path, m=m, at=at, labels=labels, max_gap=max_gap).baseset
+    return select_bases(
+        path, m=m, at=at, labels=labels, max_gap=max_gap, allow_blink=allow_blink
+    ).baseset
 
 
-def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
+def bases_from_images(images: Mapping[str, str | Path], allow_blink: bool = False) -> BaseSet:
     """A base set from photos, one per label, aligned to each other on the stable points.
 
     Each photo is read upright (EXIF orientation applied), its scheme points are
@@ -353,6 +436,8 @@ def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
     ----------
     images : dict of label -> path
         At least two photos of one face; the first sets the frame and size.
+    allow_blink : bool
+        Keep a photo whose eyes are shut (with a warning) instead of refusing it.
 
     Returns
     -------
@@ -364,18 +449,21 @@ def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
     InputError
         Fewer than two photos.
     LandmarkError
-        No face found in a photo (named), or points that leave the frame after
-        alignment.
+        No face found in a photo (named), points that leave the frame after
+        alignment, or a photo with its eyes shut (named, with its openness and the
+        photos' median), unless ``allow_blink``.
     """
     if not isinstance(images, Mapping) or len(images) < 2:
         raise InputError("images must map at least two labels to photo files, e.g. A=a.jpg,N=n.jpg")
     labels, frames, points, sources = [], [], [], []
+    openness: dict[str, float | None] = {}
     stable = list(lm.STABLE)
     for label, path in images.items():
         image = read_image(Path(path), f"photo {label!r}")
         found = lm.detect_landmarks(image)
         if found is None:
             raise LandmarkError(f"photo {label!r} ({path}): no face found")
+        openness[f"photo {label!r} ({path})"] = lm.eye_openness(image)
         if frames:
             height, width = frames[0].shape[:2]
             move = Similarity.from_points(found[stable], points[0][stable])
@@ -391,6 +479,9 @@ def bases_from_images(images: Mapping[str, str | Path]) -> BaseSet:
         frames.append(image)
         points.append(np.asarray(found, dtype=np.float64))
         sources.append(FrameSource(Clip.of(path)))
+    known = [v for v in openness.values() if v is not None]
+    median = float(np.median(known)) if known else None
+    _refuse_blinks(openness, median, "the photos' median is", "use one with open eyes", allow_blink)
     return BaseSet(
         np.stack(frames), np.stack(points), tuple(labels), scheme=lm.SCHEME_ID, sources=sources
     )
