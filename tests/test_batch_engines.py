@@ -16,6 +16,7 @@ into. Here the same code runs in this process:
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import os
@@ -33,8 +34,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import lipgl.batch as lipgl_batch
+from lipgl.batch import ManifestError, load_manifest, local, ray_engine
 from lipgl.batch import jobs as jobs_mod
-from lipgl.batch import local, ray_engine
 from lipgl.batch.jobs import JobResult, JobRunner, JobStopped, describe_error
 from lipgl.batch.manifest import Job, Options
 from lipgl.demo import demo_dir
@@ -398,6 +400,11 @@ def test_a_failed_job_is_a_result_and_its_base_sets_synthesizers_are_dropped(
         assert list(runner._synths) == [next(iter(runner._synths))]
         assert runner.run(job(a, files["short"], "again.mp4", **FAST)).status == "done"
         assert runner.contexts_made == 4  # made afresh
+        # face_b driven from face_a fails: its Synthesizer goes, face_a's new one stays
+        result = runner.run(job(b, missing, "bad/y.mp4", transfer_from=a, **FAST))
+        assert result.status == "failed"
+        assert [s.closes for s in synths] == [1, 1, 1, 0]
+        assert len(runner._synths) == 1
     finally:
         runner.close()
     assert not (tmp_path / "out" / "bad" / "x.mp4").exists()
@@ -765,12 +772,16 @@ class FakeRunner:
         process = self.world.ctx.current()
         self.ran.append(job.id)
         self.world.started.append(job.id)
+        self.world.seen.append(job)
         kind = job.id.split("-")[0]
         if kind == "die":
             self.partial(job)
             raise Died(-9)
         if kind == "last":
             process.die_after_send = True
+        if kind == "orphan":  # its pipe end stays open after it died
+            self.world.leaked.append(os.dup(process.end.conn.fileno()))
+            raise Died(-11)
         if kind == "hold":
             temp = self.partial(job)
             try:
@@ -806,6 +817,8 @@ class World:
         self.ctx = FakeContext(self.signal)
         self.runners: list[FakeRunner] = []
         self.started: list[str] = []
+        self.seen: list[Job] = []
+        self.leaked: list[int] = []
         self.gates: dict[str, threading.Event] = {}
         self.fail_start = 0
         self.out = tmp_path / "out"
@@ -930,18 +943,24 @@ def test_a_worker_that_dies_fails_its_job_and_is_replaced(world):
         world.gates["wait-1"].set()
 
     before = time.monotonic()
-    local.run_local(jobs, world.out, 2, 3, on_result, on_ready=lambda *a: ready.append(a))
+    local.run_local(jobs, world.out, 2, 3, on_result, backend="egl-d",
+                    on_ready=lambda *a: ready.append(a))  # fmt: skip
     took = time.monotonic() - before
     dead = world.by_id()["die-2"]
     assert (dead.status, dead.line, dead.output, dead.frames) == ("failed", 2, "b/die-2.mp4", 0)
     assert dead.error == "the worker process died (exit code -9) while rendering"
-    assert 0 <= dead.seconds <= took
+    assert 0 < dead.seconds <= took
     assert sorted(world.ids()) == ["die-2", "ok-3", "ok-4", "ok-5", "wait-1"]
     assert all(r.status == "done" for r in world.results if r.id != "die-2")
     assert not partials(world.out)  # the dead worker's temporary file is removed
     assert [p.name for p in world.ctx.processes] == [f"lipgl-batch-{i}" for i in range(3)]
     assert ready == [(2, 3)]  # the replacement's start is not another "ready"
     assert world.ctx.processes[-1].target is local._worker_main
+    # the replacement is started as the others were
+    assert len(world.runners) == 3 and world.runners[2].ran
+    for runner in world.runners:
+        assert runner.outdir == world.out and runner.backend == "egl-d"
+    assert os.environ["LP_NUM_THREADS"] == "3"
 
 
 def test_a_worker_that_dies_between_jobs_hands_its_next_job_on(world):
@@ -964,9 +983,12 @@ def test_a_worker_that_cannot_start_stops_the_run(world):
     world.fail_start = 3
     with pytest.raises(LipglError) as info:
         world.run(world.jobs("ok-1", "ok-2"), workers=2)
-    text = str(info.value)
-    assert text.startswith("a batch worker process could not start (exit code 3;")
-    assert 'if __name__ == "__main__":' in text and "'spawn'" in text
+    assert str(info.value) == (
+        "a batch worker process could not start (exit code 3; its error is printed above). "
+        "A script that calls lipgl.batch.run must guard its entry point with "
+        "'if __name__ == \"__main__\":', since worker processes are started with "
+        "multiprocessing's 'spawn', which imports the script again"
+    )
     assert world.results == [] and not any(p.is_alive() for p in world.ctx.processes)
     assert len(world.ctx.processes) == 2
 
@@ -1228,6 +1250,10 @@ class FakeRay:
         return lambda cls: ActorClass(self, cls, options)
 
     def cluster_resources(self) -> dict:
+        if self.cpus is None:
+            return {"memory": 1e9}  # a cluster that reports no CPU
+        if isinstance(self.cpus, Exception):
+            raise self.cpus
         return {"CPU": self.cpus, "memory": 1e9}
 
     def get_runtime_context(self) -> RuntimeContext:
@@ -1278,10 +1304,12 @@ class RayRunner:
     def __init__(self, outdir, backend=None, stop=None) -> None:
         self.outdir, self.backend, self.stop = Path(outdir), backend, stop
         self.ran: list[str] = []
+        self.jobs: list[Job] = []
         RayRunner.made.append(self)
 
     def run(self, job) -> JobResult:
         self.ran.append(job.id)
+        self.jobs.append(job)
         if not job.id.startswith("finish"):  # finish: done before the cancel came
             for _ in range(2):
                 if self.stop():
@@ -1369,15 +1397,23 @@ def test_ray_workers_and_threads_default_to_the_cores(ray, tmp_path):
     sys.modules["ray"] = ray3
     run_ray(ray3, jobs[:3], workers=2, threads=None, on_ready=lambda *a: ready.append(a))
     assert ready[-1] == (2, 2)
+    ray4 = FakeRay(ray.outdir)
+    sys.modules["ray"] = ray4
+    run_ray(ray4, jobs[:3], workers=3, threads=None, on_ready=lambda *a: ready.append(a))
+    assert ready[-1] == (3, 1) and type(ready[-1][1]) is int  # 4 cores // 3 actors
+    ray5 = FakeRay(ray.outdir)
+    sys.modules["ray"] = ray5
+    run_ray(ray5, jobs[:3], workers=0, on_ready=lambda *a: ready.append(a))
+    assert ready[-1] == (1, 4) and ray5.inits[0]["num_cpus"] == 1  # none asked: one
 
 
 def test_ray_on_a_cluster_uses_its_cpus_and_leaves_it_running(ray, tmp_path):
-    ray.cpus = 3.0
+    ray.cpus = 2.0
     ready = []
     jobs = ray_jobs(tmp_path, *(f"ok-{i}" for i in range(5)))
     results = run_ray(ray, jobs, workers=None, address="ray://head:10001",
                       on_ready=lambda *a: ready.append(a))  # fmt: skip
-    assert len(results) == 5 and ready == [(3, 1)]
+    assert len(results) == 5 and ready == [(2, 1)]  # one thread per actor, not 4 cores // 2
     assert ray.inits == [
         {
             "address": "ray://head:10001",
@@ -1408,17 +1444,19 @@ def test_a_cluster_that_cannot_be_reached_is_an_input_error(ray, tmp_path, error
 
 def test_without_ray_the_engine_says_how_to_install_it(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray: ImportError
-    with pytest.raises(
-        InputError, match=r"needs Ray, which is not installed: pip install 'lipgl\[ray\]'"
-    ):
+    with pytest.raises(InputError) as info:
         ray_engine.run_ray(ray_jobs(tmp_path, "ok-1"), tmp_path, 1, 1, print)
+    assert str(info.value) == (
+        "engine='ray' needs Ray, which is not installed: pip install 'lipgl[ray]'"
+    )
+    assert isinstance(info.value.__cause__, ImportError)
 
 
 def test_a_dead_actor_fails_its_job_and_is_replaced(ray, tmp_path):
     jobs = ray_jobs(tmp_path, "ok-1", "die-2", "ok-3", "ok-4", "lost-5", groups="abbab")
     ray.finish = ["die-2"]
     before = time.monotonic()
-    results = run_ray(ray, jobs, workers=2)
+    results = run_ray(ray, jobs, workers=2, threads=3, backend="egl-d")
     took = time.monotonic() - before
     got = {r.id: r for r in results}
     assert [r.id for r in results][0] == "die-2" and len(results) == 5
@@ -1428,15 +1466,16 @@ def test_a_dead_actor_fails_its_job_and_is_replaced(ray, tmp_path):
         "the Ray actor died while rendering: RayActorError: The actor 1 died unexpectedly "
         "(an internal error)"
     )
-    assert 0 <= dead.seconds <= took
+    assert 0 < dead.seconds <= took
     lost = got["lost-5"]
     assert lost.status == "failed" and lost.error == describe_error(RayError("the object was lost"))
-    assert 0 <= lost.seconds <= took
+    assert 0 < lost.seconds <= took
     assert all(got[i].status == "done" for i in ("ok-1", "ok-3", "ok-4"))
     assert not partials(ray.outdir)
     assert len(ray.actors) == 3 and ray.actors[1].dead
     assert ray.killed == [ray.actors[0], ray.actors[2]]  # the living ones
     assert RayRunner.made[2].ran  # the replacement took jobs
+    assert [a.args for a in ray.actors] == [(str(ray.outdir), 3, "egl-d")] * 3
 
 
 @pytest.mark.parametrize(("workers", "count"), [(1, 6), (2, 10)])
@@ -1527,3 +1566,173 @@ def test_cores_are_this_processes_cpus(monkeypatch):
     assert ray_engine._cores() == 8
     monkeypatch.setattr(os, "cpu_count", lambda: None)
     assert ray_engine._cores() == 1
+
+
+# --------------------------------------------------------------------------- lipgl.batch.run
+
+
+def manifest_of(folder: Path, files, *ids: str, **extra) -> Path:
+    lines = [
+        json.dumps(
+            {
+                "id": i,
+                "bases": str(files["face_a"]),
+                "track": str(files["short"]),
+                "output": f"{i}.mp4",
+                **extra,
+            }
+        )  # fmt: skip
+        for i in ids
+    ]
+    path = folder / "m.jsonl"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("engine", ["local", "ray"])
+def test_lipgl_batch_run_on_the_stand_in_engines(world, ray, files, tmp_path, engine):
+    manifest = manifest_of(tmp_path, files, "ok-café", "ok-2")
+    out = tmp_path / "new" / "deeper"  # made, parents and all
+    seen = []
+    old = os.umask(0o022)
+    try:
+        summary = lipgl_batch.run(
+            manifest, out, engine=engine, jobs=2, threads=1,
+            options={"preset": "veryslow"}, on_result=seen.append,
+        )  # fmt: skip
+    finally:
+        os.umask(old)
+    assert (summary.done, summary.failed, summary.skipped) == (2, 0, 0)
+    assert sorted(r.id for r in seen) == ["ok-2", "ok-café"]
+    ran = world.seen if engine == "local" else [j for r in RayRunner.made for j in r.jobs]
+    assert sorted(j.id for j in ran) == ["ok-2", "ok-café"]
+    assert {j.options.preset for j in ran} == {"veryslow"}  # the run's options reach the jobs
+    results = out / "results.jsonl"
+    text = results.read_bytes().decode("utf-8")
+    assert '"id": "ok-café"' in text  # as written, not \\u00e9
+    assert [json.loads(t)["status"] for t in text.splitlines()] == ["done", "done"]
+    assert results.stat().st_mode & 0o777 == 0o644  # a log, not a program
+    if engine == "ray":
+        assert [a.args[0] for a in ray.actors] == [str(out)] * 2
+
+
+# --------------------------------------------------------------------------- manifest
+
+
+def test_twenty_one_problems_show_twenty_and_count_one(tmp_path):
+    path = tmp_path / "m.jsonl"
+    path.write_text("[1]\n" * 21)
+    with pytest.raises(ManifestError) as info:
+        load_manifest(path)
+    text = str(info.value)
+    assert "line 20" in text and "line 21" not in text and "... and 1 more" in text
+
+
+def test_a_refused_driver_and_a_missing_output_are_both_told(files, tmp_path):
+    path = tmp_path / "m.jsonl"
+    path.write_text(json.dumps({"bases": str(files["face_a"]), "text": "hello"}) + "\n")
+    with pytest.raises(ManifestError) as info:
+        load_manifest(path)
+    assert {p.field for p in info.value.problems} == {"text", "output"}
+
+
+def test_a_missing_base_set_and_a_bad_output_are_both_told(files, tmp_path):
+    path = tmp_path / "m.jsonl"
+    path.write_text(json.dumps({"track": str(files["short"]), "output": "x.avi"}) + "\n")
+    with pytest.raises(ManifestError) as info:
+        load_manifest(path)
+    assert [p.field for p in info.value.problems] == ["bases", "output"]
+
+
+def test_outputs_equal_only_by_upper_case_are_two_outputs(files, tmp_path):
+    # "ß".upper() is "SS": a case-insensitive file system still holds both names
+    path = manifest_of(tmp_path, files, "x")
+    lines = [
+        json.dumps({"bases": str(files["face_a"]), "track": str(files["short"]), "output": o})
+        for o in ("straße.mp4", "strasse.mp4")
+    ]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    assert [j.output for j in load_manifest(path)] == ["straße.mp4", "strasse.mp4"]
+
+
+def test_a_cluster_that_reports_no_cpus_gets_one_actor(ray, tmp_path):
+    ray.cpus = None
+    ready = []
+    results = run_ray(ray, ray_jobs(tmp_path, "ok-1", "ok-2"), workers=None, address="auto",
+                      on_ready=lambda *a: ready.append(a))  # fmt: skip
+    assert ready == [(1, 1)] and len(results) == 2 and len(ray.actors) == 1
+
+
+def test_a_failure_before_any_actor_leaves_ray_as_it_was(ray, tmp_path):
+    ray.cpus = RuntimeError("the cluster went away")
+    with pytest.raises(RuntimeError, match="the cluster went away"):
+        run_ray(ray, ray_jobs(tmp_path, "ok-1"), workers=None, address="auto")
+    assert ray.actors == [] and ray.killed == [] and ray.shutdowns == 1
+
+
+def test_a_free_base_set_does_not_pull_an_actor_off_its_own(ray, tmp_path):
+    # a's actors die until no replacement is left: a is free again, with a job left,
+    # and the actor on b still keeps to b before it helps with a
+    ids = [f"die-{i}" for i in range(7)] + ["ok-a", "ok-b1", "ok-b2", "ok-b3"]
+    jobs = ray_jobs(tmp_path, *ids, groups="a" * 8 + "bbb")
+    ray.finish = [f"die-{i}" for i in range(7)]
+    results = run_ray(ray, jobs, workers=2)
+    assert len(ray.actors) == 8 and sum(r.status == "failed" for r in results) == 7
+    (survivor,) = [r for r in RayRunner.made if "ok-b1" in r.ran]
+    assert survivor.ran == ["ok-b1", "ok-b2", "ok-b3", "ok-a"]
+
+
+def test_local_a_free_base_set_does_not_pull_a_worker_off_its_own(world):
+    # b's workers die until no restart is left: b is free again, with a job left; the
+    # worker on a keeps to a, then runs b's job (the run goes on: a worker is left)
+    ids = [f"die-{i}" for i in range(7)] + ["ok-b", "wait-a1", "ok-a2"]
+    world.gates["wait-a1"] = threading.Event()
+
+    def on_result(result):
+        world.results.append(result)
+        if sum(r.status == "failed" for r in world.results) == 7:
+            world.gates["wait-a1"].set()
+
+    jobs = world.jobs(*ids, groups="b" * 8 + "aa")
+    local.run_local(jobs, world.out, 2, 1, on_result)
+    assert len(world.ctx.processes) == 8
+    assert sorted(world.ids()) == sorted(ids)
+    (survivor,) = [r for r in world.runners if "wait-a1" in r.ran]
+    assert survivor.ran == ["wait-a1", "ok-a2", "ok-b"]
+    assert all(r.status == "done" for r in world.results if r.id.startswith(("ok", "wait")))
+
+
+def test_a_worker_whose_pipe_outlives_it_is_seen_dead(world):
+    # its pipe end held open elsewhere (a child that inherited it): only the sentinel
+    # tells the parent that the worker is gone
+    try:
+        world.run(world.jobs("orphan-1", "ok-2"), workers=1)
+    finally:
+        for fd in world.leaked:
+            os.close(fd)
+    dead = world.by_id()["orphan-1"]
+    assert dead.status == "failed"
+    assert dead.error == "the worker process died (exit code -11) while rendering"
+    assert world.by_id()["ok-2"].status == "done" and len(world.ctx.processes) == 2
+
+
+def test_a_worker_that_cannot_be_made_stops_the_run_with_its_error(world, monkeypatch):
+    def no_process(*args, **kwargs):
+        raise OSError("no more processes")
+
+    monkeypatch.setattr(world.ctx, "Process", no_process)
+    with pytest.raises(OSError, match="no more processes"):
+        world.run(world.jobs("ok-1"), workers=1)
+    assert world.results == []
+
+
+@pytest.mark.parametrize("transfer", ["match", "labels"])
+def test_a_transfer_by_label_without_its_source_is_refused(files, runner, transfer):
+    # as lipgl render refuses it: the track's own base set is needed
+    result = runner.run(job(files["face_b"], files["short"], transfer=transfer, **FAST))
+    assert result.status == "failed"
+    assert result.error == (
+        f"InputError: transfer={transfer!r} carries the coefficients from the base set the "
+        "track was made on: give it with transfer_from="
+    )
+    assert not (runner.outdir / "clip.mp4").exists()

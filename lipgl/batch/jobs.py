@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from lipgl.batch.manifest import Job
-from lipgl.errors import LipglError, TrackError
+from lipgl.errors import InputError, LipglError, TrackError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.realface.retarget import (
@@ -247,6 +247,11 @@ class JobRunner:
                 mode, track, synth.baseset, k=o.k, method=o.method, smooth=o.smooth
             )
         else:  # the Synthesizer carries it by label (transfer_from; "match" relabelled it)
+            if source is None:  # as lipgl render (transfer_driver) refuses it
+                raise InputError(
+                    f"transfer={mode!r} carries the coefficients from the base set the track "
+                    "was made on: give it with transfer_from="
+                )
             if mode == "labels":
                 check_label_transfer(synth.baseset, source)
             drive = track
