@@ -29,7 +29,7 @@ DOC = ROOT / "docs" / "architecture.md"
 MAX_LINES = 600
 #: imported inside functions on purpose: GL start-up and the optional tracking, Ray, speech
 #: and app extras
-LAZY_IMPORTS = {"moderngl", "mediapipe", "ray", "pocketsphinx", "gradio"}
+LAZY_IMPORTS = {"moderngl", "mediapipe", "ray", "pocketsphinx", "pykakasi", "gradio"}
 
 #: the doc's layer table, in order: a module may import from its own layer and earlier ones
 LAYERS = [

@@ -279,8 +279,9 @@ def test_very_different_face_sizes_pass_through(bases48, footage):
     path, faces = footage
     stats = DubStats()
     tiny = faces * 0.1  # a face a tenth of the bases' size: beyond the 1/8 the texture carries
+    # force: a tenth-size face is no face to compare (the identity check is not tested here)
     out = list(dub_frames(path, bases48, _track(bases48, 4), faces=lambda i, f: tiny[i],
-                          stats=stats))  # fmt: skip
+                          stats=stats, force=True))  # fmt: skip
     assert stats.bad_size == [0, 1, 2, 3] and all(f.box is None for f in out)
 
 
@@ -404,8 +405,9 @@ def test_dub_frames_track_every_interpolates_and_keeps_outside(bases48, footage)
         asked.append(i)
         return faces[i]
 
+    # force: the identity check's own look at the footage would call find too
     out = list(dub_frames(path, bases48, _track(bases48, 12), faces=find, loop="none",
-                          track_every=2))  # fmt: skip
+                          track_every=2, force=True))  # fmt: skip
     assert asked == [0, 2, 4, 6, 8, 10, 11]
     for f in out:
         i = f.footage_index
@@ -624,8 +626,9 @@ def test_cli_speech_dub_of_a_real_29_97_fps_clip_has_every_footage_frame(tmp_pat
     from lipgl.demo import grid_face_dir
     from lipgl.video import probe
 
-    # 1.5 s of GRID s2 at 29.97 fps with its sound (the writer cuts the sound to the video)
-    clip = GRID / "pwij3p.mpg"
+    # 1.8 s of the shipped face's speaker at 29.97 fps with its sound (the writer cuts
+    # the sound to the video)
+    clip = GRID / "swiz3n.mpg"
     frames = list(read_frames(clip))[:45]
     ntsc = write_video(tmp_path / "ntsc.mp4", frames, fps=NTSC, preset="ultrafast", audio=clip)
     out = tmp_path / "dubbed.mp4"

@@ -72,19 +72,28 @@ def test_evaluate_leaves_out_the_base_frames_of_its_own_clip(tmp_path, monkeypat
     assert base_frames_of(_bases(), clip) == ()  # no provenance, nothing known
 
 
-def test_evaluate_warns_about_another_face(tmp_path, monkeypatch):
-    bases = _bases()
-    clip = _clip(tmp_path, bases)
-    stranger = bases.points.mean(axis=0).copy()
-    jaw = [i for i in range(lm.SCHEME.n) if i not in set(lm.MOUTH) | set(lm.STABLE)]
-    stranger[jaw] += np.random.default_rng(3).normal(0, 4.0, (len(jaw), 2))
-    _fake_tracker(monkeypatch, stranger)
-    with pytest.warns(LipglWarning, match="another person"):
-        evaluate(bases, clip, align="none")
+def _textured(bases: BaseSet, seed: int) -> BaseSet:
+    """The bases with one face texture (random 8 px blocks of the seed: coarse enough for
+    H.264 to keep) on every image."""
+    blocks = np.random.default_rng(seed).integers(0, 255, (6, 8, 3), dtype=np.uint8)
+    pattern = np.kron(blocks, np.ones((8, 8, 1), dtype=np.uint8))
+    images = np.stack([pattern for _ in range(bases.m)])
+    return BaseSet(images, bases.points, bases.labels, scheme=lm.SCHEME_ID)
+
+
+def test_evaluate_refuses_another_face_unless_forced(tmp_path, monkeypatch):
+    """A clip whose face looks unlike the bases' is another person: experiment A is the
+    same person's re-synthesis (lipgl.realface.identity); force=True scores it anyway."""
+    bases = _textured(_bases(), seed=1)
     _fake_tracker(monkeypatch, bases.points.mean(axis=0))
+    stranger = _clip(tmp_path, _textured(_bases(), seed=2), "stranger.mp4")
+    with pytest.raises(InputError, match=r"stranger\.mp4 shows another person than the bases"):
+        evaluate(bases, stranger, align="none")
+    assert evaluate(bases, stranger, align="none", force=True).frames == tuple(range(6))
+    own = _clip(tmp_path, bases, "own.mp4")
     with warnings.catch_warnings():
         warnings.simplefilter("error", LipglWarning)
-        evaluate(bases, clip, align="none")  # the bases' own face: no warning
+        evaluate(bases, own, align="none")  # the bases' own look: no error, no warning
 
 
 def _track_of(points: np.ndarray, clip=None, size=(64, 48)) -> Track:

@@ -348,6 +348,7 @@ def cmd_eval(args: argparse.Namespace) -> None:
             max_frames=args.max_frames,
             sheet_frames=args.sheet_frames,
             mouth_pad=args.mouth_pad,
+            force=args.force,
             progress=bar,
         )
     finally:

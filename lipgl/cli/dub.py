@@ -72,7 +72,9 @@ def add_dub_command(
         "the sound muxed in",
     )
     p.add_argument("--transcript", help="the words of --audio: text or a text file")
-    p.add_argument("--lang", default="en", help="language of --text: en or ja (romaji)")
+    p.add_argument(
+        "--lang", default="en", help="language of --text: en or ja (romaji, kana or kanji)"
+    )
     p.add_argument("--map", help="JSON phone -> viseme map, as for speak (default: A I U E O N)")
     p.add_argument(
         "--retarget",
@@ -96,6 +98,12 @@ def add_dub_command(
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default="veryfast", help="x264 preset (default veryfast)")
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="dub footage of another person than the bases' (refused otherwise: the bases' "
+        "mouth would be pasted onto another face)",
+    )
     p.set_defaults(func=cmd_dub)
     return p
 
@@ -156,6 +164,7 @@ def _run(args: argparse.Namespace, baseset, driver, output, audio) -> None:
             backend=args.backend,
             progress=bar,
             track_every=args.track_every,
+            force=args.force,
         )
     finally:
         bar.close()

@@ -318,6 +318,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="write the numbers as JSON")
     p.add_argument("--sheet", help="write a contact sheet PNG (real | lipgl | baselines)")
     p.add_argument(
+        "--force",
+        action="store_true",
+        help="score a clip of another person than the bases' (refused otherwise: experiment A "
+        "is the same person's; lipgl transfer is another person's)",
+    )
+    p.add_argument(
         "--sheet-region",
         choices=("face", "mouth"),
         default="face",
@@ -482,6 +488,7 @@ def _main(argv: Sequence[str] | None) -> int:
 _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("overwrite", "--overwrite", True, frozenset({"bases", "batch"})),
     ("allow_blink", "--allow-blink", True, frozenset({"bases"})),
+    ("force", "--force", True, frozenset({"dub", "eval"})),
     ("jobs", "--jobs", False, frozenset({"batch"})),
     ("engine", "--engine", False, frozenset({"batch"})),
     ("address", "--address", False, frozenset({"batch"})),

@@ -58,6 +58,7 @@ from lipgl.gl.renderer import Renderer
 from lipgl.model.blend import blend_weights
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
+from lipgl.realface.identity import check_same_person, clip_faces
 from lipgl.realface.retarget import MouthDriver
 from lipgl.settings import DEFAULTS
 from lipgl.speech.driver import SpeechDriver
@@ -266,6 +267,7 @@ def dub_frames(
     max_buffer_bytes: int = 1 << 30,
     faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
     track_every: int = 1,
+    force: bool = False,
 ) -> Iterator[DubFrame]:
     """The dubbed frames, one at a time, before encoding.
 
@@ -303,6 +305,10 @@ def dub_frames(
         between interpolated linearly (:func:`~lipgl.dub.footage.frame_faces`):
         an approximation for speed, 1 (every frame) by default; docs/dub.md
         gives its accuracy cost.
+    force : bool
+        Dub footage of another person than the bases' (refused otherwise: the
+        bases' mouth would be pasted onto another face;
+        :func:`lipgl.realface.identity.check_same_person`).
 
     Returns
     -------
@@ -313,7 +319,8 @@ def dub_frames(
     VideoError
         ``footage`` is missing or has no video stream.
     InputError
-        A base set in another landmark scheme, a bad ``loop``, a driver that is not one.
+        A base set in another landmark scheme, a bad ``loop``, a driver that is not
+        one, footage of another person than the bases' (unless ``force``).
     """
     stats = DubStats() if stats is None else stats
     if loop not in LOOPS:
@@ -323,6 +330,13 @@ def dub_frames(
         raise InputError(f"track_every must be a whole number >= 1, got {track_every!r}")
     check_scheme(baseset)
     info = video.probe(footage)  # VideoError naming the file when it has no video
+    if not force:
+        check_same_person(
+            baseset,
+            *clip_faces(footage, find=faces),
+            f"the footage {footage}",
+            "make bases from this footage (lipgl bases) to dub it",
+        )
     driver, ffps = _at_footage_rate(driver, footage, info.get("fps"), stats.notes)
     motion = _motion(driver, baseset)
     stats.fps = motion.fps
@@ -500,6 +514,7 @@ def dub(
     progress: Callable[[int], None] | None = None,
     faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
     track_every: int = 1,
+    force: bool = False,
 ) -> DubResult:
     """Dub ``footage`` with ``driver``'s lip motion and write an MP4.
 
@@ -508,7 +523,7 @@ def dub(
 
     Parameters
     ----------
-    footage, baseset, driver, loop, power, pad, backend, faces, track_every :
+    footage, baseset, driver, loop, power, pad, backend, faces, track_every, force :
         As for :func:`dub_frames`.
     output : str or Path
         The MP4 to write (atomically: complete or not at all).
@@ -539,6 +554,7 @@ def dub(
         stats=stats,
         faces=faces,
         track_every=track_every,
+        force=force,
     )
     path = video.write_video(
         output,

@@ -17,7 +17,6 @@ B) and scores how the output's mouth opening follows the driver's.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +26,7 @@ from PIL import Image
 
 from lipgl import video as vid
 from lipgl.drive.base import Motion
-from lipgl.errors import FitError, InputError, LipglWarning
+from lipgl.errors import FitError, InputError
 from lipgl.eval import baselines, metrics
 from lipgl.eval.baselines import BaselineInputs
 from lipgl.eval.scoring import Tally
@@ -35,11 +34,10 @@ from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.realface import landmarks as lm
+from lipgl.realface.identity import check_same_person, clip_faces
 from lipgl.realface.retarget import (
-    FAR_FACE,
     MouthDriver,
     default_transfer,
-    face_difference,
     transfer_driver,
 )
 from lipgl.settings import DEFAULTS
@@ -182,6 +180,7 @@ def evaluate(
     smooth: float = DEFAULTS.smooth,
     blend=None,
     brows: bool = True,
+    force: bool = False,
 ) -> EvalResult:
     """Re-synthesise a clip of the base set's person and score it against the real frames.
 
@@ -226,6 +225,10 @@ def evaluate(
     brows : bool
         Draw the tracked eyebrows, as ``render`` does (:class:`MouthDriver`; with
         the defaults only). Every method is drawn on the same shape.
+    force : bool
+        Score a clip of another person than the bases' (refused otherwise:
+        :func:`lipgl.realface.identity.check_same_person`; another person's
+        motion is :func:`transfer_motion`'s experiment).
 
     With the defaults (lip points, similarity alignment) the coefficients are
     those ``lipgl render`` fits to the clip's track (:class:`MouthDriver`: the
@@ -246,8 +249,8 @@ def evaluate(
     as_render = fit_indices is None and align == "similarity" and origin == "centroid"
     fit_each = not as_render  # else MouthDriver fits the whole track, as render does
     own = base_frames_of(bases, video)
-    if not own:
-        _warn_if_another_person(tracked, bases, video)
+    if not own and not force:
+        _refuse_another_person(tracked, bases, video)
     todo, skipped = _frames_to_score(tracked, own, exclude_frames, video)
     picks = {todo[i] for i in _sheet_picks(len(todo), sheet_frames)}
     # One snapshot of the registry for the whole run, so every frame has the same columns.
@@ -317,18 +320,20 @@ def _tracked_clip(video, bases: BaseSet, align: str, max_frames: int | None):
     return tracked
 
 
-def _warn_if_another_person(tracked, bases: BaseSet, video) -> None:
-    """Warn (at evaluate's caller) when the clip's face is not the bases' person."""
-    differs = face_difference(tracked.points, bases)
-    if differs > FAR_FACE:
-        warnings.warn(
-            f"{video} looks like another person than the bases (face shape differs by "
-            f"{differs:.1%} of the eye distance; the same person's clips differ by under "
-            f"{FAR_FACE:.0%}): experiment A scores a re-synthesis of the same person, "
-            "use transfer_motion for another person",
-            LipglWarning,
-            stacklevel=3,
-        )
+def _refuse_another_person(tracked, bases: BaseSet, video) -> None:
+    """Refuse a clip whose face is not the bases' person (experiment A is the same person's)."""
+    points = tracked.points
+
+    def tracked_face(index: int, frame: np.ndarray) -> np.ndarray | None:
+        return points[index] if index < len(points) else None
+
+    check_same_person(
+        bases,
+        *clip_faces(video, find=tracked_face),
+        str(video),
+        "experiment A scores the same person's re-synthesis; another person's motion is "
+        "lipgl transfer's (transfer_motion)",
+    )
 
 
 def _frames_to_score(tracked, own, exclude_frames, video) -> tuple[list[int], dict]:

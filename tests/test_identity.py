@@ -1,0 +1,104 @@
+"""Another person's footage is caught: dub refuses to paste the bases' mouth onto another face.
+
+``lipgl dub cremad/1001_DFA_NEU_XX.flv --bases <a GRID speaker's bases>`` pasted the
+GRID speaker's mouth and cheeks onto the CREMA-D actor, exit 0. The check compares
+the look of the upper face (lipgl.realface.identity); docs/identity.md has the
+whole table of the shared clips (experiments/identity.py).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lipgl.cli.main import main
+from lipgl.demo import grid_face_dir
+from lipgl.errors import InputError
+from lipgl.model.baseset import BaseSet
+from lipgl.realface.identity import SAME_FACE, check_same_person, clip_faces, face_likeness
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = Path(os.environ.get("LIPGL_DATA") or REPO.parent / "shared" / "data")
+CLIPS = sorted((DATA / "grid").glob("*.mpg")) + sorted((DATA / "cremad").glob("*.flv"))
+
+pytestmark = [
+    pytest.mark.realdata,
+    pytest.mark.skipif(not CLIPS, reason=f"no shared clips under {DATA} (set LIPGL_DATA)"),
+]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _mediapipe():
+    pytest.importorskip("mediapipe", reason="pip install 'lipgl[track]'")
+
+
+def test_the_shipped_face_is_its_own_speaker_and_nobody_else():
+    """The shipped face (bases of GRID swiz3n) against 8 frames of every shared clip."""
+    face = BaseSet.load(grid_face_dir())
+    seen = {}
+    for clip in CLIPS:
+        images, points = clip_faces(clip)
+        assert len(images) == 8, clip
+        seen[clip.name] = face_likeness(face.images, face.points, images, points)
+    others = {name: v for name, v in seen.items() if name != "swiz3n.mpg"}
+    assert seen["swiz3n.mpg"] > 0.95, seen
+    assert max(others.values()) < SAME_FACE, seen
+
+
+def test_the_same_person_in_another_clip_and_emotion_passes(tmp_path):
+    """One person's bases against their other clip: GRID s2's two, CREMA-D 1001's two."""
+    from lipgl.realface.bases import bases_from_video
+
+    for a, b in (("grid/id2_vcd_swwp2s.mpg", "grid/pwij3p.mpg"), ("cremad/1001_DFA_NEU_XX.flv",
+                 "cremad/1001_DFA_HAP_XX.flv")):  # fmt: skip
+        bases = bases_from_video(DATA / a)
+        images, points = clip_faces(DATA / b)
+        likeness = check_same_person(bases, images, points, "the clip", "fix")
+        assert likeness is not None and likeness >= SAME_FACE + 0.05, (a, b, likeness)
+
+
+def test_check_same_person_names_the_clip_and_the_fix():
+    face = BaseSet.load(grid_face_dir())
+    images, points = clip_faces(DATA / "cremad" / "1001_DFA_NEU_XX.flv")
+    with pytest.raises(InputError) as caught:
+        check_same_person(face, images, points, "the footage x.flv", "make bases from it")
+    assert re.fullmatch(
+        r"the footage x\.flv shows another person than the bases \(their upper faces look "
+        r"alike at 0\.\d\d; one person's clips measure 0\.86 or more, two people's at most "
+        r"0\.74 on the shared clips, docs/identity\.md\): make bases from it, or force=True "
+        r"to go on anyway",
+        str(caught.value),
+    ), str(caught.value)
+    assert check_same_person(face, [], [], "nothing", "fix") is None  # no face: no verdict
+
+
+def test_dub_of_another_person_is_refused_before_anything_is_written(tmp_path, capsys):
+    footage = DATA / "cremad" / "1001_DFA_NEU_XX.flv"
+    out = tmp_path / "x.mp4"
+    argv = ["dub", str(footage), "--bases", str(grid_face_dir()), "--audio", str(footage)]
+    assert main([*argv, "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"lipgl dub: error: the footage {footage} shows another person than ")
+    assert err.endswith(
+        "make bases from this footage (lipgl bases) to dub it, or --force to go on anyway\n"
+    )
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_force_dubs_it_anyway():
+    from lipgl.dub.run import dub_frames
+    from lipgl.model.track import Track
+    from lipgl.realface import landmarks as lm
+
+    face = BaseSet.load(grid_face_dir())
+    footage = DATA / "cremad" / "1001_DFA_NEU_XX.flv"
+    rest = np.asarray(face.points[0], dtype=np.float64)
+    track = Track(points=rest[None].repeat(3, 0), indices=np.arange(lm.SCHEME.n), fps=25.0)
+    with pytest.raises(InputError, match="shows another person"):
+        dub_frames(footage, face, track)
+    frames = list(dub_frames(footage, face, track, force=True))
+    assert len(frames) == 3 and frames[0].box is not None
