@@ -109,3 +109,29 @@ def test_an_at_frame_mid_blink_is_refused_and_another_time_is_not(tmp_path, caps
     assert not out.exists()
     assert main([*args, "--at", "A=0.4s,I=1.2s,U=2.4s", "-q"]) == 0
     assert BaseSet.load(out).labels == ("A", "I", "U")
+
+
+@pytest.mark.parametrize(
+    ("argv", "flag", "label"),
+    [
+        (["--images", "a=x.png,I=y.png"], "--images", "a"),
+        ([str(CLIP), "--at", "A=0.4s,o=1.2s"], "--at", "o"),
+        ([str(CLIP), "--m", "2", "--labels", "n,B1"], "--labels", "n"),
+    ],
+)
+def test_a_viseme_label_in_lower_case_is_refused_at_once(tmp_path, capsys, argv, flag, label):
+    # "a=..." used to make a base set that speech then never found a base of
+    (tmp_path / "x.png").write_bytes(b"")
+    (tmp_path / "y.png").write_bytes(b"")
+    argv = [
+        a.replace("x.png", str(tmp_path / "x.png")).replace("y.png", str(tmp_path / "y.png"))
+        for a in argv
+    ]
+    out = tmp_path / "me"
+    assert main(["bases", *argv, "-o", str(out)]) == 1
+    assert capsys.readouterr().err == (
+        f"lipgl bases: error: {flag} label {label!r} is a viseme's name in lower case: speech "
+        f"maps its phones onto A I U E O N (capitals); write {label.upper()!r}, or give the "
+        "base a name of its own\n"
+    )
+    assert not out.exists()

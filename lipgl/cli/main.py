@@ -505,6 +505,7 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("transfer", "--transfer", False, frozenset({"render", "transfer"})),
     ("smooth", "--smooth", False, frozenset({"render", "transfer"})),
     ("at", "--at", False, frozenset({"bases"})),
+    ("images", "--images", False, frozenset({"bases"})),
     ("labels", "--labels", False, frozenset({"bases"})),
     ("max_gap", "--max-gap", False, frozenset({"track", "bases"})),
     ("max_frames", "--max-frames", False, frozenset({"track", "eval"})),

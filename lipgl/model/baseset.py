@@ -47,13 +47,17 @@ from lipgl.model.images import MAX_PIXELS, read_image
 from lipgl.model.pointfiles import read_points_csv, read_pts
 from lipgl.model.provenance import FrameSource, Scheme
 
-__all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME"]
+__all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME", "VISEMES"]
 
 
 def _image_path(root: Path, name, where: str) -> Path:
     """``root / name`` for an image named in ``baseset.json`` (relative, inside the folder)."""
     return inside(root, name, where, BaseSetError, what="image path")
 
+
+#: The paper's six base labels: five vowels and N, the closed mouth (speech maps its
+#: phones onto them, lipgl.speech.visemes).
+VISEMES = ("A", "I", "U", "E", "O", "N")
 
 FORMAT = "lipgl-baseset"
 VERSION = 1

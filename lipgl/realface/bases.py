@@ -32,7 +32,7 @@ import numpy as np
 from lipgl import video
 from lipgl.errors import InputError, LandmarkError, LipglWarning
 from lipgl.geometry import Similarity, warp_image
-from lipgl.model.baseset import BaseSet
+from lipgl.model.baseset import VISEMES, BaseSet
 from lipgl.model.images import read_image
 from lipgl.model.provenance import Clip, FrameSource
 from lipgl.model.shape import components_for_variance
@@ -69,6 +69,17 @@ SHUT = 0.15
 SHUT_SHARE = 0.5
 #: Frames measured for the clip's median eye openness (evenly spaced).
 _EYE_SAMPLE = 25
+
+
+def _check_labels(labels: Sequence[str], where: str) -> None:
+    """Refuse a viseme's name in lower case: ``a`` would be a base speech never finds."""
+    for label in labels:
+        if label != label.upper() and label.upper() in VISEMES:
+            raise InputError(
+                f"{where} label {label!r} is a viseme's name in lower case: speech maps its "
+                f"phones onto {' '.join(VISEMES)} (capitals); write {label.upper()!r}, or "
+                "give the base a name of its own"
+            )
 
 
 def _refuse_blinks(
@@ -338,6 +349,11 @@ def select_bases(
     """
 
     path = Path(path)
+    # before the clip is tracked: a label speech would never find fails at once
+    if isinstance(at, Mapping):
+        _check_labels([str(label) for label in at], "at=")
+    if labels is not None:
+        _check_labels([str(label) for label in labels], "labels=")
     tracked = lm.track_video(path, max_gap=max_gap)
     points = tracked.points
     count = points.shape[0]
@@ -455,6 +471,7 @@ def bases_from_images(images: Mapping[str, str | Path], allow_blink: bool = Fals
     """
     if not isinstance(images, Mapping) or len(images) < 2:
         raise InputError("images must map at least two labels to photo files, e.g. A=a.jpg,N=n.jpg")
+    _check_labels([str(label) for label in images], "images=")
     labels, frames, points, sources = [], [], [], []
     openness: dict[str, float | None] = {}
     stable = list(lm.STABLE)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lipgl._io import atomic_write_text
+from lipgl.model.baseset import VISEMES
 from lipgl.model.provenance import Scheme
 from lipgl.speech.phones import SILENCE, SpeechError
 
@@ -41,8 +42,6 @@ __all__ = [
     "viseme_of",
 ]
 
-#: The paper's six labels: five vowels and N, the closed mouth.
-VISEMES = ("A", "I", "U", "E", "O", "N")
 #: Phones that close the lips: their targets are reached, not approached.
 BILABIALS = frozenset({"M", "B", "P"})
 #: File name of learned viseme shapes inside a base-set folder.
