@@ -182,3 +182,32 @@ def test_readme_transfer_block_runs(tmp_path):
     assert result.returncode == 0, result.stdout + result.stderr
     assert "opening correlation with the driver" in result.stdout
     assert probe(tmp_path / "side_by_side.mp4")["frames"] == 75
+
+
+@pytest.mark.realdata
+def test_readme_dub_block_runs(tmp_path):
+    """The Dub section's commands as written, first try: bases made from the footage
+    (automatic labels, no visemes.json) dub speech, learning the visemes from the
+    footage's own sound; "other" is another GRID speaker, "new.wav" s2's other sentence."""
+    if importlib.util.find_spec("mediapipe") is None:
+        pytest.skip("the dub block needs mediapipe: pip install 'lipgl[track]'")
+    import wave
+
+    from lipgl.speech.audio import RATE, read_audio
+
+    data = _data_dir()
+    clips = {"footage.mpg": "grid/id2_vcd_swwp2s.mpg", "other.mpg": "grid/bbaf2n.mpg"}
+    if not all((data / rel).is_file() for rel in [*clips.values(), "grid/pwij3p.mpg"]):
+        pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
+    for name, rel in clips.items():
+        (tmp_path / name).symlink_to(data / rel)
+    with wave.open(str(tmp_path / "new.wav"), "wb") as out:
+        out.setnchannels(1), out.setsampwidth(2), out.setframerate(RATE)
+        out.writeframes(read_audio(data / "grid" / "pwij3p.mpg").astype("<i2").tobytes())
+    (block,) = [t for lang, t in _fenced() if lang == "console" and "lipgl dub footage" in t]
+    result = _run_block(block, tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "learnt from the sound of footage.mpg" in result.stderr
+    assert probe(tmp_path / "dubbed.mp4")["frames"] == 75
+    info = probe(tmp_path / "new.mp4")
+    assert info["has_audio"] and abs(info["duration"] - 3.0) < 0.1

@@ -351,3 +351,30 @@ def test_loudness_steadies_an_audio_only_motion():
     assert np.allclose(
         steadied.coeffs[quiet] - closed, (1 - LOUDNESS_GAIN) * (plain.coeffs[quiet] - closed)
     )
+
+
+def test_visemes_for_learns_only_what_the_bases_lack(tmp_path):
+    """Bases with viseme labels (or a visemes.json) need nothing learnt; automatic ones
+    without shapes learn them from the clip, and a clip with no sound says what to do."""
+    from lipgl.demo import grid_face_dir
+    from lipgl.speech.learn import visemes_for
+    from lipgl.video import read_frames, write_video
+
+    missing = tmp_path / "nothing.mp4"  # never read: the bases have what speech needs
+    assert visemes_for(BaseSet.load(FACE), missing) is None  # labels A I U E O N
+    assert visemes_for(BaseSet.load(grid_face_dir()), missing) is None  # its visemes.json
+    bare = tmp_path / "bare"
+    shutil.copytree(grid_face_dir(), bare)
+    (bare / "visemes.json").unlink()
+    frames = [f for _, f in zip(range(5), read_frames(bare / "B0.png"), strict=False)]
+    silent = write_video(tmp_path / "silent.mp4", frames * 3, fps=25)
+    with pytest.raises(SpeechError) as caught:
+        visemes_for(BaseSet.load(bare), silent)
+    message = str(caught.value)
+    assert message.startswith(
+        "the base set has no viseme shapes for speech (labels ['B0', 'B1', 'B2', 'B3', 'B4', "
+        f"'B5'], no visemes.json), and they could not be learnt from {silent}: "
+    )
+    assert message.endswith(
+        "learn them from a clip of the same person with `lipgl visemes CLIP --bases DIR`"
+    )

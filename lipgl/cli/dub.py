@@ -16,6 +16,8 @@ from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.speech.learn import visemes_for
+from lipgl.speech.visemes import load_map
 from lipgl.video import check_video_output, probe
 
 __all__ = ["EXAMPLE", "add_dub_command", "cmd_dub"]
@@ -143,7 +145,15 @@ def cmd_dub(args: argparse.Namespace) -> None:
             driver = mouth_driver(Track.load(args.track), baseset, retarget=args.retarget)
             audio = args.audio
         else:
-            driver = speech_driver(args, work)
+            # Bases made from this footage (B0..) have no visemes yet: the footage is
+            # the same person (dub checks), so they are learnt from its own sound.
+            mapping = load_map(args.map) if args.map else None
+            bar = Progress(0, label="learning visemes", enabled=not args.quiet)
+            try:
+                visemes = visemes_for(baseset, args.footage, mapping, progress=bar)
+            finally:
+                bar.close()
+            driver = speech_driver(args, work, **({} if visemes is None else {"visemes": visemes}))
             audio = getattr(driver, "audio", None)
         _run(args, baseset, driver, output, audio)
 

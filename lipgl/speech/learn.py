@@ -32,9 +32,18 @@ from lipgl.speech.visemes import (
     LEAD_IN,
     PHONE_PREFIX,
     VISEMES,
+    VISEMES_JSON,
+    target_keys,
 )
 
-__all__ = ["learn_visemes", "shapes_by_viseme", "lead_in_shape", "FALLBACKS", "CLASS_FALLBACKS"]
+__all__ = [
+    "learn_visemes",
+    "visemes_for",
+    "shapes_by_viseme",
+    "lead_in_shape",
+    "FALLBACKS",
+    "CLASS_FALLBACKS",
+]
 
 #: A viseme missing from the clip, as the mean of two it has (rounded-open O from A and U...).
 FALLBACKS = {"O": ("A", "U"), "U": ("O", "N"), "E": ("A", "I"), "I": ("E", "N"), "A": ("E", "O")}
@@ -199,3 +208,51 @@ def learn_visemes(
     if lead is not None:
         shapes[LEAD_IN] = lead
     return {label: shapes[label] for label in (*VISEMES, *sorted(set(shapes) - set(VISEMES)))}
+
+
+def visemes_for(
+    baseset,
+    clip: str | os.PathLike[str],
+    mapping: Mapping[str, object] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, np.ndarray] | None:
+    """The viseme shapes speech needs on ``baseset``, learnt from ``clip`` if it lacks them.
+
+    For a dub: the footage is the bases' person (``lipgl dub`` checks), with sound,
+    so a base set of automatic labels (``lipgl bases footage``, B0..) without a
+    ``visemes.json`` can learn its visemes from the footage itself (audio only, no
+    words: :func:`learn_visemes`), with a warning that says how to keep them.
+
+    Returns
+    -------
+    dict or None
+        None when the bases (their labels or their ``visemes.json``) already hold
+        every label ``mapping`` (default :data:`DEFAULT_MAP`) needs.
+
+    Raises
+    ------
+    SpeechError
+        The shapes are missing and cannot be learnt from ``clip`` (no sound, no
+        speech): says so, with the command that learns them from another clip.
+    """
+    try:
+        target_keys(baseset, DEFAULT_MAP if mapping is None else mapping)
+        return None
+    except SpeechError:
+        pass
+    try:
+        shapes = learn_visemes(clip, baseset, progress=progress)
+    except SpeechError as exc:
+        raise SpeechError(
+            f"the base set has no viseme shapes for speech (labels {list(baseset.labels)}, no "
+            f"{VISEMES_JSON}), and they could not be learnt from {clip}: {exc}; learn them "
+            "from a clip of the same person with `lipgl visemes CLIP --bases DIR`"
+        ) from None
+    warnings.warn(
+        f"the base set has no viseme shapes for speech: learnt from the sound of {clip} "
+        f"(`lipgl visemes {clip} --bases DIR --transcript WORDS` keeps them in the base set, "
+        "better with the words said)",
+        LipglWarning,
+        stacklevel=2,
+    )
+    return shapes
