@@ -43,6 +43,7 @@ LAYERS = [
     {"lipgl.dub"},
     {"lipgl.eval"},
     {"lipgl.demo", "lipgl.overlay", "lipgl.batch", "lipgl.cli", "lipgl.testing", "lipgl.app"},
+    {"lipgl._program"},  # the program: stdlib only, then lipgl.cli.main (after its handlers)
     {"lipgl"},  # the package itself: the public API over every layer (imported lazily)
 ]
 
@@ -283,6 +284,7 @@ def test_no_module_imports_itself_round_a_circle():
 #: them and every clean-up runs as for Ctrl-C; the internal one never leaves its module.
 OUTSIDE_THE_TREE = {
     "lipgl.cli.main._Terminated": "stop: SIGTERM, raised in the main thread like Ctrl-C",
+    "lipgl._program._Terminated": "stop: SIGTERM while the commands are imported",
     "lipgl.batch.jobs.JobStopped": "stop: a running job asked to stop (Ray cancel, SIGTERM)",
     "lipgl.batch.manifest._Bad": (
         "internal: a value's fault, raised by the manifest's private value checks and caught "

@@ -176,3 +176,27 @@ def test_the_shader_compile_holds_signals_back(monkeypatch):
         after = signal.pthread_sigmask(signal.SIG_BLOCK, [])
     assert {signal.SIGINT, signal.SIGTERM} <= seen[0]
     assert signal.SIGINT not in after and signal.SIGTERM not in after
+
+
+#: Interruptions during the start-up of each signal (the imports take about 2 s here).
+EARLY_RUNS = int(os.environ.get("LIPGL_EARLY_RUNS", "8"))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interruption_during_start_up_says_one_line(tmp_path, sig):
+    """The console script installs its handlers before the commands' imports: a Ctrl-C or
+    SIGTERM in the first seconds exits 130/143 with one line, no traceback (a Ctrl-C used
+    to print one from inside scipy's or PyAV's import, a SIGTERM to kill silently)."""
+    program = Path(sys.executable).with_name("lipgl")
+    out = tmp_path / "out.mp4"
+    args = [str(program), *_render_args(tmp_path, out)]
+    code, word = (130, "interrupted") if sig == signal.SIGINT else (143, "terminated")
+    rng = random.Random(int(sig) + 11)
+    for run in range(EARLY_RUNS):
+        child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(rng.uniform(0.15, 2.5))
+        child.send_signal(sig)
+        stdout, stderr = child.communicate(timeout=60)
+        assert child.returncode == code, f"run {run}: exit {child.returncode}; stderr:\n{stderr}"
+        assert stderr == f"lipgl: {word}\n", f"run {run}: stderr:\n{stderr}"
+        assert not out.exists() and _strays(tmp_path) == [], f"run {run}"

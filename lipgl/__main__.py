@@ -1,0 +1,5 @@
+"""``python -m lipgl``: the same as the ``lipgl`` command."""
+
+from lipgl._program import run
+
+run()
