@@ -187,3 +187,30 @@ def read_cues_text(folder, text, name, **kwargs):
     path = folder / name
     path.write_text(text)
     return read_cues(path, **kwargs)
+
+
+@pytest.mark.parametrize("which", ["clip", "transcript"])
+def test_visemes_never_writes_over_its_own_inputs(tmp_path, capsys, which):
+    """The clip or the transcript file at BASES/visemes.json: refused before the clip is
+    tracked, the file untouched (it used to be replaced by the learnt shapes, exit 0)."""
+    import shutil
+
+    from lipgl.demo import grid_face_dir
+
+    bases = tmp_path / "bases"
+    shutil.copytree(grid_face_dir(), bases)
+    target = bases / "visemes.json"
+    clip = GRID / "swiz3n.mpg"
+    if which == "clip":
+        shutil.copy(clip, target)
+        argv = ["visemes", str(target), "--bases", str(bases)]
+    else:
+        target.write_text("set white in z three now")
+        argv = ["visemes", str(clip), "--bases", str(bases), "--transcript", str(target)]
+    before = target.read_bytes()
+    assert main(argv) == 1
+    assert capsys.readouterr().err == (
+        f"lipgl visemes: error: visemes {str(target)!r} is the input {str(target)!r}; writing it "
+        "would destroy the input: choose another output name\n"
+    )
+    assert target.read_bytes() == before

@@ -224,6 +224,14 @@ def cmd_cues(args: argparse.Namespace) -> None:
 
 
 def cmd_visemes(args: argparse.Namespace) -> None:
+    # visemes.json is written into the base set (on purpose), but never over an input:
+    # checked before the clip is tracked.
+    transcript_file = (
+        args.transcript if args.transcript is not None and Path(args.transcript).is_file() else None
+    )
+    check_output(
+        Path(args.bases) / VISEMES_JSON, inputs=[args.clip, transcript_file], what="visemes"
+    )
     baseset = BaseSet.load(args.bases)
     transcript = read_transcript(args.transcript) if args.transcript is not None else None
     bar = Progress(0, label="tracking", enabled=not args.quiet)
