@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from lipgl.errors import BaseSetError, InputError
+from lipgl.errors import BaseSetError, InputError, LipglWarning
 from lipgl.model.baseset import BaseSet
 from lipgl.testing import base_labels, face_shapes, smooth_images, tiny_baseset
 
@@ -842,3 +843,55 @@ def test_load_keeps_the_file_and_the_frame_sources(tmp_path):
     rich = BaseSet(plain.images, plain.points, plain.labels, sources=sources)
     back = BaseSet.load(rich.save(tmp_path / "rich"))
     assert back.sources == tuple(sources)
+
+
+def test_overwrite_refuses_to_lose_a_users_file_under_a_new_name(tmp_path):
+    """The folder holds a set labelled A, I and the user's own B0.png: a set labelled B0..
+    would write over it. Refused, naming it; nothing changes (it used to be replaced)."""
+    folder = tmp_path / "userset"
+    tiny_baseset(2, (16, 16), seed=0).save(folder)  # labels A, I
+    (folder / "B0.png").write_bytes(b"the user's own picture")
+    (folder / "notes.txt").write_text("mine")
+    before = {p.name: p.read_bytes() for p in folder.iterdir()}
+    new = tiny_baseset(2, (16, 16), seed=1)
+    new = BaseSet(new.images, new.points, ("B0", "B1"))
+    with pytest.raises(BaseSetError) as caught:
+        new.save(folder, overwrite=True)
+    assert str(caught.value) == (
+        f"{folder}: holds B0.png, which the base set saved there does not own, under a name "
+        "the new set writes; move it out first"
+    )
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
+
+
+def test_another_set_does_not_inherit_the_old_sets_visemes(tmp_path):
+    """visemes.json was learnt on the old bases: replaced with them (with a warning), kept
+    when the same set is saved again; the user's other files stay either way."""
+    folder = tmp_path / "set"
+    old = tiny_baseset(2, (16, 16), seed=0)
+    old.save(folder)
+    (folder / "visemes.json").write_text("{}")
+    (folder / "notes.txt").write_text("mine")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        old.save(folder)  # the same set again: its visemes still belong
+    assert (folder / "visemes.json").read_text() == "{}"
+    new = tiny_baseset(2, (16, 16), seed=1)
+    with pytest.warns(LipglWarning, match=r"visemes\.json: the visemes learnt on the base set"):
+        new.save(folder, overwrite=True)
+    assert not (folder / "visemes.json").exists() and (folder / "notes.txt").read_text() == "mine"
+    assert BaseSet.load(folder) == new
+
+
+def test_a_link_to_a_base_set_is_followed_and_kept(tmp_path):
+    """save(LINK, overwrite=True): the set where LINK points is replaced, LINK stays a link
+    to it, and nothing is left beside either (it used to replace the link by a folder)."""
+    real = tmp_path / "real"
+    tiny_baseset(2, (16, 16), seed=0).save(real)
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    new = tiny_baseset(2, (16, 16), seed=1)
+    assert new.save(link, overwrite=True) == link / "baseset.json"
+    assert link.is_symlink() and os.readlink(link) == str(real)
+    assert BaseSet.load(real) == new and BaseSet.load(link) == new
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]

@@ -32,6 +32,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,13 +42,13 @@ from PIL import Image
 
 from lipgl._checks import json_numbers, json_size
 from lipgl._io import atomic_folder, inside
-from lipgl.errors import BaseSetError, InputError
+from lipgl.errors import BaseSetError, InputError, LipglWarning
 from lipgl.model.basechecks import check_base_points, check_images, check_labels, check_triangles
 from lipgl.model.images import MAX_PIXELS, read_image
 from lipgl.model.pointfiles import read_points_csv, read_pts
 from lipgl.model.provenance import FrameSource, Scheme
 
-__all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME", "VISEMES"]
+__all__ = ["BaseSet", "FORMAT", "VERSION", "JSON_NAME", "VISEMES", "VISEMES_JSON"]
 
 
 def _image_path(root: Path, name, where: str) -> Path:
@@ -62,6 +63,9 @@ VISEMES = ("A", "I", "U", "E", "O", "N")
 FORMAT = "lipgl-baseset"
 VERSION = 1
 JSON_NAME = "baseset.json"
+#: Viseme shapes learnt for a base set's points (lipgl.speech.visemes): they belong to
+#: the bases they were learnt on, and go when another base set replaces them.
+VISEMES_JSON = "visemes.json"
 
 
 def _readonly(array: np.ndarray) -> np.ndarray:
@@ -327,7 +331,10 @@ class BaseSet:
         ``folder``, which then takes its place (see :func:`lipgl._io.atomic_folder`):
         an interrupted save leaves the previous base set, or none, never a mix of
         old and new images. Other files of the folder (not the old set's images
-        or json) are kept.
+        or json) are kept, except the old set's ``visemes.json`` when another
+        base set replaces it (its shapes were learnt on the old bases; a
+        warning says so). A symlink to a folder is followed: the set is written
+        where it points, and the link stays.
 
         Parameters
         ----------
@@ -347,13 +354,32 @@ class BaseSet:
         ------
         BaseSetError
             When the folder holds another base set and ``overwrite`` is False, or
-            holds files but no base set, or is not a folder.
+            holds files but no base set, or is not a folder, or holds a file of
+            its own under a name the new set writes (named: it would be lost).
         """
-        root = Path(folder)
+        given = Path(folder)
+        # A link to a base set: replace the set where it points, keep the link.
+        root = Path(os.path.realpath(given)) if given.is_symlink() else given
         json_path = root / JSON_NAME
         old_files = _existing_set_files(root, json_path, overwrite, self)
         root.parent.mkdir(parents=True, exist_ok=True)
         names = _image_names(self.labels)
+        if root.is_dir() and JSON_NAME in old_files:  # known: the set saved there owns these
+            theirs = sorted(
+                n for n in {*names, JSON_NAME} if (root / n).exists() and n not in old_files
+            )
+            if theirs:
+                raise BaseSetError(
+                    f"{given}: holds {', '.join(theirs)}, which the base set saved there does "
+                    "not own, under a name the new set writes; move it out first"
+                )
+        if VISEMES_JSON in old_files and (root / VISEMES_JSON).exists():
+            warnings.warn(
+                f"{given / VISEMES_JSON}: the visemes learnt on the base set replaced there "
+                "were removed with it (learn them again for the new bases)",
+                LipglWarning,
+                stacklevel=2,
+            )
         doc = {
             "format": FORMAT,
             "version": VERSION,
@@ -378,7 +404,7 @@ class BaseSet:
             (temp / JSON_NAME).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
         atomic_folder(root, write, keep=lambda name: name not in old_files)
-        return json_path
+        return given / JSON_NAME
 
     # -------------------------------------------------------------- importers
     @classmethod
@@ -520,18 +546,20 @@ def _existing_set_files(root: Path, json_path: Path, overwrite: bool, new: BaseS
             raise BaseSetError(
                 f"{json_path}: unreadable ({e}); pass overwrite=True to replace it"
             ) from None
-        images = set()
-    if not overwrite:
-        try:
-            same = BaseSet.load(root) == new
-        except BaseSetError:
-            same = False
-        if not same:
-            raise BaseSetError(
-                f"{json_path}: a different base set is already saved there; choose "
-                "another folder or pass overwrite=True"
-            )
-    return {JSON_NAME, *images}
+        # What the broken set owned is unknown: only its json (and visemes) go, and the
+        # new set's images replace files of their names (overwrite=True asked for it).
+        return {VISEMES_JSON}
+    try:
+        same = BaseSet.load(root) == new
+    except BaseSetError:
+        same = False
+    if not same and not overwrite:
+        raise BaseSetError(
+            f"{json_path}: a different base set is already saved there; choose "
+            "another folder or pass overwrite=True"
+        )
+    # The same set saved again keeps its visemes; another one does not inherit them.
+    return {JSON_NAME, *images} if same else {JSON_NAME, VISEMES_JSON, *images}
 
 
 def _image_names(labels: tuple[str, ...]) -> list[str]:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from lipgl._io import atomic_write_text
-from lipgl.model.baseset import VISEMES
+from lipgl.model.baseset import VISEMES, VISEMES_JSON
 from lipgl.model.provenance import Scheme
 from lipgl.speech.phones import SILENCE, SpeechError
 
@@ -44,8 +44,6 @@ __all__ = [
 
 #: Phones that close the lips: their targets are reached, not approached.
 BILABIALS = frozenset({"M", "B", "P"})
-#: File name of learned viseme shapes inside a base-set folder.
-VISEMES_JSON = "visemes.json"
 #: Rhubarb Lip Sync's mouth shapes (A closed .. H tongue, X rest).
 RHUBARB_SHAPES = ("A", "B", "C", "D", "E", "F", "G", "H", "X")
 
