@@ -110,13 +110,15 @@ def test_video_and_new_audio_journey(tmp_path, capsys):
     assert code == 1 and not (tmp_path / "x.mp4").exists()
     err = capsys.readouterr().err
     assert "lipgl visemes" in err and "--map" in err and "mapping=" not in err
-    # dub says the same in its own flags, and takes --map as speak does
+    # dub learns them from the footage itself (the bases' person: s2's other clip), saying
+    # so; and takes --map as speak does
     footage, dubbed = GRID / "pwij3p.mpg", tmp_path / "dub.mp4"
     dub = ["dub", str(footage), "--bases", str(tmp_path / "bases"), "--audio",
            str(tmp_path / "new.wav"), "-o", str(dubbed), "-q"]  # fmt: skip
-    assert main(dub) == 1 and not dubbed.exists()
+    assert main(dub) == 0 and probe(dubbed)["has_audio"]
     err = capsys.readouterr().err
-    assert "lipgl visemes" in err and "--map" in err and "mapping=" not in err
+    assert f"no viseme shapes for speech: learnt from the sound of {footage}" in err
+    dubbed.unlink()
     bases = BaseSet.load(tmp_path / "bases")
     closed = bases.labels[int(np.argmin(mouth_opening(bases.points)))]
     # a map onto the automatic labels: closures to the most closed base, the rest to B0
