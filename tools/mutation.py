@@ -83,6 +83,7 @@ PARTS = {
             ("lipgl/model/shape.py", "lipgl/model/fit.py", "lipgl/model/blend.py"),
             (
                 "tests/test_shape.py",
+                "tests/test_fit_model.py",
                 "tests/test_oracles.py",
                 "tests/test_drive.py",
                 # the whole demo, rendered and encoded: slow, and a count of the loop's calls
