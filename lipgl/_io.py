@@ -42,6 +42,7 @@ __all__ = [
     "atomic_write_text",
     "check_output",
     "inside",
+    "read_text_file",
     "remove_pending",
     "signals_deferred",
     "temp_path",
@@ -196,6 +197,43 @@ def remove_pending() -> list[Path]:
             removed.append(temp)
             _PENDING.discard(temp)
     return removed
+
+
+#: The largest text input lipgl reads (a track, cues, a map, visemes): a track of
+#: several hours at 25 fps is well under it; /dev/zero or a 100 GB file is not read.
+MAX_TEXT_BYTES = 512 * 1024 * 1024
+
+
+class UnreadableInput(OSError):
+    """An input that is no regular file, or too large to read: its message says which."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def read_text_file(path: str | os.PathLike, encoding: str = "utf-8") -> str:
+    """The text of an input file, refusing what would block or fill the memory.
+
+    A FIFO would block the read for ever and a device (``/dev/zero``) read until
+    memory runs out: only a regular file (symlinks followed) of at most
+    :data:`MAX_TEXT_BYTES` is read.
+
+    Raises
+    ------
+    FileNotFoundError, UnicodeDecodeError, OSError
+        As ``Path.read_text``; :class:`UnreadableInput` (an OSError) for a FIFO, a
+        device, a socket, a folder or a file over the limit, its message naming which.
+    """
+    info = os.stat(path)
+    if not stat.S_ISREG(info.st_mode):
+        kind = next((k for test, k in _KINDS if test(info.st_mode)), "not a regular file")
+        raise UnreadableInput(f"it is {kind}, not a regular file")
+    if info.st_size > MAX_TEXT_BYTES:
+        raise UnreadableInput(
+            f"it holds {info.st_size:,} bytes, more than the {MAX_TEXT_BYTES:,} lipgl reads as "
+            "a text input"
+        )
+    return Path(path).read_text(encoding=encoding)
 
 
 def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:

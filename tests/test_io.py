@@ -760,3 +760,49 @@ def test_atomic_folder_interrupted_or_impossible(tmp_path):
     with pytest.raises(InputError) as caught:
         _io.atomic_folder(missing, _write_new)
     assert str(caught.value) == f"cannot write {str(missing)!r}: No such file or directory"
+
+
+# --- reading: only regular files, of a sane size ---------------------------------
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
+def test_text_inputs_that_would_block_or_never_end_are_refused(tmp_path, kind, capsys):
+    """A FIFO as a track, cue file or viseme map blocked for ever; /dev/zero as a track
+    read until memory ran out. Each is refused at once, naming what it is."""
+    if kind == "fifo":
+        path = tmp_path / "pipe"
+        os.mkfifo(path)
+        what = "a FIFO (named pipe)"
+    elif kind == "device":
+        path, what = Path("/dev/zero"), "a character device"
+    else:
+        path, what = tmp_path, "a folder"
+    refused = rf"^it is {re.escape(what)}, not a regular file$"
+    with pytest.raises(_io.UnreadableInput, match=refused):
+        _io.read_text_file(path)
+    from lipgl.errors import TrackError
+    from lipgl.speech import SpeechError
+    from lipgl.speech.cues import read_cues
+    from lipgl.speech.visemes import load_map
+
+    with pytest.raises(TrackError, match=rf"cannot read it as JSON \(it is {re.escape(what)},"):
+        Track.load(path)
+    with pytest.raises(SpeechError, match=rf"cannot read it \(it is {re.escape(what)},"):
+        read_cues(path)
+    with pytest.raises(SpeechError, match=rf"cannot read it as JSON \(it is {re.escape(what)},"):
+        load_map(path)
+    args = ["render", str(DEMO / "face_a"), str(path), "-o", str(tmp_path / "o.mp4")]
+    assert main(args) == 1
+    said = "is a folder; give a file" if kind == "folder" else f"it is {what}, not a regular file"
+    assert said in capsys.readouterr().err
+
+
+def test_a_text_input_past_the_limit_is_refused_unread(tmp_path, monkeypatch):
+    path = tmp_path / "big.json"
+    path.write_text("{}" + " " * 100)
+    monkeypatch.setattr(_io, "MAX_TEXT_BYTES", 101)
+    with pytest.raises(_io.UnreadableInput) as caught:
+        _io.read_text_file(path)
+    assert str(caught.value) == "it holds 102 bytes, more than the 101 lipgl reads as a text input"
+    monkeypatch.setattr(_io, "MAX_TEXT_BYTES", 102)
+    assert _io.read_text_file(path) == "{}" + " " * 100  # at the limit: read

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from lipgl._checks import check_fps, json_int, json_numbers, json_size
-from lipgl._io import atomic_write_text
+from lipgl._io import atomic_write_text, read_text_file
 from lipgl.errors import InputError, TrackError
 from lipgl.model.provenance import Clip, Scheme
 
@@ -255,8 +255,7 @@ class Track:
         """
         path = Path(path)
         try:
-            with open(path, encoding="utf-8") as f:
-                doc = json.load(f)
+            doc = json.loads(read_text_file(path))
         except FileNotFoundError:
             raise TrackError(f"{path}: no such track file") from None
         except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
-from lipgl._io import atomic_write_text
+from lipgl._io import atomic_write_text, read_text_file
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, check_phones
 from lipgl.speech.visemes import DEFAULT_MAP, RHUBARB_SHAPES, rhubarb_shape, viseme_of
 
@@ -89,7 +89,7 @@ def read_cues(path: str | os.PathLike[str], dat_fps: float = DAT_FPS) -> tuple[l
     path = Path(path)
     dat_fps = _check_dat_fps(dat_fps)
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        text = read_text_file(path, encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise SpeechError(f"cue file {path}: cannot read it ({exc})") from None
     head = text.lstrip()

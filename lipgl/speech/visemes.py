@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lipgl._io import atomic_write_text
+from lipgl._io import atomic_write_text, read_text_file
 from lipgl.model.baseset import VISEMES, VISEMES_JSON
 from lipgl.model.provenance import Scheme
 from lipgl.speech.phones import SILENCE, SpeechError
@@ -165,7 +165,7 @@ def load_map(path: str | os.PathLike[str]) -> dict[str, object]:
         Unreadable JSON, or a value that is no label, weights or null (named).
     """
     try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+        doc = json.loads(read_text_file(path))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise SpeechError(f"viseme map {path}: cannot read it as JSON ({exc})") from None
     if isinstance(doc, dict) and isinstance(doc.get("map"), dict):
@@ -216,7 +216,7 @@ def load_visemes(baseset) -> dict[str, np.ndarray] | None:
     if not path.is_file():
         return None
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc = json.loads(read_text_file(path))
         shapes = {str(k): np.asarray(v, dtype=np.float64) for k, v in doc["shapes"].items()}
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SpeechError(f"{path}: not a lipgl viseme table ({exc})") from None
