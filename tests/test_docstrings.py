@@ -17,10 +17,7 @@ from test_architecture import _modules, _path
 
 MODULES = [m for m in _modules() if ">>>" in _path(m).read_text(encoding="utf-8")]
 #: modules whose examples are still marked +SKIP, with the reason: each is a debt
-STILL_SKIPPED = {
-    # lipgl.batch is being changed by its owner; its example runs a manifest on workers
-    "lipgl.batch": "the batch example (a manifest, two workers) is to be made runnable (#22)",
-}
+STILL_SKIPPED: dict[str, str] = {}
 
 
 def test_the_examples_are_found():
