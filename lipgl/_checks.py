@@ -210,3 +210,14 @@ def check_fps(fps: object, what: str = "fps", error: type[Exception] = InputErro
             f"{what} must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, got {fps!r}"
         )
     return value
+
+
+def check_count(value: object, what: str, error: type[Exception] = InputError) -> int:
+    """``value`` as a whole number >= 1 (a frame count); booleans and others refused.
+
+    The message reads ``what=VALUE``, which the CLI shows as its flag (``--max-frames 0``).
+    """
+    whole = isinstance(value, int | np.integer) and not isinstance(value, bool)
+    if not (whole and value >= 1):
+        raise error(f"{what}={_short(value)} is no count of frames: give a whole number >= 1")
+    return int(value)

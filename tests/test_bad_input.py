@@ -6,10 +6,12 @@ silently accepted.
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from lipgl.cli.main import main
 from lipgl.errors import BaseSetError, TrackError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
@@ -140,3 +142,46 @@ def test_track_huge_index(track_file):
 def test_track_api_refuses_boolean_fps():
     with pytest.raises(TrackError, match="fps must be a number"):
         Track(np.zeros((1, 1, 2)), [0], True)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["eval", "GRIDFACE", "CLIP", "--max-frames", "0"],
+         "lipgl eval: error: --max-frames 0 is no count of frames: give a whole number >= 1"),
+        (["eval", "GRIDFACE", "CLIP", "--max-frames", "-3"],
+         "lipgl eval: error: --max-frames -3 is no count of frames: give a whole number >= 1"),
+        (["eval", "GRIDFACE", "CLIP", "--mouth-pad", "nan"],
+         "lipgl eval: error: --mouth-pad nan is no padding: give a number from 0 to 10 (of the "
+         "lips' extent)"),
+        (["track", "CLIP", "--max-frames", "0", "-o", "OUT"],
+         "lipgl track: error: --max-frames 0 is no count of frames: give a whole number >= 1"),
+    ],
+)  # fmt: skip
+def test_counts_and_paddings_out_of_range_are_refused_before_any_work(
+    tmp_path, capsys, argv, message
+):
+    # these were internal errors (a zip() too short, NaN to int) or, for track, 1 frame
+    from lipgl.demo import grid_face_dir
+
+    clip = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "grid" / "swiz3n.mpg"
+    if not clip.is_file():
+        pytest.skip(f"{clip} not found")
+    names = {"GRIDFACE": str(grid_face_dir()), "CLIP": str(clip), "OUT": str(tmp_path / "t.json")}
+    assert main([names.get(a, a) for a in argv]) == 1
+    assert capsys.readouterr().err == message + "\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_transcript_too_long_for_a_file_name_is_words(tmp_path):
+    """A sentence past the system's file-name limit was an internal error ("File name too
+    long") where lipgl asked whether it named a file."""
+    from lipgl.speech.phones import read_transcript, transcript_file
+
+    words = "word " * 80
+    assert transcript_file(words) is None and read_transcript(words) == words
+    assert transcript_file("a\x00b") is None
+    path = tmp_path / "words.txt"
+    path.write_text("set white")
+    assert transcript_file(str(path)) == path and read_transcript(str(path)) == "set white"
+    assert transcript_file(None) is None

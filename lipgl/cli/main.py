@@ -515,6 +515,7 @@ _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("fmt", "--format", False, frozenset({"cues"})),
     ("fit_indices", "--fit-points", False, frozenset({"eval"})),
     ("exclude_frames", "--exclude-frames", False, frozenset({"eval"})),
+    ("mouth_pad", "--mouth-pad", False, frozenset({"eval"})),
 )
 
 # A parameter's value as a message shows it: quoted, or up to the next space/punctuation.

@@ -30,7 +30,7 @@ from lipgl.speech.cues import (
 )
 from lipgl.speech.inputs import from_audio, from_cues, from_text
 from lipgl.speech.learn import learn_visemes
-from lipgl.speech.phones import read_transcript
+from lipgl.speech.phones import read_transcript, transcript_file
 from lipgl.speech.visemes import VISEMES_JSON, load_map, save_visemes
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
@@ -139,9 +139,7 @@ def add_dat_fps_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def _inputs(args) -> list[str]:
-    transcript = (
-        args.transcript if args.transcript is not None and Path(args.transcript).is_file() else None
-    )
+    transcript = transcript_file(args.transcript)
     return [x for x in (args.audio, getattr(args, "cues", None), args.map, transcript) if x]
 
 
@@ -205,9 +203,7 @@ def cmd_cues(args: argparse.Namespace) -> None:
     to_stdout = args.output == "-"
     # The format is settled before the audio is read: a name that says none fails at once.
     fmt = args.format or ("tsv" if to_stdout else cue_format_of(args.output))
-    inputs = [args.speech] + (
-        [args.transcript] if args.transcript is not None and Path(args.transcript).is_file() else []
-    )
+    inputs = [args.speech, transcript_file(args.transcript)]
     output = None if to_stdout else check_output(args.output, inputs=inputs)
     samples = read_audio(args.speech)
     if args.transcript is not None:
@@ -226,11 +222,10 @@ def cmd_cues(args: argparse.Namespace) -> None:
 def cmd_visemes(args: argparse.Namespace) -> None:
     # visemes.json is written into the base set (on purpose), but never over an input:
     # checked before the clip is tracked.
-    transcript_file = (
-        args.transcript if args.transcript is not None and Path(args.transcript).is_file() else None
-    )
     check_output(
-        Path(args.bases) / VISEMES_JSON, inputs=[args.clip, transcript_file], what="visemes"
+        Path(args.bases) / VISEMES_JSON,
+        inputs=[args.clip, transcript_file(args.transcript)],
+        what="visemes",
     )
     baseset = BaseSet.load(args.bases)
     transcript = read_transcript(args.transcript) if args.transcript is not None else None

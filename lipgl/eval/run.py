@@ -25,6 +25,7 @@ import numpy as np
 from PIL import Image
 
 from lipgl import video as vid
+from lipgl._checks import check_count
 from lipgl.drive.base import Motion
 from lipgl.errors import FitError, InputError
 from lipgl.eval import baselines, metrics
@@ -242,6 +243,7 @@ def evaluate(
     """
 
     align, bases, fit_idx = _checked_inputs(baseset, fit_indices, align)
+    _check_counts(max_frames, mouth_pad)
     tracked = _tracked_clip(video, bases, align, max_frames)
     reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
     model = ShapeModel.from_baseset(bases, k=k, method=method, origin=origin)
@@ -292,6 +294,17 @@ def evaluate(
         settings=settings,
         sheet=tuple(sheet),
     )
+
+
+def _check_counts(max_frames, mouth_pad) -> None:
+    """A frame count of at least one (or None) and a finite, non-negative padding."""
+    if max_frames is not None:
+        check_count(max_frames, "max_frames")
+    if not (isinstance(mouth_pad, (int, float)) and 0 <= mouth_pad <= 10):  # NaN fails
+        raise InputError(
+            f"mouth_pad={mouth_pad!r} is no padding: give a number from 0 to 10 (of the lips' "
+            "extent)"
+        )
 
 
 def _checked_inputs(baseset, fit_indices, align) -> tuple[str, BaseSet, np.ndarray]:

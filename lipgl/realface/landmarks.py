@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from lipgl import video
+from lipgl._checks import check_count
 from lipgl.errors import LandmarkError, LipglError, VideoError
 from lipgl.model.provenance import Clip, Scheme
 from lipgl.model.track import Track
@@ -491,6 +492,8 @@ def track_video(
         raise VideoError(f"video {path} does not exist (or is not a file)")
     if max_gap < 0:
         raise LandmarkError(f"max_gap must be >= 0, got {max_gap}")
+    if max_frames is not None:
+        check_count(max_frames, "max_frames", LandmarkError)
     _face_mesh()  # fail on a missing mediapipe before decoding anything
     info = video.probe(path)  # raises VideoError naming the file when it is not a video
     fps = float(info["fps"])

@@ -25,6 +25,7 @@ __all__ = [
     "normalise_text",
     "number_words",
     "read_transcript",
+    "transcript_file",
 ]
 
 #: The label of silence (pauses, fillers and noise are silence to the lips).
@@ -160,14 +161,25 @@ def normalise_text(text: str) -> list[str]:
     return words
 
 
-def read_transcript(value: str) -> str:
-    """A transcript given as text or as the path of a text file (read as UTF-8)."""
+def transcript_file(value: str | None) -> Path | None:
+    """The file a transcript names, or None when it is the words themselves (or None).
+
+    Words are no file name however long they are: a sentence past the system's
+    name limit ("File name too long") or holding a NUL is text.
+    """
+    if value is None or len(value) >= 4096:
+        return None
     path = Path(value)
     try:
-        is_file = len(value) < 4096 and path.is_file()
+        return path if path.is_file() else None
     except (OSError, ValueError):
-        is_file = False
-    if is_file:
+        return None
+
+
+def read_transcript(value: str) -> str:
+    """A transcript given as text or as the path of a text file (read as UTF-8)."""
+    path = transcript_file(value)
+    if path is not None:
         try:
             return path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
