@@ -204,8 +204,12 @@ def remove_pending() -> list[Path]:
 MAX_TEXT_BYTES = 512 * 1024 * 1024
 
 
-class UnreadableInput(OSError):
-    """An input that is no regular file, or too large to read: its message says which."""
+class UnreadableInput(InputError, OSError):
+    """An input that is no regular file, or too large to read: its message says which.
+
+    An OSError too, so that every reader's ``except OSError`` words it as it words
+    any file it cannot read (its own error, naming the file).
+    """
 
     def __str__(self) -> str:
         return str(self.args[0])
