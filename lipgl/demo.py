@@ -32,6 +32,7 @@ from lipgl.errors import InputError
 from lipgl.eval.metrics import landmark_rmse, psnr
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.settings import X264_PRESET
 from lipgl.speech.driver import SpeechDriver
 from lipgl.speech.phones import SILENCE, Phone
 from lipgl.speech.romaji import romaji_phones
@@ -172,7 +173,7 @@ def _spoken_like_truth(folder: Path, frames: int, fps: float) -> SpeechDriver:
 def run_demo(
     output: str | Path = "demo.mp4",
     crf: int = 18,
-    preset: str = "medium",
+    preset: str = X264_PRESET,
     progress: Callable[[int], None] | None = None,
     method: str = "joint",
     k: int | float | None = None,

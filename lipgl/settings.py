@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Settings", "DEFAULTS", "PAPER"]
+__all__ = ["Settings", "DEFAULTS", "PAPER", "X264_PRESET"]
 
 
 @dataclass(frozen=True)
@@ -62,3 +62,8 @@ DEFAULTS = Settings()
 
 PAPER = Settings(method="paper", power=1.0, align=False, smooth=0.0, blend=None)
 """The paper's settings read literally."""
+
+X264_PRESET = "medium"
+"""The x264 preset of every command and of the library's writers (the video writer's
+own default): one default, whatever wrote the video. ``--preset ultrafast`` (or
+``veryfast``) trades file size for encoding speed."""

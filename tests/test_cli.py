@@ -571,3 +571,29 @@ def test_track_of_a_truncated_clip_notes_the_frames_it_got(tmp_path):
     assert result.returncode == 0, result.stderr
     assert f"note: '{cut}': read {frames} frames; the file ends early" in result.stderr
     assert f"({frames} frames," in result.stdout
+
+
+def test_one_x264_preset_default_everywhere():
+    """batch wrote medium and speak veryfast: one default now, settings.X264_PRESET."""
+    import inspect
+
+    from lipgl.batch.manifest import Options
+    from lipgl.dub.run import dub
+    from lipgl.settings import X264_PRESET
+    from lipgl.video import VideoWriter, write_video
+
+    parser = build_parser()
+    commands = parser._subparsers._group_actions[0].choices
+    with_preset = {
+        name: next(a for a in sub._actions if "--preset" in a.option_strings)
+        for name, sub in commands.items()
+        if any("--preset" in a.option_strings for a in sub._actions)
+    }
+    assert {"render", "demo", "speak", "dub", "batch"} <= set(with_preset)
+    for name, action in with_preset.items():
+        # batch's options default to the manifest's (None: not given on the command line)
+        assert action.default in (X264_PRESET, None), name
+        assert f"(default {X264_PRESET})" in action.help, name
+    for function in (write_video, VideoWriter.__init__, dub):
+        assert inspect.signature(function).parameters["preset"].default == X264_PRESET
+    assert Options().preset == X264_PRESET

@@ -28,6 +28,7 @@ from lipgl.errors import InputError, LipglError
 from lipgl.model.baseset import BaseSet
 from lipgl.overlay import inspection_sheet
 from lipgl.realface.bases import bases_from_images, bases_from_video, check_scheme
+from lipgl.settings import X264_PRESET
 from lipgl.speech.cues import phones_to_cues, write_cues
 from lipgl.speech.inputs import from_audio, from_cues, from_text
 from lipgl.speech.learn import learn_visemes
@@ -333,7 +334,7 @@ def speak_job(
     output = space.new_path("speak", ".mp4")
     with Synthesizer(baseset) as synth:
         frames = _counted(synth.frames(driver), driver.frame_count, progress, "drawing the face")
-        write_video(output, frames, fps=driver.fps, preset="veryfast", audio=driver.audio)
+        write_video(output, frames, fps=driver.fps, preset=X264_PRESET, audio=driver.audio)
     cue_file = write_cues(space.new_path("cues", ".tsv"), phones_to_cues(driver.phones))
     progress(1.0, "done")
     return output, cue_file

@@ -34,7 +34,7 @@ from typing import Any
 
 from lipgl.errors import InputError
 from lipgl.realface.retarget import TRANSFER_MODES
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.video import VIDEO_SUFFIXES, X264_PRESETS
 
 __all__ = [
@@ -137,7 +137,7 @@ class Options:
     smooth: float = DEFAULTS.smooth
     align: bool | None = None
     crf: float = 18
-    preset: str = "medium"
+    preset: str = X264_PRESET
     audio: Path | None = None
     transfer_from: Path | None = None
     transfer: str | None = None

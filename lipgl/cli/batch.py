@@ -19,7 +19,7 @@ from lipgl.cli.parse import k_value, positive_float, size_value
 from lipgl.cli.progress import Progress
 from lipgl.errors import LipglError
 from lipgl.realface.retarget import TRANSFER_MODES
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.video import X264_PRESETS
 
 __all__ = ["EXAMPLE", "add_batch_command", "cmd_batch"]
@@ -106,7 +106,7 @@ def add_batch_command(
         help="fit a similarity of each frame onto the bases (default on)",
     )
     g.add_argument("--crf", type=float, help="x264 quality, 0-51 (default 18)")
-    g.add_argument("--preset", choices=X264_PRESETS, help="x264 preset (default medium)")
+    g.add_argument("--preset", choices=X264_PRESETS, help=f"x264 preset (default {X264_PRESET})")
     p.set_defaults(func=cmd_batch)
     return p
 

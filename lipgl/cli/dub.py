@@ -16,6 +16,7 @@ from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.settings import X264_PRESET
 from lipgl.speech.learn import visemes_for
 from lipgl.speech.visemes import load_map
 from lipgl.video import check_video_output, probe
@@ -98,7 +99,7 @@ def add_dub_command(
     # "unrecognized arguments" for a flag that speak and render take.
     p.add_argument("--fps", help=argparse.SUPPRESS)
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
-    p.add_argument("--preset", default="veryfast", help="x264 preset (default veryfast)")
+    p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
     p.add_argument(
         "--force",

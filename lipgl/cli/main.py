@@ -57,7 +57,7 @@ from lipgl.cli.speak import EXAMPLES as SPEECH_EXAMPLES
 from lipgl.cli.speak import add_speech_commands
 from lipgl.errors import InputError, LipglError, LipglWarning
 from lipgl.realface.retarget import TRANSFER_MODES
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, X264_PRESET
 
 __all__ = ["main", "run", "build_parser", "EXAMPLES"]
 
@@ -183,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("-o", "--output", default="demo.mp4", help="MP4 to write (default demo.mp4)")
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
-    p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
+    p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
     p.set_defaults(func=cmd_demo)
 
     p = command(
@@ -222,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
         f"default {DEFAULTS.smooth:g}, 0 with --paper)",
     )
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
-    p.add_argument("--preset", default="medium", help="x264 preset (default medium)")
+    p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
     p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
     p.add_argument(
         "--region",

@@ -18,6 +18,7 @@ from lipgl.cli.progress import Progress
 from lipgl.demo import attribution, grid_face_dir
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
+from lipgl.settings import X264_PRESET
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import read_audio
 from lipgl.speech.cues import (
@@ -86,7 +87,7 @@ def add_speech_commands(sub, parents) -> None:
     p.add_argument("--map", help="JSON phone -> viseme map (default: onto A I U E O N)")
     p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
-    p.add_argument("--preset", default="veryfast", help="x264 preset (default veryfast)")
+    p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
     p.set_defaults(func=cmd_speak)
 
     p = command(

@@ -60,7 +60,7 @@ from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.identity import check_same_person, clip_faces
 from lipgl.realface.retarget import MouthDriver
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.speech.driver import SpeechDriver
 
 __all__ = [
@@ -509,7 +509,7 @@ def dub(
     power: float = 3.0,
     pad: float = 0.15,
     crf: float = 18,
-    preset: str = "veryfast",
+    preset: str = X264_PRESET,
     backend: str | None = None,
     progress: Callable[[int], None] | None = None,
     faces: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
