@@ -851,6 +851,7 @@ def test_overwrite_refuses_to_lose_a_users_file_under_a_new_name(tmp_path):
     folder = tmp_path / "userset"
     tiny_baseset(2, (16, 16), seed=0).save(folder)  # labels A, I
     (folder / "B0.png").write_bytes(b"the user's own picture")
+    (folder / "B1.png").write_bytes(b"and another")
     (folder / "notes.txt").write_text("mine")
     before = {p.name: p.read_bytes() for p in folder.iterdir()}
     new = tiny_baseset(2, (16, 16), seed=1)
@@ -858,8 +859,8 @@ def test_overwrite_refuses_to_lose_a_users_file_under_a_new_name(tmp_path):
     with pytest.raises(BaseSetError) as caught:
         new.save(folder, overwrite=True)
     assert str(caught.value) == (
-        f"{folder}: holds B0.png, which the base set saved there does not own, under a name "
-        "the new set writes; move it out first"
+        f"{folder}: holds B0.png, B1.png, which the base set saved there does not own, under "
+        "a name the new set writes; move it out first"
     )
     assert {p.name: p.read_bytes() for p in folder.iterdir()} == before
 
@@ -877,8 +878,13 @@ def test_another_set_does_not_inherit_the_old_sets_visemes(tmp_path):
         old.save(folder)  # the same set again: its visemes still belong
     assert (folder / "visemes.json").read_text() == "{}"
     new = tiny_baseset(2, (16, 16), seed=1)
-    with pytest.warns(LipglWarning, match=r"visemes\.json: the visemes learnt on the base set"):
+    with pytest.warns(LipglWarning) as said:
         new.save(folder, overwrite=True)
+    assert [str(w.message) for w in said] == [
+        f"{folder / 'visemes.json'}: the visemes learnt on the base set replaced there were "
+        "removed with it (learn them again for the new bases)"
+    ]
+    assert said[0].filename == __file__  # pointed at the caller of save
     assert not (folder / "visemes.json").exists() and (folder / "notes.txt").read_text() == "mine"
     assert BaseSet.load(folder) == new
 

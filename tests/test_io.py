@@ -481,17 +481,22 @@ def test_signals_deferred_holds_a_signal_another_thread_receives():
     thread.start()
     ready.wait()
     steps = []
-    with pytest.raises(KeyboardInterrupt):
-        with _io.signals_deferred():
-            signal.pthread_kill(thread.ident, signal.SIGINT)
-            go.set()
-            done.wait()
-            for _ in range(1000):  # many bytecodes: the signal had every chance
-                steps.append(1)
-            steps.append("end")
+    # Python's own Ctrl-C handler, whatever the test runner installed (mutmut has its own)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with _io.signals_deferred():
+                signal.pthread_kill(thread.ident, signal.SIGINT)
+                go.set()
+                done.wait()
+                for _ in range(1000):  # many bytecodes: the signal had every chance
+                    steps.append(1)
+                steps.append("end")
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
     thread.join()
     assert steps[-1] == "end" and len(steps) == 1001
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 # --- PendingFile: commit and abort, each once -----------------------------------
