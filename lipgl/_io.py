@@ -228,14 +228,13 @@ def read_text_file(path: str | os.PathLike, encoding: str = "utf-8") -> str:
         As ``Path.read_text``; :class:`UnreadableInput` (an OSError) for a FIFO, a
         device, a socket, a folder or a file over the limit, its message naming which.
     """
-    info = os.stat(path)
-    if not stat.S_ISREG(info.st_mode):
-        kind = next((k for test, k in _KINDS if test(info.st_mode)), "not a regular file")
+    kind = _not_regular(Path(path))
+    if kind is not None:
         raise UnreadableInput(f"it is {kind}, not a regular file")
-    if info.st_size > MAX_TEXT_BYTES:
+    size = os.stat(path).st_size  # FileNotFoundError for a missing file, as read_text's
+    if size > MAX_TEXT_BYTES:
         raise UnreadableInput(
-            f"it holds {info.st_size:,} bytes, more than the {MAX_TEXT_BYTES:,} lipgl reads as "
-            "a text input"
+            f"it holds {size:,} bytes, more than the {MAX_TEXT_BYTES:,} lipgl reads as a text input"
         )
     return Path(path).read_text(encoding=encoding)
 

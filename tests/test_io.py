@@ -802,6 +802,17 @@ def test_text_inputs_that_would_block_or_never_end_are_refused(tmp_path, kind, c
     assert said in capsys.readouterr().err
 
 
+def test_text_inputs_are_read_in_the_encoding_asked(tmp_path):
+    path = tmp_path / "bom.txt"
+    path.write_bytes("\ufeffcafé".encode("utf-8"))
+    assert _io.read_text_file(path, encoding="utf-8-sig") == "café"  # the BOM dropped
+    assert _io.read_text_file(path) == "\ufeffcafé"
+    path.write_bytes("café".encode("latin-1"))
+    assert _io.read_text_file(path, encoding="latin-1") == "café"
+    with pytest.raises(FileNotFoundError):
+        _io.read_text_file(tmp_path / "missing.txt")
+
+
 def test_a_text_input_past_the_limit_is_refused_unread(tmp_path, monkeypatch):
     path = tmp_path / "big.json"
     path.write_text("{}" + " " * 100)
