@@ -284,7 +284,6 @@ def test_no_module_imports_itself_round_a_circle():
 #: them and every clean-up runs as for Ctrl-C; the internal one never leaves its module.
 OUTSIDE_THE_TREE = {
     "lipgl.cli.main._Terminated": "stop: SIGTERM, raised in the main thread like Ctrl-C",
-    "lipgl._program._Terminated": "stop: SIGTERM while the commands are imported",
     "lipgl.batch.jobs.JobStopped": "stop: a running job asked to stop (Ray cancel, SIGTERM)",
     "lipgl.batch.manifest._Bad": (
         "internal: a value's fault, raised by the manifest's private value checks and caught "

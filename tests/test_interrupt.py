@@ -178,6 +178,19 @@ def test_the_shader_compile_holds_signals_back(monkeypatch):
     assert signal.SIGINT not in after and signal.SIGTERM not in after
 
 
+def _wait_for_handler(pid: int, sig: int, limit: float = 30.0) -> None:
+    """Wait until process ``pid`` catches ``sig`` (Linux: its /proc status's SigCgt mask)."""
+    bit = 1 << (int(sig) - 1)
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        status = Path(f"/proc/{pid}/status").read_text()
+        caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
+        if int(caught.split()[1], 16) & bit:
+            return
+        time.sleep(0.002)
+    raise AssertionError(f"process {pid} never caught signal {sig}")
+
+
 #: Interruptions during the start-up of each signal (the imports take about 2 s here).
 EARLY_RUNS = int(os.environ.get("LIPGL_EARLY_RUNS", "8"))
 
@@ -189,14 +202,27 @@ def test_an_interruption_during_start_up_says_one_line(tmp_path, sig):
     to print one from inside scipy's or PyAV's import, a SIGTERM to kill silently)."""
     program = Path(sys.executable).with_name("lipgl")
     out = tmp_path / "out.mp4"
-    args = [str(program), *_render_args(tmp_path, out)]
+    # A render far longer than the start-up (400 frames, several seconds here): every
+    # signal lands while the command runs, none after it ended.
+    data = json.loads((demo_dir() / "konnichiwa.track.json").read_text())
+    data["frames"] = data["frames"] * 8
+    track = tmp_path / "long.track.json"
+    track.write_text(json.dumps(data))
+    face = str(demo_dir() / "face_a")
+    args = [str(program), "render", face, str(track), "-o", str(out), "--preset", "ultrafast"]
+    args.append("-q")
     code, word = (130, "interrupted") if sig == signal.SIGINT else (143, "terminated")
     rng = random.Random(int(sig) + 11)
     for run in range(EARLY_RUNS):
         child = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(rng.uniform(0.15, 2.5))
+        # From the moment lipgl's handlers are in place (its first step; before it, the
+        # interpreter's own start-up, which no program controls), at a random moment of
+        # the next 2.3 s: the commands' imports take about 2 s here.
+        _wait_for_handler(child.pid, signal.SIGTERM)
+        time.sleep(rng.uniform(0.0, 2.3))
         child.send_signal(sig)
         stdout, stderr = child.communicate(timeout=60)
         assert child.returncode == code, f"run {run}: exit {child.returncode}; stderr:\n{stderr}"
         assert stderr == f"lipgl: {word}\n", f"run {run}: stderr:\n{stderr}"
         assert not out.exists() and _strays(tmp_path) == [], f"run {run}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.track.json"]

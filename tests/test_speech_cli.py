@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -139,7 +140,7 @@ def test_cues_export(tmp_path):
         cues, fmt = read_cues(out)
         assert fmt == name[2:]
         if fmt != "tsv":  # the sound the cues time, by its absolute path, as Rhubarb writes it
-            assert f"{clip.resolve()}" in out.read_text()
+            assert os.path.abspath(clip) in out.read_text()
         shapes = {c.label for c in cues}
         assert shapes <= (set("ABCDEFGHX") if labels == "rhubarb" else set("AIUEON"))
         closed = "A" if labels == "rhubarb" else "N"
