@@ -310,6 +310,37 @@ def _eye_openness_at(path: Path, frames: Sequence[int]) -> dict[int, float | Non
     return {i: lm.eye_openness(image) for i, image in _frames_at(path, frames).items()}
 
 
+def _refuse_timed_blinks(
+    path: Path,
+    wanted: Mapping[str, float],
+    frames: Sequence[int],
+    count: int,
+    missing: set[int],
+    allow_blink: bool,
+) -> None:
+    """Refuse frames named by time whose eyes are shut, against the clip's eyes at rest.
+
+    ``wanted`` (label -> seconds) and ``frames`` are in the same order; the clip's rest
+    is the median of an even sample of its ``count`` frames (those without a face left
+    out) and the named ones.
+    """
+    usable = [i for i in range(count) if i not in missing]
+    spots = np.linspace(0, len(usable) - 1, min(_EYE_SAMPLE, len(usable)))
+    sample = sorted({usable[int(j)] for j in spots} | set(frames))
+    seen = _eye_openness_at(path, sample)
+    known = [v for v in seen.values() if v is not None]
+    _refuse_blinks(
+        {
+            f"{label} at {seconds:g} s (frame {frame})": seen[frame]
+            for (label, seconds), frame in zip(wanted.items(), frames, strict=True)
+        },
+        float(np.median(known)) if known else None,
+        f"the eyes at rest in {path} measure",
+        "pick another time",
+        allow_blink,
+    )
+
+
 def select_bases(
     path: str | Path,
     m: int = 6,
@@ -384,21 +415,7 @@ def select_bases(
             frames.append(frame)
         if len(set(frames)) != len(frames):
             raise InputError(f"at= names the same frame twice in {path}: frames {frames}")
-        usable = [i for i in range(count) if i not in missing]
-        spots = np.linspace(0, len(usable) - 1, min(_EYE_SAMPLE, len(usable)))
-        sample = sorted({usable[int(j)] for j in spots} | set(frames))
-        seen = _eye_openness_at(path, sample)
-        known = [v for v in seen.values() if v is not None]
-        _refuse_blinks(
-            {
-                f"{label} at {wanted[label]:g} s (frame {frame})": seen[frame]
-                for label, frame in zip(names, frames, strict=True)
-            },
-            float(np.median(known)) if known else None,
-            f"the eyes at rest in {path} measure",
-            "pick another time",
-            allow_blink,
-        )
+        _refuse_timed_blinks(path, wanted, frames, count, missing, allow_blink)
     else:
         measure = partial(_eye_openness_at, path)
         frames = [int(f) for f in select_open_eyed(points, m, sorted(missing), measure)]
