@@ -347,10 +347,21 @@ def dub_frames(
             raise VideoError(f"{footage} has no video frames")
     size = (int(info["width"]), int(info["height"]))
     ffps = ffps or motion.fps
-    # The footage frame at each driver frame's time, then looped or cut.
+    times = _footage_times(motion, ffps, frames, size, loop, max_buffer_bytes, stats.notes)
+    region = mouth_region(np.asarray(baseset.points, dtype=np.float64).mean(axis=0), pad=pad)
+    job = (footage, baseset, region, motion, times, size, power, backend, stats, faces)
+    return _generate(*job, track_every)
+
+
+def _footage_times(motion, ffps, frames, size, loop, max_buffer_bytes, notes) -> np.ndarray:
+    """The footage frame of each driver frame: at its time, then looped or cut.
+
+    ``(T,)`` int64 footage indices (fewer than the driver's T for ``loop="none"``);
+    what was changed on the way (a pingpong too long to buffer, a cut) goes in ``notes``.
+    """
     times = np.floor(np.arange(motion.T) * ffps / motion.fps + 1e-6).astype(np.int64)
     if loop == "pingpong" and frames * size[0] * size[1] * 3 > max_buffer_bytes:
-        stats.notes.append(
+        notes.append(
             f"the footage ({frames} frames) is too long to play backwards within "
             f"max_buffer_bytes={max_buffer_bytes}: looped from the start instead"
         )
@@ -360,12 +371,8 @@ def dub_frames(
     else:
         times = footage_indices(int(times.max()) + 1, frames, loop)[times]
     if loop == "none" and len(times) < motion.T:
-        stats.notes.append(
-            f"the driver has {motion.T} frames, the footage {frames}: cut at {len(times)}"
-        )
-    region = mouth_region(np.asarray(baseset.points, dtype=np.float64).mean(axis=0), pad=pad)
-    job = (footage, baseset, region, motion, times, size, power, backend, stats, faces)
-    return _generate(*job, track_every)
+        notes.append(f"the driver has {motion.T} frames, the footage {frames}: cut at {len(times)}")
+    return times
 
 
 def head_similarity(anchor: np.ndarray, face: np.ndarray) -> Similarity:
