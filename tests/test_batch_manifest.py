@@ -1039,14 +1039,70 @@ def test_run_refuses_outputs_over_inputs(root):
     assert not (root / "results.jsonl").exists()
 
 
-def test_run_refuses_results_over_the_manifest(root):
-    manifest = write(root, line())
+@pytest.mark.parametrize(
+    ("results", "clash"),
+    [
+        ("m.jsonl", "is the input {m}"),
+        ("t.track.json", "is the input {t}"),  # a job's track: appended lines corrupt it
+        ("sound.wav", "is the input {s}"),
+        ("faces/a/baseset.json", "is inside the base set {a}"),
+        ("faces/a/notes.jsonl", "is inside the base set {a}"),
+        ("out/o.mp4", "is the output of the manifest's line 1"),
+    ],
+)
+def test_run_refuses_results_over_an_input_or_an_output(root, results, clash):
+    manifest = write(root, line(options={"audio": "sound.wav"}))
     with pytest.raises(InputError) as info:
-        batch_run.run(manifest, root / "out", results=manifest)
+        batch_run.run(manifest, root / "out", results=root / results)
+    names = {"m": manifest, "t": root / "t.track.json", "s": root / "sound.wav"}
+    shown = clash.format(a=q(root / "faces/a"), **{k: q(v) for k, v in names.items()})
     assert str(info.value) == (
-        f"results {str(manifest)!r} is the input {str(manifest)!r}; writing it would destroy "
-        "the input: choose another output name"
+        f"results {q(root / results)} {shown}; appending to it would destroy it: choose "
+        "another results file"
     )
+    assert not (root / "out").exists()  # refused before anything was made
+
+
+def test_run_refuses_outputs_that_leave_outdir_or_meet_through_links(root, tmp_path_factory):
+    elsewhere = tmp_path_factory.mktemp("elsewhere")
+    out = root / "out"
+    (out / "real").mkdir(parents=True)
+    (out / "esc").symlink_to(elsewhere, target_is_directory=True)
+    (out / "same").symlink_to(out / "real", target_is_directory=True)
+    manifest = write(
+        root,
+        line(output="esc/x.mp4"),
+        line(output="real/y.mp4"),
+        line(output="same/y.mp4"),
+        line(output="same/z.mp4"),  # through the link, but only one line names it
+    )
+    with pytest.raises(ManifestError) as info:
+        batch_run.run(manifest, out, jobs=1)
+    assert [(p.line, p.field, p.message) for p in info.value.problems] == [
+        (
+            1,
+            "output",
+            f"{q(out / 'esc/x.mp4')} leaves the output folder through a symbolic link (it is "
+            f"{q(elsewhere / 'x.mp4')}); batch writes only inside the output folder",
+        ),
+        (
+            3,
+            "output",
+            f"{q(out / 'same/y.mp4')} is the same file as line 2's output "
+            f"{q(out / 'real/y.mp4')} (through a symbolic link)",
+        ),
+    ]
+    assert not list(elsewhere.iterdir()) and not (out / "results.jsonl").exists()
+
+
+def test_an_outdir_that_is_a_link_is_followed_as_a_whole(root, monkeypatch):
+    # OUTDIR itself may be a link: its outputs are inside it once both are resolved
+    (root / "real_out").mkdir()
+    (root / "out").symlink_to(root / "real_out", target_is_directory=True)
+    monkeypatch.setattr(batch_run, "run_local", _no_engine)
+    (root / "real_out" / "o.mp4").write_bytes(b"done")
+    summary = batch_run.run(write(root, line()), root / "out", jobs=1)
+    assert (summary.total, summary.skipped) == (1, 1)
 
 
 def q(path: Path) -> str:

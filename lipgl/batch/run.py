@@ -105,41 +105,92 @@ def _positive(value: Any, name: str) -> int | None:
     return value
 
 
-def _check_outputs(path: Path, jobs: list[Job], outdir: Path) -> None:
-    """No output may replace an input of any job (a track, a sound, a file in a base set).
+@dataclass(frozen=True)
+class _Inputs:
+    """Every file and base-set folder the jobs of a run read, resolved once.
 
-    The inputs are resolved once, so that a manifest of 10,000 lines is checked in
-    a moment (``check_output`` per job against every input would be quadratic).
+    Resolving once keeps a manifest of 10,000 lines checked in a moment
+    (``check_output`` per job against every input would be quadratic).
     """
-    inputs = {p for job in jobs for p in (job.track, job.options.audio) if p is not None}
-    real_inputs = {p.resolve(): p for p in inputs}
-    folders = {p if p.is_dir() else p.parent for job in jobs for p in job.group if p is not None}
-    real_folders = {p.resolve(): p for p in folders}
+
+    files: dict[Path, Path]  # resolved -> as the manifest names it
+    folders: dict[Path, Path]
+
+    @classmethod
+    def of(cls, manifest: Path, jobs: list[Job]) -> _Inputs:
+        files = {p for job in jobs for p in (job.track, job.options.audio) if p is not None}
+        files.add(manifest)
+        folders = {p if p.is_dir() else p.parent for job in jobs for p in job.group if p}
+        return cls({p.resolve(): p for p in files}, {p.resolve(): p for p in folders})
+
+    def clash(self, target: Path, real: Path) -> str | None:
+        """Why writing ``target`` (resolving to ``real``) would harm an input, or None."""
+        if real in self.files:
+            return f"{str(target)!r} is the input {str(self.files[real])!r}"
+        folder = next((self.folders[f] for f in real.parents if f in self.folders), None)
+        if folder is not None:
+            return f"{str(target)!r} is inside the base set {str(folder)!r}"
+        return None
+
+
+def _check_outputs(path: Path, jobs: list[Job], outdir: Path, inputs: _Inputs) -> dict[Path, Job]:
+    """No output may replace an input of any job, leave OUTDIR, or be another line's output.
+
+    Returns
+    -------
+    dict
+        Each job's output, resolved (symbolic links followed), to its job.
+    """
+    home = outdir.resolve()
+    outputs: dict[Path, Job] = {}
     problems = []
+
+    def refuse(job: Job, message: str) -> None:
+        problems.append(Problem(job.line, "output", message))
+
     for job in jobs:
         target = outdir / job.output
         try:
             check_output(target)  # a device, FIFO or folder where the video would go
         except InputError as exc:
-            problems.append(Problem(job.line, "output", str(exc)))
+            refuse(job, str(exc))
             continue
         real = target.resolve()
-        if real in real_inputs:
-            problems.append(
-                Problem(
-                    job.line, "output", f"{str(target)!r} is the input {str(real_inputs[real])!r}"
-                )
+        clash = inputs.clash(target, real)
+        if clash is not None:
+            refuse(job, clash)
+        elif not real.is_relative_to(home):
+            refuse(
+                job,
+                f"{str(target)!r} leaves the output folder through a symbolic link (it is "
+                f"{str(real)!r}); batch writes only inside the output folder",
             )
-            continue
-        folder = next((real_folders[f] for f in real.parents if f in real_folders), None)
-        if folder is not None:
-            problems.append(
-                Problem(
-                    job.line, "output", f"{str(target)!r} is inside the base set {str(folder)!r}"
-                )
+        elif real in outputs:
+            other = outputs[real]
+            refuse(
+                job,
+                f"{str(target)!r} is the same file as line {other.line}'s output "
+                f"{str(outdir / other.output)!r} (through a symbolic link)",
             )
+        else:
+            outputs[real] = job
     if problems:
         raise ManifestError(path, problems)
+    return outputs
+
+
+def _check_results(results: Path, inputs: _Inputs, outputs: dict[Path, Job]) -> None:
+    """The results file is appended to: it must be no input and no job's video."""
+    check_output(results, what="results")
+    real = results.resolve()
+    clash = inputs.clash(results, real)
+    if clash is None and real in outputs:
+        job = outputs[real]
+        clash = f"{str(results)!r} is the output of the manifest's line {job.line}"
+    if clash is not None:
+        raise InputError(
+            f"results {clash}; appending to it would destroy it: choose another results file"
+        )
 
 
 def _append(results: Path, result: JobResult) -> None:
@@ -232,10 +283,11 @@ def run(
     outdir = Path(outdir)
     if outdir.exists() and not outdir.is_dir():
         raise InputError(f"outdir {str(outdir)!r} exists and is not a folder")
-    _check_outputs(manifest, todo_all, outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+    inputs = _Inputs.of(manifest, todo_all)
+    outputs = _check_outputs(manifest, todo_all, outdir, inputs)
     results = Path(results) if results is not None else outdir / "results.jsonl"
-    check_output(results, inputs=[manifest], what="results")
+    _check_results(results, inputs, outputs)
+    outdir.mkdir(parents=True, exist_ok=True)
     counts = {"done": 0, "failed": 0, "skipped": 0}
     frames = 0
     failures: list[JobResult] = []
