@@ -121,6 +121,31 @@ def check_size(size, what: str = "size") -> tuple[int, int]:
     return int(w), int(h)
 
 
+# FFmpeg refuses an image whose (W + 128) * (H + 128) reaches INT_MAX / 8
+# (av_image_check_size), and x264 a side over 16384: libx264 opens no stream past
+# either (tests/test_video_writer.py asks the encoder itself at the edges).
+VIDEO_AREA_MAX = (2**31 - 1) // 8
+VIDEO_SIDE_MAX = 16384
+
+
+def check_video_size(
+    width: int, height: int, what: str = "video size", error: type[Exception] = InputError
+) -> None:
+    """Refuse a frame size that FFmpeg's H.264 encoder cannot open.
+
+    Checked before rendering: a frame that large takes gigabytes and tens of seconds
+    to draw before the encoder would say no. The size is taken after yuv420p's
+    padding to even sides.
+    """
+    w, h = width + width % 2, height + height % 2
+    if max(w, h) > VIDEO_SIDE_MAX or (w + 128) * (h + 128) >= VIDEO_AREA_MAX:
+        raise error(
+            f"{what} {width}x{height} is larger than H.264 in FFmpeg encodes: each side at "
+            f"most {VIDEO_SIDE_MAX}, and (width + 128) x (height + 128) under "
+            f"{VIDEO_AREA_MAX:,} (about 16000x16000)"
+        )
+
+
 def check_colour(colour, what: str = "colour") -> tuple[float, float, float]:
     """``colour`` (r, g, b) in 0..255 as three floats in 0..1, else InputError."""
     rgb = np.asarray(colour)

@@ -69,6 +69,20 @@ def test_usage_error_exits_2():
     assert result.returncode == 2
 
 
+@pytest.mark.parametrize("command", ["render", "speak", "batch"])
+def test_a_size_the_encoder_cannot_open_is_a_usage_error(command, capsys):
+    # caught while parsing: before, 16384x16384 rendered a 1 GB frame and the
+    # encoder refused it after ~27 s
+    with pytest.raises(SystemExit) as exc:
+        main([command, "x", "y", "-o", "z.mp4", "--size", "16384x16384"])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"lipgl {command}: error: argument --size: --size 16384x16384 is larger than H.264 in "
+        "FFmpeg encodes: each side at most 16384, and (width + 128) x (height + 128) under "
+        "268,435,455 (about 16000x16000)"
+    )
+
+
 def test_pca_prints_table_one(capsys):
     assert main(["pca", str(DEMO / "face_a"), "--method", "joint"]) == 0
     out = capsys.readouterr().out

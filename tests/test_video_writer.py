@@ -21,7 +21,8 @@ import av
 import numpy as np
 import pytest
 
-from lipgl.errors import VideoError
+from lipgl._checks import check_video_size
+from lipgl.errors import InputError, VideoError
 from lipgl.video import write as vw
 from lipgl.video.write import (
     VideoWriter,
@@ -921,3 +922,43 @@ def test_ctrl_c_while_waiting_for_the_encoder_to_finish_waits_for_it(
     """All frames are handed over; a Ctrl-C lands while write_video waits for the encoder
     to drain (encoder.join()): KeyboardInterrupt is raised only once the encoder is done."""
     _ctrl_c_while_the_encoder_is_busy(tmp_path, None, KeyboardInterrupt)
+
+
+def _x264_opens(width: int, height: int) -> bool:
+    """Whether libx264 itself opens a stream of this size (cheap: no frame is made)."""
+    ctx = av.CodecContext.create("libx264", "w")
+    ctx.width, ctx.height, ctx.pix_fmt = width, height, "yuv420p"
+    ctx.time_base = Fraction(1, 25)
+    try:
+        ctx.open()
+    except av.FFmpegError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize(
+    "size",
+    [(16128, 16128), (16254, 16254), (16256, 16256), (16384, 16128), (16384, 16130),
+     (16384, 4), (16386, 4), (4, 16384), (4, 16386), (30000, 8000), (1920, 1080)],
+)  # fmt: skip
+def test_the_size_check_agrees_with_the_encoder_at_its_edges(size) -> None:
+    # The encoder is the oracle: refusing what it opens, or passing what it cannot
+    # (and so rendering gigabytes of frames before it says no), are both bugs.
+    try:
+        check_video_size(*size)
+    except InputError:
+        passed = False
+    else:
+        passed = True
+    assert passed == _x264_opens(*size)
+
+
+def test_an_oversized_video_is_refused_before_any_file(tmp_path: Path) -> None:
+    out = tmp_path / "big.mp4"
+    with pytest.raises(VideoError, match=r"^'.*big\.mp4': video size 16384x16384 is larger"):
+        VideoWriter(out, 25, size=(16384, 16384))
+    writer = VideoWriter(out, 25)  # size from the first frame: refused at that frame
+    with pytest.raises(VideoError, match=r"video size 16385x2 is larger"):
+        writer.write(np.zeros((2, 16385, 3), np.uint8))
+    writer.abort()
+    assert leftovers(tmp_path) == []

@@ -7,7 +7,7 @@ import math
 import os
 import re
 
-from lipgl._checks import FPS_MAX, FPS_MIN
+from lipgl._checks import FPS_MAX, FPS_MIN, check_video_size
 from lipgl.errors import InputError
 from lipgl.realface import landmarks as lm
 
@@ -101,7 +101,12 @@ def size_value(text: str) -> tuple[int, int]:
     """``--size``: ``WxH`` in pixels."""
     parts = text.lower().split("x")
     if len(parts) == 2 and all(p.isdigit() and int(p) > 0 for p in parts):
-        return int(parts[0]), int(parts[1])
+        width, height = int(parts[0]), int(parts[1])
+        try:
+            check_video_size(width, height, what="--size")
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return width, height
     raise argparse.ArgumentTypeError(f"--size must look like 640x480, not {text!r}")
 
 

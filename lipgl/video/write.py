@@ -18,7 +18,7 @@ from typing import Any
 import av
 import numpy as np
 
-from lipgl._checks import check_fps
+from lipgl._checks import check_fps, check_video_size
 from lipgl._io import PendingFile, check_output
 from lipgl.errors import VideoError
 
@@ -252,6 +252,7 @@ class VideoWriter:
             width, height = (int(v) for v in size)
             if width < 2 or height < 2:
                 raise VideoError(f"video size must be at least 2x2, got {size!r}")
+            check_video_size(width, height, f"{str(self.path)!r}: video size", VideoError)
             size = (width, height)
         self.crf = crf
         self.preset = preset
@@ -291,6 +292,7 @@ class VideoWriter:
     # -- writing ---------------------------------------------------------------------
 
     def _open_streams(self, width: int, height: int) -> None:
+        check_video_size(width, height, f"{str(self.path)!r}: video size", VideoError)
         # yuv420p needs even sizes: pad by repeating the last row / column.
         enc_w, enc_h = width + width % 2, height + height % 2
         self.padded = (enc_w, enc_h) != (width, height)
