@@ -47,6 +47,33 @@ def test_exif_orientation_is_applied(tmp_path):
     assert image[25, 35, 0] < 60
 
 
+def test_damaged_exif_is_one_lipgl_note_naming_the_file(tmp_path):
+    # An EXIF tag that points past the file's end: Pillow skips it with a raw
+    # UserWarning from its own source, which the CLI would print as is.
+    import io
+    import struct
+
+    from lipgl.errors import LipglWarning
+
+    buf = io.BytesIO()
+    Image.fromarray(np.full((8, 8, 3), 128, np.uint8)).save(buf, "JPEG")
+    ifd = struct.pack("<H", 1) + struct.pack("<HHII", 0x010F, 2, 1000, 9999) + b"\0" * 4
+    exif = b"Exif\0\0II*\0" + struct.pack("<I", 8) + ifd
+    data = buf.getvalue()
+    path = tmp_path / "face.jpg"
+    path.write_bytes(data[:2] + b"\xff\xe1" + struct.pack(">H", len(exif) + 2) + exif + data[2:])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rgb = read_image(path, "base 'A'")
+    assert rgb.shape == (8, 8, 3)
+    assert [w.category for w in caught] == [LipglWarning]
+    assert str(caught[0].message) == (
+        f"{path}: image of base 'A' was read past damage that Pillow found: Tag data larger "
+        "than file. Skipping tag 271; check that it looks right (its EXIF orientation may be "
+        "lost)"
+    )
+
+
 def _png_header_only(path, width, height, pixels=True):
     """A tiny PNG that declares width x height 8-bit RGB pixels (all zero, deflated).
 

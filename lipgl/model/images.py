@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageOps, UnidentifiedImageError
 
-from lipgl.errors import BaseSetError
+from lipgl.errors import BaseSetError, LipglWarning
 
 __all__ = ["MAX_PIXELS", "read_image", "to_rgb8"]
 
@@ -68,13 +68,16 @@ def read_image(path: Path, what: str, max_pixels: int = MAX_PIXELS) -> np.ndarra
     if not exists:
         raise BaseSetError(f"{path}: image of {what} is missing")
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             # Pillow warns past its own bomb limit; lipgl checks max_pixels instead.
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             with Image.open(path) as img:  # reads the header only
                 width, height = img.size
                 _check_pixels(path, what, width, height, max_pixels)
-                return to_rgb8(ImageOps.exif_transpose(img))
+                rgb = to_rgb8(ImageOps.exif_transpose(img))
+        _tell_damage(path, what, caught)
+        return rgb
     except BaseSetError:  # the size check's own refusal (a ValueError too): not "unreadable"
         raise
     except Image.DecompressionBombError as e:
@@ -85,6 +88,19 @@ def read_image(path: Path, what: str, max_pixels: int = MAX_PIXELS) -> np.ndarra
         # an OSError's own text repeats the path and an "[Errno N]"; its reason is enough
         reason = e.strerror if isinstance(e, OSError) and e.strerror else e
         raise BaseSetError(f"{path}: image of {what} is unreadable ({reason})") from e
+
+
+def _tell_damage(path: Path, what: str, caught: list[warnings.WarningMessage]) -> None:
+    # Pillow's own warnings (damaged EXIF tags, a truncated chunk it skipped) reach
+    # the user as one lipgl note naming the file, not as raw warnings from its source.
+    said = dict.fromkeys(str(w.message) for w in caught)
+    if said:
+        warnings.warn(
+            f"{path}: image of {what} was read past damage that Pillow found: "
+            f"{'; '.join(said)}; check that it looks right (its EXIF orientation may be lost)",
+            LipglWarning,
+            stacklevel=3,
+        )
 
 
 def _check_pixels(path: Path, what: str, width: int, height: int, max_pixels: int) -> None:
