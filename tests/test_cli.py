@@ -83,6 +83,16 @@ def test_a_size_the_encoder_cannot_open_is_a_usage_error(command, capsys):
     )
 
 
+@pytest.mark.parametrize("command", ["render", "batch"])
+def test_a_frame_rate_out_of_range_is_a_usage_error(command, capsys):
+    # batch took any positive float and failed every job after the workers started
+    with pytest.raises(SystemExit) as exc:
+        main([command, "x", "y", "-o", "z", "--fps", "1e308"])
+    assert exc.value.code == 2
+    last = capsys.readouterr().err.splitlines()[-1]
+    assert last.startswith(f"lipgl {command}: error: argument --fps: --fps must be between 0.1")
+
+
 def test_pca_prints_table_one(capsys):
     assert main(["pca", str(DEMO / "face_a"), "--method", "joint"]) == 0
     out = capsys.readouterr().out

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from lipgl.batch.jobs import JobResult
 from lipgl.batch.manifest import ManifestError
 from lipgl.batch.run import ENGINES, BatchSummary, run
-from lipgl.cli.parse import k_value, positive_float, size_value
+from lipgl.cli.parse import fps_value, k_value, positive_float, size_value
 from lipgl.cli.progress import Progress
 from lipgl.errors import LipglError
 from lipgl.realface.retarget import TRANSFER_MODES
@@ -88,7 +88,7 @@ def add_batch_command(
     g.add_argument(
         "--method", choices=("paper", "joint"), help=f"shape model (default {DEFAULTS.method})"
     )
-    g.add_argument("--fps", type=positive_float, help="frame rate (default: the track's)")
+    g.add_argument("--fps", type=fps_value, help="frame rate (default: the track's)")
     g.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
     g.add_argument("--audio", help="sound file to mux into every clip")
     g.add_argument("--transfer-from", metavar="BASESET", help="experiment B: the tracks' person")
