@@ -65,6 +65,26 @@ def test_close_from_another_thread_is_allowed(bases):
     assert "error" not in box and renderer.closed
 
 
+def test_close_from_another_thread_mid_render_ends_in_closed(bases):
+    # Before, the GL objects were freed under a draw in progress, and the owner got
+    # "the GL draw failed: AttributeError: 'InvalidObject' ...". Now close() waits for
+    # the frame; every frame is whole or refused as closed.
+    weights = np.eye(bases.m)[0]
+    for attempt in range(20):
+        renderer = Renderer(bases, size=(640, 480))
+        expected = renderer.render(bases.points[0], weights)
+        closer = threading.Timer(0.002 * (attempt % 5), renderer.close)
+        closer.start()
+        with pytest.raises(RenderError) as info:
+            for _ in range(10_000):
+                frame = renderer.render(bases.points[0], weights)
+                assert np.array_equal(frame, expected)
+        closer.join()
+        assert str(info.value) == (
+            "this Renderer is closed; create a new one to render more frames"
+        )
+
+
 def test_write_video_fed_from_a_foreign_thread_fails_loudly(bases, tmp_path):
     # Frames rendered by a Renderer of the main thread, taken in a worker: the
     # video must not be written from garbage, and the error must say why.

@@ -62,6 +62,7 @@ from lipgl.model.mesh import build_mesh
 __all__ = ["RenderRegion", "Renderer", "errors_at"]
 
 _GL_RGBA, _GL_UNSIGNED_BYTE, _GL_PACK_ALIGNMENT = 0x1908, 0x1401, 0x0D05
+_CLOSED = "this Renderer is closed; create a new one to render more frames"
 
 
 @contextlib.contextmanager
@@ -148,6 +149,9 @@ class Renderer:
         clear_color: tuple[int, int, int] | None = None,
         mouth=None,
     ) -> None:
+        # A frame being drawn and a close() from another thread take turns: freeing the
+        # GL objects under a draw made moderngl fail with "InvalidObject".
+        self._use = threading.RLock()
         self._closed = True  # until everything exists; close() must work on a half-built one
         self._gl = _GLState()
         # A Renderer dropped without close() frees its context when collected; the
@@ -344,7 +348,7 @@ class Renderer:
             Belongs to this Renderer (and its thread); freed with it.
         """
         if self._closed:
-            raise RenderError("this Renderer is closed; create a new one to render more frames")
+            raise RenderError(_CLOSED)
         self._check_thread()
         n_vertices = self._positions.shape[0]
         tri = np.asarray(triangles)
@@ -447,7 +451,7 @@ class Renderer:
     def _set_points(self, points) -> None:
         """Check the points and copy them into the staging array (``render``'s checks)."""
         if self._closed:
-            raise RenderError("this Renderer is closed; create a new one to render more frames")
+            raise RenderError(_CLOSED)
         self._check_thread()
         pts = check_points(points, self.n)
         # Finite float64 points beyond float32's range (huge coefficients from a fit)
@@ -514,6 +518,14 @@ class Renderer:
     @contextlib.contextmanager
     def _pass(self, w: np.ndarray, w_mouth: np.ndarray) -> Iterator[None]:
         """Our context current (restored after), the frame's buffers written, fbo bound."""
+        with self._use:
+            if self._closed:  # by another thread, after this frame's checks
+                raise RenderError(_CLOSED)
+            with self._drawing(w, w_mouth):
+                yield
+
+    @contextlib.contextmanager
+    def _drawing(self, w: np.ndarray, w_mouth: np.ndarray) -> Iterator[None]:
         try:
             with current(self.ctx, self.backend):
                 self._pos_buffer.write(self._positions)
@@ -529,9 +541,14 @@ class Renderer:
             raise RenderError(f"the GL draw failed: {type(exc).__name__}: {exc}") from exc
 
     def close(self) -> None:
-        """Free every GL object and the context. Safe to call twice, from any thread."""
+        """Free every GL object and the context. Safe to call twice, from any thread.
+
+        From another thread while a frame is being drawn, it waits for that frame
+        (the renderer's own thread then gets a "closed" RenderError for the next).
+        """
         self._closed = True
-        self._release_all()
+        with self._use:
+            self._release_all()
 
     def _release_all(self) -> None:
         self._finalizer()  # runs the release once; later calls do nothing
