@@ -23,17 +23,21 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import fcntl
+import glob
 import os
 import secrets
 import shutil
 import signal
 import stat
+import tempfile
 import threading
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath, PureWindowsPath
 
-from lipgl.errors import InputError
+from lipgl.errors import InputError, LipglWarning
 
 __all__ = [
     "PendingFile",
@@ -46,6 +50,7 @@ __all__ = [
     "remove_pending",
     "signals_deferred",
     "temp_path",
+    "work_folder",
 ]
 
 
@@ -163,8 +168,145 @@ def check_output(
 # os.open returned, before its caller kept the name) leaves no stray that nothing knows
 # of. The CLI removes what is left as it exits on a signal (remove_pending).
 _PENDING: set[Path] = set()
-# A forked child must not remove its parent's files.
-os.register_at_fork(after_in_child=_PENDING.clear)
+# Each temporary file or folder that exists holds an flock on an fd of its own
+# until it is committed or removed. The kernel drops the lock when the process
+# dies, however it dies (SIGKILL included): a ``.partial`` nobody holds is a dead
+# run's, and the next writer of the same output removes it (_sweep_stale).
+_LOCKS: dict[Path, int] = {}
+
+
+def _after_fork_in_child() -> None:
+    # A forked child must not remove its parent's files; closing its copies of the
+    # fds leaves the parent's locks in place (flock locks belong to the open file).
+    _PENDING.clear()
+    for fd in _LOCKS.values():
+        os.close(fd)
+    _LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def _hold(temp: Path) -> None:
+    """Lock ``temp`` (just made by us) for as long as it is pending."""
+    try:
+        fd = os.open(temp, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW)
+    except OSError:  # unreadable to its own maker (a strange umask): simply not swept
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # a file system without flock: the temporary is simply not swept
+        os.close(fd)
+        return
+    _LOCKS[temp] = fd
+
+
+def _unpend(temp: Path) -> None:
+    """``temp`` is committed or removed: no longer pending, its lock let go."""
+    _PENDING.discard(temp)
+    fd = _LOCKS.pop(temp, None)
+    if fd is not None:
+        os.close(fd)
+
+
+def _abandoned(path: Path) -> bool:
+    """Whether ``path`` (one of lipgl's temporaries) is held by no living process."""
+    try:
+        info = os.lstat(path)
+        kind = stat.S_IFMT(info.st_mode)
+        if info.st_uid != os.getuid() or kind not in (stat.S_IFREG, stat.S_IFDIR):
+            return False  # another user's, or a link: not ours to judge
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:  # held: a writer is alive
+        return False
+    finally:
+        os.close(fd)
+    return True
+
+
+def _sweep_stale(pattern_in: Path, pattern: str, mark: str | None = None) -> list[Path]:
+    """Remove the temporaries matching ``pattern`` in folder ``pattern_in`` that nobody holds.
+
+    With ``mark``, only folders holding a file of that name (written once the
+    folder's lock is held) are judged. Tells what it removed as a LipglWarning
+    (the CLI's "note:"), so a dead run's leftovers are neither kept forever nor
+    removed without a word.
+    """
+    removed = []
+    try:
+        found = sorted(pattern_in.glob(pattern))
+    except OSError:
+        return removed
+    for temp in found:
+        if temp in _PENDING or (mark and not (temp / mark).is_file()) or not _abandoned(temp):
+            continue
+        if temp.is_dir():
+            shutil.rmtree(temp, ignore_errors=True)
+        else:
+            temp.unlink(missing_ok=True)
+        if not os.path.lexists(temp):
+            removed.append(temp)
+    if removed:
+        names = ", ".join(repr(str(p)) for p in removed[:3])
+        more = f" and {len(removed) - 3} more" if len(removed) > 3 else ""
+        warnings.warn(
+            f"removed the temporary files of an earlier lipgl run that was killed: {names}{more}",
+            LipglWarning,
+            stacklevel=3,
+        )
+    return removed
+
+
+_WORK_MARK = ".lipgl-work"
+
+
+@contextmanager
+def work_folder(prefix: str) -> Iterator[Path]:
+    """A private temporary folder for one run, removed when the block ends.
+
+    Like ``tempfile.TemporaryDirectory``, but a run killed outright (SIGKILL, a
+    lost machine) does not leave it forever: the folder is locked while in use,
+    and the next run with the same ``prefix`` removes the ones nobody holds (and
+    says so). An interrupted run removes its own (it is on the pending list).
+
+    Parameters
+    ----------
+    prefix : str
+        The start of the folder's name in the system's temporary folder
+        (``"lipgl-speak-"``).
+
+    Yields
+    ------
+    Path
+        The new, empty folder (but for its marker file).
+    """
+    root = Path(tempfile.gettempdir())
+    _sweep_stale(root, f"{glob.escape(prefix)}*", mark=_WORK_MARK)
+    for _ in range(100):
+        folder = root / f"{prefix}{secrets.token_hex(4)}"
+        _PENDING.add(folder)  # before it exists: see remove_pending
+        try:
+            folder.mkdir(mode=0o700)
+        except FileExistsError:
+            _PENDING.discard(folder)
+            continue
+        except BaseException:
+            _PENDING.discard(folder)
+            raise
+        break
+    else:  # pragma: no cover - a hundred random names taken
+        raise InputError(f"cannot make a temporary folder in {str(root)!r}")
+    try:
+        _hold(folder)
+        (folder / _WORK_MARK).touch()  # only now may another run judge it
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+        _unpend(folder)
 
 
 def remove_pending() -> list[Path]:
@@ -189,13 +331,13 @@ def remove_pending() -> list[Path]:
             try:
                 temp.unlink()
             except FileNotFoundError:  # renamed into place, or removed already
-                _PENDING.discard(temp)
+                _unpend(temp)
                 continue
             except OSError:
                 continue
         if not os.path.lexists(temp):
             removed.append(temp)
-            _PENDING.discard(temp)
+            _unpend(temp)
     return removed
 
 
@@ -242,20 +384,22 @@ def read_text_file(path: str | os.PathLike, encoding: str = "utf-8") -> str:
 def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
     """Create an empty, unique file next to ``path`` (``O_EXCL``, mode 0o666 & ~umask)."""
     _refuse_non_regular(path, error)
+    _sweep_stale(path.parent, f".{glob.escape(path.name)}.partial-*")
     suffix = path.suffix or ".tmp"
     for _ in range(100):
         temp = path.with_name(f".{path.name}.partial-{secrets.token_hex(4)}{suffix}")
         _PENDING.add(temp)
         try:
             os.close(os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            _hold(temp)
         except FileExistsError:  # another writer's file: not ours to remove
-            _PENDING.discard(temp)
+            _unpend(temp)
             continue
         except OSError as exc:
-            _PENDING.discard(temp)
+            _unpend(temp)
             raise error(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
         except ValueError as exc:  # an embedded NUL byte
-            _PENDING.discard(temp)
+            _unpend(temp)
             raise error(f"cannot write {str(path)!r}: {exc}") from exc
         except BaseException:  # an interruption here must not leave the file behind
             _forget(temp)
@@ -267,7 +411,7 @@ def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
 def _forget(temp: Path) -> None:
     """Remove a temporary file of ours (if it is there) and drop it from the pending list."""
     temp.unlink(missing_ok=True)
-    _PENDING.discard(temp)
+    _unpend(temp)
 
 
 def _fsync(path: Path) -> None:
@@ -328,7 +472,7 @@ class PendingFile:
             # Checked again: something may have been made at the target meanwhile.
             _refuse_non_regular(self.path, self._error)
             os.replace(self.temp, self.path)
-            _PENDING.discard(self.temp)
+            _unpend(self.temp)
         except BaseException:
             self.abort()
             raise
@@ -519,16 +663,18 @@ def atomic_folder(
         ``root``.
     """
     root = Path(root)
+    _sweep_stale(root.parent, f".{glob.escape(root.name)}.partial-*")
     temp = root.with_name(f".{root.name}.partial-{secrets.token_hex(4)}")
     _PENDING.add(temp)  # before it exists: see remove_pending
     try:
         temp.mkdir()  # mode 0o777 & ~umask, like any new folder
+        _hold(temp)
     except OSError as exc:
-        _PENDING.discard(temp)
+        _unpend(temp)
         raise InputError(f"cannot write {str(root)!r}: {exc.strerror or exc}") from exc
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
-        _PENDING.discard(temp)
+        _unpend(temp)
         raise
     made = temp
     try:
@@ -546,11 +692,11 @@ def atomic_folder(
                 os.rename(root, old)
                 os.rename(temp, root)
                 temp = old
-            _PENDING.discard(made)  # in place now: no longer ours to remove
+            _unpend(made)  # in place now: no longer ours to remove
             shutil.rmtree(temp, ignore_errors=True)  # the old folder, after a swap
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
-        _PENDING.discard(made)
+        _unpend(made)
         raise
     return root
 

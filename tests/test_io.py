@@ -9,12 +9,15 @@ intact with no temporary file left beside it.
 import ast
 import ctypes
 import errno
+import fcntl
 import importlib.util
 import locale
 import os
 import re
 import shutil
+import signal
 import stat
+import subprocess
 import sys
 from pathlib import Path
 
@@ -25,7 +28,7 @@ from PIL import Image
 from lipgl import _io
 from lipgl.cli import main
 from lipgl.demo import demo_dir
-from lipgl.errors import InputError, VideoError
+from lipgl.errors import InputError, LipglWarning, VideoError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.video import VideoWriter, probe, write_video
@@ -281,6 +284,8 @@ def test_a_taken_temporary_name_is_skipped_then_given_up(tmp_path, monkeypatch):
     target = tmp_path / "data.bin"
     taken = tmp_path / ".data.bin.partial-deadbeef.bin"
     taken.write_bytes(b"someone else's")
+    held = os.open(taken, os.O_RDONLY)  # a live writer's: it holds its lock
+    fcntl.flock(held, fcntl.LOCK_EX)
     names = iter(["deadbeef", "0badcafe"])
     monkeypatch.setattr(_io.secrets, "token_hex", lambda n: next(names))
     pending = _io.PendingFile(target)  # the first name is taken: the next one is used
@@ -293,6 +298,37 @@ def test_a_taken_temporary_name_is_skipped_then_given_up(tmp_path, monkeypatch):
     assert str(caught.value) == f"cannot create a temporary file next to {str(target)!r}"
     assert tries == [4] * 100  # a hundred names tried, then a clear error, not a hang
     assert sorted(p.name for p in tmp_path.iterdir()) == [taken.name, "data.bin"]
+    os.close(held)
+
+
+_KILLED_WRITER = """
+import os, signal, sys
+from lipgl import _io
+_io.PendingFile(sys.argv[1])
+_io.atomic_folder(sys.argv[2], lambda temp: os.kill(os.getpid(), signal.SIGKILL))
+"""
+
+
+def test_a_killed_runs_temporaries_are_removed_by_the_next_write(tmp_path):
+    # SIGKILL leaves .partial files and folders that no handler could remove; the
+    # kernel drops their locks, so the next writer of the same output knows them.
+    out, folder = tmp_path / "a.mp4", tmp_path / "set"
+    killed = subprocess.run([sys.executable, "-c", _KILLED_WRITER, str(out), str(folder)])
+    assert killed.returncode == -signal.SIGKILL
+    stale = sorted(p.name for p in tmp_path.iterdir())
+    assert len(stale) == 2 and all(".partial-" in name for name in stale)
+    other = tmp_path / ".b.mp4.partial-00000000.mp4"  # another output's: not looked at
+    other.write_bytes(b"")
+    with pytest.warns(LipglWarning) as told:
+        _io.atomic_write_text(out, "new")
+    (file_note,) = [str(w.message) for w in told]
+    assert file_note == (
+        "removed the temporary files of an earlier lipgl run that was killed: "
+        f"{str(tmp_path / stale[0])!r}"
+    )
+    with pytest.warns(LipglWarning, match="removed the temporary files of an earlier"):
+        _io.atomic_folder(folder, lambda temp: (temp / "x").write_text("x"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == [other.name, "a.mp4", "set"]
 
 
 def test_temporary_file_errors_name_the_target(tmp_path):
@@ -822,3 +858,32 @@ def test_a_text_input_past_the_limit_is_refused_unread(tmp_path, monkeypatch):
     assert str(caught.value) == "it holds 102 bytes, more than the 101 lipgl reads as a text input"
     monkeypatch.setattr(_io, "MAX_TEXT_BYTES", 102)
     assert _io.read_text_file(path) == "{}" + " " * 100  # at the limit: read
+
+
+_KILLED_RUN = """
+import os, signal, sys
+from lipgl import _io
+with _io.work_folder(sys.argv[1]) as work:
+    (work / "speech.wav").write_bytes(b"RIFF")
+    print(work, flush=True)
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_a_killed_runs_work_folder_is_removed_by_the_next_run(tmp_path, monkeypatch):
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(_io.tempfile, "tempdir", None)  # read TMPDIR again
+    code = [sys.executable, "-c", _KILLED_RUN, "lipgl-speak-"]
+    killed = subprocess.run(code, capture_output=True, text=True, env=os.environ)
+    assert killed.returncode == -signal.SIGKILL
+    left = Path(killed.stdout.strip())
+    assert left.parent == tmp_path and (left / "speech.wav").is_file()
+    unmarked = tmp_path / "lipgl-speak-user"  # not made by work_folder: not judged
+    unmarked.mkdir()
+    with pytest.warns(LipglWarning, match="removed the temporary files of an earlier") as told:
+        with _io.work_folder("lipgl-speak-") as mine:
+            assert not left.exists() and mine.is_dir()
+            with _io.work_folder("lipgl-speak-") as second:  # a run beside it keeps it
+                assert mine.is_dir() and second != mine
+    assert str(left) in str(told[0].message) and len(told) == 1
+    assert sorted(tmp_path.iterdir()) == [unmarked]

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-from lipgl._io import check_output
+from lipgl._io import check_output, work_folder
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
 from lipgl.cli.speak import CUES_HELP, add_dat_fps_argument, check_text_alone, speech_driver
@@ -141,7 +140,7 @@ def cmd_dub(args: argparse.Namespace) -> None:
         )
     baseset = BaseSet.load(args.bases)
     check_scheme(baseset)
-    with tempfile.TemporaryDirectory(prefix="lipgl-dub-") as work:
+    with work_folder("lipgl-dub-") as work:
         if args.track:
             driver = mouth_driver(Track.load(args.track), baseset, retarget=args.retarget)
             audio = args.audio

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 from pathlib import Path
 
-from lipgl._io import check_output
+from lipgl._io import check_output, work_folder
 from lipgl.cli.parse import fps_value, size_value
 from lipgl.cli.progress import Progress
 from lipgl.demo import attribution, grid_face_dir
@@ -150,7 +149,7 @@ def check_text_alone(args: argparse.Namespace) -> None:
         raise InputError("--text makes its own audio: give --text, or --audio [--transcript]")
 
 
-def speech_driver(args: argparse.Namespace, work: str, **options):
+def speech_driver(args: argparse.Namespace, work: Path, **options):
     """The SpeechDriver of --text, --cues [--audio] or --audio [--transcript], with --map.
 
     ``speak`` and ``dub`` share it; ``work`` is a folder for the speech --text makes.
@@ -175,7 +174,7 @@ def cmd_speak(args: argparse.Namespace) -> None:
     folder = grid_face_dir() if args.baseset is None else args.baseset
     check_output(output, inputs=_inputs(args), input_folders=[folder])
     baseset = BaseSet.load(folder)
-    with tempfile.TemporaryDirectory(prefix="lipgl-speak-") as work:
+    with work_folder("lipgl-speak-") as work:
         driver = speech_driver(args, work, fps=args.fps)
         with Synthesizer(baseset, size=args.size) as synth:
             frames = synth.frames(driver)
