@@ -11,8 +11,12 @@ A layer with errors of its own subclasses these beside the code that raises them
 a LipglError and ValueError), so ``except LipglError`` catches every one. The only
 exceptions lipgl defines outside this tree are its stops, BaseExceptions like
 KeyboardInterrupt (``JobStopped``, the CLI's SIGTERM), and one that never leaves
-its module; ``tests/test_architecture.py`` checks all of it.
+its module; ``tests/test_architecture.py`` checks all of it. :func:`errors_at` adds
+the place (a file, a frame) to a lipgl error raised far from it.
 """
+
+import contextlib
+from collections.abc import Iterator
 
 __all__ = [
     "LipglError",
@@ -26,6 +30,7 @@ __all__ = [
     "VideoError",
     "LandmarkError",
     "LipglWarning",
+    "errors_at",
 ]
 
 
@@ -71,3 +76,27 @@ class LandmarkError(LipglError, RuntimeError):
 
 class LipglWarning(UserWarning):
     """Something works but likely not as the user hopes (the CLI prints it as a note)."""
+
+
+@contextlib.contextmanager
+def errors_at(where: str | None) -> Iterator[None]:
+    """Prefix ``where`` to the message of any lipgl error raised in the block.
+
+    The error keeps its class and traceback, so callers catch what they caught
+    before; only the message gains the place, e.g. ``"face/baseset.json, frame
+    17: point 3 is not finite ..."``. Errors found far from the file they come
+    from (a base set's mesh built at render time, a frame deep in a video) say
+    so this way. Nothing is added when ``where`` is None or empty.
+
+    Parameters
+    ----------
+    where : str or None
+        The place: a file, ``"frame 17"``, or both (``"path, frame 17"``).
+    """
+    try:
+        yield
+    except LipglError as exc:
+        if where:
+            # In place rather than a new instance: subclasses keep any own fields.
+            exc.args = (f"{where}: {exc}",)
+        raise

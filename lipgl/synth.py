@@ -25,8 +25,8 @@ from lipgl._checks import check_points, check_size
 from lipgl.drive.base import Driver, Motion, check_model_for
 from lipgl.drive.track import TrackDriver
 from lipgl.drive.transfer import TransferDriver, check_same_labels
-from lipgl.errors import InputError, RenderError
-from lipgl.gl.renderer import Renderer, errors_at
+from lipgl.errors import InputError, RenderError, errors_at
+from lipgl.gl.renderer import Renderer
 from lipgl.model.blend import Blend, blend_weights
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track

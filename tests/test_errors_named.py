@@ -16,9 +16,9 @@ import pytest
 from scipy.spatial import Delaunay
 
 from lipgl.drive import Motion
-from lipgl.errors import InputError, MeshError, RenderError, TrackError
+from lipgl.errors import InputError, MeshError, RenderError, TrackError, errors_at
 from lipgl.gl import renderer as render_mod
-from lipgl.gl.renderer import Renderer, errors_at
+from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import JSON_NAME, BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track

@@ -52,41 +52,17 @@ from collections.abc import Iterator
 import numpy as np
 
 from lipgl._checks import check_colour, check_indices, check_points, check_size, check_weights
-from lipgl._io import signals_deferred
-from lipgl.errors import InputError, LipglError, RenderError
+from lipgl._signals import signals_deferred
+from lipgl.errors import InputError, LipglError, RenderError, errors_at
 from lipgl.gl.context import choose_backend, create_context, current, gl_limits
 from lipgl.gl.readback import GilFreeReadback
 from lipgl.gl.shaders import FRAGMENT_SHADER, VERTEX_SHADER, load_shader, with_defines
 from lipgl.model.mesh import build_mesh
 
-__all__ = ["RenderRegion", "Renderer", "errors_at"]
+__all__ = ["RenderRegion", "Renderer"]
 
 _GL_RGBA, _GL_UNSIGNED_BYTE, _GL_PACK_ALIGNMENT = 0x1908, 0x1401, 0x0D05
 _CLOSED = "this Renderer is closed; create a new one to render more frames"
-
-
-@contextlib.contextmanager
-def errors_at(where: str | None) -> Iterator[None]:
-    """Prefix ``where`` to the message of any lipgl error raised in the block.
-
-    The error keeps its class and traceback, so callers catch what they caught
-    before; only the message gains the place, e.g. ``"face/baseset.json, frame
-    17: point 3 is not finite ..."``. Errors found far from the file they come
-    from (a base set's mesh built at render time, a frame deep in a video) say
-    so this way. Nothing is added when ``where`` is None or empty.
-
-    Parameters
-    ----------
-    where : str or None
-        The place: a file, ``"frame 17"``, or both (``"path, frame 17"``).
-    """
-    try:
-        yield
-    except LipglError as exc:
-        if where:
-            # In place rather than a new instance: subclasses keep any own fields.
-            exc.args = (f"{where}: {exc}",)
-        raise
 
 
 class Renderer:
