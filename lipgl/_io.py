@@ -23,34 +23,31 @@ from __future__ import annotations
 
 import ctypes
 import errno
-import fcntl
 import glob
 import os
 import secrets
 import shutil
-import signal
 import stat
-import tempfile
 import threading
-import warnings
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path, PurePosixPath, PureWindowsPath
 
-from lipgl.errors import InputError, LipglWarning
+from lipgl._signals import signals_deferred
+from lipgl._temps import _PENDING, hold, sweep_stale, unpend
+from lipgl.errors import InputError, LipglError
 
 __all__ = [
     "PendingFile",
+    "UnwritableOutput",
+    "all_or_none",
     "atomic_folder",
     "atomic_write",
     "atomic_write_text",
     "check_output",
     "inside",
     "read_text_file",
-    "remove_pending",
-    "signals_deferred",
     "temp_path",
-    "work_folder",
 ]
 
 
@@ -162,185 +159,6 @@ def check_output(
     return Path(shown)
 
 
-# The temporary files and folders of this process that are neither committed nor
-# removed yet. A name goes in *before* its file is made and leaves only after the file
-# is renamed or removed: a signal raised between two bytecodes of the making (after
-# os.open returned, before its caller kept the name) leaves no stray that nothing knows
-# of. The CLI removes what is left as it exits on a signal (remove_pending).
-_PENDING: set[Path] = set()
-# Each temporary file or folder that exists holds an flock on an fd of its own
-# until it is committed or removed. The kernel drops the lock when the process
-# dies, however it dies (SIGKILL included): a ``.partial`` nobody holds is a dead
-# run's, and the next writer of the same output removes it (_sweep_stale).
-_LOCKS: dict[Path, int] = {}
-
-
-def _after_fork_in_child() -> None:
-    # A forked child must not remove its parent's files; closing its copies of the
-    # fds leaves the parent's locks in place (flock locks belong to the open file).
-    _PENDING.clear()
-    for fd in _LOCKS.values():
-        os.close(fd)
-    _LOCKS.clear()
-
-
-os.register_at_fork(after_in_child=_after_fork_in_child)
-
-
-def _hold(temp: Path) -> None:
-    """Lock ``temp`` (just made by us) for as long as it is pending."""
-    try:
-        fd = os.open(temp, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW)
-    except OSError:  # unreadable to its own maker (a strange umask): simply not swept
-        return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:  # a file system without flock: the temporary is simply not swept
-        os.close(fd)
-        return
-    _LOCKS[temp] = fd
-
-
-def _unpend(temp: Path) -> None:
-    """``temp`` is committed or removed: no longer pending, its lock let go."""
-    _PENDING.discard(temp)
-    fd = _LOCKS.pop(temp, None)
-    if fd is not None:
-        os.close(fd)
-
-
-def _abandoned(path: Path) -> bool:
-    """Whether ``path`` (one of lipgl's temporaries) is held by no living process."""
-    try:
-        info = os.lstat(path)
-        kind = stat.S_IFMT(info.st_mode)
-        if info.st_uid != os.getuid() or kind not in (stat.S_IFREG, stat.S_IFDIR):
-            return False  # another user's, or a link: not ours to judge
-        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW)
-    except OSError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:  # held: a writer is alive
-        return False
-    finally:
-        os.close(fd)
-    return True
-
-
-def _sweep_stale(pattern_in: Path, pattern: str, mark: str | None = None) -> list[Path]:
-    """Remove the temporaries matching ``pattern`` in folder ``pattern_in`` that nobody holds.
-
-    With ``mark``, only folders holding a file of that name (written once the
-    folder's lock is held) are judged. Tells what it removed as a LipglWarning
-    (the CLI's "note:"), so a dead run's leftovers are neither kept forever nor
-    removed without a word.
-    """
-    removed = []
-    try:
-        found = sorted(pattern_in.glob(pattern))
-    except OSError:
-        return removed
-    for temp in found:
-        if temp in _PENDING or (mark and not (temp / mark).is_file()) or not _abandoned(temp):
-            continue
-        if temp.is_dir():
-            shutil.rmtree(temp, ignore_errors=True)
-        else:
-            temp.unlink(missing_ok=True)
-        if not os.path.lexists(temp):
-            removed.append(temp)
-    if removed:
-        names = ", ".join(repr(str(p)) for p in removed[:3])
-        more = f" and {len(removed) - 3} more" if len(removed) > 3 else ""
-        warnings.warn(
-            f"removed the temporary files of an earlier lipgl run that was killed: {names}{more}",
-            LipglWarning,
-            stacklevel=3,
-        )
-    return removed
-
-
-_WORK_MARK = ".lipgl-work"
-
-
-@contextmanager
-def work_folder(prefix: str) -> Iterator[Path]:
-    """A private temporary folder for one run, removed when the block ends.
-
-    Like ``tempfile.TemporaryDirectory``, but a run killed outright (SIGKILL, a
-    lost machine) does not leave it forever: the folder is locked while in use,
-    and the next run with the same ``prefix`` removes the ones nobody holds (and
-    says so). An interrupted run removes its own (it is on the pending list).
-
-    Parameters
-    ----------
-    prefix : str
-        The start of the folder's name in the system's temporary folder
-        (``"lipgl-speak-"``).
-
-    Yields
-    ------
-    Path
-        The new, empty folder (but for its marker file).
-    """
-    root = Path(tempfile.gettempdir())
-    _sweep_stale(root, f"{glob.escape(prefix)}*", mark=_WORK_MARK)
-    for _ in range(100):
-        folder = root / f"{prefix}{secrets.token_hex(4)}"
-        _PENDING.add(folder)  # before it exists: see remove_pending
-        try:
-            folder.mkdir(mode=0o700)
-        except FileExistsError:
-            _PENDING.discard(folder)
-            continue
-        except BaseException:
-            _PENDING.discard(folder)
-            raise
-        break
-    else:  # pragma: no cover - a hundred random names taken
-        raise InputError(f"cannot make a temporary folder in {str(root)!r}")
-    try:
-        _hold(folder)
-        (folder / _WORK_MARK).touch()  # only now may another run judge it
-        yield folder
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-        _unpend(folder)
-
-
-def remove_pending() -> list[Path]:
-    """Remove every temporary file and folder this process made and has not finished.
-
-    For the end of an interrupted run, when nothing will commit them any more:
-    the atomic writers clean up after themselves, but an interruption landing
-    between a temporary file's creation and the moment its writer holds on to it
-    would otherwise leave the file behind. Only lipgl's own hidden
-    ``.NAME.partial-XXXXXXXX`` names are ever in the list.
-
-    Returns
-    -------
-    list of Path
-        The paths that were removed.
-    """
-    removed = []
-    for temp in sorted(_PENDING):
-        if temp.is_dir() and not temp.is_symlink():
-            shutil.rmtree(temp, ignore_errors=True)
-        else:
-            try:
-                temp.unlink()
-            except FileNotFoundError:  # renamed into place, or removed already
-                _unpend(temp)
-                continue
-            except OSError:
-                continue
-        if not os.path.lexists(temp):
-            removed.append(temp)
-            _unpend(temp)
-    return removed
-
-
 #: The largest text input lipgl reads (a track, cues, a map, visemes): a track of
 #: several hours at 25 fps is well under it; /dev/zero or a 100 GB file is not read.
 MAX_TEXT_BYTES = 512 * 1024 * 1024
@@ -384,22 +202,22 @@ def read_text_file(path: str | os.PathLike, encoding: str = "utf-8") -> str:
 def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
     """Create an empty, unique file next to ``path`` (``O_EXCL``, mode 0o666 & ~umask)."""
     _refuse_non_regular(path, error)
-    _sweep_stale(path.parent, f".{glob.escape(path.name)}.partial-*")
+    sweep_stale(path.parent, f".{glob.escape(path.name)}.partial-*")
     suffix = path.suffix or ".tmp"
     for _ in range(100):
         temp = path.with_name(f".{path.name}.partial-{secrets.token_hex(4)}{suffix}")
         _PENDING.add(temp)
         try:
             os.close(os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
-            _hold(temp)
+            hold(temp)
         except FileExistsError:  # another writer's file: not ours to remove
-            _unpend(temp)
+            unpend(temp)
             continue
         except OSError as exc:
-            _unpend(temp)
+            unpend(temp)
             raise error(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
         except ValueError as exc:  # an embedded NUL byte
-            _unpend(temp)
+            unpend(temp)
             raise error(f"cannot write {str(path)!r}: {exc}") from exc
         except BaseException:  # an interruption here must not leave the file behind
             _forget(temp)
@@ -411,7 +229,7 @@ def _new_temp(path: Path, error: type[Exception] = InputError) -> Path:
 def _forget(temp: Path) -> None:
     """Remove a temporary file of ours (if it is there) and drop it from the pending list."""
     temp.unlink(missing_ok=True)
-    _unpend(temp)
+    unpend(temp)
 
 
 def _fsync(path: Path) -> None:
@@ -472,7 +290,7 @@ class PendingFile:
             # Checked again: something may have been made at the target meanwhile.
             _refuse_non_regular(self.path, self._error)
             os.replace(self.temp, self.path)
-            _unpend(self.temp)
+            unpend(self.temp)
         except BaseException:
             self.abort()
             raise
@@ -496,21 +314,89 @@ class PendingFile:
             self.abort()
 
 
+class UnwritableOutput(LipglError, OSError):
+    """An output that could not be written (a full disk, a quota): its message names it."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def _unwritable(path: str | os.PathLike, exc: OSError) -> UnwritableOutput:
+    # The writer's own OSError names the hidden temporary file, or no file at all
+    # (a failed flush as Pillow or json closes it): name the output instead.
+    return UnwritableOutput(f"cannot write {os.fspath(path)!r}: {exc.strerror or exc}")
+
+
+# The writes of an all_or_none() block in this thread, committed at its end.
+_GROUP = threading.local()
+
+
 @contextmanager
 def temp_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary file beside ``path``, renamed over it when the block ends without error.
 
     For writers that need a file name of their own (PyAV, Pillow). On any
     exception, KeyboardInterrupt and SystemExit included, the temporary file is
-    removed and ``path`` is left as it was.
+    removed and ``path`` is left as it was; an OSError (a full disk) becomes an
+    :class:`UnwritableOutput` naming ``path``. Inside :func:`all_or_none` the
+    rename waits for the end of that block.
 
     Yields
     ------
     Path
         The temporary file (empty, with the final suffix so that format detection works).
     """
-    with PendingFile(path) as pending:
-        yield pending.temp
+    group = getattr(_GROUP, "pending", None)
+    try:
+        pending = PendingFile(path)
+        try:
+            yield pending.temp
+            if group is None:
+                pending.commit()
+            else:
+                group.append(pending)
+        except BaseException:
+            pending.abort()
+            raise
+    except OSError as exc:
+        if isinstance(exc, LipglError):
+            raise
+        raise _unwritable(path, exc) from exc
+
+
+@contextmanager
+def all_or_none() -> Iterator[None]:
+    """The atomic writes of this block (in this thread) appear together at its end, or none.
+
+    For commands with several outputs (``eval --json --sheet``): a full disk or
+    an interruption while writing the second must not leave the first alone. Every
+    temporary file is flushed to disk before the first rename, so what can fail
+    for lack of space fails before any output is replaced.
+    """
+    outer = getattr(_GROUP, "pending", None)
+    pending: list[PendingFile] = []
+    _GROUP.pending = pending
+    try:
+        yield
+    except BaseException:
+        for each in pending:
+            each.abort()
+        raise
+    finally:
+        _GROUP.pending = outer
+    try:
+        for each in pending:
+            try:
+                _fsync(each.temp)
+            except OSError as exc:
+                raise _unwritable(each.path, exc) from exc
+        with signals_deferred():  # the renames: all of them, or (on an error) the first few
+            for each in pending:
+                each.commit()
+    except BaseException:
+        for each in pending:
+            each.abort()  # those not renamed yet
+        raise
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> Path:
@@ -595,44 +481,6 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(code, os.strerror(code), str(b))
 
 
-@contextmanager
-def signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back for a few steps that must not be cut apart.
-
-    Two holds, because a signal reaches Python code in two ways. The signals are
-    blocked in this thread, so no system call of the block is interrupted. And in
-    the main thread the Python handlers (KeyboardInterrupt, lipgl's SIGTERM) are
-    swapped for ones that only take note: blocking alone is not enough once other
-    threads exist (llvmpipe's, the video encoder), since the signal is then
-    delivered to one of them and Python still raises it in the main thread at the
-    next bytecode. A signal taken note of is raised, by its own handler, as the
-    block ends.
-    """
-    wanted = (signal.SIGINT, signal.SIGTERM)
-    caught: list[tuple[int, object]] = []
-    held: dict[int, Callable] = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in wanted:
-            handler = signal.getsignal(sig)
-            if callable(handler):  # a Python handler; SIG_IGN / SIG_DFL need no hold
-                held[sig] = handler
-                signal.signal(sig, lambda signum, frame: caught.append((signum, frame)))
-    try:
-        old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, wanted)
-    except (AttributeError, OSError, ValueError):  # no pthread_sigmask here
-        old_mask = None
-    try:
-        yield
-    finally:
-        if old_mask is not None:
-            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
-        for sig, handler in held.items():
-            signal.signal(sig, handler)
-        if caught:
-            signum, frame = caught[0]
-            held[signum](signum, frame)
-
-
 def atomic_folder(
     root: str | os.PathLike,
     write: Callable[[Path], None],
@@ -663,22 +511,27 @@ def atomic_folder(
         ``root``.
     """
     root = Path(root)
-    _sweep_stale(root.parent, f".{glob.escape(root.name)}.partial-*")
+    sweep_stale(root.parent, f".{glob.escape(root.name)}.partial-*")
     temp = root.with_name(f".{root.name}.partial-{secrets.token_hex(4)}")
     _PENDING.add(temp)  # before it exists: see remove_pending
     try:
         temp.mkdir()  # mode 0o777 & ~umask, like any new folder
-        _hold(temp)
+        hold(temp)
     except OSError as exc:
-        _unpend(temp)
+        unpend(temp)
         raise InputError(f"cannot write {str(root)!r}: {exc.strerror or exc}") from exc
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
-        _unpend(temp)
+        unpend(temp)
         raise
     made = temp
     try:
-        write(temp)
+        try:
+            write(temp)
+        except OSError as exc:
+            if isinstance(exc, LipglError):
+                raise
+            raise _unwritable(root, exc) from exc
         if root.is_dir():
             for entry in root.iterdir():
                 if keep(entry.name) and not (temp / entry.name).exists():
@@ -692,11 +545,11 @@ def atomic_folder(
                 os.rename(root, old)
                 os.rename(temp, root)
                 temp = old
-            _unpend(made)  # in place now: no longer ours to remove
+            unpend(made)  # in place now: no longer ours to remove
             shutil.rmtree(temp, ignore_errors=True)  # the old folder, after a swap
     except BaseException:
         shutil.rmtree(temp, ignore_errors=True)
-        _unpend(made)
+        unpend(made)
         raise
     return root
 

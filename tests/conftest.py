@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import locale
 import os
+import resource
+import signal
 
 import pytest
 
@@ -89,3 +91,19 @@ def ascii_locale():
         yield
     finally:
         locale.setlocale(locale.LC_CTYPE, old)
+
+
+@pytest.fixture
+def file_size_limit():
+    """Set RLIMIT_FSIZE (soft) for this process, with SIGXFSZ ignored; restored after."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old_handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+    def limit(size: int) -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (size, hard))
+
+    try:
+        yield limit
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, old_handler)

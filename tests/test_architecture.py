@@ -33,7 +33,15 @@ LAZY_IMPORTS = {"moderngl", "mediapipe", "ray", "pocketsphinx", "pykakasi", "gra
 
 #: the doc's layer table, in order: a module may import from its own layer and earlier ones
 LAYERS = [
-    {"lipgl.errors", "lipgl._checks", "lipgl._io", "lipgl.geometry", "lipgl.settings"},
+    {
+        "lipgl.errors",
+        "lipgl._checks",
+        "lipgl._io",
+        "lipgl._signals",
+        "lipgl._temps",
+        "lipgl.geometry",
+        "lipgl.settings",
+    },
     {"lipgl.model"},
     {"lipgl.gl"},
     {"lipgl.drive"},

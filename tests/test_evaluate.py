@@ -3,6 +3,7 @@
 import json
 import math
 import os
+import resource
 from pathlib import Path
 
 import numpy as np
@@ -256,6 +257,43 @@ def test_table_json_and_sheet(tmp_path):
     with Image.open(sheet) as im:
         assert im.size[1] == 16 + 40  # title strip + one row
     assert [p.name for p in tmp_path.iterdir()] and not list(tmp_path.glob("*partial*"))
+
+
+def test_eval_on_a_full_disk_writes_both_reports_or_neither(
+    tmp_path, monkeypatch, file_size_limit, capsys
+):
+    # Before, the JSON was renamed into place and then the sheet failed: one output
+    # of two, and a message naming a hidden temporary file.
+    from dataclasses import replace
+
+    from lipgl.cli import commands, main
+    from lipgl.demo import demo_dir
+
+    noise = np.random.default_rng(0).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    fake = _fake_result()
+    result = replace(fake, sheet=((0, dict.fromkeys(fake.sheet[0][1], noise)),))
+    monkeypatch.setattr(commands, "evaluate", lambda *args, **kwargs: result)
+    video = tmp_path / "clip.mp4"
+    video.write_bytes(b"not read: evaluate is a stand-in")
+
+    def run(folder):
+        folder.mkdir()
+        argv = ["eval", str(demo_dir() / "face_a"), str(video), "--quiet"]
+        return main([*argv, "--json", str(folder / "e.json"), "--sheet", str(folder / "s.png")])
+
+    assert run(tmp_path / "free") == 0
+    json_size = (tmp_path / "free" / "e.json").stat().st_size
+    assert (tmp_path / "free" / "s.png").stat().st_size > json_size  # the sheet fills it
+    capsys.readouterr()
+    file_size_limit(json_size + 1)
+    code = run(tmp_path / "full")
+    file_size_limit(resource.RLIM_INFINITY)
+    assert code == 1
+    full = tmp_path / "full"
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"lipgl eval: error: cannot write {str(full / 's.png')!r}: File too large"
+    )
+    assert list(full.iterdir()) == []
 
 
 def test_retarget_mouth_moves_the_target_lips_like_the_driver():

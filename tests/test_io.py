@@ -14,6 +14,7 @@ import importlib.util
 import locale
 import os
 import re
+import resource
 import shutil
 import signal
 import stat
@@ -25,7 +26,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from lipgl import _io
+from lipgl import _io, _signals, _temps
 from lipgl.cli import main
 from lipgl.demo import demo_dir
 from lipgl.errors import InputError, LipglWarning, VideoError
@@ -40,8 +41,8 @@ REPO = Path(__file__).resolve().parents[1]
 def _nothing_left_pending():
     """Every write here ends committed or removed: none stays on lipgl._io's pending list."""
     yield
-    left = sorted(_io._PENDING)
-    _io._PENDING.clear()
+    left = sorted(_temps._PENDING)
+    _temps._PENDING.clear()
     assert left == [], "left pending"
 
 
@@ -248,10 +249,10 @@ def test_pending_file_commit_and_abort(tmp_path, umask_022):
 
 
 def test_no_other_temp_file_code_in_lipgl():
-    """_io.py is the only module that makes temporary files or renames over a target."""
+    """_io.py (and _temps.py, its list of temporaries) alone make temporary files or rename."""
     forbidden = {"replace", "rename", "mkstemp", "NamedTemporaryFile", "token_hex"}
     for path in sorted((REPO / "lipgl").rglob("*.py")):
-        if path.name == "_io.py" and path.parent.name == "lipgl":
+        if path.name in ("_io.py", "_temps.py") and path.parent.name == "lipgl":
             continue
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
@@ -303,7 +304,7 @@ def test_a_taken_temporary_name_is_skipped_then_given_up(tmp_path, monkeypatch):
 
 _KILLED_WRITER = """
 import os, signal, sys
-from lipgl import _io
+from lipgl import _io, _signals, _temps
 _io.PendingFile(sys.argv[1])
 _io.atomic_folder(sys.argv[2], lambda temp: os.kill(os.getpid(), signal.SIGKILL))
 """
@@ -412,7 +413,7 @@ def test_an_interruption_as_the_temp_is_made_removes_it(tmp_path, monkeypatch, m
             monkeypatch.setattr(Path, "mkdir", mkdir_then_signal)
             _io.atomic_folder(tmp_path / "set", _write_new)
     monkeypatch.undo()
-    assert list(tmp_path.iterdir()) == [] and not _io._PENDING
+    assert list(tmp_path.iterdir()) == [] and not _temps._PENDING
 
 
 def test_remove_pending_removes_only_the_unfinished_temps(tmp_path):
@@ -428,14 +429,14 @@ def test_remove_pending_removes_only_the_unfinished_temps(tmp_path):
     folder = tmp_path / ".set.partial-00000000"
     folder.mkdir()
     (folder / "A.png").write_bytes(b"x")
-    _io._PENDING.add(folder)
+    _temps._PENDING.add(folder)
     (tmp_path / ".e.json.partial-12345678.json").write_bytes(b"not ours")
-    assert sorted(_io.remove_pending()) == sorted([lost, folder])
+    assert sorted(_temps.remove_pending()) == sorted([lost, folder])
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         ".e.json.partial-12345678.json",
         "b.json",
     ]
-    assert not _io._PENDING and _io.remove_pending() == []
+    assert not _temps._PENDING and _temps.remove_pending() == []
 
 
 def test_remove_pending_keeps_what_it_cannot_remove(tmp_path, monkeypatch):
@@ -447,7 +448,7 @@ def test_remove_pending_keeps_what_it_cannot_remove(tmp_path, monkeypatch):
     stuck_file.write_bytes(b"x")
     stuck_folder.mkdir()
     free.write_bytes(b"x")
-    _io._PENDING.update({stuck_file, stuck_folder, free})
+    _temps._PENDING.update({stuck_file, stuck_folder, free})
     real_unlink, real_rmdir = Path.unlink, os.rmdir
 
     def unlink(self, *args, **kwargs):
@@ -462,10 +463,10 @@ def test_remove_pending_keeps_what_it_cannot_remove(tmp_path, monkeypatch):
 
     monkeypatch.setattr(Path, "unlink", unlink)
     monkeypatch.setattr(os, "rmdir", rmdir)
-    assert _io.remove_pending() == [free]
-    assert _io._PENDING == {stuck_file, stuck_folder}
+    assert _temps.remove_pending() == [free]
+    assert _temps._PENDING == {stuck_file, stuck_folder}
     monkeypatch.undo()
-    assert sorted(_io.remove_pending()) == [stuck_file, stuck_folder]
+    assert sorted(_temps.remove_pending()) == [stuck_file, stuck_folder]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -479,7 +480,7 @@ def test_an_interruption_before_the_temp_folder_exists(tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         _io.atomic_folder(tmp_path / "set", _write_new)
     monkeypatch.undo()
-    assert list(tmp_path.iterdir()) == [] and not _io._PENDING
+    assert list(tmp_path.iterdir()) == [] and not _temps._PENDING
 
 
 def test_an_interrupted_command_removes_its_unheld_temps(tmp_path, monkeypatch, capsys):
@@ -521,7 +522,7 @@ def test_signals_deferred_holds_a_signal_another_thread_receives():
     before = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
-            with _io.signals_deferred():
+            with _signals.signals_deferred():
                 signal.pthread_kill(thread.ident, signal.SIGINT)
                 go.set()
                 done.wait()
@@ -862,8 +863,8 @@ def test_a_text_input_past_the_limit_is_refused_unread(tmp_path, monkeypatch):
 
 _KILLED_RUN = """
 import os, signal, sys
-from lipgl import _io
-with _io.work_folder(sys.argv[1]) as work:
+from lipgl import _io, _signals, _temps
+with _temps.work_folder(sys.argv[1]) as work:
     (work / "speech.wav").write_bytes(b"RIFF")
     print(work, flush=True)
     os.kill(os.getpid(), signal.SIGKILL)
@@ -872,7 +873,7 @@ with _io.work_folder(sys.argv[1]) as work:
 
 def test_a_killed_runs_work_folder_is_removed_by_the_next_run(tmp_path, monkeypatch):
     monkeypatch.setenv("TMPDIR", str(tmp_path))
-    monkeypatch.setattr(_io.tempfile, "tempdir", None)  # read TMPDIR again
+    monkeypatch.setattr(_temps.tempfile, "tempdir", None)  # read TMPDIR again
     code = [sys.executable, "-c", _KILLED_RUN, "lipgl-speak-"]
     killed = subprocess.run(code, capture_output=True, text=True, env=os.environ)
     assert killed.returncode == -signal.SIGKILL
@@ -881,9 +882,38 @@ def test_a_killed_runs_work_folder_is_removed_by_the_next_run(tmp_path, monkeypa
     unmarked = tmp_path / "lipgl-speak-user"  # not made by work_folder: not judged
     unmarked.mkdir()
     with pytest.warns(LipglWarning, match="removed the temporary files of an earlier") as told:
-        with _io.work_folder("lipgl-speak-") as mine:
+        with _temps.work_folder("lipgl-speak-") as mine:
             assert not left.exists() and mine.is_dir()
-            with _io.work_folder("lipgl-speak-") as second:  # a run beside it keeps it
+            with _temps.work_folder("lipgl-speak-") as second:  # a run beside it keeps it
                 assert mine.is_dir() and second != mine
     assert str(left) in str(told[0].message) and len(told) == 1
     assert sorted(tmp_path.iterdir()) == [unmarked]
+
+
+def test_a_full_disk_names_the_output_not_the_temporary(tmp_path, file_size_limit):
+    out = tmp_path / "e.json"
+    out.write_text("old")
+    file_size_limit(10)
+    with pytest.raises(_io.UnwritableOutput) as caught:
+        _io.atomic_write_text(out, "x" * 100)
+    file_size_limit(resource.RLIM_INFINITY)
+    assert str(caught.value) == f"cannot write {str(out)!r}: File too large"
+    assert isinstance(caught.value, OSError) and caught.value.filename is None
+    assert out.read_text() == "old" and sorted(tmp_path.iterdir()) == [out]
+
+
+def test_all_or_none_writes_both_outputs_or_neither(tmp_path, file_size_limit):
+    first, second = tmp_path / "a.json", tmp_path / "b.png"
+    with _io.all_or_none():
+        _io.atomic_write_text(first, "small")
+        assert not first.exists()  # the renames wait for the block's end
+        _io.atomic_write_text(second, "fits")
+    assert (first.read_text(), second.read_text()) == ("small", "fits")
+    file_size_limit(100)
+    with pytest.raises(_io.UnwritableOutput, match=r"b\.png'"):
+        with _io.all_or_none():
+            _io.atomic_write_text(first, "new")
+            _io.atomic_write_text(second, "x" * 1000)  # the disk fills here
+    file_size_limit(resource.RLIM_INFINITY)
+    assert (first.read_text(), second.read_text()) == ("small", "fits")  # neither replaced
+    assert sorted(tmp_path.iterdir()) == [first, second]

@@ -618,22 +618,6 @@ def test_abort_lets_go_of_the_temporary_file_and_the_sound(tmp_path: Path) -> No
     assert list(tmp_path.iterdir()) == [wav]
 
 
-@pytest.fixture
-def file_size_limit():
-    """Set RLIMIT_FSIZE (soft) for this process, with SIGXFSZ ignored; restored after."""
-    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
-    old_handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-
-    def limit(size: int) -> None:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (size, hard))
-
-    try:
-        yield limit
-    finally:
-        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
-        signal.signal(signal.SIGXFSZ, old_handler)
-
-
 def test_a_failing_write_is_a_video_error_naming_the_frame(tmp_path: Path, file_size_limit) -> None:
     """When the file cannot grow, write() raises VideoError with the frame and the path."""
     path = tmp_path / "out.mp4"

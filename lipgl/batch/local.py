@@ -29,7 +29,7 @@ from collections.abc import Callable, Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
-from lipgl._io import remove_pending
+from lipgl._temps import remove_pending
 from lipgl.batch.jobs import JobQueue, JobResult, JobRunner, remove_partials
 from lipgl.batch.manifest import Job
 from lipgl.errors import LipglError

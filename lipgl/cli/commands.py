@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lipgl._io import atomic_write_text, check_output
+from lipgl._io import all_or_none, atomic_write_text, check_output
 from lipgl.cli.parse import (
     input_file,
     int_list,
@@ -354,12 +354,14 @@ def cmd_eval(args: argparse.Namespace) -> None:
     finally:
         bar.close()
     print(format_table(result))
-    if json_out:
-        write_json(result, json_out)
-        _say(args, f"wrote {json_out}")
-    if sheet_out:
-        write_sheet(result, sheet_out, region=args.sheet_region)
-        _say(args, f"wrote {sheet_out}")
+    with all_or_none():  # a full disk at the sheet must not leave the JSON alone
+        if json_out:
+            write_json(result, json_out)
+        if sheet_out:
+            write_sheet(result, sheet_out, region=args.sheet_region)
+    for written in (json_out, sheet_out):
+        if written:
+            _say(args, f"wrote {written}")
 
 
 def cmd_transfer(args: argparse.Namespace) -> None:

@@ -6,7 +6,8 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from lipgl._io import check_output, work_folder
+from lipgl._io import check_output
+from lipgl._temps import work_folder
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
 from lipgl.cli.speak import CUES_HELP, add_dat_fps_argument, check_text_alone, speech_driver

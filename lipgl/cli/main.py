@@ -29,7 +29,8 @@ import warnings
 from collections.abc import Sequence
 
 from lipgl import __version__
-from lipgl._io import remove_pending, signals_deferred
+from lipgl._signals import signals_deferred
+from lipgl._temps import remove_pending
 from lipgl.cli.app import EXAMPLE as APP_EXAMPLE
 from lipgl.cli.app import add_app_command
 from lipgl.cli.batch import EXAMPLE as BATCH_EXAMPLE

@@ -11,7 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from lipgl._io import check_output, work_folder
+from lipgl._io import check_output
+from lipgl._temps import work_folder
 from lipgl.cli.parse import fps_value, size_value
 from lipgl.cli.progress import Progress
 from lipgl.demo import attribution, grid_face_dir
