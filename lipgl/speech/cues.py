@@ -66,6 +66,11 @@ def _check_dat_fps(fps: float) -> float:
     return float(fps)
 
 
+def _shown(text: str) -> str:
+    """A field as a message shows it: a long one cut, with its length."""
+    return repr(text) if len(text) <= 24 else f"{text[:12]!r}... ({len(text)} characters)"
+
+
 def read_cues(path: str | os.PathLike[str], dat_fps: float = DAT_FPS) -> tuple[list[Phone], str]:
     """Cues from a file, with its format, told by its content (any suffix).
 
@@ -90,7 +95,7 @@ def read_cues(path: str | os.PathLike[str], dat_fps: float = DAT_FPS) -> tuple[l
     dat_fps = _check_dat_fps(dat_fps)
     try:
         text = read_text_file(path, encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # ValueError: not UTF-8, a NUL in the name
         raise SpeechError(f"cue file {path}: cannot read it ({exc})") from None
     head = text.lstrip()
     if head.startswith("{"):
@@ -102,14 +107,29 @@ def read_cues(path: str | os.PathLike[str], dat_fps: float = DAT_FPS) -> tuple[l
     return _read_tsv(text, path)
 
 
+def _seconds(value) -> float:
+    """A JSON time as a float: an integer too long for one is past any speech (inf)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf if value > 0 else -math.inf
+
+
 def _read_json(text: str, path: Path) -> list[Phone]:
     try:
         doc = json.loads(text)
-        cues = [
-            Phone(str(c["value"]), float(c["start"]), float(c["end"])) for c in doc["mouthCues"]
-        ]
-    except (ValueError, KeyError, TypeError) as exc:
+        items = list(doc["mouthCues"])
+    except (ValueError, KeyError, TypeError, RecursionError) as exc:
+        # ValueError: not JSON, or an integer of over 4300 digits; RecursionError: nesting
         raise SpeechError(f"cue file {path}: not Rhubarb JSON ({exc})") from None
+    cues = []
+    for number, c in enumerate(items):
+        try:
+            cues.append(Phone(str(c["value"]), _seconds(c["start"]), _seconds(c["end"])))
+        except (ValueError, KeyError, TypeError) as exc:
+            raise SpeechError(
+                f"cue file {path}: not Rhubarb JSON ({exc}) in mouthCue {number}"
+            ) from None
     return check_phones(cues, f"cue file {path}")
 
 
@@ -148,11 +168,16 @@ def _read_dat(text: str, path: Path, fps: float) -> list[Phone]:
         if (
             len(fields) != 2
             or not (fields[0].isascii() and fields[0].isdigit())
-            or int(fields[0]) < 1
+            or not fields[0].strip("0")  # frame 0
         ):
             raise SpeechError(
                 f"cue file {path}, line {number}: {line.strip()!r} is not 'FRAME SHAPE' "
                 "(a frame number from 1, then a shape)"
+            )
+        if len(fields[0].lstrip("0")) > 15:  # past 24 h at any rate; int() reads <= 4300 digits
+            raise SpeechError(
+                f"cue file {path}, line {number}: frame {_shown(fields[0])} is past the 24 h "
+                "of speech lipgl animates"
             )
         frame = int(fields[0])
         if rows and frame <= rows[-1][1]:
