@@ -12,6 +12,7 @@ label sets: ``{"AA": "A", "M": "N", "F": {"N": 0.5, "I": 0.5}, "T": null}``
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -165,8 +166,11 @@ def load_map(path: str | os.PathLike[str]) -> dict[str, object]:
         Unreadable JSON, or a value that is no label, weights or null (named).
     """
     try:
-        doc = json.loads(read_text_file(path))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        # utf-8-sig: a byte-order mark, as Windows editors write, is no JSON
+        doc = json.loads(read_text_file(path, encoding="utf-8-sig"))
+    except (OSError, ValueError, RecursionError) as exc:
+        # ValueError: not UTF-8, not JSON, an integer of over 4300 digits; RecursionError:
+        # nesting too deep
         raise SpeechError(f"viseme map {path}: cannot read it as JSON ({exc})") from None
     if isinstance(doc, dict) and isinstance(doc.get("map"), dict):
         doc = doc["map"]
@@ -189,7 +193,23 @@ def load_map(path: str | os.PathLike[str]) -> dict[str, object]:
                 f"viseme map {path}: {phone!r} maps to {value!r}; give a label, "
                 '{"label": weight, ...} or null'
             )
+        for label, weight in value.items() if isinstance(value, dict) else ():
+            if not _finite(weight):
+                shown = (
+                    repr(weight) if len(repr(weight)) <= 24 else f"of {len(repr(weight))} digits"
+                )
+                raise SpeechError(
+                    f"viseme map {path}: {phone!r} gives {label!r} a weight {shown}; "
+                    "weights must be finite numbers"
+                )
     return dict(doc)
+
+
+def _finite(number: int | float) -> bool:
+    try:
+        return math.isfinite(number)
+    except OverflowError:  # an integer too long for a float
+        return False
 
 
 def _labels_needed(targets) -> set[str]:
@@ -216,18 +236,33 @@ def load_visemes(baseset) -> dict[str, np.ndarray] | None:
     if not path.is_file():
         return None
     try:
-        doc = json.loads(read_text_file(path))
-        shapes = {str(k): np.asarray(v, dtype=np.float64) for k, v in doc["shapes"].items()}
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        # utf-8-sig: a byte-order mark, as Windows editors write, is no JSON
+        doc = json.loads(read_text_file(path, encoding="utf-8-sig"))
+        items = doc["shapes"].items()
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
         raise SpeechError(f"{path}: not a lipgl viseme table ({exc})") from None
+    shapes = {}
+    for key, value in items:
+        try:
+            shapes[str(key)] = np.asarray(value, dtype=np.float64)
+        except (ValueError, TypeError, OverflowError, RecursionError) as exc:
+            # OverflowError: an integer too long for a float
+            raise SpeechError(
+                f"{path}: viseme {str(key)!r} is no list of [x, y] points ({exc}): learn "
+                "them again with lipgl visemes"
+            ) from None
     for label, points in shapes.items():
         if points.shape != (baseset.n, 2) or not np.isfinite(points).all():
             raise SpeechError(
                 f"{path}: viseme {label!r} has points of shape {points.shape}, the base set "
                 f"{baseset.n} points: learn them again with lipgl visemes"
             )
-    if doc.get("scheme") is not None and baseset.scheme not in (None, Scheme(doc["scheme"])):
-        raise SpeechError(f"{path}: learned on the scheme {doc['scheme']!r}, not the base set's")
+    if doc.get("scheme") is not None:
+        learned = Scheme.from_json(doc["scheme"], str(path), SpeechError)
+        if baseset.scheme not in (None, learned):
+            raise SpeechError(
+                f"{path}: learned on the scheme {doc['scheme']!r}, not the base set's"
+            )
     return shapes
 
 
