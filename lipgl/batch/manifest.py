@@ -202,7 +202,10 @@ def _size(value: Any) -> tuple[int, int]:
     if isinstance(value, str):
         parts = value.lower().split("x")
         if len(parts) == 2 and all(p.isdecimal() for p in parts):
-            pair = [int(p) for p in parts]
+            try:
+                pair = [int(p) for p in parts]
+            except ValueError:  # over 4300 digits, which int() refuses: refused below
+                pass
     if (
         isinstance(pair, list)
         and len(pair) == 2
