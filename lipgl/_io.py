@@ -44,9 +44,11 @@ __all__ = [
     "atomic_folder",
     "atomic_write",
     "atomic_write_text",
+    "check_folder_name",
     "check_output",
     "inside",
     "read_text_file",
+    "resolved",
     "temp_path",
 ]
 
@@ -80,7 +82,7 @@ def _refuse_non_regular(path: Path, error: type[Exception], what: str = "output"
         )
 
 
-def _resolved(path: str | os.PathLike, what: str, error: type[Exception]) -> Path:
+def resolved(path: str | os.PathLike, what: str, error: type[Exception] = InputError) -> Path:
     """``path`` with symbolic links followed, or ``error`` naming it."""
     text = os.fspath(path)
     if "\x00" in str(text):
@@ -89,6 +91,24 @@ def _resolved(path: str | os.PathLike, what: str, error: type[Exception]) -> Pat
         return Path(text).resolve()
     except (OSError, RuntimeError, ValueError) as exc:  # RuntimeError: a link loop
         raise error(f"{what} {text!r} cannot be resolved: {exc}") from exc
+
+
+def check_folder_name(folder: str | os.PathLike, error: type[Exception] = InputError) -> None:
+    """Refuse a folder to write that has no name of its own (``.``, ``..``, ``/``, the cwd).
+
+    A folder is written beside itself and swapped in (:func:`atomic_folder`):
+    the current folder would be swapped from under the shell that runs lipgl.
+    """
+    name = Path(os.path.normpath(os.fspath(folder))).name
+    try:
+        here = Path(os.fspath(folder)).resolve() == Path.cwd().resolve()
+    except (OSError, RuntimeError, ValueError):  # no cwd, a loop: resolved() says so later
+        here = False
+    if name in ("", ".", "..") or here:
+        raise error(
+            f"{os.fspath(folder)!r} names no folder of its own (the current folder, its "
+            "parent or the root); give the base set's folder by name, e.g. bases/"
+        )
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -134,13 +154,13 @@ def check_output(
     Path
         ``path``.
     """
-    target = _resolved(path, what, error)
+    target = resolved(path, what, error)
     shown = os.fspath(path)
     _refuse_non_regular(Path(shown), error, what)
     for source in inputs:
         if source is None:
             continue
-        real = _resolved(source, "input", error)
+        real = resolved(source, "input", error)
         if _same_file(target, real):
             via = "" if str(real) == os.path.abspath(shown) else f" (through {str(real)!r})"
             raise error(
@@ -150,7 +170,7 @@ def check_output(
     for folder in input_folders:
         if folder is None:
             continue
-        real = _resolved(folder, "input folder", error)
+        real = resolved(folder, "input folder", error)
         if target == real or target.is_relative_to(real):
             raise error(
                 f"{what} {shown!r} is inside the input folder {os.fspath(folder)!r}; lipgl "

@@ -901,3 +901,12 @@ def test_a_link_to_a_base_set_is_followed_and_kept(tmp_path):
     assert link.is_symlink() and os.readlink(link) == str(real)
     assert BaseSet.load(real) == new and BaseSet.load(link) == new
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+@pytest.mark.parametrize("folder", [".", "..", "/", "sub/.."])
+def test_save_refuses_a_folder_without_a_name_of_its_own(folder, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    with pytest.raises(BaseSetError, match="names no folder of its own"):
+        tiny_baseset().save(folder)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sub"]

@@ -621,3 +621,40 @@ def test_one_x264_preset_default_everywhere():
     for function in (write_video, VideoWriter.__init__, dub):
         assert inspect.signature(function).parameters["preset"].default == X264_PRESET
     assert Options().preset == X264_PRESET
+
+
+@pytest.mark.parametrize("output", [".", "./", "..", "/", "here"])
+def test_bases_refuses_a_folder_without_a_name_of_its_own(output, tmp_path, monkeypatch, capsys):
+    # '-o .' failed with "ValueError: PosixPath('.') has an empty name" after the whole
+    # clip was tracked; the current folder by its name would be swapped from under the
+    # shell. Refused before any tracking.
+    from lipgl.cli import commands
+
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    monkeypatch.setattr(commands, "bases_from_video", _no_tracking)
+    (here / "clip.mpg").write_bytes(b"")
+    shown = str(here) if output == "here" else output
+    assert main(["bases", "clip.mpg", "-o", shown]) == 1
+    assert capsys.readouterr().err == (
+        f"lipgl bases: error: {shown!r} names no folder of its own (the current folder, its "
+        "parent or the root); give the base set's folder by name, e.g. bases/\n"
+    )
+
+
+def test_bases_names_a_video_that_is_a_link_loop(tmp_path, monkeypatch, capsys):
+    from lipgl.cli import commands
+
+    monkeypatch.setattr(commands, "bases_from_video", _no_tracking)
+    loop = tmp_path / "loop.mpg"
+    loop.symlink_to(loop)
+    assert main(["bases", str(loop), "-o", str(tmp_path / "set")]) == 1
+    assert capsys.readouterr().err == (
+        f"lipgl bases: error: video {str(loop)!r} cannot be resolved: Symlink loop from "
+        f"{str(loop)!r}\n"
+    )
+
+
+def _no_tracking(*args, **kwargs):
+    raise AssertionError("the output is checked before the clip is tracked")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lipgl._io import all_or_none, atomic_write_text, check_output
+from lipgl._io import all_or_none, atomic_write_text, check_folder_name, check_output, resolved
 from lipgl.cli.parse import (
     input_file,
     int_list,
@@ -89,9 +89,8 @@ def _check_bases_output(folder: str, video: str, overwrite: bool) -> None:
     be inside DIR: replacing the folder would take it along.
     """
     root = Path(folder)
-    if "\x00" in folder:
-        raise InputError(f"--output {folder!r} contains a NUL character")
-    real_video, real_root = Path(video).resolve(), root.resolve()
+    check_folder_name(folder)
+    real_video, real_root = resolved(video, "video"), resolved(folder, "--output")
     if real_video == real_root:
         raise InputError(f"--output {folder!r} is the input video; give a folder to write")
     if real_video.is_relative_to(real_root):

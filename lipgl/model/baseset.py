@@ -41,7 +41,7 @@ import numpy as np
 from PIL import Image
 
 from lipgl._checks import json_numbers, json_size
-from lipgl._io import atomic_folder, inside
+from lipgl._io import atomic_folder, check_folder_name, inside
 from lipgl.errors import BaseSetError, InputError, LipglWarning
 from lipgl.model.basechecks import check_base_points, check_images, check_labels, check_triangles
 from lipgl.model.images import MAX_PIXELS, read_image
@@ -357,6 +357,7 @@ class BaseSet:
             holds files but no base set, or is not a folder, or holds a file of
             its own under a name the new set writes (named: it would be lost).
         """
+        check_folder_name(folder, BaseSetError)
         given = Path(folder)
         # A link to a base set: replace the set where it points, keep the link.
         root = Path(os.path.realpath(given)) if given.is_symlink() else given
