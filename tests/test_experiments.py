@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -14,6 +15,7 @@ REPO = Path(__file__).resolve().parent.parent
 def _script(name: str):
     spec = importlib.util.spec_from_file_location(name, REPO / "experiments" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up while the class is made
     spec.loader.exec_module(module)
     return module
 
@@ -71,3 +73,14 @@ def test_dub_experiment_reads_its_data_and_out_options(tmp_path, capsys):
     # the Speed section alone needs a page to rewrite
     assert dub.main(["--out", str(out), "--speed-only"]) == 2
     assert "run without --speed-only first" in capsys.readouterr().out
+
+
+def test_interrupt_commands_quick_mode(tmp_path):
+    """The 120-run script's quick mode: render and batch, interrupted, nothing damaged."""
+    interrupt_commands = _script("interrupt_commands")
+    page = tmp_path / "page.md"
+    argv = ["--runs", "2", "--commands", "render,batch", "--within", "2", "--out", str(page)]
+    assert interrupt_commands.main(argv) == 0
+    text = page.read_text()
+    assert "All commands: 2 of 2 runs passed." in text
+    assert "| render | 1 | 1 |" in text and "| batch | 1 | 1 |" in text
