@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lipgl.errors import InputError
@@ -140,7 +142,8 @@ def check_video_size(
     w, h = width + width % 2, height + height % 2
     if max(w, h) > VIDEO_SIDE_MAX or (w + 128) * (h + 128) >= VIDEO_AREA_MAX:
         raise error(
-            f"{what} {width}x{height} is larger than H.264 in FFmpeg encodes: each side at "
+            f"{what} {_short(width)}x{_short(height)} is larger than H.264 in FFmpeg encodes: "
+            "each side at "
             f"most {VIDEO_SIDE_MAX}, and (width + 128) x (height + 128) under "
             f"{VIDEO_AREA_MAX:,} (about 16000x16000)"
         )
@@ -229,10 +232,14 @@ def check_fps(fps: object, what: str = "fps", error: type[Exception] = InputErro
     """``fps`` as a float in [FPS_MIN, FPS_MAX]; booleans and non-numbers refused."""
     if isinstance(fps, bool) or not isinstance(fps, int | float | np.integer | np.floating):
         raise error(f"{what} must be a number of frames per second, got {_short(fps)}")
-    value = float(fps)
+    try:
+        value = float(fps)
+    except OverflowError:  # an int of hundreds of digits: far too high
+        value = math.inf
     if not (FPS_MIN <= value <= FPS_MAX):  # NaN fails too
         raise error(
-            f"{what} must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, got {fps!r}"
+            f"{what} must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, got "
+            f"{_short(fps)}"
         )
     return value
 

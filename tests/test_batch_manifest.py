@@ -179,11 +179,16 @@ def test_manifest_error_lists_twenty_problems_then_counts_the_rest(tmp_path):
 @pytest.mark.parametrize(
     ("name", "value", "message"),
     [
-        ("fps", 0, "fps must be a finite number > 0, got 0.0"),
-        ("fps", -1, "fps must be a finite number > 0, got -1.0"),
-        ("fps", "30", "fps must be a number, got '30'"),
-        ("fps", True, "fps must be a number, got True"),
-        ("fps", [30], "fps must be a number, got [30]"),
+        ("fps", 0, "fps must be between 0.1 and 1000 frames per second, got 0"),
+        ("fps", -1, "fps must be between 0.1 and 1000 frames per second, got -1"),
+        (
+            "fps",
+            1e308,
+            "fps must be between 0.1 and 1000 frames per second, got 1e+308",
+        ),  # the renderer's bound, before any worker starts
+        ("fps", "30", "fps must be a number of frames per second, got '30'"),
+        ("fps", True, "fps must be a number of frames per second, got True"),
+        ("fps", [30], "fps must be a number of frames per second, got [30]"),
         ("power", -0.5, "power must be a finite number >= 0, got -0.5"),
         ("power", None, "power must be a number, got None"),
         ("smooth", -1e-9, "smooth must be a finite number >= 0, got -1e-09"),
@@ -193,8 +198,26 @@ def test_manifest_error_lists_twenty_problems_then_counts_the_rest(tmp_path):
         ("crf", 52, "crf must be in 0-51, got 52"),
         ("crf", "18", "crf must be a number, got '18'"),
         # JSON integers have no length limit; a float has
-        ("fps", 10**400, "fps must be a finite number > 0, got inf"),
+        (
+            "fps",
+            10**400,
+            "fps must be between 0.1 and 1000 frames per second, got " + str(10**400)[:57] + "...",
+        ),
         ("power", -(10**400), "power must be a finite number >= 0, got -inf"),
+        # what every job would refuse after the workers started (or run out of memory)
+        ("smooth", 1e12, "smooth (sigma in frames) must be at most 100000, got 1000000000000.0"),
+        (
+            "size",
+            "16384x16384",
+            "size 16384x16384 is larger than H.264 in FFmpeg encodes: each side at most 16384, "
+            "and (width + 128) x (height + 128) under 268,435,455 (about 16000x16000)",
+        ),
+        (
+            "size",
+            [10**400, 20],
+            f"size {str(10**400)[:57]}...x20 is larger than H.264 in FFmpeg encodes: each side at "
+            "most 16384, and (width + 128) x (height + 128) under 268,435,455 (about 16000x16000)",
+        ),
     ],
 )
 def test_numbers_are_refused_whole(root, name, value, message):
@@ -213,7 +236,7 @@ def test_non_finite_numbers_are_refused(root, text):
 
 
 def test_numbers_at_their_bounds(root):
-    assert option(root, "fps", 0.001) == 0.001
+    assert option(root, "fps", 0.1) == 0.1 and option(root, "fps", 1000) == 1000.0
     assert option(root, "fps", 25) == 25.0 and isinstance(option(root, "fps", 25), float)
     assert option(root, "fps", None) is None
     assert option(root, "power", 0) == 0.0 and isinstance(option(root, "power", 0), float)
@@ -390,7 +413,7 @@ def test_parse_options_merges_over_a_base(root):
 def test_parse_options_lists_every_problem_in_order(root):
     options, found = parse_options({"fps": 0, "preset": "fast", "zz": 1, "k": 0}, root)
     assert found == [
-        ("fps", "fps must be a finite number > 0, got 0.0"),
+        ("fps", "fps must be between 0.1 and 1000 frames per second, got 0"),
         ("zz", f"unknown 'zz'; known: {KNOWN_OPTIONS}"),
         ("k", K_MESSAGE + "0"),
     ]
@@ -788,8 +811,20 @@ def test_a_manifest_that_cannot_be_read(root):
         f"cannot read the manifest {str(binary)!r}: 'utf-8' codec can't decode byte 0xff in "
         "position 0: invalid start byte"
     )
-    with pytest.raises(InputError, match=r"^cannot read the manifest '.*tracks': \[Errno 21\] "):
-        load_manifest(root / "tracks")
+    for path, kind in [(root / "tracks", "a folder"), ("/dev/zero", "a character device")]:
+        with pytest.raises(InputError) as info:
+            load_manifest(path)
+        assert str(info.value) == (
+            f"cannot read the manifest {str(path)!r}: it is {kind}, not a regular file"
+        )
+
+
+def test_a_manifest_that_is_a_fifo_is_refused_not_waited_for(root):
+    # it blocked for ever (a reader waits for a writer that never comes)
+    fifo = root / "m.jsonl"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match=r"it is a FIFO \(named pipe\), not a regular file$"):
+        load_manifest(fifo)
 
 
 def test_ids_and_outputs_are_unique(root):
@@ -880,7 +915,8 @@ def test_bad_defaults_are_refused_before_the_lines(root):
         load_manifest(manifest, {"fps": "x", "crf": 99, "presett": "fast"})
     assert type(info.value) is InputError
     assert str(info.value) == (
-        "defaults: fps: fps must be a number, got 'x'; crf: crf must be in 0-51, got 99; "
+        "defaults: fps: fps must be a number of frames per second, got 'x'; crf: crf must be "
+        "in 0-51, got 99; "
         f"presett: unknown 'presett' (did you mean 'preset'?); known: {KNOWN_OPTIONS}"
     )
 

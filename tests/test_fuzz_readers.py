@@ -595,7 +595,13 @@ def test_a_manifest_k_of_400_digits_ends_in_a_lipgl_error(manifest_folder):
     [
         ({"size": "1" * 5000 + "x20"}, "options.size", 'size must be "WxH" or [W, H] with'),
         ({"crf": float("nan")}, "options.crf", "crf must be a finite number >= 0, got nan"),
-        ({"fps": -(10**400)}, "options.fps", "fps must be a finite number > 0, got -inf"),
+        (
+            {"fps": -(10**400)},
+            "options.fps",
+            "fps must be between 0.1 and 1000 frames per second, got "
+            + str(-(10**400))[:57]
+            + "...",
+        ),
     ],
 )
 def test_issue_27_manifest_values_end_in_a_problem(manifest_folder, options, field, message):

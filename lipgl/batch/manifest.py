@@ -32,7 +32,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any
 
+from lipgl._checks import check_fps, check_video_size
+from lipgl._io import read_text_file
 from lipgl.errors import InputError
+from lipgl.model.fit import MAX_SMOOTH
 from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.video import VIDEO_SUFFIXES, X264_PRESETS
@@ -288,15 +291,22 @@ def _choice(value: Any, what: str, choices: tuple[str, ...]) -> str:
 
 def _option(name: str, value: Any, root: Path) -> Any:
     if name == "fps":
-        return None if value is None else _number(value, "fps", 0.0, strict=True)
+        return None if value is None else check_fps(value, "fps", _Bad)
     if name == "size":
-        return None if value is None else _size(value)
+        if value is None:
+            return None
+        size = _size(value)
+        check_video_size(*size, "size", _Bad)  # before any worker renders a frame of it
+        return size
     if name == "method":
         return _choice(value, "method", ("paper", "joint"))
     if name == "k":
         return _k(value)
     if name in ("power", "smooth"):
-        return _number(value, name, 0.0)
+        number = _number(value, name, 0.0)
+        if name == "smooth" and number > MAX_SMOOTH:
+            raise _Bad(f"smooth (sigma in frames) must be at most {MAX_SMOOTH:g}, got {value!r}")
+        return number
     if name == "align":
         if not isinstance(value, bool):
             raise _Bad(f"align must be true or false, got {value!r}")
@@ -444,7 +454,7 @@ def load_manifest(
     path = Path(path)
     try:
         # utf-8-sig: a byte-order mark, as some Windows editors write, is no JSON of line 1
-        text = path.read_text(encoding="utf-8-sig")
+        text = read_text_file(path, encoding="utf-8-sig")  # no FIFO, device or huge file
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the manifest {str(path)!r}: {exc}") from exc
     if isinstance(defaults, dict):
