@@ -82,17 +82,25 @@ def grid(tmp_path_factory):
 
 @pytest.mark.realdata
 def test_render_of_another_persons_track_aligns_and_says_so(grid, tmp_path):
-    # the silent garbage render: now aligned by default, and the note names the fix
+    # the silent garbage render: now retargeted (its clip is at hand: compared by
+    # look, tests/test_identity.py), and the note names the flag
     out = tmp_path / "o.mp4"
     result = run_cli("render", str(grid["s2"]), str(grid["bbaf2n"]), "-o", str(out))
     assert result.returncode == 0, result.stderr
-    assert "another person's face" in result.stderr and "--transfer retarget" in result.stderr
+    assert "shows another person than the bases" in result.stderr, result.stderr
+    assert "(--transfer retarget)" in result.stderr
     # the same person's other clip: no such note
     result = run_cli("render", str(grid["s2"]), str(grid["pwij3p"]), "-o", str(out))
     assert result.returncode == 0 and "another person" not in result.stderr, result.stderr
-    # the paper's literal settings (no alignment): a note that names --align
-    result = run_cli("render", str(grid["s2"]), str(grid["bbaf2n"]), "-o", str(out), "--paper")
-    assert result.returncode == 0 and "--align" in result.stderr, result.stderr
+    # a track whose clip is not at hand: the face-shape guess says it, and with the
+    # paper's literal settings (no alignment) a note names --align
+    doc = json.loads(grid["bbaf2n"].read_text())
+    doc["clip"]["path"] = str(tmp_path / "gone" / "bbaf2n.mpg")
+    moved = tmp_path / "moved.track.json"
+    moved.write_text(json.dumps(doc))
+    result = run_cli("render", str(grid["s2"]), str(moved), "-o", str(out), "--paper")
+    assert result.returncode == 0 and "another person's face" in result.stderr, result.stderr
+    assert "--transfer retarget" in result.stderr and "--align" in result.stderr
 
 
 @pytest.mark.realdata

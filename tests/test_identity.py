@@ -102,3 +102,38 @@ def test_force_dubs_it_anyway():
         dub_frames(footage, face, track)
     frames = list(dub_frames(footage, face, track, force=True))
     assert len(frames) == 3 and frames[0].box is not None
+
+
+def _render(capsys, *args: str) -> tuple[list[str], list[np.ndarray]]:
+    from lipgl.video import read_frames
+
+    out = args[args.index("-o") + 1]
+    assert main(["render", *args, "--preset", "ultrafast", "-q"]) == 0
+    notes = [line for line in capsys.readouterr().err.splitlines() if line.startswith("note:")]
+    return notes, list(read_frames(out))
+
+
+def test_render_of_another_persons_track_retargets_it_with_one_note(tmp_path, capsys):
+    """A track measured on another person's clip is carried by its lip motion, said once.
+
+    Before, it was fitted as it was (another person's lip shapes on these bases), with a
+    face-shape note that some pairs never got."""
+    other = tmp_path / "bbaf2n.track.json"
+    assert main(["track", str(DATA / "grid" / "bbaf2n.mpg"), "-o", str(other), "-q"]) == 0
+    face = str(grid_face_dir())  # GRID swiz3n's bases: another speaker
+    notes, frames = _render(capsys, face, str(other), "-o", str(tmp_path / "a.mp4"))
+    assert len(notes) == 1 and "bbaf2n.mpg shows another person than the bases" in notes[0]
+    assert "(--transfer retarget)" in notes[0] and "transfer=" not in notes[0]
+    asked, retargeted = _render(
+        capsys, face, str(other), "-o", str(tmp_path / "b.mp4"), "--transfer", "retarget"
+    )
+    assert asked == [] and len(frames) == len(retargeted) == 75
+    assert all(np.array_equal(a, b) for a, b in zip(frames, retargeted, strict=True))
+
+
+def test_render_of_the_same_persons_other_clip_fits_it_without_a_note(tmp_path, capsys):
+    bases, track = tmp_path / "s2", tmp_path / "pwij3p.track.json"
+    assert main(["bases", str(DATA / "grid" / "id2_vcd_swwp2s.mpg"), "-o", str(bases), "-q"]) == 0
+    assert main(["track", str(DATA / "grid" / "pwij3p.mpg"), "-o", str(track), "-q"]) == 0
+    notes, frames = _render(capsys, str(bases), str(track), "-o", str(tmp_path / "s.mp4"))
+    assert notes == [] and len(frames) == 75

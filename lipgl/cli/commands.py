@@ -32,13 +32,7 @@ from lipgl.model.shape import ShapeModel, format_variance_table
 from lipgl.model.track import Track
 from lipgl.realface.bases import bases_from_images, bases_from_video
 from lipgl.realface.landmarks import track_video
-from lipgl.realface.retarget import (
-    MouthDriver,
-    check_track,
-    default_transfer,
-    scheme_track,
-    transfer_driver,
-)
+from lipgl.realface.retarget import default_transfer, scheme_track, track_driver
 from lipgl.settings import DEFAULTS, PAPER, Settings
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
@@ -163,22 +157,6 @@ def settings_of(args: argparse.Namespace) -> Settings:
     )
 
 
-def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None, settings):
-    """(base set to render, what drives it) for render's --transfer modes."""
-    mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
-    # --region auto keeps the first frame's pixels outside the face region, whose top
-    # edge is the brows: tracked brows moving there would tear the forehead.
-    brows = getattr(args, "region", None) is None
-    opts = {"k": args.k, "method": settings.method, "smooth": settings.smooth, "brows": brows}
-    if mode is None:
-        check_track(track, baseset, align=settings.align)
-        if settings.align and scheme_track(track, baseset):
-            # head pose off by the stable points, the lips fitted: what eval scores
-            return baseset, MouthDriver(track, **opts)
-        return baseset, track
-    return transfer_driver(mode, track, baseset, source, **opts)
-
-
 def cmd_render(args: argparse.Namespace) -> None:
     # The output (folder, suffix, not an input) is checked before anything is read.
     output = check_video_output(args.output)
@@ -206,7 +184,19 @@ def cmd_render(args: argparse.Namespace) -> None:
         )
     except TrackError as exc:
         raise TrackError(f"{args.track}: {exc}") from None
-    target, drive = _render_driver(args, track, baseset, source, settings)
+    target, drive, _ = track_driver(
+        track,
+        baseset,
+        source,
+        args.transfer,
+        align=settings.align,
+        k=args.k,
+        method=settings.method,
+        smooth=settings.smooth,
+        # --region auto keeps the first frame's pixels outside the face region, whose
+        # top edge is the brows: tracked brows moving there would tear the forehead.
+        brows=getattr(args, "region", None) is None,
+    )
     fps = args.fps if args.fps else track.fps
     with Synthesizer(
         target,

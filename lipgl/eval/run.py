@@ -344,8 +344,8 @@ def _refuse_another_person(tracked, bases: BaseSet, video) -> None:
         bases,
         *clip_faces(video, find=tracked_face),
         str(video),
-        "experiment A scores the same person's re-synthesis; another person's motion is "
-        "lipgl transfer's (transfer_motion)",
+        "experiment A scores the same person's re-synthesis; score another person's motion "
+        "with experiment B (lipgl transfer)",
     )
 
 

@@ -27,7 +27,15 @@ from lipgl.errors import InputError
 from lipgl.geometry import Similarity, warp_image
 from lipgl.realface import landmarks as lm
 
-__all__ = ["SAME_FACE", "SAMPLE", "check_same_person", "clip_faces", "face_band", "face_likeness"]
+__all__ = [
+    "SAME_FACE",
+    "SAMPLE",
+    "check_same_person",
+    "clip_faces",
+    "face_band",
+    "face_likeness",
+    "track_likeness",
+]
 
 #: Frames of a clip that :func:`clip_faces` looks at, evenly spaced.
 SAMPLE = 8
@@ -187,3 +195,45 @@ def check_same_person(
             f"0.74 on the shared clips, docs/identity.md): {fix}, or force=True to go on anyway"
         )
     return likeness
+
+
+def track_likeness(track, baseset) -> float | None:
+    """How much a scheme track's own clip looks like the bases' person, where it can be told.
+
+    The track records the clip it was measured on (``lipgl track``); where that
+    file is still at its recorded path (same name and size), :data:`SAMPLE`
+    frames of it are compared with the bases, at the track's own points (no
+    landmark model needed).
+
+    Parameters
+    ----------
+    track : Track
+        In lipgl's scheme.
+    baseset : BaseSet
+        In lipgl's scheme.
+
+    Returns
+    -------
+    float or None
+        The likeness (under :data:`SAME_FACE`: another person); None when the clip
+        is not at hand, is the bases' own, or shows no usable face.
+    """
+    clip = track.clip
+    if clip is None or clip.path is None or not Path(clip.path).is_file():
+        return None
+    if not clip.matches(clip.path) or any(
+        s is not None and s.clip.same_as(clip) for s in baseset.sources or ()
+    ):
+        return None  # another file by now, or the bases' own clip: the same person
+    rate = video.probe(clip.path).get("fps") or 0.0
+    step = max(1, round(rate / track.fps)) if rate and track.fps else 1
+
+    def tracked(index: int, frame: np.ndarray) -> np.ndarray | None:
+        at, off = divmod(index, step)  # track frame i is clip frame i * step
+        return track.points[at] if off == 0 and at < track.T else None
+
+    images, points = clip_faces(clip.path, find=tracked)
+    if not images:
+        return None
+    likeness = face_likeness(baseset.images, baseset.points, images, points)
+    return None if np.isnan(likeness) else float(likeness)

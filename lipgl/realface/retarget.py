@@ -38,6 +38,7 @@ from lipgl.model.fit import smooth_frames
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import align_to_stable, lip_motion, retarget_mouth
+from lipgl.realface.identity import SAME_FACE, track_likeness
 from lipgl.settings import DEFAULTS
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "face_difference",
     "TRANSFER_MODES",
     "FAR_FACE",
+    "track_driver",
     "transfer_driver",
     "default_transfer",
     "check_label_transfer",
@@ -281,7 +283,7 @@ def _clip_of(baseset: BaseSet):
     return next(iter(clips)) if len(clips) == 1 else None
 
 
-def check_track(track: Track, baseset: BaseSet, align: bool) -> None:
+def check_track(track: Track, baseset: BaseSet, align: bool, person_known: bool = False) -> None:
     """Warn where fitting ``track`` directly on ``baseset`` is likely to be wrong.
 
     - The track was measured on another clip than the bases' (both recorded) and
@@ -292,14 +294,16 @@ def check_track(track: Track, baseset: BaseSet, align: bool) -> None:
       bases' (another clip, or a track of unknown provenance); the warning names
       ``align=True``.
 
-    Mismatched schemes are refused by :meth:`Track.check_baseset`.
+    ``person_known``: the clip was compared with the bases by look already
+    (:func:`track_driver`), so the face-shape guess is not made. Mismatched schemes
+    are refused by :meth:`Track.check_baseset`.
     """
     bases_clip = _clip_of(baseset)
     same_clip = track.clip is not None and bases_clip is not None and track.clip.same_as(bases_clip)
     if same_clip:
         return
     full = scheme_track(track, baseset)
-    if full:
+    if full and not person_known:
         where = f"{track.clip.name}" if track.clip is not None else "a clip of unknown origin"
         differs = face_difference(track.points, baseset)
         if differs > FAR_FACE:
@@ -415,3 +419,55 @@ def transfer_driver(
     # the driver's frames are mapped onto its own bases' frame first, as evaluate() does
     fit = TrackDriver(track, k=k, method=method, smooth=smooth, align=True)
     return target, TransferDriver(source, fit, k=k, method=method)
+
+
+def track_driver(
+    track: Track,
+    baseset: BaseSet,
+    source: BaseSet | None = None,
+    transfer: str | None = None,
+    *,
+    align: bool = DEFAULTS.align,
+    k: int | float | None = None,
+    method: str = DEFAULTS.method,
+    smooth: float = DEFAULTS.smooth,
+    brows: bool = True,
+) -> tuple[BaseSet, object, str | None]:
+    """What ``lipgl render`` (and a batch job) draws for a track: the one decision of it.
+
+    - ``transfer`` or ``source`` given: another person's motion, carried by
+      :func:`transfer_driver` (mode ``transfer``, else :func:`default_transfer`'s).
+    - Otherwise the track is fitted on ``baseset`` (aligned on its stable points,
+      :class:`MouthDriver`, for a scheme track with ``align``) — unless its own
+      clip is at hand and shows another person than the bases
+      (:func:`lipgl.realface.identity.track_likeness` under ``SAME_FACE``): then
+      its lip motion is retargeted, with one warning that says so.
+
+    Returns
+    -------
+    (BaseSet, driver, mode)
+        The base set to render (relabelled for "match"), what drives it (a Track,
+        MouthDriver or TransferDriver), and the transfer mode used (None: none).
+    """
+    mode = transfer or (default_transfer(baseset, source) if source is not None else None)
+    opts = {"k": k, "method": method, "smooth": smooth, "brows": brows}
+    if mode is None:
+        scheme = scheme_track(track, baseset)
+        likeness = track_likeness(track, baseset) if scheme else None
+        if likeness is None or likeness >= SAME_FACE:
+            check_track(track, baseset, align=align, person_known=likeness is not None)
+            if align and scheme:  # head pose off by the stable points: what eval scores
+                return baseset, MouthDriver(track, **opts), None
+            return baseset, track, None
+        warnings.warn(
+            f"the track's clip {track.clip.name} shows another person than the bases (their "
+            f"upper faces look alike at {likeness:.2f}; one person's clips measure 0.86 or "
+            "more, docs/identity.md): its lip motion is retargeted onto this face "
+            '(transfer="retarget"); give that person\'s bases with transfer_from= to carry '
+            "their coefficients instead",
+            LipglWarning,
+            stacklevel=user_stacklevel(),
+        )
+        mode = "retarget"
+    target, drive = transfer_driver(mode, track, baseset, source, **opts)
+    return target, drive, mode
