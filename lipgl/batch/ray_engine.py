@@ -9,19 +9,35 @@ set it holds (:class:`~lipgl.batch.jobs.JobQueue`).
 
 Ray is the optional extra ``lipgl[ray]`` and is imported only here, inside the
 functions. A local Ray is started for the run (``num_cpus`` = the workers, no
-dashboard, bound to 127.0.0.1, usage statistics off, workers' logs not echoed)
-and shut down afterwards; a Ray that is already initialised in this process, or a
-cluster at ``address``, is used as it is and left running. On a cluster, the
-manifest's files and the output folder must be at the same paths on every node
-(a shared file system), and lipgl must be installed on the nodes.
+dashboard, usage statistics off, workers' logs not echoed) with every server of
+it on 127.0.0.1 only (:func:`_loopback`), and shut down afterwards with every
+process it started (:class:`_LocalRay`), also when the run is interrupted or the
+driver dies. A Ray that is already initialised in this process, or a cluster at
+``address``, is used as it is and left running. On a cluster, the manifest's
+files and the output folder must be at the same paths on every node (a shared
+file system), and lipgl must be installed on the nodes.
+
+``ray.init`` puts Ray's own SIGTERM handlers in place (a C++ one that prints a
+stack dump, a Python one that ends the process with exit status 1); the handlers
+this process had are put back as soon as it returns, and during the run SIGTERM
+stops it as Ctrl-C does (:func:`_sigterm_interrupts`), so that the CLI ends with
+lipgl's clean-up and exit status 143 or 130.
 """
 
 from __future__ import annotations
 
+import contextlib
+import inspect
 import logging
 import os
+import secrets
+import select
+import signal
+import subprocess
+import sys
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from lipgl.batch.jobs import (
@@ -33,12 +49,19 @@ from lipgl.batch.jobs import (
     remove_partials,
 )
 from lipgl.batch.manifest import Job
-from lipgl.errors import InputError
+from lipgl.errors import InputError, LipglError
 
 __all__ = ["RayWorker", "run_ray"]
 
 #: Seconds cancelled jobs get to remove their temporary files before actors are killed.
 _STOP_GRACE = 10.0
+
+#: The environment variable that marks every process of a run's local Ray.
+_MARK = "LIPGL_RAY_RUN"
+
+#: Seconds the local Ray's processes get to exit after the run (or the driver's death)
+#: before they are killed.
+_EXIT_GRACE = 3.0
 
 
 class RayWorker:
@@ -91,30 +114,256 @@ def _cores() -> int:
     return os.cpu_count() or 1
 
 
-def _start(ray, address: str | None, workers: int) -> bool:
-    """Connect to Ray; True when this call started it (and so must shut it down)."""
-    if ray.is_initialized():
-        return False
-    quiet = dict(log_to_driver=False, configure_logging=True, logging_level=logging.ERROR)
-    if address:
+def _started(pid: int) -> int | None:
+    """When process ``pid`` started (clock ticks since boot), None if it has ended."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            fields = f.read().rsplit(b")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    # fields[0] is the state: a zombie has ended, it only waits to be reaped
+    return None if fields[0] == b"Z" else int(fields[19])
+
+
+def _marked(mark: str) -> dict[int, int]:
+    """The live processes whose environment holds ``mark`` (``NAME=value``): pid -> start.
+
+    Linux's /proc; elsewhere none are found. This process is left out.
+    """
+    needle = mark.encode()
+    found = {}
+    try:
+        names = os.listdir("/proc")
+    except OSError:
+        return found
+    for name in names:
+        if not name.isdigit() or int(name) == os.getpid():
+            continue
         try:
-            ray.init(address=address, **quiet)
-        except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise InputError(
-                f"cannot connect to the Ray cluster at address={address!r}: {exc}"
-            ) from exc
-        return True
-    # A throw-away local Ray: nothing leaves the machine, nothing is reported home.
-    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-    ray.init(
-        num_cpus=workers,
-        include_dashboard=False,
-        _node_ip_address="127.0.0.1",
-        **quiet,
-    )
-    return True
+            with open(f"/proc/{name}/environ", "rb") as f:
+                if needle not in f.read().split(b"\0"):
+                    continue
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        started = _started(int(name))
+        if started is not None:
+            found[int(name)] = started
+    return found
 
 
+def _watch(mark: str, grace: float) -> None:
+    """The watcher's program (see :class:`_LocalRay`).
+
+    Until its stdin ends (the driver closed it, or died), it notes every process
+    marked ``mark`` twice a second. Then it gives those ``grace`` seconds to exit
+    and SIGKILLs the rest. Noted, because a process's environment as /proc shows
+    it does not last: Ray's agents overwrite theirs once the raylet is gone.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver's to handle
+    seen: dict[int, int] = {}
+    stdin = sys.stdin.fileno()
+    while True:
+        seen.update(_marked(mark))
+        ready, _, _ = select.select([stdin], [], [], 0.5)
+        if ready and not os.read(stdin, 4096):
+            break
+    deadline = time.monotonic() + grace
+    while True:
+        seen.update(_marked(mark))
+        seen = {pid: t for pid, t in seen.items() if _started(pid) == t}
+        if not seen or time.monotonic() >= deadline:
+            break
+        time.sleep(0.1)
+    for pid in seen:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:  # gone meanwhile
+            pass
+
+
+class _LocalRay:
+    """Every process of the local Ray started for one run, ended with it.
+
+    Ray's processes (GCS, raylet, dashboard and runtime-env agents, monitors,
+    workers) inherit the environment ``ray.init`` is called in: the variable
+    ``_MARK``, set for :meth:`starting` only, marks them. A watcher process, in a
+    session of its own (no terminal's signal reaches it), notes them while the run
+    goes on; when its stdin ends (:meth:`close`, after ``ray.shutdown``, or the
+    driver's death) it SIGKILLs those still there after ``_EXIT_GRACE`` seconds.
+    Ray does not stop them all itself: its agents ignore SIGTERM, and outlive a
+    raylet that was killed.
+    """
+
+    def __init__(self) -> None:
+        self.mark = f"{_MARK}={os.getpid()}-{secrets.token_hex(8)}"
+        self._watcher = None
+        try:
+            code = "".join(inspect.getsource(f) for f in (_started, _marked, _watch))
+        except (OSError, TypeError):  # no source to run (bytecode only): no watcher
+            return
+        code = (
+            "import os, select, signal, sys, time\n"
+            f"{code}\n_watch({self.mark!r}, {_EXIT_GRACE!r})\n"
+        )
+        self._watcher = subprocess.Popen(
+            [sys.executable, "-I", "-S", "-c", code],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+
+    @contextlib.contextmanager
+    def starting(self) -> Iterator[None]:
+        """Around ``ray.init``: a new Ray, whose processes are marked and listen on loopback.
+
+        ``RAY_ADDRESS=local``: without an address ``ray.init`` would join the Ray
+        named by ``RAY_ADDRESS`` or by the file the last ``ray start`` on this machine
+        left (``/tmp/ray/ray_current_cluster``, even a stale one), and refuse
+        ``num_cpus``; "local" is Ray's word for a new one.
+        """
+        name, value = self.mark.split("=", 1)
+        with _environ({name: value, "RAY_ADDRESS": "local"}), _loopback():
+            yield
+
+    def close(self) -> None:
+        """After ``ray.shutdown``: wait for the watcher to end what is left of the Ray."""
+        watcher = self._watcher
+        if watcher is None:
+            return
+        with contextlib.suppress(OSError):
+            watcher.stdin.close()
+        try:
+            watcher.wait(timeout=_EXIT_GRACE + 5)
+        except subprocess.TimeoutExpired:
+            watcher.kill()
+            watcher.wait()
+
+
+@contextlib.contextmanager
+def _environ(values: dict[str, str]) -> Iterator[None]:
+    """Within it, these environment variables have these values; then what they had."""
+    before = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in before.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+@contextlib.contextmanager
+def _loopback() -> Iterator[None]:
+    """Within it, ``ray.init`` keeps 127.0.0.1 as this node's address.
+
+    On Linux Ray turns 127.0.0.1 (as ``_node_ip_address``, or in a GCS address) into
+    the host's network address for other nodes to reach, and its servers then listen
+    on every interface (GCS, raylet, object manager, the driver's and the workers'
+    gRPC servers) or on that address (the runtime-env agent). On macOS and Windows it
+    keeps loopback: there, Ray clusters are off (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER``,
+    read into ``ray._private.ray_constants`` when Ray is imported). That switch, Ray's
+    only one for it, is turned off here for the call; the environment variable is set
+    too, for the processes Ray starts.
+    """
+    constants = sys.modules.get("ray._private.ray_constants")  # None: a stand-in for Ray
+    if constants is not None and not hasattr(constants, "ENABLE_RAY_CLUSTER"):
+        raise LipglError(
+            "this Ray has no ray._private.ray_constants.ENABLE_RAY_CLUSTER, by which lipgl "
+            "keeps a local Ray on 127.0.0.1; start a Ray yourself and pass its address"
+        )
+    before = getattr(constants, "ENABLE_RAY_CLUSTER", None)
+    with _environ({"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}):
+        if constants is not None:
+            constants.ENABLE_RAY_CLUSTER = False
+        try:
+            yield
+        finally:
+            if constants is not None:
+                constants.ENABLE_RAY_CLUSTER = before
+
+
+def _signal_handlers() -> dict:
+    """This process's Python handlers of SIGINT and SIGTERM (none outside the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    return {s: h for s, h in handlers.items() if h is not None}
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """Within it, SIGTERM stops the run as Ctrl-C does; then it goes on to the handler before.
+
+    Ray's calls (``ray.wait``, ``ray.get``) run this process's signal handlers and
+    carry a KeyboardInterrupt out of them, but no other exception (lipgl's CLI
+    raises its own for SIGTERM: Ray turned it into a SystemError). So SIGTERM
+    raises KeyboardInterrupt here, once (a second one does not cut the clean-up
+    short); after the clean-up the handler there was gets the signal (the CLI's
+    ends it with exit status 143; the default one ends the process).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.getsignal(signal.SIGTERM)
+    if before is None or before is signal.SIG_IGN:
+        yield
+        return
+    got = []
+
+    def interrupt(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        got.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
+        if got:
+            # The clean-up is done: the handler there was gets the signal now (lipgl's
+            # CLI's raises its exception in place of the KeyboardInterrupt).
+            signal.raise_signal(signal.SIGTERM)
+
+
+def _start(ray, address: str | None, workers: int, local: _LocalRay | None) -> None:
+    """Connect to the cluster at ``address``, or start a local Ray (``local``'s)."""
+    quiet = dict(log_to_driver=False, configure_logging=True, logging_level=logging.ERROR)
+    handlers = _signal_handlers()
+    try:
+        if address:
+            try:
+                ray.init(address=address, **quiet)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise InputError(
+                    f"cannot connect to the Ray cluster at address={address!r}: {exc}"
+                ) from exc
+            return
+        # A throw-away local Ray: nothing leaves the machine, nothing is reported home.
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        with local.starting():
+            ray.init(
+                num_cpus=workers,
+                include_dashboard=False,
+                _node_ip_address="127.0.0.1",
+                **quiet,
+            )
+    except SystemExit:
+        # Ray's own SIGTERM handler, in place during ray.init, ends with sys.exit():
+        # the signal goes on to this process's handler, as if it came a moment later.
+        if signal.SIGTERM in handlers:
+            signal.signal(signal.SIGTERM, handlers[signal.SIGTERM])
+            signal.raise_signal(signal.SIGTERM)
+        raise
+    finally:
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+
+
+@_sigterm_interrupts()
 def run_ray(
     jobs: Sequence[Job],
     outdir: str | os.PathLike,
@@ -144,7 +393,8 @@ def run_ray(
         Ray is not installed, or the cluster cannot be reached.
     KeyboardInterrupt
         After the running jobs are cancelled (their videos aborted) and the
-        actors stopped.
+        actors stopped. SIGTERM stops the run in the same way, then goes on to the
+        handler that was in place (see :func:`_sigterm_interrupts`).
     """
     ray = _import_ray()
     outdir = Path(outdir)
@@ -152,12 +402,17 @@ def run_ray(
     cores = _cores()
     if workers is None and not address:
         workers = cores
-    started = _start(ray, address, max(1, min(workers or 1, len(queue))))
-    actor_class = ray.remote(num_cpus=1)(RayWorker)
     actors: list = []
     running: dict = {}  # object ref -> (actor, job, start time)
     group: dict = {}  # actor -> the group of its last job
+    local: _LocalRay | None = None
+    started = False  # connected here, so shut down (or disconnected) here
     try:
+        if not ray.is_initialized():
+            local = None if address else _LocalRay()
+            _start(ray, address, max(1, min(workers or 1, len(queue))), local)
+            started = True
+        actor_class = ray.remote(num_cpus=1)(RayWorker)
         if workers is None:
             workers = int(ray.cluster_resources().get("CPU", 1))
         count = max(1, min(int(workers), len(queue)))
@@ -210,10 +465,14 @@ def run_ray(
         _stop(ray, running, outdir, on_result)
         raise
     finally:
-        for actor in actors:
-            ray.kill(actor)
-        if started:
-            ray.shutdown()
+        try:
+            for actor in actors:
+                ray.kill(actor)
+            if started:
+                ray.shutdown()
+        finally:
+            if local is not None:
+                local.close()
 
 
 def _stop(ray, running: dict, outdir: Path, on_result: Callable[[JobResult], None]) -> None:
