@@ -487,7 +487,7 @@ def test_a_nul_byte_in_a_path_is_one_clear_line(tmp_path, monkeypatch, capsys, a
     [
         (["render", "B", "D", "-o", "x.mp4"], "track 'D' is a folder"),
         (["render", "B", "t.json", "-o", "x.mp4", "--audio", "D"], "--audio 'D' is a folder"),
-        (["track", "D", "-o", "x.json"], "video 'D' is a folder"),
+        (["track", "D", "-o", "x.json"], "'D' holds no clips"),  # a folder of clips is fine
         (["bases", "D", "-o", "out"], "video 'D' is a folder"),
         (["eval", "B", "D"], "video 'D' is a folder"),
     ],

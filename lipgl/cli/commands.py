@@ -23,6 +23,7 @@ from lipgl.cli.parse import (
     parse_points,
 )
 from lipgl.cli.progress import Progress
+from lipgl.cli.track import track_many
 from lipgl.demo import demo_dir, run_demo
 from lipgl.errors import InputError, TrackError
 from lipgl.eval.report import format_table, write_json, write_sheet
@@ -244,12 +245,15 @@ def cmd_pca(args: argparse.Namespace) -> None:
 
 
 def cmd_track(args: argparse.Namespace) -> None:
-    video = input_file(args.video, "video")
+    if len(args.video) > 1 or Path(args.video[0]).is_dir():
+        track_many(args)  # a folder of track files
+        return
+    video = input_file(args.video[0], "video")
     output = _writable_output(args.output, inputs=[video])
     bar = _progress(args, 0, label="tracking")
     try:
         result = track_video(
-            args.video,
+            video,
             max_gap=args.max_gap,
             step=args.step,
             max_frames=args.max_frames,

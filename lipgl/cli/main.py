@@ -255,8 +255,15 @@ def build_parser() -> argparse.ArgumentParser:
         "find landmarks in every frame of a video (needs lipgl[track])",
         "lipgl.realface.landmarks.track_video(path)",
     )
-    p.add_argument("video", help="video file")
-    p.add_argument("-o", "--output", required=True, help="track JSON to write")
+    p.add_argument(
+        "video", nargs="+", help="video file; or several, or folders of them (a data set)"
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="track JSON to write; for several clips a folder, one STEM.track.json each",
+    )
     _add_max_gap(p)
     p.add_argument("--step", type=int, default=1, help="track every STEP-th frame (default 1)")
     p.add_argument("--max-frames", type=int, help="track only the first N (tracked) frames")
@@ -389,10 +396,11 @@ _POSITIONALS = frozenset({"baseset", "track", "video", "clip", "speech"})
 
 def _refuse_nul(args: argparse.Namespace) -> None:
     """A NUL byte cannot be in a file name: say so for the argument, in one line."""
-    for dest, value in vars(args).items():
-        if isinstance(value, str) and "\x00" in value:
-            name = dest if dest in _POSITIONALS else "--" + dest.replace("_", "-")
-            raise InputError(f"{name} {value!r} contains a NUL character; no file name can")
+    for dest, given in vars(args).items():
+        for value in given if isinstance(given, list) else [given]:  # nargs="+": a list
+            if isinstance(value, str) and "\x00" in value:
+                name = dest if dest in _POSITIONALS else "--" + dest.replace("_", "-")
+                raise InputError(f"{name} {value!r} contains a NUL character; no file name can")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
