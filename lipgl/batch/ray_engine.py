@@ -30,7 +30,6 @@ import contextlib
 import inspect
 import logging
 import os
-import secrets
 import select
 import signal
 import subprocess
@@ -195,7 +194,7 @@ class _LocalRay:
     """
 
     def __init__(self) -> None:
-        self.mark = f"{_MARK}={os.getpid()}-{secrets.token_hex(8)}"
+        self.mark = f"{_MARK}={os.getpid()}-{os.urandom(8).hex()}"  # a tag, no file name
         self._watcher = None
         try:
             code = "".join(inspect.getsource(f) for f in (_started, _marked, _watch))
