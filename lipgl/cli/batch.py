@@ -12,12 +12,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from lipgl.batch.folder import folder_manifest
 from lipgl.batch.jobs import JobResult
 from lipgl.batch.manifest import ManifestError
 from lipgl.batch.run import ENGINES, BatchSummary, run
 from lipgl.cli.parse import fps_value, k_value, positive_float, size_value
 from lipgl.cli.progress import Progress
-from lipgl.errors import LipglError
+from lipgl.errors import InputError, LipglError
 from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.video import X264_PRESETS
@@ -56,11 +57,19 @@ def add_batch_command(
         parents=list(parents),
         help="render a manifest of clips on local workers or a Ray cluster (resumable)",
         description=_DESCRIPTION,
-        epilog=f"example:\n  {EXAMPLE}\n  lipgl batch jobs.jsonl -o clips/ --engine ray "
-        "--address ray://head:10001",
+        epilog=f"example:\n  {EXAMPLE}\n  lipgl batch --from tracks/ --bases faces/anna -o clips/"
+        "\n  lipgl batch jobs.jsonl -o clips/ --engine ray --address ray://head:10001",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("manifest", help="JSON Lines file, one job per line")
+    p.add_argument("manifest", nargs="?", help="JSON Lines file, one job per line")
+    p.add_argument(
+        "--from",
+        dest="from_folder",
+        metavar="DIR",
+        help="instead of a manifest: every STEM.track.json of DIR on --bases, to STEM.mp4 "
+        "(the manifest is written to OUTDIR/manifest.jsonl)",
+    )
+    p.add_argument("--bases", metavar="BASESET", help="the base set of --from's tracks")
     p.add_argument("-o", "--outdir", required=True, help="folder the outputs are written to")
     p.add_argument(
         "--jobs",
@@ -152,6 +161,19 @@ def _summary_line(s: BatchSummary) -> str:
     )
 
 
+def _manifest_of(args: argparse.Namespace) -> str:
+    """The manifest to run: the one given, or the one written for --from's tracks."""
+    if (args.manifest is None) == (args.from_folder is None):
+        raise InputError("give a manifest, or --from DIR --bases BASESET (not both)")
+    if args.from_folder is None:
+        if args.bases is not None:
+            raise InputError("--bases goes with --from (a manifest names its bases per line)")
+        return args.manifest
+    if args.bases is None:
+        raise InputError("--from DIR needs --bases BASESET: the base set its tracks are drawn on")
+    return str(folder_manifest(args.from_folder, args.bases, args.outdir))
+
+
 def cmd_batch(args: argparse.Namespace) -> None:
     """Run ``lipgl batch``; raises LipglError (exit code 1) when a job failed."""
     quiet = getattr(args, "quiet", False)
@@ -175,9 +197,10 @@ def cmd_batch(args: argparse.Namespace) -> None:
         bar.failed = counts["failed"]
         bar(counts["done"] + counts["failed"])
 
+    manifest = _manifest_of(args)
     try:
         summary = run(
-            args.manifest,
+            manifest,
             args.outdir,
             jobs=args.jobs,
             engine=args.engine,
