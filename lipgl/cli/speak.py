@@ -29,10 +29,10 @@ from lipgl.speech.cues import (
     phones_to_cues,
     write_cues,
 )
-from lipgl.speech.inputs import from_audio, from_cues, from_text
+from lipgl.speech.inputs import speech_driver as driver_of_inputs
 from lipgl.speech.learn import learn_visemes
 from lipgl.speech.phones import read_transcript, transcript_file
-from lipgl.speech.visemes import VISEMES_JSON, load_map, save_visemes
+from lipgl.speech.visemes import VISEMES_JSON, save_visemes
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
 
@@ -154,15 +154,20 @@ def speech_driver(args: argparse.Namespace, work: Path, **options):
     """The SpeechDriver of --text, --cues [--audio] or --audio [--transcript], with --map.
 
     ``speak`` and ``dub`` share it; ``work`` is a folder for the speech --text makes.
+    The choice is :func:`lipgl.speech.inputs.speech_driver`'s, as for ``lipgl batch``;
+    the flags were checked together in the commands' words before.
     """
-    if args.map:
-        options["mapping"] = load_map(args.map)
-    if args.text is not None:
-        return from_text(args.text, Path(work) / "speech.wav", lang=args.lang, **options)
-    if args.cues:
-        return from_cues(args.cues, audio=args.audio, dat_fps=args.dat_fps, **options)
-    transcript = read_transcript(args.transcript) if args.transcript is not None else None
-    return from_audio(args.audio, transcript, **options)
+    return driver_of_inputs(
+        text=args.text,
+        lang=args.lang,
+        audio=args.audio or None,
+        transcript=args.transcript,
+        cues=getattr(args, "cues", None) or None,
+        dat_fps=args.dat_fps,
+        mapping=args.map or None,
+        work=work,
+        **options,
+    )
 
 
 def cmd_speak(args: argparse.Namespace) -> None:
