@@ -25,7 +25,6 @@ from lipgl.batch.jobs import JobQueue, JobResult, JobRunner, describe_error, rem
 from lipgl.batch.manifest import (
     FIELDS,
     OPTIONS,
-    UNSUPPORTED,
     Job,
     ManifestError,
     Options,
@@ -42,9 +41,11 @@ batch_run = importlib.import_module("lipgl.batch.run")
 
 PRESETS = "ultrafast, superfast, veryfast, faster, fast, medium, slow, slower, veryslow, placebo"
 KNOWN_OPTIONS = (
-    "fps, size, method, k, power, smooth, align, crf, preset, audio, transfer_from, transfer"
+    "fps, size, method, k, power, smooth, align, crf, preset, audio, transfer_from, transfer, "
+    "map, dat_fps, loop, track_every, force, retarget, mute"
 )
-KNOWN_FIELDS = "id, bases, track, output, options"
+KNOWN_FIELDS = "id, bases, track, text, lang, audio, transcript, cues, footage, output, options"
+DRIVER_MISSING = "missing (the driver: track, text, audio [+ transcript] or cues)"
 SUFFIXES = "must end in one of .mp4, .m4v, .mov, .mkv (the suffix picks the container)"
 SIZE_MESSAGE = 'size must be "WxH" or [W, H] with whole numbers > 0, got '
 K_MESSAGE = "k must be a whole number of components >= 1 or a variance fraction in (0, 1), got "
@@ -125,20 +126,21 @@ def test_options_defaults_are_the_render_defaults():
         "audio": None,
         "transfer_from": None,
         "transfer": None,
+        "map": None,
+        "dat_fps": None,
+        "loop": "pingpong",
+        "track_every": 1,
+        "force": False,
+        "retarget": False,
+        "mute": False,
     }
     assert OPTIONS == tuple(KNOWN_OPTIONS.split(", "))
     assert FIELDS == tuple(KNOWN_FIELDS.split(", "))
 
 
 def test_job_fields_and_group():
-    assert [f.name for f in dataclasses.fields(Job)] == [
-        "id",
-        "line",
-        "bases",
-        "track",
-        "output",
-        "options",
-    ]
+    names = "id line bases track output options text lang audio transcript cues footage"
+    assert [f.name for f in dataclasses.fields(Job)] == names.split()
     job = Job("x", 3, Path("/b"), Path("/t.json"), "x.mp4")
     assert job.options == Options()
     assert job.group == (Path("/b"), None)
@@ -576,7 +578,7 @@ def test_required_fields(root, name):
 
 
 def test_a_line_needs_a_driver(root):
-    assert one_problem(root, line(track=...)) == (1, "track", "missing (the driver: a track file)")
+    assert one_problem(root, line(track=...)) == (1, "track", DRIVER_MISSING)
 
 
 @pytest.mark.parametrize(
@@ -587,58 +589,34 @@ def test_a_line_needs_a_driver(root):
         ("cues", {}),
     ],
 )
-def test_a_refused_driver_is_not_also_a_missing_track(root, name, others):
-    found = problems(write(root, line(track=..., **{name: "x"}, **others)))
-    assert found == [
-        (1, field, f"not supported yet: {UNSUPPORTED[field]}") for field in [name, *others]
-    ]
+def test_a_speech_driver_is_a_driver_not_a_missing_track(root, name, others):
+    # tests/test_batch_speech.py checks the speech fields' values; here only that a line
+    # driven by speech (files of the root fixture) lacks no track
+    files = {"audio": "sound.wav", "cues": "t.track.json"}
+    (job,) = load_manifest(write(root, line(track=..., **{name: files.get(name, "x")}, **others)))
+    assert job.track is None and job.driver == name
 
 
-@pytest.mark.parametrize("name", ["lang", "transcript", "footage"])
-def test_inputs_that_are_not_drivers_still_need_a_track(root, name):
+@pytest.mark.parametrize(
+    ("name", "value", "also"),
+    [
+        ("lang", "en", "lang goes with text (the language of the speech made of it)"),
+        ("transcript", "x", "transcript goes with audio (and not with cues, which are timed)"),
+        ("footage", "sound.wav", None),
+    ],
+)
+def test_inputs_that_are_not_drivers_still_need_a_driver(root, name, value, also):
     # dubbing over footage still needs a driver, and a lang or transcript goes with one
-    assert problems(write(root, line(track=..., **{name: "x"}))) == [
-        (1, name, f"not supported yet: {UNSUPPORTED[name]}"),
-        (1, "track", "missing (the driver: a track file)"),
-    ]
+    found = problems(write(root, line(track=..., **{name: value})))
+    assert found == [(1, "track", DRIVER_MISSING)] + ([(1, name, also)] if also else [])
 
 
-def test_the_refused_fields_say_why(root):
-    found = problems(write(root, line(**dict.fromkeys(UNSUPPORTED, "x"))))
-    assert found == [
-        (
-            1,
-            "text",
-            "not supported yet: text-driven jobs (text + lang) come with the speech driver",
-        ),
-        (
-            1,
-            "lang",
-            "not supported yet: text-driven jobs (text + lang) come with the speech driver",
-        ),
-        (
-            1,
-            "audio",
-            "not supported yet: audio-driven jobs (audio + transcript) come with the speech "
-            "driver; to mux a sound into a track's video use options.audio",
-        ),
-        (
-            1,
-            "transcript",
-            "not supported yet: audio-driven jobs (audio + transcript) come with the speech driver",
-        ),
-        (1, "cues", "not supported yet: cue-driven jobs come with the speech driver"),
-        (1, "footage", "not supported yet: dubbing over footage comes with the dubbing driver"),
-    ]
-
-
-def test_unknown_fields_suggest_the_closest_even_a_refused_one(root):
+def test_unknown_fields_suggest_the_closest(root):
     assert one_problem(root, line(trak="x")) == (
         1,
         "trak",
         f"unknown 'trak' (did you mean 'track'?); known: {KNOWN_FIELDS}",
     )
-    # the refused fields are suggested, not listed as known
     assert one_problem(root, line(langs="en")) == (
         1,
         "langs",
@@ -688,10 +666,11 @@ def test_a_bad_line_lists_its_problems_in_field_order(root):
     )
     assert problems(write(root, "# head", text)) == [
         (2, "zz", f"unknown 'zz'; known: {KNOWN_FIELDS}"),
-        (2, "cues", "not supported yet: cue-driven jobs come with the speech driver"),
         (2, "bases", "bases 'faces/empty': the folder has no baseset.json"),
         (2, "track", "track 'tracks' is a folder, expected a file"),
+        (2, "cues", f"cues 'c': no such file or folder ({root / 'c'})"),
         (2, "output", "output '/o.mp4' is absolute; give a path relative to the output folder"),
+        (2, "cues", "a line has one driver (track, text, audio, cues): this one has track too"),
         (2, "id", "id must be a non-empty string or a whole number, got ''"),
         (2, "options.crf", "crf must be in 0-51, got 99"),
         (2, "options.method", "method must be one of paper, joint, got 'x'"),

@@ -6,19 +6,26 @@ A line is a JSON object::
      "output": "anna/s1.mp4", "options": {"method": "joint", "preset": "veryfast"}}
 
 - ``bases`` (required): a base-set folder (or its ``baseset.json``).
-- one driver: ``track`` (a track file). ``text`` (+ ``lang``), ``audio``
-  (+ ``transcript``), ``cues`` and ``footage`` are reserved for drivers that
-  are not in lipgl yet and are refused with "not supported yet".
+- exactly one driver (:data:`DRIVERS`): ``track`` (a track file, as ``lipgl render``),
+  ``text`` (+ ``lang``: ``"en"`` or ``"ja"``), ``audio`` (+ ``transcript``: the words,
+  or a text file of them) or ``cues`` (+ ``audio``, their sound), as ``lipgl speak``.
+- ``footage`` (optional): dub that video with the driver, as ``lipgl dub``.
 - ``output`` (required): the video to write, a path relative to the output folder
   (suffix ``.mp4``, ``.m4v``, ``.mov`` or ``.mkv``).
 - ``id`` (optional): the job's name in the results file; default the output path.
-- ``options`` (optional): the ``lipgl render`` flags as JSON values, :data:`OPTIONS`.
+- ``options`` (optional): the commands' flags as JSON values, :data:`OPTIONS`, each for
+  the jobs that take it (:func:`option_problem`): refused on a line of another job, and
+  a default (``load_manifest``'s ``defaults``) is left out of the jobs that do not take it.
 
-Relative paths (``bases``, ``track``, ``options.audio``, ``options.transfer_from``)
-are relative to the manifest's folder. Blank lines and lines starting with ``#``
-are skipped. Every line is checked (JSON, fields, values, that the files exist,
-that ids and outputs are unique) before anything runs; :class:`ManifestError`
-lists every problem with its line number and field.
+Sound: ``options.audio`` when given; else a speech job's speech, and a track job
+the sound of the clip its track records, where that file is still there (a note in
+the results when not); ``options.mute`` none.
+
+Relative paths (every field's, ``options.audio``, ``map``, ``transfer_from``) are the
+manifest's folder's. Blank lines and lines starting with ``#`` are skipped. Every line
+is checked (JSON, fields, values, which fields go together, that the files exist, that
+ids and outputs are unique) before anything runs; :class:`ManifestError` lists every
+problem with its line number and field.
 """
 
 from __future__ import annotations
@@ -34,50 +41,31 @@ from typing import Any
 
 from lipgl._checks import check_fps, check_video_size
 from lipgl._io import read_text_file
+from lipgl.dub.footage import LOOPS
 from lipgl.errors import InputError
 from lipgl.model.fit import MAX_SMOOTH
 from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import DEFAULTS, X264_PRESET
+from lipgl.speech.inputs import speech_input_problems
+from lipgl.speech.phones import transcript_file
+from lipgl.speech.tts import LANGUAGES
 from lipgl.video import VIDEO_SUFFIXES, X264_PRESETS
 
 __all__ = [
-    "FIELDS",
-    "OPTIONS",
-    "UNSUPPORTED",
-    "Job",
-    "ManifestError",
-    "Options",
-    "Problem",
-    "load_manifest",
-    "parse_options",
-]
+    "DRIVERS", "FIELDS", "OPTIONS", "Job", "ManifestError", "Options", "Problem",
+    "load_manifest", "option_problem", "parse_options",
+]  # fmt: skip
 
 #: Fields a manifest line may have.
-FIELDS = ("id", "bases", "track", "output", "options")
-#: Fields reserved for drivers and inputs that later issues add, refused for now.
-UNSUPPORTED = {
-    "text": "text-driven jobs (text + lang) come with the speech driver",
-    "lang": "text-driven jobs (text + lang) come with the speech driver",
-    "audio": "audio-driven jobs (audio + transcript) come with the speech driver; "
-    "to mux a sound into a track's video use options.audio",
-    "transcript": "audio-driven jobs (audio + transcript) come with the speech driver",
-    "cues": "cue-driven jobs come with the speech driver",
-    "footage": "dubbing over footage comes with the dubbing driver",
-}
-#: The render options, named as ``lipgl render``'s flags (``transfer_from`` = ``--transfer-from``).
-OPTIONS = (
-    "fps",
-    "size",
-    "method",
-    "k",
-    "power",
-    "smooth",
-    "align",
-    "crf",
-    "preset",
-    "audio",
-    "transfer_from",
-    "transfer",
+FIELDS = tuple("id bases track text lang audio transcript cues footage output options".split())
+#: The fields that drive the mouth: a line has one (``audio`` beside ``cues`` is their sound).
+DRIVERS = ("track", "text", "audio", "cues")
+#: The options, named as the commands' flags (``transfer_from`` = ``--transfer-from``):
+#: ``lipgl render``'s, ``lipgl speak``'s ``map`` and ``dat_fps``, ``lipgl dub``'s; and
+#: ``mute``: no sound at all (not the speech's, nor the track's clip's) unless ``audio``.
+OPTIONS = tuple(
+    "fps size method k power smooth align crf preset audio transfer_from transfer "
+    "map dat_fps loop track_every force retarget mute".split()
 )
 
 
@@ -122,14 +110,14 @@ class Problem:
 
 @dataclass(frozen=True)
 class Options:
-    """Render options of one job, as ``lipgl render``'s flags.
+    """Options of one job, as the flags of ``lipgl render``, ``speak`` and ``dub``.
 
-    Paths are absolute (resolved against the manifest's folder). ``None`` means
-    the render default: the track's frame rate, the bases' size, no sound, no
-    transfer (with ``transfer_from``: ``default_transfer``'s mode). ``method``
-    and ``power`` default to the tool's (``lipgl.settings.DEFAULTS``), and
-    ``align`` None is ``lipgl render``'s default: a track of lipgl's scheme
-    aligned on its stable points, a hand-marked one fitted as it is.
+    Paths are absolute (resolved against the manifest's folder). ``None`` is the
+    command's default: the track's frame rate (speech: 25 fps), the bases' size, the
+    job's own sound, no transfer (with ``transfer_from``: ``default_transfer``'s
+    mode), 24 fps for a ``.dat`` cue file. ``method`` and ``power`` are the tool's
+    (``lipgl.settings.DEFAULTS``), ``align`` None ``lipgl render``'s: a track of
+    lipgl's scheme aligned on its stable points, a hand-marked one as it is.
     """
 
     fps: float | None = None
@@ -144,11 +132,18 @@ class Options:
     audio: Path | None = None
     transfer_from: Path | None = None
     transfer: str | None = None
+    map: Path | None = None
+    dat_fps: float | None = None
+    loop: str = "pingpong"
+    track_every: int = 1
+    force: bool = False
+    retarget: bool = False
+    mute: bool = False
 
 
 @dataclass(frozen=True)
 class Job:
-    """One line of a manifest, checked: what to render and where.
+    """One line of a manifest, checked: what to render and where (pickled to the workers).
 
     Attributes
     ----------
@@ -158,25 +153,48 @@ class Job:
         The manifest line it came from (1-based).
     bases : Path
         The base set (absolute).
-    track : Path
-        The driving track file (absolute).
+    track : Path or None
+        The driving track file (absolute); None for a speech job.
     output : str
         The video, relative to the output folder (POSIX separators).
     options : Options
-        Render options.
+        The command's options.
+    text, lang, audio, transcript, cues, footage :
+        The fields of those names (None where not given; ``lang`` ``"en"``); a
+        ``transcript`` is the words, or (a Path) the text file holding them.
     """
 
     id: str
     line: int
     bases: Path
-    track: Path
+    track: Path | None
     output: str
     options: Options = field(default_factory=Options)
+    text: str | None = None
+    lang: str = "en"
+    audio: Path | None = None
+    transcript: str | Path | None = None
+    cues: Path | None = None
+    footage: Path | None = None
 
     @property
     def group(self) -> tuple[Path, Path | None]:
         """The base sets the job loads: jobs with equal groups share a worker's renderer."""
         return (self.bases, self.options.transfer_from)
+
+    @property
+    def driver(self) -> str:
+        """What drives the mouth: ``"track"``, ``"text"``, ``"cues"`` or ``"audio"``."""
+        return _driver_of([name for name in DRIVERS if getattr(self, name) is not None])
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """Every file the job reads, which no output may be (base sets: :attr:`group`; a
+        track's recorded clip is known once the track is read, and the job guards it)."""
+        transcript = self.transcript if isinstance(self.transcript, Path) else None
+        files = (self.track, self.audio, transcript, self.cues, self.footage)
+        files += (self.options.audio, self.options.map)
+        return tuple(dict.fromkeys(p for p in files if p is not None))
 
 
 # --------------------------------------------------------------------------- values
@@ -289,17 +307,20 @@ def _choice(value: Any, what: str, choices: tuple[str, ...]) -> str:
     return value
 
 
+_CHOICES = {"method": ("paper", "joint"), "preset": X264_PRESETS, "loop": LOOPS}
+
+
 def _option(name: str, value: Any, root: Path) -> Any:
-    if name == "fps":
-        return None if value is None else check_fps(value, "fps", _Bad)
+    if name in ("fps", "dat_fps"):
+        return None if value is None else check_fps(value, name, _Bad)
     if name == "size":
         if value is None:
             return None
         size = _size(value)
         check_video_size(*size, "size", _Bad)  # before any worker renders a frame of it
         return size
-    if name == "method":
-        return _choice(value, "method", ("paper", "joint"))
+    if name in _CHOICES:
+        return _choice(value, name, _CHOICES[name])
     if name == "k":
         return _k(value)
     if name in ("power", "smooth"):
@@ -307,28 +328,53 @@ def _option(name: str, value: Any, root: Path) -> Any:
         if name == "smooth" and number > MAX_SMOOTH:
             raise _Bad(f"smooth (sigma in frames) must be at most {MAX_SMOOTH:g}, got {value!r}")
         return number
-    if name == "align":
+    if name in ("align", "force", "retarget", "mute"):
         if not isinstance(value, bool):
-            raise _Bad(f"align must be true or false, got {value!r}")
+            raise _Bad(f"{name} must be true or false, got {value!r}")
         return value
     if name == "crf":
         crf = _number(value, "crf", 0.0)
         if crf > 51:
             raise _Bad(f"crf must be in 0-51, got {value!r}")
         return crf
-    if name == "preset":
-        return _choice(value, "preset", X264_PRESETS)
-    if name == "audio":
-        return None if value is None else _path(value, root, "audio", folder=False)
+    if name in ("audio", "map"):
+        return None if value is None else _path(value, root, name, folder=False)
     if name == "transfer_from":
         return None if value is None else _bases(value, root, "transfer_from")
     if name == "transfer":
         return None if value is None else _choice(value, "transfer", TRANSFER_MODES)
+    if name == "track_every":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise _Bad(f"track_every must be a whole number >= 1, got {value!r}")
+        return value
     raise AssertionError(name)  # pragma: no cover - the callers check the name
 
 
-def _unknown(name: str, known: tuple[str, ...], also: tuple[str, ...] = ()) -> str:
-    close = difflib.get_close_matches(name, known + also, n=1)
+#: The jobs that take each option not every job takes: (the jobs in words, a test of the
+#: job's driver and whether it dubs footage).
+_RENDER = ("track jobs without footage", lambda driver, dub: driver == "track" and not dub)
+_FRAMES = ("jobs without footage (a dub has no fps or size of its own)", lambda d, dub: not dub)
+_DUB = ("footage (dub) jobs", lambda driver, dub: dub)
+_OPTION_JOBS = {
+    **dict.fromkeys(("method", "k", "smooth", "align", "transfer_from", "transfer"), _RENDER),
+    **dict.fromkeys(("fps", "size"), _FRAMES),
+    **dict.fromkeys(("loop", "track_every", "force"), _DUB),
+    "map": ("speech jobs (text, audio or cues)", lambda driver, dub: driver != "track"),
+    "dat_fps": ("cue jobs (the frame rate of a .dat file)", lambda driver, dub: driver == "cues"),
+    "retarget": ("footage (dub) jobs driven by a track", lambda d, dub: dub and d == "track"),
+}
+
+
+def option_problem(name: str, driver: str, footage: bool) -> str | None:
+    """Why a job of ``driver`` (:data:`DRIVERS`), dubbing ``footage`` or not, takes no ``name``."""
+    if name not in _OPTION_JOBS:
+        return None
+    jobs, takes = _OPTION_JOBS[name]
+    return None if takes(driver, footage) else f"{name} is an option of {jobs}"
+
+
+def _unknown(name: str, known: tuple[str, ...]) -> str:
+    close = difflib.get_close_matches(name, known, n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     return f"unknown {name!r}{hint}; known: {', '.join(known)}"
 
@@ -343,7 +389,7 @@ def parse_options(
     values : dict
         Option names (:data:`OPTIONS`) to JSON values.
     root : path
-        The folder relative paths (``audio``, ``transfer_from``) are relative to.
+        The folder relative paths (``audio``, ``map``, ``transfer_from``) are relative to.
     base : Options, optional
         The options the given ones override (default: the render defaults).
 
@@ -366,10 +412,47 @@ def parse_options(
             changes[name] = _option(name, value, Path(root))
         except _Bad as exc:
             problems.append((name, str(exc)))
+    if changes.get("mute") and changes.get("audio") is not None:
+        problems.append(("mute", "mute and audio: give a sound to mux, or mute for none"))
     return replace(merged, **changes), problems
 
 
 # --------------------------------------------------------------------------- lines
+
+
+def _words(value: Any, what: str, means: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise _Bad(f"{what} must be {means} (a non-empty string), got {value!r}")
+    return value
+
+
+def _transcript(value: Any, root: Path) -> str | Path:
+    """The words, or (a Path) the text file holding them, as ``--transcript`` tells them apart."""
+    path = Path(_words(value, "transcript", "the words of audio or a text file of them"))
+    found = transcript_file(str(path if path.is_absolute() else root / path))
+    return value if found is None else Path(os.path.abspath(found))
+
+
+def _driver_of(present: Any) -> str | None:
+    """The driver of a line with the fields ``present`` (cues before the audio of theirs)."""
+    return next((name for name in ("track", "text", "cues", "audio") if name in present), None)
+
+
+def _driver_problems(data: dict[str, Any]) -> list[tuple[str, str]]:
+    """Which driver fields of a line do not go together (present ones only: values aside)."""
+    out: list[tuple[str, str]] = []
+    if not any(name in data for name in DRIVERS):
+        out.append(("track", "missing (the driver: track, text, audio [+ transcript] or cues)"))
+    if "track" in data:
+        one = f"a line has one driver ({', '.join(DRIVERS)}): this one has track too"
+        out += [(name, one) for name in ("text", "cues") if name in data]
+        if "audio" in data and "cues" not in data:
+            out.append(("audio", f"{one}; a sound for a track's video is options.audio"))
+    speech = {name: data[name] for name in ("text", "audio", "transcript", "cues") if name in data}
+    out += [(name, message) for name, message in speech_input_problems(**speech) if name]
+    if "lang" in data and "text" not in data:
+        out.append(("lang", "lang goes with text (the language of the speech made of it)"))
+    return out
 
 
 def _job(data: Any, number: int, root: Path, defaults: Options) -> tuple[Job | None, list[Problem]]:
@@ -381,45 +464,52 @@ def _job(data: Any, number: int, root: Path, defaults: Options) -> tuple[Job | N
         problems.append(Problem(number, name, message))
 
     for name in data:
-        if name in UNSUPPORTED:
-            bad(name, f"not supported yet: {UNSUPPORTED[name]}")
-        elif name not in FIELDS:
-            bad(name, _unknown(name, FIELDS, tuple(UNSUPPORTED)))
+        if name not in FIELDS:
+            bad(name, _unknown(name, FIELDS))
     values: dict[str, Any] = {}
     checks = (
         ("bases", lambda v: _bases(v, root, "bases")),
         ("track", lambda v: _path(v, root, "track", folder=False)),
+        ("text", lambda v: _words(v, "text", "the words to say")),
+        ("lang", lambda v: _choice(v, "lang", tuple(LANGUAGES))),
+        ("audio", lambda v: _path(v, root, "audio", folder=False)),
+        ("transcript", lambda v: _transcript(v, root)),
+        ("cues", lambda v: _path(v, root, "cues", folder=False)),
+        ("footage", lambda v: _path(v, root, "footage", folder=False)),
         ("output", _output),
     )
     for name, check in checks:
         if name not in data:
-            if name == "track" and any(d in data for d in ("text", "audio", "cues")):
-                continue  # the driver is refused above
-            what = "the driver: a track file" if name == "track" else "required"
-            bad(name, f"missing ({what})")
+            if name in ("bases", "output"):
+                bad(name, "missing (required)")
             continue
         try:
             values[name] = check(data[name])
         except _Bad as exc:
             bad(name, str(exc))
+    problems += [Problem(number, name, message) for name, message in _driver_problems(data)]
     job_id = data.get("id", values.get("output"))
     if "id" in data and (
         isinstance(job_id, bool) or not isinstance(job_id, (str, int)) or str(job_id) == ""
     ):
         bad("id", f"id must be a non-empty string or a whole number, got {job_id!r}")
-    options, option_problems = parse_options(data.get("options", {}), root, defaults)
+    given = data.get("options", {})
+    options, option_problems = parse_options(given, root, defaults)
+    driver, dub = _driver_of(data), "footage" in data
+    if driver is not None and isinstance(given, dict):  # options of other jobs, named
+        option_problems += [(n, option_problem(n, driver, dub)) for n in given if n in OPTIONS]
     for name, message in option_problems:
-        bad(f"options.{name}" if name else "options", message)
+        if message is not None:
+            bad(f"options.{name}" if name else "options", message)
     if problems:
         return None, problems
+    # the defaults this kind of job does not take are left out (a dub has no --fps)
+    dropped = {n: getattr(Options(), n) for n in _OPTION_JOBS if option_problem(n, driver, dub)}
+    extra = ("text", "lang", "audio", "transcript", "cues", "footage")
     job = Job(
-        id=str(job_id),
-        line=number,
-        bases=values["bases"],
-        track=values["track"],
-        output=values["output"],
-        options=options,
-    )
+        str(job_id), number, values["bases"], values.get("track"), values["output"],
+        replace(options, **dropped), **{name: values[name] for name in extra if name in values},
+    )  # fmt: skip
     return job, []
 
 
