@@ -8,13 +8,21 @@ same base set and options, so a clip costs its frames, not the start-up.
 already holds, so jobs stay grouped by base set across workers.
 
 Every job's frames come from the same code whatever runs it (engine, worker
-count, order): the track is fitted and rendered by :class:`~lipgl.synth.Synthesizer`
-and encoded by :func:`~lipgl.video.write_video`, so the same manifest gives the
+count, order): the track or the speech (:func:`lipgl.speech.inputs.speech_driver`,
+as ``lipgl speak`` makes it) is rendered by :class:`~lipgl.synth.Synthesizer`
+and encoded by :func:`~lipgl.video.write_video`, or dubbed into footage by
+:func:`lipgl.dub.run.dub` as ``lipgl dub`` does, so the same manifest gives the
 same frames.
+
+Sound: ``options.audio`` when given; else a speech job's speech, and a track
+job's recorded clip (``Track.clip``) where that file is still there and is the
+clip the track records (a warning in the results otherwise); with
+``options.mute`` none.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 import warnings
@@ -27,10 +35,13 @@ from typing import Any
 
 import numpy as np
 
+from lipgl._temps import work_folder
 from lipgl.batch.manifest import Job
-from lipgl.errors import InputError, LipglError, TrackError
+from lipgl.dub.run import check_scheme, dub, mouth_driver
+from lipgl.errors import InputError, LipglError, LipglWarning, TrackError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.overlay import recorded_clip
 from lipgl.realface.retarget import (
     MouthDriver,
     check_label_transfer,
@@ -40,8 +51,13 @@ from lipgl.realface.retarget import (
     scheme_track,
     transfer_driver,
 )
+from lipgl.speech.cues import DAT_FPS
+from lipgl.speech.driver import SpeechDriver
+from lipgl.speech.inputs import speech_driver
+from lipgl.speech.learn import visemes_for
+from lipgl.speech.visemes import load_map
 from lipgl.synth import Synthesizer
-from lipgl.video import write_video
+from lipgl.video import probe, write_video
 
 __all__ = [
     "JobQueue",
@@ -51,6 +67,10 @@ __all__ = [
     "describe_error",
     "remove_partials",
 ]
+
+
+#: The options of a footage job that are lipgl.dub.run.dub's parameters of the same names.
+_DUB_OPTIONS = ("loop", "power", "crf", "preset", "track_every", "force")
 
 
 class JobStopped(BaseException):
@@ -221,6 +241,10 @@ class JobRunner:
         )
 
     def _render(self, job: Job) -> int:
+        if job.footage is not None:
+            return self._dub(job)
+        if job.track is None:
+            return self._speak(job)
         o = job.options
         synth = self._synthesizer(job)
         track = Track.load(job.track)
@@ -255,24 +279,148 @@ class JobRunner:
             if mode == "labels":
                 check_label_transfer(synth.baseset, source)
             drive = track
+        fps = o.fps or track.fps
+        sound = self._sound(job, self._clip_sound(job, track, output, fps))
         frames = synth.frames(drive)
         if self._stop is not None:
             frames = self._stoppable(frames)
-        write_video(
-            output,
-            frames,
-            fps=o.fps or track.fps,
-            crf=o.crf,
-            preset=o.preset,
-            audio=o.audio,
-        )
+        write_video(output, frames, fps=fps, crf=o.crf, preset=o.preset, audio=sound)
         return track.T
+
+    def _speak(self, job: Job) -> int:
+        """A speech job, as ``lipgl speak`` renders it (its speech the sound)."""
+        o = job.options
+        synth = self._synthesizer(job)
+        output = self.outdir / job.output
+        with self._work(job) as work:
+            driver = self._speech(job, work, fps=o.fps or 25.0)
+            frames = synth.frames(driver)
+            output.parent.mkdir(parents=True, exist_ok=True)
+            if self._stop is not None:
+                frames = self._stoppable(frames)
+            write_video(
+                output,
+                frames,
+                fps=driver.fps,
+                crf=o.crf,
+                preset=o.preset,
+                audio=self._sound(job, driver.audio),
+            )
+        return driver.frame_count
+
+    def _dub(self, job: Job) -> int:
+        """A footage job, as ``lipgl dub`` makes it: only the mouth rendered, pasted."""
+        o = job.options
+        output = self.outdir / job.output
+        baseset = BaseSet.load(job.bases)
+        check_scheme(baseset)
+        with self._work(job) as work:
+            if job.track is not None:
+                track = Track.load(job.track)
+                driver = mouth_driver(track, baseset, retarget=o.retarget)
+                sound = self._sound(job, self._clip_sound(job, track, output, track.fps))
+            else:
+                # Bases made from this footage (B0..) have no visemes yet: the footage is
+                # the same person (dub checks), so they are learnt from its own sound.
+                mapping = load_map(o.map) if o.map is not None else None
+                visemes = visemes_for(baseset, job.footage, mapping)
+                extra = {} if visemes is None else {"visemes": visemes}
+                driver = self._speech(job, work, mapping=mapping, **extra)
+                sound = self._sound(job, driver.audio)
+                driver.audio = sound  # dub() muxes the driver's own sound when given none
+            output.parent.mkdir(parents=True, exist_ok=True)
+            stop = None if self._stop is None else self._stop_check  # asked per frame encoded
+            settings = {name: getattr(o, name) for name in _DUB_OPTIONS}
+            result = dub(
+                job.footage, baseset, driver, output, audio=sound, backend=self.backend,
+                progress=stop, **settings,
+            )  # fmt: skip
+        for note in result.notes:
+            warnings.warn(note, LipglWarning, stacklevel=2)
+        if result.passed_through:
+            warnings.warn(
+                f"{result.passed_through} of {result.frames} frames of {job.footage} passed "
+                f"through unchanged ({len(result.no_face)} without a face, "
+                f"{len(result.bad_size)} with a face of unusable size)",
+                LipglWarning,
+                stacklevel=2,
+            )
+        return result.frames
+
+    @staticmethod
+    def _work(job: Job) -> contextlib.AbstractContextManager[Path | None]:
+        """A work folder for the speech a text job makes (lasting until it is muxed)."""
+        return work_folder("lipgl-batch-") if job.text is not None else contextlib.nullcontext()
+
+    @staticmethod
+    def _speech(job: Job, work: Path | None, **options) -> SpeechDriver:
+        o = job.options
+        options.setdefault("mapping", o.map)
+        return speech_driver(
+            text=job.text,
+            lang=job.lang,
+            audio=job.audio,
+            transcript=job.transcript,
+            cues=job.cues,
+            dat_fps=o.dat_fps or DAT_FPS,
+            work=work,
+            **options,
+        )
+
+    @staticmethod
+    def _sound(job: Job, own: Path | None) -> Path | None:
+        """The sound to mux: options.audio, else none if muted, else the job's own."""
+        o = job.options
+        if o.audio is not None:
+            return o.audio
+        return None if o.mute else own
+
+    @staticmethod
+    def _clip_sound(job: Job, track: Track, output: Path, fps: float) -> Path | None:
+        """The sound of the clip ``track`` records, where it can be kept; None (and why) if not.
+
+        Not looked for when options.audio or mute decide the sound. The clip must be
+        the recorded one (name and size), have sound, and play at the track's rate;
+        the output may not replace it.
+        """
+        o = job.options
+        if o.audio is not None or o.mute or track.clip is None:
+            return None
+        clip = track.clip
+        path = recorded_clip(track, job.track)
+        if path is not None and os.path.realpath(path) == os.path.realpath(output):
+            raise InputError(
+                f"output {str(output)!r} is the clip {str(path)!r} the track records, whose "
+                "sound the video keeps: write it elsewhere"
+            )
+        if path is None:
+            why = "is not there"
+        elif not clip.matches(path):
+            why = "is another file now (its size differs)"
+        elif abs(fps - track.fps) > 1e-9:
+            why = f"plays at the track's {track.fps:g} fps, not fps={fps:g}: its sound would drift"
+        else:
+            try:
+                return path if probe(path).get("has_audio") else None
+            except LipglError as exc:  # the default sound: a note, not a failed job
+                why = f"cannot be read ({' '.join(str(exc).split())})"
+        warnings.warn(
+            f"{job.track}: the clip the track records ({clip.path or clip.name}) {why}; "
+            "the video has no sound",
+            LipglWarning,
+            stacklevel=2,
+        )
+        return None
 
     def _stoppable(self, frames: Iterator[np.ndarray]) -> Iterator[np.ndarray]:
         for frame in frames:
-            if self._stop():
-                raise JobStopped
+            self._stop_check()
             yield frame
+
+    def _stop_check(self, _done: int = 0) -> None:
+        """Raise :class:`JobStopped` when the run asks this job to stop (a dub's progress)."""
+        if self._stop is not None and self._stop():
+            raise JobStopped
 
     def close(self) -> None:
         """Close every cached Synthesizer (and its GL context)."""
