@@ -1,8 +1,11 @@
-"""A minimal terminal progress bar for long renders.
+"""The CLI's progress bar over a long step (tracking, rendering, dubbing, a batch), drawn by tqdm.
 
 The bar only appears when the stream is a terminal and the work has already
 taken longer than ``delay`` seconds, so short commands and piped output stay
-clean. No third-party dependency: a dozen lines do not justify one.
+clean. tqdm does the rate, the ETA, the redraw throttling and the terminal width;
+this module keeps the CLI's one small calling convention on top of it:
+``bar = Progress(total, label=...)``, then ``bar(done)`` or ``bar(done, total)``
+from the work, then ``bar.close()``.
 """
 
 from __future__ import annotations
@@ -12,41 +15,106 @@ import time
 from collections.abc import Callable
 from typing import TextIO
 
-__all__ = ["Progress", "format_duration"]
+from tqdm import tqdm
+
+__all__ = ["Progress"]
+
+#: a known total: a bar, the count, elapsed<remaining (the ETA), the rate
+_KNOWN = (
+    "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt}{unit} "
+    "[{elapsed}<{remaining}, {rate_noinv_fmt}{postfix}]"
+)
+#: an unknown total (or a count past the expected one): the count, elapsed and rate, no ETA
+_UNKNOWN = "{desc}: {n_fmt}{unit} [{elapsed}, {rate_noinv_fmt}{postfix}]"
 
 
-def format_duration(seconds: float) -> str:
-    """``75.4`` -> ``"1:15"``, ``3725`` -> ``"1:02:05"`` (whole seconds, rounded down)."""
-    whole = max(int(seconds), 0)
-    hours, rest = divmod(whole, 3600)
-    minutes, secs = divmod(rest, 60)
-    return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
+class _Bar(tqdm):
+    # No monitor thread: the CLI's commands count their threads (the encoder's,
+    # batch workers that fork), and nothing here needs a stalled bar redrawn.
+    monitor_interval = 0
+
+    #: (count, clock time) at the first item and at the latest, set by Progress
+    first: tuple[int, float] | None = None
+    latest: tuple[int, float] | None = None
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        # A terminal that reports no size (0x0: a pseudo-terminal nobody sized, as
+        # `script` or `docker run -t` make) comes out of tqdm as -1 columns and rows,
+        # and tqdm then draws nothing at all; such a terminal is taken as of unknown
+        # size instead (a line that is not trimmed).
+        measure = self.dynamic_ncols
+        if measure:
+
+            def shape(fp):
+                columns, rows = measure(fp)
+                return (
+                    columns if columns and columns > 0 else None,
+                    rows if rows and rows > 0 else None,
+                )
+
+            self.dynamic_ncols = shape
+            self.ncols, self.nrows = shape(self.fp)
+
+    @property
+    def format_dict(self):
+        shown = super().format_dict
+        # tqdm's rate is a moving average over the redraws after the first item.
+        # Where it has none (before a second item, and on the closing line, where
+        # tqdm would average over the whole run, start-up included) the rate is
+        # the average from the first item to the latest, or "?" (rate 0) before a
+        # second one: never one diluted by the start-up.
+        if shown.get("rate") is None:
+            shown["rate"] = 0.0
+            if self.first is not None and self.latest is not None:
+                (count, since), (now, at) = self.first, self.latest
+                if now > count and at > since:
+                    shown["rate"] = (now - count) / (at - since)
+        # The closing line shows the time at the latest item, not at close(): the
+        # work after the last item (the bases' selection after the tracking) is
+        # not this step's.
+        if self.disable and self.latest is not None and hasattr(self, "start_t"):
+            shown["elapsed"] = max(self.latest[1] - self.start_t, 0.0)
+        return shown
+
+
+def _is_terminal(stream: TextIO) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
 
 
 class Progress:
-    """Report ``done`` out of ``total`` items on one self-overwriting line.
+    """Report ``done`` out of ``total`` items on one self-overwriting line (tqdm's).
 
-    The line shows the items done, the rate, the time elapsed since the bar was
-    made, and an estimate of the time left. The rate is measured from the first
-    completed item, not from construction: start-up (opening the video, making
-    the GL context, the first frame's shader compile) would otherwise make the
-    rate look low and the estimate long for the whole run.
+    A known total shows a bar, ``done/total``, the time elapsed, the time left
+    and the rate; an unknown one (``total <= 0``, e.g. a dub, whose frame count
+    comes from the speech, or a clip being tracked before it is probed) shows the
+    count, the time elapsed and the rate, without a bar or an ETA. The rate
+    leaves out the start-up before the first item (opening the video, making the
+    GL context, the first frame's shader compile), which would otherwise make it
+    look low and the ETA long for the first seconds of the run.
 
     Parameters
     ----------
     total : int
-        Number of items expected (frames).
+        Number of items expected (frames); 0 or less when unknown.
     label : str
         Word shown before the bar.
     enabled : bool
         False turns the bar off (``--quiet``).
     stream : TextIO, optional
-        Where to draw; standard error by default.
+        Where to draw; standard error by default. Nothing is drawn unless it is
+        a terminal.
     delay : float
         Seconds to wait before the bar first appears.
     clock : callable() -> float
         Monotonic seconds (a parameter so that tests can drive the time).
     """
+
+    #: what the items are (a subclass may count clips)
+    unit = "frames"
 
     def __init__(
         self,
@@ -57,81 +125,63 @@ class Progress:
         delay: float = 1.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        self.total = max(int(total), 1)
+        self.total: int | None = int(total) if total and int(total) > 0 else None
         self.label = label
         self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
+        self.enabled = bool(enabled) and _is_terminal(self.stream)
         self.delay = delay
-        self._clock = clock
-        self._start = clock()
-        self._first: tuple[int, float] | None = None  # (done, time) at the first report
-        self._shown = False
-        self._last_draw = 0.0
-        self._last_width = 0
-
-    def rate(self, done: int, now: float) -> float | None:
-        """Items per second since the first completed item, or None before a second one."""
-        if self._first is None:
-            return None
-        first_done, first_time = self._first
-        if done <= first_done or now <= first_time:
-            return None
-        return (done - first_done) / (now - first_time)
-
-    #: what the items are, and how their rate is shown (a subclass may count clips)
-    unit = "frames"
-
-    def speed(self, rate: float | None) -> str:
-        """The rate as shown on the bar."""
-        return f"{rate:5.1f} fps" if rate else "  --- fps"
+        self._started = False
+        self._bar: tqdm | None = None
+        if not self.enabled:
+            return
+        self._bar = _Bar(
+            total=self.total,
+            desc=label,
+            unit=f" {self.unit}",
+            bar_format=_KNOWN if self.total else _UNKNOWN,
+            file=self.stream,
+            delay=max(delay, 1e-9),  # never drawn at construction, before the clock is set
+            mininterval=0.1,  # terminals are slow: ten redraws a second at most
+            dynamic_ncols=True,
+            leave=True,
+        )
+        # tqdm's own clock hook (its tests drive time the same way)
+        self._bar._time = clock
+        self._bar.start_t = self._bar.last_print_t = clock()
 
     def note(self) -> str:
-        """Text after the count, e.g. how many items failed; none by default."""
+        """Text after the rate, e.g. how many items failed; none by default."""
         return ""
-
-    def line(self, done: int, now: float) -> str:
-        """The bar's text for ``done`` items at clock time ``now`` (without the ``\\r``)."""
-        fraction = min(done / self.total, 1.0)
-        width = 30
-        filled = int(round(fraction * width))
-        rate = self.rate(done, now)
-        elapsed = format_duration(now - self._start)
-        if done >= self.total:
-            timing = f"{elapsed} elapsed"
-        elif rate:
-            timing = f"{elapsed} elapsed, ETA {format_duration((self.total - done) / rate)}"
-        else:
-            timing = f"{elapsed} elapsed, ETA --:--"
-        return (
-            f"{self.label} [{'#' * filled}{'.' * (width - filled)}] "
-            f"{done}/{self.total} {self.unit}{self.note()}, {self.speed(rate)}, {timing}"
-        )
 
     def __call__(self, done: int, total: int | None = None) -> None:
         # Trackers learn the frame count only once the video is open.
-        if total:
+        if total and int(total) > 0:
             self.total = int(total)
-        now = self._clock()
-        if self._first is None and done > 0:
-            self._first = (done, now)
-        if not self.enabled:
+        bar = self._bar
+        if bar is None or bar.disable:
             return
-        if now - self._start < self.delay and done < self.total:
+        done = int(done)
+        bar.latest = (done, bar._time())
+        # A count past the expected total (a probe that undercounted) is shown as a
+        # count: never "64/1", never a full bar while the work goes on.
+        known = self.total is not None and done <= self.total
+        bar.total = self.total if known else None
+        bar.bar_format = _KNOWN if known else _UNKNOWN
+        note = self.note().strip()
+        if note != (bar.postfix or ""):
+            bar.set_postfix_str(note, refresh=False)
+        if not self._started and done > 0:
+            # The first item: the rate is measured from here, start-up left out.
+            self._started = True
+            bar.n = bar.last_print_n = done
+            bar.first = bar.latest
+            bar.last_print_t = bar.latest[1]
+            if bar.last_print_t >= bar.start_t + bar.delay:
+                bar.refresh()
             return
-        # Redraw at most ten times a second: terminals are slow.
-        if self._shown and done < self.total and now - self._last_draw < 0.1:
-            return
-        self._shown = True
-        self._last_draw = now
-        # Pad with spaces: a shorter line (an ETA that lost a digit) must cover the last one.
-        text = self.line(done, now)
-        self.stream.write(f"\r{text:<{self._last_width}}")
-        self._last_width = len(text)
-        self.stream.flush()
+        bar.update(done - bar.n)
 
     def close(self) -> None:
-        """End the bar's line, if one was drawn."""
-        if self._shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self._shown = False
+        """End the bar's line (with the final count), if one was drawn."""
+        if self._bar is not None:
+            self._bar.close()

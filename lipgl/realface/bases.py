@@ -348,6 +348,7 @@ def select_bases(
     labels: Sequence[str] | None = None,
     max_gap: int = 5,
     allow_blink: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ) -> BaseSelection:
     """Build a base set from a clip: automatic PCA selection, or frames named by time.
 
@@ -367,6 +368,8 @@ def select_bases(
     allow_blink : bool
         Keep a frame named by ``at`` whose eyes are shut (with a warning) instead
         of refusing it; the automatic selection never picks one.
+    progress : callable(done, total) or None
+        Called as the clip is tracked (:func:`lipgl.realface.landmarks.track_video`).
 
     Returns
     -------
@@ -385,7 +388,7 @@ def select_bases(
         _check_labels([str(label) for label in at], "at=")
     if labels is not None:
         _check_labels([str(label) for label in labels], "labels=")
-    tracked = lm.track_video(path, max_gap=max_gap)
+    tracked = lm.track_video(path, max_gap=max_gap, progress=progress)
     points = tracked.points
     count = points.shape[0]
     fps = float(tracked.track.fps)
@@ -444,6 +447,7 @@ def bases_from_video(
     labels: Sequence[str] | None = None,
     max_gap: int = 5,
     allow_blink: bool = False,
+    progress: Callable[[int, int], None] | None = None,
 ):
     """Base set from a clip (see :func:`select_bases`, which also says which frames).
 
@@ -452,7 +456,7 @@ def bases_from_video(
     lipgl.model.baseset.BaseSet
     """
     return select_bases(
-        path, m=m, at=at, labels=labels, max_gap=max_gap, allow_blink=allow_blink
+        path, m=m, at=at, labels=labels, max_gap=max_gap, allow_blink=allow_blink, progress=progress
     ).baseset
 
 
