@@ -303,9 +303,19 @@ def cmd_bases(args: argparse.Namespace) -> None:
     video = input_file(args.video, "video")
     _check_bases_output(args.output, video, args.overwrite)
     replacing = (Path(args.output) / JSON_NAME).is_file()
-    baseset = bases_from_video(
-        video, m=args.m, at=at, labels=labels, max_gap=args.max_gap, allow_blink=args.allow_blink
-    )
+    bar = _progress(args, 0, label="tracking")
+    try:
+        baseset = bases_from_video(
+            video,
+            m=args.m,
+            at=at,
+            labels=labels,
+            max_gap=args.max_gap,
+            allow_blink=args.allow_blink,
+            progress=bar,
+        )
+    finally:
+        bar.close()
     path = baseset.save(args.output, overwrite=args.overwrite)
     how = "replaced the base set in" if replacing else "wrote"
     _say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
