@@ -264,7 +264,7 @@ def test_manifest_problems_name_line_and_field(work, tmp_path):
         "",
         "# a comment",
         "not json",
-        '{"bases": "faces/a", "text": "hello", "lang": "en", "output": "t.mp4"}',
+        '{"bases": "faces/a", "text": " ", "lang": "fr", "output": "t.mp4"}',
         '{"bases": "faces/a", "track": "tracks/s00.track.json", "output": "/abs.mp4"}',
         '{"bases": "faces/a", "track": "tracks/s00.track.json", "output": "../up.mp4"}',
         '{"bases": "faces/a", "track": "tracks/s00.track.json", "output": "v.avi"}',
@@ -301,7 +301,7 @@ def test_manifest_problems_name_line_and_field(work, tmp_path):
         (14, ""),
     }
     text = str(info.value)
-    assert "line 6, field 'text': not supported yet" in text
+    assert "line 6, field 'text': text must be the words to say" in text
     assert "did you mean 'preset'?" in text and "did you mean 'track'?" in text
     assert "'X.mp4' is already line 1's output" in text
     # The CLI lists every problem, one per line, and runs nothing.
@@ -314,10 +314,15 @@ def test_manifest_problems_name_line_and_field(work, tmp_path):
 
 
 @pytest.mark.parametrize("field", ["text", "audio", "cues", "footage"])
-def test_drivers_not_in_lipgl_yet_are_refused(work, field):
+def test_speech_and_footage_fields_are_read_not_refused(work, field):
+    # tests/test_batch_speech.py runs these jobs; here: the fields are checked like a track
     manifest = work / f"{field}.jsonl"
     manifest.write_text(json.dumps({"bases": "faces/a", field: "x", "output": "o.mp4"}) + "\n")
-    with pytest.raises(ManifestError, match=rf"line 1, field '{field}': not supported yet"):
+    if field == "text":
+        (job,) = load_manifest(manifest)
+        assert (job.driver, job.text, job.track) == ("text", "x", None)
+        return
+    with pytest.raises(ManifestError, match=rf"line 1, field '{field}': {field} 'x': no such"):
         load_manifest(manifest)
 
 

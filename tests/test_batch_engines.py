@@ -433,15 +433,15 @@ def test_an_internal_error_is_a_failed_result_too(files, runner, monkeypatch):
 
 
 def test_warnings_are_kept_once_each_on_one_line(files, runner, monkeypatch):
-    real = jobs_mod.check_track
+    real = jobs_mod.track_driver
 
-    def noisy(track, baseset, align):
+    def noisy(*args, **kwargs):
         for _ in range(3):
             jobs_mod.warnings.warn("first\n   warning", UserWarning, stacklevel=1)
         jobs_mod.warnings.warn("second", UserWarning, stacklevel=1)
-        return real(track, baseset, align=align)
+        return real(*args, **kwargs)
 
-    monkeypatch.setattr(jobs_mod, "check_track", noisy)
+    monkeypatch.setattr(jobs_mod, "track_driver", noisy)
     result = runner.run(job(files["face_a"], files["short"], **FAST))
     again = runner.run(job(files["face_a"], files["short"], "again.mp4", **FAST))
     assert result.status == "done"
@@ -1628,9 +1628,9 @@ def test_twenty_one_problems_show_twenty_and_count_one(tmp_path):
     assert "line 20" in text and "line 21" not in text and "... and 1 more" in text
 
 
-def test_a_refused_driver_and_a_missing_output_are_both_told(files, tmp_path):
+def test_a_bad_driver_and_a_missing_output_are_both_told(files, tmp_path):
     path = tmp_path / "m.jsonl"
-    path.write_text(json.dumps({"bases": str(files["face_a"]), "text": "hello"}) + "\n")
+    path.write_text(json.dumps({"bases": str(files["face_a"]), "text": " "}) + "\n")
     with pytest.raises(ManifestError) as info:
         load_manifest(path)
     assert {p.field for p in info.value.problems} == {"text", "output"}

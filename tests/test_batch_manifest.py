@@ -1388,3 +1388,21 @@ def test_remove_partials_removes_only_that_outputs_temporaries(tmp_path):
     assert [p for p in gone if p.exists()] == []
     assert all(p.exists() for p in kept) and busy.is_dir()
     remove_partials(tmp_path / "missing" / "x.mp4")  # no folder: nothing to do
+
+
+def test_run_refuses_an_output_over_any_file_a_job_reads(root):
+    # the output check sees every input of a job (Job.inputs), not only track and audio:
+    # a footage job writing over its own footage would destroy it
+    (root / "in").mkdir()
+    (root / "in" / "f.mp4").write_bytes(b"")
+    (root / "in" / "c.tsv").write_text("0\tA\n")
+    manifest = write(
+        root,
+        line(track=..., cues="in/c.tsv", footage="in/f.mp4", output="in/f.mp4"),
+        line(track=..., cues="in/c.tsv", output="ok.mp4"),
+    )
+    with pytest.raises(ManifestError) as info:
+        batch_run.run(manifest, root, jobs=1)
+    assert [(p.line, p.field, p.message) for p in info.value.problems] == [
+        (1, "output", f"{q(root / 'in/f.mp4')} is the input {q(root / 'in/f.mp4')}"),
+    ]

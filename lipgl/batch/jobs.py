@@ -43,12 +43,11 @@ from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.overlay import recorded_clip
 from lipgl.realface.retarget import (
-    MouthDriver,
     check_label_transfer,
-    check_track,
     default_transfer,
     match_labels,
     scheme_track,
+    track_driver,
     transfer_driver,
 )
 from lipgl.speech.cues import DAT_FPS
@@ -261,11 +260,11 @@ class JobRunner:
         output = self.outdir / job.output
         output.parent.mkdir(parents=True, exist_ok=True)
         # the same drivers as lipgl render's: retargeting, labels matched, or the track itself
-        if mode is None:
-            check_track(track, synth.baseset, align=o.align is not False)
-            drive = track
-            if stable:  # as lipgl render does
-                drive = MouthDriver(track, k=o.k, method=o.method, smooth=o.smooth)
+        if mode is None:  # lipgl render's own choice: fitted, or retargeted (another person)
+            _, drive, _ = track_driver(
+                track, synth.baseset, align=o.align is not False, k=o.k, method=o.method,
+                smooth=o.smooth,
+            )  # fmt: skip
         elif mode == "retarget":
             _, drive = transfer_driver(
                 mode, track, synth.baseset, k=o.k, method=o.method, smooth=o.smooth

@@ -118,7 +118,7 @@ class _Inputs:
 
     @classmethod
     def of(cls, manifest: Path, jobs: list[Job]) -> _Inputs:
-        files = {p for job in jobs for p in (job.track, job.options.audio) if p is not None}
+        files = {p for job in jobs for p in job.inputs}
         files.add(manifest)
         folders = {p if p.is_dir() else p.parent for job in jobs for p in job.group if p}
         return cls({p.resolve(): p for p in files}, {p.resolve(): p for p in folders})
