@@ -26,7 +26,10 @@ Measured (2026-12-20, the 2-core machine, ``--cases 5000 --seed 27``), after the
     20000 cases in 146 s: 0 other
 
 (The ok counts move by a few from run to run of one seed: Hypothesis adapts its
-generation. ``--seed 1``: 0 other too.) The same cases on the readers before the fixes
+generation. ``--seed 1``: 0 other too.) With the speech and footage lines added to
+the manifest's files (text, audio + transcript, cues, footage jobs and their
+options), ``--reader manifest``: 5000 cases, 358 ok, 4642 lipgl error, 0 other
+(29 s). The same cases on the readers before the fixes
 (516f905): 1418 other. Cues 77: OverflowError of a JSON time of 400 digits,
 ValueError of a .dat frame of 5000 digits. Map 484: a weight of 400 digits
 accepted, which ``float()`` in the keyframes overflows (or NaN, Infinity),

@@ -295,6 +295,9 @@ def _manifest_files(folder: Path) -> list[dict]:
     bases.save(folder / "face")
     Track(bases.points[:, :4], [0, 1, 2, 3], 25.0, bases.size).save(folder / "t.track.json")
     (folder / "s.wav").write_bytes(b"RIFF")
+    (folder / "c.tsv").write_text("0\tA\n0.5\tX\n")
+    (folder / "f.mp4").write_bytes(b"")
+    (folder / "m.json").write_text("{}")
     options = {
         "fps": 25, "size": "24x20", "method": "joint", "k": 2, "power": 2.0, "smooth": 0.5,
         "align": True, "crf": 20, "preset": "veryfast", "audio": "s.wav",
@@ -306,6 +309,14 @@ def _manifest_files(folder: Path) -> list[dict]:
         {"bases": "face/baseset.json", "track": "t.track.json", "output": "2.mkv",
          "options": {"size": [24, 20], "k": 0.9, "fps": None, "transfer": None}},
         {"id": 3, "bases": "face", "track": str(folder / "t.track.json"), "output": "b\\3.mov"},
+        # the speech and footage jobs: each driver, with the options only they take
+        {"bases": "face", "text": "hello", "lang": "en", "output": "t.mp4",
+         "options": {"map": "m.json", "mute": True}},
+        {"bases": "face", "audio": "s.wav", "transcript": "hello there", "output": "au.mp4"},
+        {"bases": "face", "cues": "c.tsv", "audio": "s.wav", "output": "cu.mp4",
+         "options": {"dat_fps": 24}},
+        {"bases": "face", "cues": "c.tsv", "footage": "f.mp4", "output": "d.mp4",
+         "options": {"loop": "repeat", "track_every": 2, "force": True}},
     ]  # fmt: skip
 
 
@@ -374,7 +385,7 @@ def make_readers(folder: Path) -> dict[str, Reader]:
     manifest_lines = _manifest_files(folder)
     manifest_file = folder / "jobs.jsonl"
     manifest_file.write_text(_manifest_text(manifest_lines))
-    assert len(load_manifest(manifest_file)) == 3  # the unmutated manifest is valid
+    assert len(load_manifest(manifest_file)) == 7  # the unmutated manifest is valid
 
     def read_manifest_case(content: bytes) -> object:
         manifest_file.write_bytes(content)
