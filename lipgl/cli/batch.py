@@ -18,6 +18,7 @@ from lipgl.batch.manifest import ManifestError
 from lipgl.batch.run import ENGINES, BatchSummary, run
 from lipgl.cli.parse import fps_value, k_value, positive_float, size_value
 from lipgl.cli.progress import Progress
+from lipgl.cli.report import add_json_option, json_output, write_report
 from lipgl.errors import InputError, LipglError
 from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import DEFAULTS, X264_PRESET
@@ -116,6 +117,7 @@ def add_batch_command(
     )
     g.add_argument("--crf", type=float, help="x264 quality, 0-51 (default 18)")
     g.add_argument("--preset", choices=X264_PRESETS, help=f"x264 preset (default {X264_PRESET})")
+    add_json_option(p, "the summary (done, failed, skipped, rate, failures)")
     p.set_defaults(func=cmd_batch)
     return p
 
@@ -161,6 +163,15 @@ def _summary_line(s: BatchSummary) -> str:
     )
 
 
+def _summary_doc(s: BatchSummary) -> dict:
+    """``--json``: the summary line's figures, and every failure."""
+    doc = {k: getattr(s, k) for k in ("total", "done", "failed", "skipped", "frames")}
+    doc |= {"seconds": s.seconds, "engine": s.engine, "workers": s.workers}
+    doc |= {"threads": s.threads, "results": str(s.results)}
+    doc["failures"] = [{"id": f.id, "line": f.line, "error": f.error} for f in s.failures]
+    return doc
+
+
 def _manifest_of(args: argparse.Namespace) -> str:
     """The manifest to run: the one given, or the one written for --from's tracks."""
     if (args.manifest is None) == (args.from_folder is None):
@@ -198,6 +209,7 @@ def cmd_batch(args: argparse.Namespace) -> None:
         bar(counts["done"] + counts["failed"])
 
     manifest = _manifest_of(args)
+    report = json_output(args, [manifest], [args.outdir], [args.results])
     try:
         summary = run(
             manifest,
@@ -242,6 +254,7 @@ def cmd_batch(args: argparse.Namespace) -> None:
         print(f"note: {note}", file=sys.stderr)
     if not quiet:
         print(_summary_line(summary))
+    write_report(report, _summary_doc(summary), args)
     for failure in summary.failures[:10]:
         print(
             f"failed: {failure.id} (line {failure.line}): {failure.error}",

@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +21,7 @@ from lipgl.cli.parse import (
     parse_points,
 )
 from lipgl.cli.progress import Progress
+from lipgl.cli.report import json_output, writable_output, write_report
 from lipgl.cli.track import track_many
 from lipgl.demo import demo_dir, run_demo
 from lipgl.errors import InputError, TrackError
@@ -48,28 +47,6 @@ __all__ = [
     "cmd_transfer",
     "settings_of",
 ]
-
-
-def _writable_output(
-    path: str | Path,
-    inputs: Sequence[str | None] = (),
-    input_folders: Sequence[str | None] = (),
-    what: str = "output",
-) -> Path:
-    """Refuse, before any work, an output that cannot be written or would replace an input.
-
-    The folder must exist and be writable; the path must not be a folder or other
-    non-regular file, one of ``inputs``, or inside one of ``input_folders``.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise InputError(f"{what} {str(path)!r} is a folder; give a file name")
-    if not folder.is_dir():
-        raise InputError(f"{what} {str(path)!r}: the folder {str(folder)!r} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise InputError(f"{what} {str(path)!r}: the folder {str(folder)!r} is not writable")
-    return check_output(path, inputs, input_folders, what=what)
 
 
 def _same_path(a: str | Path, b: str | Path) -> bool:
@@ -235,13 +212,20 @@ def cmd_render(args: argparse.Namespace) -> None:
 
 
 def cmd_pca(args: argparse.Namespace) -> None:
+    report = json_output(args, input_folders=[args.baseset])
     baseset = BaseSet.load(args.baseset)
     model = ShapeModel.from_baseset(baseset, k=args.k, method=args.method, origin=args.origin)
     if args.method == "paper":
         x, y = model.origin
         how = f" ({args.origin})" if isinstance(args.origin, str) else ""
         print(f"paper model, coordinates measured from ({x:.1f}, {y:.1f}) px{how}")
-    print(format_variance_table(model.variance_table()))
+    rows = model.variance_table()
+    print(format_variance_table(rows))
+    names = ("component", "eigenvalue", "proportion", "cumulative")
+    doc = {"baseset": str(args.baseset), "method": model.method, "k": model.k}
+    doc["origin"] = list(model.origin) if args.method == "paper" else None
+    doc["rows"] = [dict(zip(names, row, strict=True)) for row in rows]
+    write_report(report, doc, args)
 
 
 def cmd_track(args: argparse.Namespace) -> None:
@@ -249,7 +233,8 @@ def cmd_track(args: argparse.Namespace) -> None:
         track_many(args)  # a folder of track files
         return
     video = input_file(args.video[0], "video")
-    output = _writable_output(args.output, inputs=[video])
+    output = writable_output(args.output, inputs=[video])
+    report = json_output(args, [video], outputs=[output])
     bar = _progress(args, 0, label="tracking")
     try:
         result = track_video(
@@ -266,6 +251,8 @@ def cmd_track(args: argparse.Namespace) -> None:
         frames = ", ".join(str(i) for i in result.missing)
         print(f"no face found in {len(result.missing)} frame(s), interpolated: {frames}")
     _say(args, f"wrote {output} ({result.track.T} frames, {result.track.p} points)")
+    clip = {"clip": video, "output": str(output), "frames": result.track.T, "error": None}
+    write_report(report, {"clips": [{**clip, "missing": list(result.missing)}]}, args)
 
 
 def _bases_from_images(args: argparse.Namespace) -> None:
@@ -285,11 +272,14 @@ def _bases_from_images(args: argparse.Namespace) -> None:
         raise InputError("--images needs at least two photos, e.g. A=a.jpg,N=n.jpg")
     for path in photos.values():
         _check_bases_output(args.output, path, args.overwrite)
+    report = json_output(args, list(photos.values()), [args.output])
     replacing = (Path(args.output) / JSON_NAME).is_file()
     baseset = bases_from_images(photos, allow_blink=args.allow_blink)
     path = baseset.save(args.output, overwrite=args.overwrite)
     how = "replaced the base set in" if replacing else "wrote"
     _say(args, f"{how} {path} ({baseset.m} bases from photos: {' '.join(baseset.labels)})")
+    bases = [{"label": label, "photo": photos[label]} for label in baseset.labels]
+    write_report(report, {"baseset": str(path), "bases": bases}, args)
 
 
 def cmd_bases(args: argparse.Namespace) -> None:
@@ -302,6 +292,8 @@ def cmd_bases(args: argparse.Namespace) -> None:
     labels = args.labels.split(",") if args.labels else None
     video = input_file(args.video, "video")
     _check_bases_output(args.output, video, args.overwrite)
+    # not inside the base set: the folder is replaced whole
+    report = json_output(args, [video], [args.output])
     replacing = (Path(args.output) / JSON_NAME).is_file()
     bar = _progress(args, 0, label="tracking")
     try:
@@ -321,18 +313,21 @@ def cmd_bases(args: argparse.Namespace) -> None:
     _say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")
     # The chosen frames are printed (and recorded in baseset.json) so that a user can
     # check them, and so that an evaluation of this clip can leave them out.
+    chosen = []
     for label, source in zip(baseset.labels, baseset.sources or (), strict=False):
         if source is not None and source.frame is not None:
             _say(args, f"  {label}: frame {source.frame} at {source.time:.2f} s")
+            chosen.append({"label": label, "frame": source.frame, "time": source.time})
+    write_report(report, {"video": video, "baseset": str(path), "bases": chosen}, args)
 
 
 def cmd_eval(args: argparse.Namespace) -> None:
     video = input_file(args.video, "video")
     json_out = sheet_out = None
     if args.json:
-        json_out = _writable_output(args.json, [video], [args.baseset], what="--json")
+        json_out = writable_output(args.json, [video], [args.baseset], what="--json")
     if args.sheet:
-        sheet_out = _writable_output(args.sheet, [video], [args.baseset], what="--sheet")
+        sheet_out = writable_output(args.sheet, [video], [args.baseset], what="--sheet")
     if json_out and sheet_out and _same_path(json_out, sheet_out):
         raise InputError(f"--json and --sheet are the same file {args.json!r}; give two names")
     baseset = BaseSet.load(args.baseset)
@@ -375,7 +370,7 @@ def cmd_transfer(args: argparse.Namespace) -> None:
         output = check_video_output(args.output)
         check_output(output, inputs=[video], input_folders=folders)
     if args.json:
-        json_out = _writable_output(args.json, [video], folders, what="--json")
+        json_out = writable_output(args.json, [video], folders, what="--json")
     if output and json_out and _same_path(output, json_out):
         raise InputError(f"-o and --json are the same file {args.json!r}; give two names")
     baseset = BaseSet.load(args.baseset)

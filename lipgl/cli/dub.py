@@ -10,9 +10,10 @@ from lipgl._io import check_output
 from lipgl._temps import work_folder
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
+from lipgl.cli.report import add_json_option, json_output, write_report
 from lipgl.cli.speak import CUES_HELP, add_dat_fps_argument, check_text_alone, speech_driver
 from lipgl.dub.footage import LOOPS, footage_rate
-from lipgl.dub.run import check_scheme, dub, mouth_driver
+from lipgl.dub.run import DubResult, check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
@@ -107,6 +108,7 @@ def add_dub_command(
         help="dub footage of another person than the bases' (refused otherwise: the bases' "
         "mouth would be pasted onto another face)",
     )
+    add_json_option(p, "the frames dubbed and passed through")
     p.set_defaults(func=cmd_dub)
     return p
 
@@ -129,6 +131,9 @@ def cmd_dub(args: argparse.Namespace) -> None:
             input_file(args.map, "--map", must_exist=True) if args.map else None,
         ],
         input_folders=[args.bases],
+    )
+    report = json_output(
+        args, [args.footage, args.track, args.cues, args.audio, args.map], [args.bases], [output]
     )
     info = probe(args.footage)  # one line naming the file when it has no video stream
     if args.fps is not None:
@@ -156,10 +161,24 @@ def cmd_dub(args: argparse.Namespace) -> None:
                 bar.close()
             driver = speech_driver(args, work, **({} if visemes is None else {"visemes": visemes}))
             audio = getattr(driver, "audio", None)
-        _run(args, baseset, driver, output, audio)
+        result = _run(args, baseset, driver, output, audio)
+    write_report(
+        report,
+        {
+            "output": str(result.path),
+            "frames": result.frames,
+            "fps": result.fps,
+            "passed_through": result.passed_through,
+            "no_face": list(result.no_face),
+            "bad_size": list(result.bad_size),
+            "notes": list(result.notes),
+            "seconds": result.seconds,
+        },
+        args,
+    )
 
 
-def _run(args: argparse.Namespace, baseset, driver, output, audio) -> None:
+def _run(args: argparse.Namespace, baseset, driver, output, audio) -> DubResult:
     bar = Progress(0, label="dubbing", enabled=not args.quiet)
     try:
         result = dub(
@@ -189,3 +208,4 @@ def _run(args: argparse.Namespace, baseset, driver, output, audio) -> None:
         )
         for note in result.notes:
             print(f"note: {note}")
+    return result

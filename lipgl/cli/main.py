@@ -53,6 +53,7 @@ from lipgl.cli.parse import (
     positive_float,
     size_value,
 )
+from lipgl.cli.report import add_json_option
 from lipgl.cli.show import add_show_command
 from lipgl.cli.speak import EXAMPLES as SPEECH_EXAMPLES
 from lipgl.cli.speak import add_speech_commands
@@ -248,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
         "centre, as the paper's Table 1 evidently did; default), corner (the image's top-left) "
         "or X,Y in pixels",
     )
+    add_json_option(p, "the variance table")
     p.set_defaults(func=cmd_pca)
 
     p = command(
@@ -267,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_max_gap(p)
     p.add_argument("--step", type=int, default=1, help="track every STEP-th frame (default 1)")
     p.add_argument("--max-frames", type=int, help="track only the first N (tracked) frames")
+    add_json_option(p, "the frames tracked, per clip")
     p.set_defaults(func=cmd_track)
 
     p = command(
@@ -290,6 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
         "it weighs in would squint)",
     )
     _add_max_gap(p)
+    add_json_option(p, "the labels and the frames chosen")
     p.set_defaults(func=cmd_bases)
 
     p = command(

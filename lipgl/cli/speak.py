@@ -15,6 +15,7 @@ from lipgl._io import check_output
 from lipgl._temps import work_folder
 from lipgl.cli.parse import fps_value, size_value
 from lipgl.cli.progress import Progress
+from lipgl.cli.report import add_json_option, json_output, write_report
 from lipgl.demo import attribution, grid_face_dir
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
@@ -88,6 +89,7 @@ def add_speech_commands(sub, parents) -> None:
     p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
     p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
     p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
+    add_json_option(p, "the frames, rate and length written")
     p.set_defaults(func=cmd_speak)
 
     p = command(
@@ -179,6 +181,7 @@ def cmd_speak(args: argparse.Namespace) -> None:
     output = check_video_output(args.output)
     folder = grid_face_dir() if args.baseset is None else args.baseset
     check_output(output, inputs=_inputs(args), input_folders=[folder])
+    report = json_output(args, _inputs(args), [folder], [output])
     baseset = BaseSet.load(folder)
     with work_folder("lipgl-speak-") as work:
         driver = speech_driver(args, work, fps=args.fps)
@@ -197,6 +200,8 @@ def cmd_speak(args: argparse.Namespace) -> None:
                 )
             finally:
                 bar.close()
+    doc = {"output": str(path), "frames": driver.frame_count, "fps": args.fps}
+    write_report(report, {**doc, "seconds": driver.duration}, args)
     if not args.quiet:
         frames = driver.frame_count
         print(f"wrote {path} ({frames} frames at {args.fps:g} fps, {driver.duration:.2f} s)")

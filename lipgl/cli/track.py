@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from lipgl.cli.progress import Progress
+from lipgl.cli.report import json_output, write_report
 from lipgl.errors import LipglError
 from lipgl.realface.tracks import TrackedClip, clips_in, track_clips
 
@@ -16,6 +17,7 @@ __all__ = ["track_many"]
 def track_many(args: argparse.Namespace) -> None:
     """Track ``args.video`` (clips and folders of clips) into the folder ``args.output``."""
     clips = clips_in(args.video)
+    report = json_output(args, clips, [args.output])
     bars: list[Progress] = []
 
     def progress(clip: Path) -> Progress:
@@ -44,6 +46,12 @@ def track_many(args: argparse.Namespace) -> None:
     finally:
         for bar in bars:
             bar.close()
+    clips = [
+        {"clip": str(r.clip), "output": str(r.output), "frames": r.frames, "error": r.error}
+        | {"missing": list(r.missing)}
+        for r in results
+    ]
+    write_report(report, {"clips": clips}, args)
     failed = [r for r in results if r.error is not None]
     if failed:
         raise LipglError(
