@@ -95,3 +95,24 @@ def test_track_bases_and_dub_report_what_they_made(tmp_path):
     assert main([*argv, "--loop", "none", "--json", str(doc), "-q"]) == 0
     dubbed = _report(doc)
     assert dubbed["frames"] == probe(out)["frames"] and dubbed["fps"] == 25.0
+
+
+def test_speak_and_show_have_a_default_output_that_never_replaces_a_file(
+    tmp_path, monkeypatch, capsys
+):
+    # -o was required by speak and show; now a default name in the current folder,
+    # which a second run does not overwrite
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.tsv").write_text("0\tA\n0.3\tX\n")
+    speak = ["speak", str(FACE), "--cues", "c.tsv", "--preset", "ultrafast", "-q"]
+    assert main(speak) == 0 and probe(tmp_path / "speech.mp4")["frames"] > 0
+    before = (tmp_path / "speech.mp4").read_bytes()
+    assert main(speak) == 1
+    assert capsys.readouterr().err == (
+        "lipgl speak: error: speech.mp4 (the default output) exists already: name the output "
+        "with -o, or remove it first\n"
+    )
+    assert (tmp_path / "speech.mp4").read_bytes() == before
+    assert main(["show", str(FACE), "-q"]) == 0 and (tmp_path / "face_a.png").is_file()
+    assert main(["show", str(FACE), "-q"]) == 1
+    assert "face_a.png (the default output) exists already" in capsys.readouterr().err

@@ -346,10 +346,10 @@ def test_show_usage_errors(bases, clip, tmp_path, capsys):
     track = tmp_path / "missing.track.json"
     assert main(["show", str(bases), "-o", str(tmp_path / "x.png"), "--track", str(track)]) == 1
     _one_line(capsys, "--track", "does not exist")
-    for bad in (["--frames", "0"], ["--region", "mouth"], []):
+    for bad in (["--frames", "0"], ["--region", "mouth"]):
         with pytest.raises(SystemExit) as exc:
-            main(["show", str(bases), *bad] if bad else ["show", str(bases)])
-        assert exc.value.code == 2  # argparse: a missing -o, a bad value
+            main(["show", str(bases), *bad])
+        assert exc.value.code == 2  # argparse: a bad value (-o has a default now)
         capsys.readouterr()
 
 

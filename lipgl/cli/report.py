@@ -18,7 +18,7 @@ from typing import Any
 from lipgl._io import atomic_write_text, check_output
 from lipgl.errors import InputError
 
-__all__ = ["add_json_option", "json_output", "writable_output", "write_report"]
+__all__ = ["add_json_option", "default_output", "json_output", "writable_output", "write_report"]
 
 
 def writable_output(
@@ -76,3 +76,19 @@ def write_report(path: Path | None, doc: dict[str, Any], args: argparse.Namespac
     atomic_write_text(path, json.dumps(doc, indent=1, ensure_ascii=False) + "\n")
     if not getattr(args, "quiet", False):
         print(f"wrote {path}")
+
+
+def default_output(given: str | None, default: str) -> str:
+    """``-o`` as given, else ``default`` in the current folder, which must not exist yet.
+
+    A name the user did not type never replaces a file: the second run without
+    ``-o`` is refused rather than losing the first one's output.
+    """
+    if given is not None:
+        return given
+    if os.path.lexists(default):
+        raise InputError(
+            f"{default} (the default output) exists already: name the output with -o, or "
+            "remove it first"
+        )
+    return default

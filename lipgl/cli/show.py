@@ -15,6 +15,7 @@ from PIL import Image
 
 from lipgl._io import atomic_write, check_output
 from lipgl.cli.parse import input_file, whole_number
+from lipgl.cli.report import default_output
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
@@ -47,7 +48,12 @@ def add_show_command(
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("baseset", help="base-set folder (with baseset.json)")
-    p.add_argument("-o", "--output", required=True, help="PNG to write")
+    p.add_argument(
+        "-o",
+        "--output",
+        help="PNG to write (default NAME.png here, NAME the base set's folder or the track's "
+        "stem; never replacing one already there)",
+    )
     p.add_argument("--track", help="track JSON: its points are drawn on frames of its clip")
     p.add_argument(
         "--video",
@@ -90,16 +96,25 @@ def _track_video(args: argparse.Namespace, track: Track) -> str:
     )
 
 
+def _default_sheet(args: argparse.Namespace) -> str:
+    """show's default output: the track's stem, else the base set folder's name, .png."""
+    if args.track:
+        return Path(args.track).name.removesuffix(".json").removesuffix(".track") + ".png"
+    folder = Path(args.baseset)
+    folder = folder.parent if folder.name == "baseset.json" else folder
+    return f"{folder.resolve().name or 'sheet'}.png"
+
+
 def cmd_show(args: argparse.Namespace) -> None:
     """Run ``lipgl show``: check the output, draw the sheet, write it atomically."""
     if args.video and not args.track:
         raise InputError("--video goes with --track: the tracked points are drawn on its frames")
-    output = Path(args.output)
+    output = Path(default_output(args.output, _default_sheet(args)))
     if output.suffix.lower() != ".png":
-        raise InputError(f"--output {args.output!r} must end in .png (the sheet is a PNG)")
+        raise InputError(f"--output {str(output)!r} must end in .png (the sheet is a PNG)")
     folder = output.parent if str(output.parent) else Path(".")
     if not folder.is_dir():
-        raise InputError(f"--output {args.output!r}: the folder {str(folder)!r} does not exist")
+        raise InputError(f"--output {str(output)!r}: the folder {str(folder)!r} does not exist")
     track = video = None
     if args.track:
         track = Track.load(input_file(args.track, "--track", must_exist=True))

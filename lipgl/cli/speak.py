@@ -15,7 +15,7 @@ from lipgl._io import check_output
 from lipgl._temps import work_folder
 from lipgl.cli.parse import fps_value, size_value
 from lipgl.cli.progress import Progress
-from lipgl.cli.report import add_json_option, json_output, write_report
+from lipgl.cli.report import add_json_option, default_output, json_output, write_report
 from lipgl.demo import attribution, grid_face_dir
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
@@ -38,6 +38,9 @@ from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
 
 __all__ = ["add_speech_commands", "cmd_speak", "cmd_cues", "cmd_visemes", "EXAMPLES"]
+
+#: speak's output when -o is not given (in the current folder).
+SPEAK_OUTPUT = "speech.mp4"
 
 EXAMPLES = {
     "speak": 'lipgl speak --text "hello, how are you" -o hello.mp4',
@@ -83,7 +86,11 @@ def add_speech_commands(sub, parents) -> None:
         default="en",
         help="--text language (ja: romaji, kana or kanji)",
     )
-    p.add_argument("-o", "--output", required=True, help="MP4 to write")
+    p.add_argument(
+        "-o",
+        "--output",
+        help=f"MP4 to write (default {SPEAK_OUTPUT} here, never replacing one already there)",
+    )
     p.add_argument("--fps", type=fps_value, default=25.0, help="frame rate (default 25)")
     p.add_argument("--map", help="JSON phone -> viseme map (default: onto A I U E O N)")
     p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
@@ -178,7 +185,7 @@ def cmd_speak(args: argparse.Namespace) -> None:
         raise InputError("say what: give --text, --audio [--transcript] or --cues [--audio]")
     if args.transcript is not None and (not args.audio or args.cues):
         raise InputError("--transcript goes with --audio (and not with --cues, which are timed)")
-    output = check_video_output(args.output)
+    output = check_video_output(default_output(args.output, SPEAK_OUTPUT))
     folder = grid_face_dir() if args.baseset is None else args.baseset
     check_output(output, inputs=_inputs(args), input_folders=[folder])
     report = json_output(args, _inputs(args), [folder], [output])
