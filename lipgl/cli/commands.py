@@ -135,6 +135,24 @@ def settings_of(args: argparse.Namespace) -> Settings:
     )
 
 
+def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None, settings):
+    """(base set to render, what drives it): track_driver with render's flags."""
+    target, drive, _ = track_driver(
+        track,
+        baseset,
+        source,
+        args.transfer,
+        align=settings.align,
+        k=args.k,
+        method=settings.method,
+        smooth=settings.smooth,
+        # --region auto keeps the first frame's pixels outside the face region, whose
+        # top edge is the brows: tracked brows moving there would tear the forehead.
+        brows=getattr(args, "region", None) is None,
+    )
+    return target, drive
+
+
 def cmd_render(args: argparse.Namespace) -> None:
     # The output (folder, suffix, not an input) is checked before anything is read.
     output = check_video_output(args.output)
@@ -162,19 +180,7 @@ def cmd_render(args: argparse.Namespace) -> None:
         )
     except TrackError as exc:
         raise TrackError(f"{args.track}: {exc}") from None
-    target, drive, _ = track_driver(
-        track,
-        baseset,
-        source,
-        args.transfer,
-        align=settings.align,
-        k=args.k,
-        method=settings.method,
-        smooth=settings.smooth,
-        # --region auto keeps the first frame's pixels outside the face region, whose
-        # top edge is the brows: tracked brows moving there would tear the forehead.
-        brows=getattr(args, "region", None) is None,
-    )
+    target, drive = _render_driver(args, track, baseset, source, settings)
     fps = args.fps if args.fps else track.fps
     with Synthesizer(
         target,
