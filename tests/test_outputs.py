@@ -319,6 +319,6 @@ def test_bases_refuses_the_folder_holding_its_video(work, capsys):
     shutil.move(work / "clip.mpg", work / "clips" / "clip.mpg")
     argv = ["bases", "clips/clip.mpg", "-o", "clips", "--overwrite"]
     refused(capsys, argv, "'clips'", "holds the input video 'clips/clip.mpg'")
-    refused(capsys, ["bases", "clips/clip.mpg", "-o", "."], "holds the input video")
+    refused(capsys, ["bases", "clips/clip.mpg", "-o", "."], "names no folder of its own")
     refused(capsys, ["bases", "clips/clip.mpg", "-o", "clips/clip.mpg"], "is the input video")
     assert (work / "clips" / "clip.mpg").is_file()
