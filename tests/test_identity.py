@@ -137,3 +137,19 @@ def test_render_of_the_same_persons_other_clip_fits_it_without_a_note(tmp_path, 
     assert main(["track", str(DATA / "grid" / "pwij3p.mpg"), "-o", str(track), "-q"]) == 0
     notes, frames = _render(capsys, str(bases), str(track), "-o", str(tmp_path / "s.mp4"))
     assert notes == [] and len(frames) == 75
+
+
+def test_visemes_of_another_persons_clip_are_refused_before_anything_is_written(tmp_path, capsys):
+    """visemes.json learnt from another person would drive every speak of these bases
+    with their lip shapes; it was written without a word."""
+    bases = tmp_path / "face"
+    BaseSet.load(grid_face_dir()).save(bases)  # GRID swiz3n's bases
+    (bases / "visemes.json").unlink(missing_ok=True)
+    clip = str(DATA / "grid" / "bbaf2n.mpg")  # another speaker
+    assert main(["visemes", clip, "--bases", str(bases), "-q"]) == 1
+    err = capsys.readouterr().err
+    assert f"the clip {clip} shows another person than the bases" in err
+    assert err.rstrip().endswith("or --force to go on anyway")
+    assert not (bases / "visemes.json").exists()
+    assert main(["visemes", clip, "--bases", str(bases), "-q", "--force"]) == 0
+    assert (bases / "visemes.json").is_file()

@@ -256,7 +256,7 @@ def make_face(
             progress(0.2, "learning the visemes from the clip's sound")
             baseset = BaseSet.load(folder)
             transcript = read_transcript(words) if words and words.strip() else None
-            shapes = learn_visemes(video, baseset, transcript)
+            shapes = learn_visemes(video, baseset, transcript, force=True)  # its own bases
             save_visemes(folder, shapes, scheme=baseset.scheme.name, source=video.name)
             space.faces[key] = Face(folder, "your clip")
         return space.faces[key]

@@ -501,7 +501,7 @@ def _main(argv: Sequence[str] | None) -> int:
 _PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
     ("overwrite", "--overwrite", True, frozenset({"bases", "batch"})),
     ("allow_blink", "--allow-blink", True, frozenset({"bases"})),
-    ("force", "--force", True, frozenset({"dub", "eval"})),
+    ("force", "--force", True, frozenset({"dub", "eval", "visemes"})),
     ("jobs", "--jobs", False, frozenset({"batch"})),
     ("engine", "--engine", False, frozenset({"batch"})),
     ("address", "--address", False, frozenset({"batch"})),

@@ -131,6 +131,12 @@ def add_speech_commands(sub, parents) -> None:
     p.add_argument("clip", help="video of the same person talking, with its sound")
     p.add_argument("--bases", required=True, help="base-set folder (made by lipgl bases)")
     p.add_argument("--transcript", help="the clip's words: text or a text file")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="learn from a clip of another person than the bases' (refused otherwise: their "
+        "lip shapes would drive every speak of these bases)",
+    )
     p.set_defaults(func=cmd_visemes)
 
 
@@ -249,7 +255,7 @@ def cmd_visemes(args: argparse.Namespace) -> None:
     transcript = read_transcript(args.transcript) if args.transcript is not None else None
     bar = Progress(0, label="tracking", enabled=not args.quiet)
     try:
-        shapes = learn_visemes(args.clip, baseset, transcript, progress=bar)
+        shapes = learn_visemes(args.clip, baseset, transcript, progress=bar, force=args.force)
     finally:
         bar.close()
     scheme = None if baseset.scheme is None else baseset.scheme.name

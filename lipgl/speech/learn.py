@@ -21,6 +21,7 @@ import numpy as np
 
 from lipgl.errors import LipglWarning
 from lipgl.realface.bases import align_to_stable, check_scheme
+from lipgl.realface.identity import check_same_person, clip_faces
 from lipgl.realface.landmarks import mouth_opening, track_video
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio
@@ -148,6 +149,7 @@ def learn_visemes(
     transcript: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     max_gap: int = 5,
+    force: bool = False,
 ) -> dict[str, np.ndarray]:
     """The six visemes' shapes of ``baseset``'s person, from a clip with sound.
 
@@ -159,6 +161,10 @@ def learn_visemes(
         Points of the tracker's scheme (``lipgl bases``); the shapes are put in its frame.
     transcript : str or None
         The clip's words (None: phones recognised from the audio alone).
+    force : bool
+        Learn from a clip of another person than the bases' (refused otherwise:
+        another person's lip shapes, stored with these bases, would drive every
+        ``speak`` of them; :func:`lipgl.realface.identity.check_same_person`).
 
     Returns
     -------
@@ -174,9 +180,21 @@ def learn_visemes(
         A base set of another landmark scheme; SpeechError for audio problems.
     """
     check_scheme(baseset, "the clip's tracked points")
+    tracked = track_video(Path(clip), max_gap=max_gap, progress=progress)
+    if not force:  # before the speech is aligned: the slow part after tracking
+        own = tracked.track.points
+
+        def at(index: int, frame: np.ndarray) -> np.ndarray | None:
+            return own[index] if index < len(own) else None
+
+        check_same_person(
+            baseset,
+            *clip_faces(clip, find=at),
+            f"the clip {clip}",
+            "learn the visemes from a clip of the bases' own person",
+        )
     samples = read_audio(clip)
     phones = align(samples, transcript)[0] if transcript is not None else recognise(samples)
-    tracked = track_video(Path(clip), max_gap=max_gap, progress=progress)
     reference = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
     points = align_to_stable(tracked.points, reference=reference)
     fps = float(tracked.track.fps)
@@ -241,7 +259,8 @@ def visemes_for(
     except SpeechError:
         pass
     try:
-        shapes = learn_visemes(clip, baseset, progress=progress)
+        # force: dub compared the footage with the bases already (and was told --force)
+        shapes = learn_visemes(clip, baseset, progress=progress, force=True)
     except SpeechError as exc:
         raise SpeechError(
             f"the base set has no viseme shapes for speech (labels {list(baseset.labels)}, no "
