@@ -265,3 +265,25 @@ def test_readme_video_and_new_audio_block_runs(tmp_path):
     for name in ("new.mp4", "new_audio_only.mp4"):
         info = probe(tmp_path / name)
         assert info["has_audio"] and abs(info["duration"] - 3.0) < 0.1, (name, info)
+
+
+@pytest.mark.realdata
+def test_readme_cues_block_runs(tmp_path):
+    """The Speech section's cue block as written: Rhubarb XML cues of s2's sentence,
+    then the shipped face driven by them, with the sound."""
+    import wave
+
+    from lipgl.speech.audio import RATE, read_audio
+
+    data = _data_dir()
+    if not (data / "grid" / "id2_vcd_swwp2s.mpg").is_file():
+        pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
+    with wave.open(str(tmp_path / "talk.wav"), "wb") as out:
+        out.setnchannels(1), out.setsampwidth(2), out.setframerate(RATE)
+        out.writeframes(read_audio(data / "grid" / "id2_vcd_swwp2s.mpg").astype("<i2").tobytes())
+    (block,) = [t for lang, t in _fenced() if lang == "console" and "lipgl cues talk.wav" in t]
+    result = _run_block(block, tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert (tmp_path / "talk.xml").read_text().startswith("<?xml")
+    info = probe(tmp_path / "cues.mp4")
+    assert info["has_audio"] and abs(info["duration"] - 3.0) < 0.1, info
