@@ -29,6 +29,7 @@ import urllib.request
 import wave
 from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -220,6 +221,24 @@ def test_unexpected_errors_are_one_line_and_logged(capsys: pytest.CaptureFixture
         message = message_of(error)
     assert message.startswith("lipgl failed (KeyError") and "\n" not in message
     assert "Traceback" in capsys.readouterr().err  # the server's log has it
+
+
+def test_refusals_name_no_python_keyword_the_page_has_no_control_for(monkeypatch) -> None:
+    # the page has no --force or --allow-blink: the message tells the fix only
+    from lipgl.errors import InputError, LandmarkError
+    from lipgl.realface import identity
+    from lipgl.realface.bases import _refuse_blinks
+
+    with pytest.raises(LandmarkError) as shut:
+        _refuse_blinks({"photo 'U' (u.jpg)": 0.05}, None, "", "choose another photo", False)
+    base = SimpleNamespace(images=None, points=None)
+    monkeypatch.setattr(identity, "face_likeness", lambda *args: 0.3)  # another person
+    with pytest.raises(InputError) as other:
+        identity.check_same_person(base, [0], [0], "the footage", "fix it")
+    for error, fix in ((shut.value, "choose another photo"), (other.value, "fix it")):
+        assert "=True" in str(error)  # the library's own words name the parameter
+        message = message_of(error)
+        assert "=True" not in message and message.endswith(fix), message
 
 
 def test_error_box_names_uploads_by_file_name(tmp_path: Path) -> None:

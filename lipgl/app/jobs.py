@@ -79,6 +79,17 @@ def _no_progress(fraction: float, what: str) -> None:
     pass
 
 
+# Ways past a refusal that the library offers by a parameter and the page has no
+# control for: a page user is told the fix, not a Python keyword.
+_NO_PAGE_OPTION = (", or force=True to go on anyway", ", or allow_blink=True to keep it")
+
+
+def _page_terms(text: str) -> str:
+    for offer in _NO_PAGE_OPTION:
+        text = text.replace(offer, "")
+    return text
+
+
 def message_of(error: BaseException) -> str:
     """The one line the page shows for ``error``: lipgl's own message, never a traceback.
 
@@ -86,7 +97,7 @@ def message_of(error: BaseException) -> str:
     else is a bug, shown by its kind, with the traceback printed on the server.
     """
     if isinstance(error, LipglError | ValueError | FileNotFoundError):
-        return str(error) or type(error).__name__
+        return _page_terms(str(error)) or type(error).__name__
     traceback.print_exception(error, file=sys.stderr)
     return f"lipgl failed ({type(error).__name__}: {error}); the server's log has the details"
 
