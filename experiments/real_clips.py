@@ -330,8 +330,18 @@ def results_page(**kw) -> str:
             lines += [f"![{speaker} {kind}](figures/{tag}_mouth.png)", ""]
     lines += _brows_section(kw["a"], kw["brows_fitted"])
     lines += _held_out_section(kw["held_out"])
-    lines += [*_b_section(kw["b"]), "## Data and attribution", "", ATTRIBUTION, ""]
+    lines += [*_b_section(kw["b"]), IDENTITY, "## Data and attribution", "", ATTRIBUTION, ""]
     return "\n".join(lines)
+
+
+#: The another-person check's table lives on its own page; linked from here.
+IDENTITY = """## Another person, or the same
+
+Experiment A needs the same person in the bases and the clip, and `lipgl dub`, `eval`
+and `visemes` refuse another person's clip (`render` retargets another person's
+track): on the shared clips every cross-person pair is caught and no same-person pair
+(the whole table: [identity.md](identity.md), `experiments/identity.py`).
+"""
 
 
 def _a_table(runs) -> list[str]:
