@@ -213,64 +213,11 @@ def test_readme_dub_block_runs(tmp_path):
     assert info["has_audio"] and abs(info["duration"] - 3.0) < 0.1
 
 
-def _grid_or_skip(*names: str) -> Path:
-    if importlib.util.find_spec("mediapipe") is None:
-        pytest.skip("the block needs mediapipe: pip install 'lipgl[track]'")
-    data = _data_dir()
-    if not all((data / "grid" / name).is_file() for name in names):
-        pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
-    return data / "grid"
-
-
-@pytest.mark.realdata
-def test_readme_photos_block_runs(tmp_path):
-    """The Speech section's photo block as written, first try: six photos of one person
-    (s2's frames that lipgl bases picks, saved as JPEG photos), then English and
-    Japanese text."""
-    from PIL import Image
-
-    from lipgl.realface.bases import select_bases
-    from lipgl.video import read_frames
-
-    grid = _grid_or_skip("id2_vcd_swwp2s.mpg")
-    picked = select_bases(grid / "id2_vcd_swwp2s.mpg", m=6).frames.tolist()
-    frames = dict(enumerate(read_frames(grid / "id2_vcd_swwp2s.mpg")))
-    for label, index in zip("aiueon", picked, strict=True):
-        Image.fromarray(frames[index]).save(tmp_path / f"{label}.jpg", quality=92)
-    (block,) = [t for lang, t in _fenced() if lang == "console" and "--images A=a.jpg" in t]
-    result = _run_block(block, tmp_path)
-    assert result.returncode == 0, result.stdout + result.stderr
-    for name in ("hello.mp4", "konnichiwa.mp4"):
-        info = probe(tmp_path / name)
-        assert info["has_audio"] and info["frames"] > 10, (name, info)
-
-
-@pytest.mark.realdata
-def test_readme_video_and_new_audio_block_runs(tmp_path):
-    """The Speech section's video block as written: bases and visemes from s2's clip,
-    then s2's other sentence ("new.wav") with and without its transcript."""
-    import wave
-
-    from lipgl.speech.audio import RATE, read_audio
-
-    grid = _grid_or_skip("id2_vcd_swwp2s.mpg", "pwij3p.mpg")
-    (tmp_path / "clip.mpg").symlink_to(grid / "id2_vcd_swwp2s.mpg")
-    with wave.open(str(tmp_path / "new.wav"), "wb") as out:
-        out.setnchannels(1), out.setsampwidth(2), out.setframerate(RATE)
-        out.writeframes(read_audio(grid / "pwij3p.mpg").astype("<i2").tobytes())
-    (block,) = [t for lang, t in _fenced() if lang == "console" and "lipgl visemes clip" in t]
-    result = _run_block(block, tmp_path)
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert (tmp_path / "bases" / "visemes.json").is_file()
-    for name in ("new.mp4", "new_audio_only.mp4"):
-        info = probe(tmp_path / name)
-        assert info["has_audio"] and abs(info["duration"] - 3.0) < 0.1, (name, info)
-
-
 @pytest.mark.realdata
 def test_readme_cues_block_runs(tmp_path):
     """The Speech section's cue block as written: Rhubarb XML cues of s2's sentence,
-    then the shipped face driven by them, with the sound."""
+    then the shipped face driven by them, with the sound (its photo and video blocks
+    run in tests/test_speech_cli.py)."""
     import wave
 
     from lipgl.speech.audio import RATE, read_audio

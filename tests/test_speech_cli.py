@@ -41,11 +41,13 @@ pytestmark = [
 ]
 
 
-def _speech_blocks() -> list[str]:
+def _speech_block(words: str) -> str:
+    """The console block of the README's Speech section that holds ``words``."""
     text = (ROOT / "README.md").read_text()
     section = text[text.index("## Speech drives the face") :]
     section = section[: section.index("\n## ", 3)]
-    return re.findall(r"```console\n(.*?)```", section, flags=re.S)
+    (block,) = [b for b in re.findall(r"```console\n(.*?)```", section, flags=re.S) if words in b]
+    return block
 
 
 def _run(block: str, folder: Path) -> subprocess.CompletedProcess:
@@ -70,7 +72,7 @@ def test_photos_and_text_journey(tmp_path):
         if name == "u":  # a hand-held shot: a little shift and rotation
             image = image.rotate(4, translate=(5, -3), resample=Image.Resampling.BILINEAR)
         image.save(tmp_path / f"{name}.jpg", quality=95, exif=exif or Image.Exif())
-    photos, _ = _speech_blocks()
+    photos = _speech_block("--images A=a.jpg")
     result = _run(photos, tmp_path)
     assert result.returncode == 0, result.stderr
     baseset = BaseSet.load(tmp_path / "me")
@@ -97,7 +99,7 @@ def test_video_and_new_audio_journey(tmp_path, capsys):
         out.setsampwidth(2)
         out.setframerate(RATE)
         out.writeframes(samples.tobytes())
-    _, journey = _speech_blocks()
+    journey = _speech_block("lipgl visemes clip")
     result = _run(journey, tmp_path)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "bases" / "visemes.json").is_file()
