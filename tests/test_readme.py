@@ -191,19 +191,13 @@ def test_readme_dub_block_runs(tmp_path):
     footage's own sound; "other" is another GRID speaker, "new.wav" s2's other sentence."""
     if importlib.util.find_spec("mediapipe") is None:
         pytest.skip("the dub block needs mediapipe: pip install 'lipgl[track]'")
-    import wave
-
-    from lipgl.speech.audio import RATE, read_audio
-
     data = _data_dir()
     clips = {"footage.mpg": "grid/id2_vcd_swwp2s.mpg", "other.mpg": "grid/bbaf2n.mpg"}
     if not all((data / rel).is_file() for rel in [*clips.values(), "grid/pwij3p.mpg"]):
         pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
     for name, rel in clips.items():
         (tmp_path / name).symlink_to(data / rel)
-    with wave.open(str(tmp_path / "new.wav"), "wb") as out:
-        out.setnchannels(1), out.setsampwidth(2), out.setframerate(RATE)
-        out.writeframes(read_audio(data / "grid" / "pwij3p.mpg").astype("<i2").tobytes())
+    _clip_sound(data / "grid" / "pwij3p.mpg", tmp_path / "new.wav")
     (block,) = [t for lang, t in _fenced() if lang == "console" and "lipgl dub footage" in t]
     result = _run_block(block, tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -213,21 +207,26 @@ def test_readme_dub_block_runs(tmp_path):
     assert info["has_audio"] and abs(info["duration"] - 3.0) < 0.1
 
 
+def _clip_sound(clip: Path, wav: Path) -> None:
+    """A clip's sound as the mono 16-bit WAV a README block reads."""
+    import wave
+
+    from lipgl.speech.audio import RATE, read_audio
+
+    with wave.open(str(wav), "wb") as out:
+        out.setnchannels(1), out.setsampwidth(2), out.setframerate(RATE)
+        out.writeframes(read_audio(clip).astype("<i2").tobytes())
+
+
 @pytest.mark.realdata
 def test_readme_cues_block_runs(tmp_path):
     """The Speech section's cue block as written: Rhubarb XML cues of s2's sentence,
     then the shipped face driven by them, with the sound (its photo and video blocks
     run in tests/test_speech_cli.py)."""
-    import wave
-
-    from lipgl.speech.audio import RATE, read_audio
-
     data = _data_dir()
     if not (data / "grid" / "id2_vcd_swwp2s.mpg").is_file():
         pytest.skip(f"shared clips not found at {data} (set LIPGL_DATA)")
-    with wave.open(str(tmp_path / "talk.wav"), "wb") as out:
-        out.setnchannels(1), out.setsampwidth(2), out.setframerate(RATE)
-        out.writeframes(read_audio(data / "grid" / "id2_vcd_swwp2s.mpg").astype("<i2").tobytes())
+    _clip_sound(data / "grid" / "id2_vcd_swwp2s.mpg", tmp_path / "talk.wav")
     (block,) = [t for lang, t in _fenced() if lang == "console" and "lipgl cues talk.wav" in t]
     result = _run_block(block, tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
