@@ -6,11 +6,11 @@ interpreter, never a fork of a process that may hold a GL context or threads
 (llvmpipe's rasteriser threads) before it makes any GL context, so N workers
 share the cores instead of each spawning one thread per core.
 
-The parent hands each idle worker one job at a time over a pipe, picked by
-:class:`~lipgl.batch.jobs.JobQueue` (the base set the worker already holds
-first), and reports every result as it arrives. A worker that dies (a crash in
-the GL driver, the OOM killer) fails only the job it had; a new worker takes
-its place.
+The parent hands each idle worker one job at a time over a pipe and reports
+every result as it arrives; which job, and what a death or a stop means, is
+:func:`~lipgl.batch.schedule.schedule`'s to decide (the Ray engine's too). A
+worker that dies (a crash in the GL driver, the OOM killer) fails only the job
+it had; a new worker takes its place.
 
 Ctrl-C: workers ignore SIGINT, so the parent alone decides. It sends SIGTERM to
 each worker, which the worker turns into KeyboardInterrupt: the video being
@@ -25,13 +25,14 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
 from lipgl._temps import remove_pending
-from lipgl.batch.jobs import JobQueue, JobResult, JobRunner, remove_partials
+from lipgl.batch.jobs import JobResult, JobRunner
 from lipgl.batch.manifest import Job
+from lipgl.batch.schedule import Event, schedule
 from lipgl.errors import LipglError
 
 __all__ = ["run_local"]
@@ -71,6 +72,8 @@ def _worker_main(conn: Connection, outdir: str, threads: int, backend: str | Non
 
 
 class _Worker:
+    """One worker process and the parent's end of its pipe."""
+
     def __init__(self, ctx, outdir: Path, threads: int, backend: str | None, number: int) -> None:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(
@@ -81,10 +84,109 @@ class _Worker:
         )
         self.process.start()
         child.close()  # the parent keeps only its end: EOF then means the worker died
-        self.job: Job | None = None
-        self.group: tuple | None = None
-        self.started = 0.0
         self.ready = False
+
+
+class _Processes:
+    """The local transport of :func:`~lipgl.batch.schedule.schedule`: spawned processes."""
+
+    plural = "worker processes"
+
+    def __init__(self, outdir: Path, workers: int, threads: int, backend: str | None) -> None:
+        self.outdir, self.workers, self.threads, self.backend = outdir, workers, threads, backend
+        self.ctx = multiprocessing.get_context("spawn")
+        self.pool: list[_Worker] = []
+        self.numbered = iter(range(1_000_000))
+
+    def start(self, jobs: int) -> list[_Worker]:
+        for _ in range(max(1, min(int(self.workers), jobs))):
+            self.add()
+        return list(self.pool)
+
+    def add(self) -> _Worker:
+        worker = _Worker(self.ctx, self.outdir, self.threads, self.backend, next(self.numbered))
+        self.pool.append(worker)
+        return worker
+
+    def up(self) -> bool:
+        return all(w.ready for w in self.pool)
+
+    def send(self, worker: _Worker, job: Job) -> str | None:
+        try:
+            worker.conn.send(job)
+        except OSError:  # it died since its last message
+            return self._gone(worker)
+        return None
+
+    def wait(self) -> Iterator[Event]:
+        ready = wait([w.conn for w in self.pool] + [w.process.sentinel for w in self.pool])
+        for worker in list(self.pool):
+            if worker.conn in ready:
+                try:
+                    kind, payload = worker.conn.recv()
+                except (EOFError, OSError):
+                    kind, payload = "died", self._gone(worker)
+                if kind == "ready":
+                    worker.ready = True
+                yield worker, kind, payload
+            elif worker.process.sentinel in ready:
+                yield worker, "died", self._gone(worker)
+
+    def _gone(self, worker: _Worker) -> str:
+        """Forget a dead worker; why its job failed."""
+        worker.process.join(1.0)
+        code = worker.process.exitcode
+        if not worker.ready:
+            # Died before it could take a job: no job is to blame, and another
+            # worker would die the same way.
+            raise LipglError(
+                f"a batch worker process could not start (exit code {code}; its error is "
+                "printed above). A script that calls lipgl.batch.run must guard its entry "
+                "point with 'if __name__ == \"__main__\":', since worker processes are "
+                "started with multiprocessing's 'spawn', which imports the script again"
+            )
+        self.pool.remove(worker)
+        worker.conn.close()
+        return f"the worker process died (exit code {code}) while rendering"
+
+    def finish(self) -> None:
+        for worker in self.pool:
+            worker.conn.send(None)
+        for worker in self.pool:
+            worker.process.join(_STOP_GRACE)
+
+    def stop(self, busy: Sequence[_Worker]) -> list[tuple[_Worker, JobResult]]:
+        """SIGTERM (the workers abort their video cleanly), then SIGKILL.
+
+        A job that finished meanwhile is still reported (its output is complete).
+        """
+        for worker in self.pool:
+            if worker.process.is_alive():
+                worker.process.terminate()
+        deadline = time.monotonic() + _STOP_GRACE
+        for worker in self.pool:
+            worker.process.join(max(0.0, deadline - time.monotonic()))
+            if worker.process.is_alive():
+                worker.process.kill()
+                worker.process.join()
+        finished = []
+        for worker in busy:
+            try:
+                while worker.conn.poll():
+                    kind, payload = worker.conn.recv()
+                    if kind == "result":
+                        finished.append((worker, payload))
+                        break
+            except (EOFError, OSError):
+                pass
+        return finished
+
+    def close(self) -> None:
+        for worker in self.pool:
+            if worker.process.is_alive():
+                worker.process.kill()
+            worker.process.join()
+            worker.conn.close()
 
 
 def run_local(
@@ -121,119 +223,4 @@ def run_local(
         After the workers are stopped and their temporary files removed.
     """
     outdir = Path(outdir)
-    queue = JobQueue(jobs)
-    count = max(1, min(int(workers), len(queue)))
-    ctx = multiprocessing.get_context("spawn")
-    pool: list[_Worker] = []
-    # A worker that dies before finishing any job, again and again (a broken GL
-    # install that crashes at start), must not be restarted forever.
-    restarts_left = 3 * count
-    numbered = iter(range(1_000_000))
-    told_ready = False
-
-    def died(worker: _Worker) -> None:
-        """The worker is gone: its job fails, and a new worker takes its place."""
-        nonlocal restarts_left
-        worker.process.join(1.0)
-        code = worker.process.exitcode
-        if not worker.ready:
-            # Died before it could take a job: no job is to blame, and another
-            # worker would die the same way.
-            raise LipglError(
-                f"a batch worker process could not start (exit code {code}; its error is "
-                "printed above). A script that calls lipgl.batch.run must guard its entry "
-                "point with 'if __name__ == \"__main__\":', since worker processes are "
-                "started with multiprocessing's 'spawn', which imports the script again"
-            )
-        if worker.job is not None:
-            remove_partials(outdir / worker.job.output)
-            on_result(
-                JobResult.failed(
-                    worker.job,
-                    f"the worker process died (exit code {code}) while rendering",
-                    time.monotonic() - worker.started,
-                )
-            )
-        pool.remove(worker)
-        worker.conn.close()
-        if len(queue) and restarts_left > 0:
-            restarts_left -= 1
-            pool.append(_Worker(ctx, outdir, threads, backend, next(numbered)))
-        elif len(queue) and not pool:
-            for job in queue.drain():
-                on_result(JobResult.failed(job, "the worker processes kept dying; not run"))
-
-    try:
-        pool = [_Worker(ctx, outdir, threads, backend, next(numbered)) for _ in range(count)]
-        while True:
-            for worker in list(pool):
-                if worker.job is None and len(queue):
-                    job = queue.take(worker.group, busy=[w.group for w in pool if w.job])
-                    try:
-                        worker.conn.send(job)
-                    except OSError:  # it died since its last message
-                        queue.put_back(job)
-                        died(worker)
-                        continue
-                    worker.job, worker.group, worker.started = job, job.group, time.monotonic()
-            if not any(w.job for w in pool):
-                if len(queue):  # put back: its worker died before taking it
-                    continue
-                break
-            ready = wait([w.conn for w in pool] + [w.process.sentinel for w in pool])
-            for worker in list(pool):
-                if worker.conn in ready:
-                    try:
-                        kind, payload = worker.conn.recv()
-                    except (EOFError, OSError):
-                        died(worker)
-                        continue
-                    if kind == "ready":
-                        worker.ready = True
-                        if on_ready and not told_ready and all(w.ready for w in pool):
-                            told_ready = True
-                            on_ready(count, threads)
-                    else:
-                        worker.job = None
-                        on_result(payload)
-                elif worker.process.sentinel in ready:
-                    died(worker)
-        for worker in pool:
-            worker.conn.send(None)
-        for worker in pool:
-            worker.process.join(_STOP_GRACE)
-    except BaseException:
-        _stop(pool, outdir, on_result)
-        raise
-    finally:
-        for worker in pool:
-            if worker.process.is_alive():
-                worker.process.kill()
-            worker.process.join()
-            worker.conn.close()
-
-
-def _stop(pool: list[_Worker], outdir: Path, on_result: Callable[[JobResult], None]) -> None:
-    """Stop every worker: SIGTERM (they abort their video cleanly), then SIGKILL.
-
-    A job that finished meanwhile is still recorded (its output is complete).
-    """
-    for worker in pool:
-        if worker.process.is_alive():
-            worker.process.terminate()
-    deadline = time.monotonic() + _STOP_GRACE
-    for worker in pool:
-        worker.process.join(max(0.0, deadline - time.monotonic()))
-        if worker.process.is_alive():
-            worker.process.kill()
-            worker.process.join()
-        try:
-            while worker.job is not None and worker.conn.poll():
-                kind, payload = worker.conn.recv()
-                if kind == "result":
-                    worker.job = None
-                    on_result(payload)
-        except (EOFError, OSError):
-            pass
-        if worker.job is not None:
-            remove_partials(outdir / worker.job.output)
+    schedule(jobs, _Processes(outdir, workers, threads, backend), outdir, on_result, on_ready)

@@ -5,7 +5,8 @@ it sets ``LP_NUM_THREADS`` before it makes any GL context and keeps its
 Synthesizers from job to job, like a local worker. Ray places the actors
 (locally, or across a cluster at ``address``), ships the jobs and results and
 reports dead actors; lipgl only hands each idle actor the next job of the base
-set it holds (:class:`~lipgl.batch.jobs.JobQueue`).
+set it holds, with the scheduler the local engine uses too
+(:func:`~lipgl.batch.schedule.schedule`).
 
 Ray is the optional extra ``lipgl[ray]`` and is imported only here, inside the
 functions. A local Ray is started for the run (``num_cpus`` = the workers, no
@@ -39,15 +40,9 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from lipgl.batch.jobs import (
-    JobQueue,
-    JobResult,
-    JobRunner,
-    JobStopped,
-    describe_error,
-    remove_partials,
-)
+from lipgl.batch.jobs import JobResult, JobRunner, JobStopped, describe_error
 from lipgl.batch.manifest import Job
+from lipgl.batch.schedule import Event, schedule
 from lipgl.errors import InputError, LipglError
 
 __all__ = ["RayWorker", "run_ray"]
@@ -362,6 +357,116 @@ def _start(ray, address: str | None, workers: int, local: _LocalRay | None) -> N
             signal.signal(signum, handler)
 
 
+class _Actors:
+    """The Ray transport of :func:`~lipgl.batch.schedule.schedule`: actors, one task each.
+
+    :meth:`start` connects to Ray (or starts a local one) and waits for every actor
+    to be up; :meth:`close` kills the actors and ends what it started.
+    """
+
+    plural = "Ray actors"
+
+    def __init__(
+        self,
+        ray,
+        outdir: Path,
+        workers: int | None,
+        threads: int | None,
+        address: str | None,
+        backend: str | None,
+    ) -> None:
+        self.ray, self.outdir, self.address, self.backend = ray, outdir, address, backend
+        self.cores = _cores()
+        self.workers = self.cores if workers is None and not address else workers
+        self.threads = threads
+        self.actors: list = []
+        self.running: dict = {}  # object ref -> actor
+        self.local: _LocalRay | None = None
+        self.started = False  # connected here, so shut down (or disconnected) here
+        self.actor_class = None
+
+    def start(self, jobs: int) -> list:
+        ray = self.ray
+        if not ray.is_initialized():
+            self.local = None if self.address else _LocalRay()
+            _start(ray, self.address, max(1, min(self.workers or 1, jobs)), self.local)
+            self.started = True
+        self.actor_class = ray.remote(num_cpus=1)(RayWorker)
+        if self.workers is None:
+            self.workers = int(ray.cluster_resources().get("CPU", 1))
+        count = max(1, min(int(self.workers), jobs))
+        if self.threads is None:
+            self.threads = 1 if self.address else max(1, self.cores // count)
+        for _ in range(count):
+            self.add()
+        ray.get([a.ping.remote() for a in self.actors])
+        return list(self.actors)
+
+    def add(self):
+        actor = self.actor_class.remote(str(self.outdir), self.threads, self.backend)
+        self.actors.append(actor)
+        return actor
+
+    def up(self) -> bool:
+        return True  # start() waited for every actor
+
+    def send(self, actor, job: Job) -> None:
+        self.running[actor.run.remote(job)] = actor
+
+    def wait(self) -> Iterator[Event]:
+        ready, _ = self.ray.wait(list(self.running), num_returns=1)
+        for ref in ready:
+            actor = self.running.pop(ref)
+            try:
+                event = (actor, "result", self.ray.get(ref))
+            except self.ray.exceptions.RayActorError as exc:
+                # The actor's process died (it is not killed at the end).
+                self.actors.remove(actor)
+                why = f"the Ray actor died while rendering: {describe_error(exc)}"
+                event = (actor, "died", why)
+            except self.ray.exceptions.RayError as exc:
+                event = (actor, "failed", describe_error(exc))
+            yield event
+
+    def finish(self) -> None:
+        pass  # the actors are killed by close()
+
+    def stop(self, busy: Sequence) -> list[tuple[object, JobResult]]:
+        """Cancel the running jobs; the results of those that finished meanwhile.
+
+        A cancelled job stops at its next frame and removes its temporary file; after
+        the grace period the actors are killed (:meth:`close`).
+        """
+        ray, running = self.ray, self.running
+        for ref in running:
+            try:
+                ray.cancel(ref)
+            except Exception:  # noqa: BLE001 - best effort while stopping
+                pass
+        done = []
+        if running:
+            done, _ = ray.wait(list(running), num_returns=len(running), timeout=_STOP_GRACE)
+        finished = []
+        for ref in done:
+            try:
+                result = ray.get(ref)
+            except Exception:  # noqa: BLE001 - cancelled before it started, or the actor died
+                result = None
+            if isinstance(result, JobResult):
+                finished.append((running.pop(ref), result))
+        return finished
+
+    def close(self) -> None:
+        try:
+            for actor in self.actors:
+                self.ray.kill(actor)
+            if self.started:
+                self.ray.shutdown()
+        finally:
+            if self.local is not None:
+                self.local.close()
+
+
 @_sigterm_interrupts()
 def run_ray(
     jobs: Sequence[Job],
@@ -397,104 +502,5 @@ def run_ray(
     """
     ray = _import_ray()
     outdir = Path(outdir)
-    queue = JobQueue(jobs)
-    cores = _cores()
-    if workers is None and not address:
-        workers = cores
-    actors: list = []
-    running: dict = {}  # object ref -> (actor, job, start time)
-    group: dict = {}  # actor -> the group of its last job
-    local: _LocalRay | None = None
-    started = False  # connected here, so shut down (or disconnected) here
-    try:
-        if not ray.is_initialized():
-            local = None if address else _LocalRay()
-            _start(ray, address, max(1, min(workers or 1, len(queue))), local)
-            started = True
-        actor_class = ray.remote(num_cpus=1)(RayWorker)
-        if workers is None:
-            workers = int(ray.cluster_resources().get("CPU", 1))
-        count = max(1, min(int(workers), len(queue)))
-        if threads is None:
-            threads = 1 if address else max(1, cores // count)
-        actors = [actor_class.remote(str(outdir), threads, backend) for _ in range(count)]
-        ray.get([a.ping.remote() for a in actors])
-        if on_ready:
-            on_ready(count, threads)
-        idle = list(actors)
-        replacements = 3 * count
-        while True:
-            while idle and len(queue):
-                actor = idle.pop(0)
-                busy = [group.get(a) for a, _, _ in running.values()]
-                job = queue.take(group.get(actor), busy=busy)
-                group[actor] = job.group
-                running[actor.run.remote(job)] = (actor, job, time.monotonic())
-            if not running:
-                break
-            ready, _ = ray.wait(list(running), num_returns=1)
-            for ref in ready:
-                actor, job, since = running.pop(ref)
-                try:
-                    result = ray.get(ref)
-                except ray.exceptions.RayActorError as exc:
-                    # The actor's process died: its job fails, a new actor takes its place.
-                    remove_partials(outdir / job.output)
-                    result = JobResult.failed(
-                        job,
-                        f"the Ray actor died while rendering: {describe_error(exc)}",
-                        time.monotonic() - since,
-                    )
-                    actors.remove(actor)
-                    if replacements > 0 and len(queue):
-                        replacements -= 1
-                        actor = actor_class.remote(str(outdir), threads, backend)
-                        actors.append(actor)
-                    else:
-                        actor = None
-                except ray.exceptions.RayError as exc:
-                    result = JobResult.failed(job, describe_error(exc), time.monotonic() - since)
-                on_result(result)
-                if actor is not None:
-                    idle.append(actor)
-            if not actors and len(queue):
-                for job in queue.drain():
-                    on_result(JobResult.failed(job, "the Ray actors kept dying; not run"))
-    except BaseException:
-        _stop(ray, running, outdir, on_result)
-        raise
-    finally:
-        try:
-            for actor in actors:
-                ray.kill(actor)
-            if started:
-                ray.shutdown()
-        finally:
-            if local is not None:
-                local.close()
-
-
-def _stop(ray, running: dict, outdir: Path, on_result: Callable[[JobResult], None]) -> None:
-    """Cancel the running jobs; record those that finished meanwhile.
-
-    A cancelled job stops at its next frame and removes its temporary file; after
-    the grace period the actors are killed and what they left is removed.
-    """
-    for ref in running:
-        try:
-            ray.cancel(ref)
-        except Exception:  # noqa: BLE001 - best effort while stopping
-            pass
-    done = []
-    if running:
-        done, _ = ray.wait(list(running), num_returns=len(running), timeout=_STOP_GRACE)
-    for ref in done:
-        try:
-            result = ray.get(ref)
-        except Exception:  # noqa: BLE001 - cancelled before it started, or the actor died
-            result = None
-        if isinstance(result, JobResult):
-            running.pop(ref)
-            on_result(result)
-    for _, job, _ in running.values():
-        remove_partials(outdir / job.output)
+    actors = _Actors(ray, outdir, workers, threads, address, backend)
+    schedule(jobs, actors, outdir, on_result, on_ready)
