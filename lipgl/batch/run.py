@@ -272,82 +272,137 @@ def run(
         the next run carries on.
     """
     started = time.monotonic()
+    jobs, threads = _check_arguments(engine, address, jobs, threads)
+    manifest, outdir = Path(manifest), Path(outdir)
+    every = load_manifest(manifest, options)
+    results = _check_paths(manifest, every, outdir, results)
+    outdir.mkdir(parents=True, exist_ok=True)
+    tally = _Tally(results, started, on_result, on_start)
+    todo = _skip_finished(every, outdir, overwrite, tally.record)
+    if todo:
+        tally.pending = len(todo)
+        _run_engine(engine, todo, outdir, jobs, threads, address, backend, tally)
+    return tally.summary(len(every), engine)
+
+
+def _check_arguments(
+    engine: str, address: str | None, jobs: Any, threads: Any
+) -> tuple[int | None, int | None]:
+    """The engine and its address agree; ``jobs`` and ``threads`` are whole numbers or None."""
     if engine not in ENGINES:
         raise InputError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if address and engine != "ray":
         raise InputError(f"address={address!r} needs engine='ray'")
-    jobs = _positive(jobs, "jobs")
-    threads = _positive(threads, "threads")
-    manifest = Path(manifest)
-    todo_all = load_manifest(manifest, options)
-    outdir = Path(outdir)
+    return _positive(jobs, "jobs"), _positive(threads, "threads")
+
+
+def _check_paths(
+    manifest: Path, jobs: list[Job], outdir: Path, results: str | os.PathLike | None
+) -> Path:
+    """Nothing the run writes may harm an input or another output; the results file."""
     if outdir.exists() and not outdir.is_dir():
         raise InputError(f"outdir {str(outdir)!r} exists and is not a folder")
-    inputs = _Inputs.of(manifest, todo_all)
-    outputs = _check_outputs(manifest, todo_all, outdir, inputs)
+    inputs = _Inputs.of(manifest, jobs)
+    outputs = _check_outputs(manifest, jobs, outdir, inputs)
     results = Path(results) if results is not None else outdir / "results.jsonl"
     _check_results(results, inputs, outputs)
-    outdir.mkdir(parents=True, exist_ok=True)
-    counts = {"done": 0, "failed": 0, "skipped": 0}
-    frames = 0
-    failures: list[JobResult] = []
-    used = {"workers": 0, "threads": 0, "startup": None, "last": None}
+    return results
 
-    def record(result: JobResult) -> None:
-        nonlocal frames
-        _append(results, result)
-        counts[result.status] += 1
-        frames += result.frames
+
+class _Tally:
+    """A run's outcome so far: each result appended to the results file and counted."""
+
+    def __init__(
+        self,
+        results: Path,
+        started: float,
+        on_result: Callable[[JobResult], None] | None,
+        on_start: Callable[[int, int, int], None] | None,
+    ) -> None:
+        self.results, self.started = results, started
+        self.on_result, self.on_start = on_result, on_start
+        self.counts = {"done": 0, "failed": 0, "skipped": 0}
+        self.frames = 0
+        self.failures: list[JobResult] = []
+        self.pending = 0  # jobs handed to the engine
+        self.workers = self.threads = 0
+        self.startup: float | None = None  # seconds until every worker was up
+        self.last: float | None = None  # seconds until the last job (not skipped) ended
+
+    def record(self, result: JobResult) -> None:
+        _append(self.results, result)
+        self.counts[result.status] += 1
+        self.frames += result.frames
         if result.status == "failed":
-            failures.append(result)
+            self.failures.append(result)
         if result.status != "skipped":
-            used["last"] = time.monotonic() - started
-        if on_result is not None:
-            on_result(result)
+            self.last = time.monotonic() - self.started
+        if self.on_result is not None:
+            self.on_result(result)
 
-    def ready(workers: int, threads: int) -> None:
-        used.update(workers=workers, threads=threads, startup=time.monotonic() - started)
-        if on_start is not None:
-            on_start(workers, threads, len(todo))
+    def ready(self, workers: int, threads: int) -> None:
+        self.workers, self.threads = workers, threads
+        self.startup = time.monotonic() - self.started
+        if self.on_start is not None:
+            self.on_start(workers, threads, self.pending)
 
+    def summary(self, total: int, engine: str) -> BatchSummary:
+        running = None
+        if self.last is not None and self.startup is not None:
+            running = self.last - self.startup
+        return BatchSummary(
+            total=total,
+            done=self.counts["done"],
+            failed=self.counts["failed"],
+            skipped=self.counts["skipped"],
+            seconds=time.monotonic() - self.started,
+            startup_seconds=self.startup,
+            running_seconds=running,
+            frames=self.frames,
+            engine=engine,
+            workers=self.workers,
+            threads=self.threads,
+            results=self.results,
+            failures=tuple(self.failures),
+        )
+
+
+def _skip_finished(
+    jobs: list[Job], outdir: Path, overwrite: bool, record: Callable[[JobResult], None]
+) -> list[Job]:
+    """The jobs to run; each whose output exists (a finished one) is recorded as skipped."""
     todo = []
-    for job in todo_all:
+    for job in jobs:
         if not overwrite and (outdir / job.output).is_file():
             record(JobResult(job.id, job.line, "skipped", job.output))
         else:
             todo.append(job)
-    if todo:
-        if engine == "local":
-            workers = min(jobs or usable_cpus(), len(todo))
-            run_local(
-                todo,
-                outdir,
-                workers,
-                threads or default_threads(workers),
-                record,
-                backend=backend,
-                on_ready=ready,
-            )
-        else:
-            if threads is None and not address:
-                threads = default_threads(min(jobs or usable_cpus(), len(todo)))
-            run_ray(todo, outdir, jobs, threads, record, address, backend, on_ready=ready)
-    return BatchSummary(
-        total=len(todo_all),
-        done=counts["done"],
-        failed=counts["failed"],
-        skipped=counts["skipped"],
-        seconds=time.monotonic() - started,
-        startup_seconds=used["startup"],
-        running_seconds=(
-            used["last"] - used["startup"]
-            if used["last"] is not None and used["startup"] is not None
-            else None
-        ),
-        frames=frames,
-        engine=engine,
-        workers=used["workers"],
-        threads=used["threads"],
-        results=results,
-        failures=tuple(failures),
-    )
+    return todo
+
+
+def _run_engine(
+    engine: str,
+    todo: list[Job],
+    outdir: Path,
+    jobs: int | None,
+    threads: int | None,
+    address: str | None,
+    backend: str | None,
+    tally: _Tally,
+) -> None:
+    """Run ``todo`` on the engine, with the workers and threads it gets by default."""
+    if engine == "local":
+        workers = min(jobs or usable_cpus(), len(todo))
+        run_local(
+            todo,
+            outdir,
+            workers,
+            threads or default_threads(workers),
+            tally.record,
+            backend=backend,
+            on_ready=tally.ready,
+        )
+        return
+    if threads is None and not address:  # a cluster's CPUs are not this machine's
+        threads = default_threads(min(jobs or usable_cpus(), len(todo)))
+    run_ray(todo, outdir, jobs, threads, tally.record, address, backend, on_ready=tally.ready)
