@@ -417,6 +417,93 @@ class VideoWriter:
 _END = object()
 
 
+class _Encoder:
+    """:func:`write_video`'s encoder thread, and the two queues between it and the producer.
+
+    Two C-level SimpleQueues instead of one bounded queue.Queue: a Ctrl-C lands
+    between Python bytecodes, and inside queue.Queue's Python-level ``with lock:`` it
+    could leave the lock held and the encoder waiting on it for ever. Free slots
+    bound the frames in flight; a SimpleQueue's get/put hold no lock that an
+    interruption can strand.
+    """
+
+    def __init__(
+        self, writer: VideoWriter, queue_size: int, progress: Callable[[int], None] | None
+    ) -> None:
+        self.writer, self.progress = writer, progress
+        self.handoff: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self.slots: queue.SimpleQueue[None] = queue.SimpleQueue()
+        for _ in range(queue_size):
+            self.slots.put(None)
+        self.failure: list[BaseException] = []  # the encoder thread's exception, if any
+        self.stopping = threading.Event()  # set by the producer on failure
+        # What the clean-up waits on, rather than join() / is_alive(): on Python 3.10
+        # and 3.11 a Ctrl-C inside join() marks the running thread as stopped
+        # (bpo-45274), and is_alive() then says False.
+        self.started = threading.Event()  # set by the encoder as it begins
+        self.finished = threading.Event()  # and as it returns
+        self.thread = threading.Thread(target=self._encode, name="lipgl-video-encoder", daemon=True)
+
+    def _encode(self) -> None:
+        """The thread: write each frame handed over until the end (or a stop)."""
+        self.started.set()
+        try:
+            while True:
+                try:
+                    item = self.handoff.get(timeout=0.05)
+                except queue.Empty:
+                    if self.stopping.is_set():
+                        return
+                    continue
+                if item is _END or self.stopping.is_set():
+                    return
+                self.writer.write(item)
+                self.slots.put(None)
+                if self.progress is not None:
+                    self.progress(self.writer.frames_written)
+        except BaseException as exc:  # handed to the calling thread
+            self.failure.append(exc)
+        finally:
+            self.finished.set()
+
+    def hand_over(self, item: Any) -> None:
+        """Wait for a free slot, but notice an encoder that died; then queue ``item``."""
+        while True:
+            if self.failure:
+                raise self.failure[0]
+            try:
+                self.slots.get(timeout=0.05)
+            except queue.Empty:
+                if not self.thread.is_alive():
+                    if self.failure:
+                        raise self.failure[0] from None
+                    raise VideoError("the video encoder stopped unexpectedly") from None
+                continue
+            self.handoff.put(item)
+            return
+
+    def finish(self) -> None:
+        """Every frame is handed over: wait for the encoder, and raise its error if any."""
+        self.hand_over(_END)
+        self.thread.join()
+        if self.failure:
+            raise self.failure[0]
+
+    def stop(self) -> None:
+        """Stop the encoder and wait until it has, before the file goes.
+
+        It may be inside ``writer.write()``, and closing the container under it would
+        crash FFmpeg. A second interruption while waiting (a second Ctrl-C) must not
+        skip the clean-up, so it waits on; the first exception is the one raised.
+        """
+        self.stopping.set()
+        while self.started.is_set() and not self.finished.is_set():
+            try:
+                time.sleep(0.01)
+            except BaseException:  # noqa: S112 - keep waiting, then clean up
+                continue
+
+
 def write_video(
     path: str | os.PathLike[str],
     frames: Iterable[np.ndarray],
@@ -458,83 +545,17 @@ def write_video(
     writer = VideoWriter(path, fps, crf=crf, preset=preset, audio=audio)
     # From here on the temporary file exists: everything, the set-up included, runs
     # inside the try, so that an interruption at any moment removes it.
-    encoder: threading.Thread | None = None
-    stop = threading.Event()  # set by the producer on failure
+    encoder: _Encoder | None = None
     try:
-        # Two C-level SimpleQueues instead of one bounded queue.Queue: a Ctrl-C lands
-        # between Python bytecodes, and inside queue.Queue's Python-level `with lock:`
-        # it could leave the lock held and the encoder waiting on it for ever. Free
-        # slots bound the frames in flight; a SimpleQueue's get/put hold no lock
-        # that an interruption can strand.
-        handoff: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        slots: queue.SimpleQueue[None] = queue.SimpleQueue()
-        for _ in range(queue_size):
-            slots.put(None)
-        failure: list[BaseException] = []  # the encoder thread's exception, if any
-
-        def encode() -> None:
-            started.set()
-            try:
-                while True:
-                    try:
-                        item = handoff.get(timeout=0.05)
-                    except queue.Empty:
-                        if stop.is_set():
-                            return
-                        continue
-                    if item is _END or stop.is_set():
-                        return
-                    writer.write(item)
-                    slots.put(None)
-                    if progress is not None:
-                        progress(writer.frames_written)
-            except BaseException as exc:  # handed to the calling thread
-                failure.append(exc)
-            finally:
-                finished.set()
-
-        # What the clean-up waits on, rather than join() / is_alive(): on Python 3.10
-        # and 3.11 a Ctrl-C inside join() marks the running thread as stopped
-        # (bpo-45274), and is_alive() then says False.
-        started = threading.Event()  # set by the encoder as it begins
-        finished = threading.Event()  # and as it returns
-        encoder = threading.Thread(target=encode, name="lipgl-video-encoder", daemon=True)
-
-        def hand_over(item: Any) -> None:
-            # Wait for a free slot, but notice an encoder that died.
-            while True:
-                if failure:
-                    raise failure[0]
-                try:
-                    slots.get(timeout=0.05)
-                except queue.Empty:
-                    if not encoder.is_alive():
-                        if failure:
-                            raise failure[0] from None
-                        raise VideoError("the video encoder stopped unexpectedly") from None
-                    continue
-                handoff.put(item)
-                return
-
-        encoder.start()
+        encoder = _Encoder(writer, queue_size, progress)
+        encoder.thread.start()
         for index, frame in enumerate(frames):
-            hand_over(np.array(_check_frame(frame, index), copy=True))
-        hand_over(_END)
-        encoder.join()
-        if failure:
-            raise failure[0]
+            encoder.hand_over(np.array(_check_frame(frame, index), copy=True))
+        encoder.finish()
         writer.close()
     except BaseException:
-        # Stop the encoder before the file goes: it may be inside writer.write(), and
-        # closing the container under it would crash FFmpeg. A second interruption
-        # while waiting (a second Ctrl-C) must not skip the clean-up, so it waits on;
-        # the first exception is the one raised.
-        stop.set()
-        while encoder is not None and started.is_set() and not finished.is_set():
-            try:
-                time.sleep(0.01)
-            except BaseException:  # noqa: S112 - keep waiting, then clean up
-                continue
+        if encoder is not None:
+            encoder.stop()
         writer.abort()
         raise
     return writer.path
