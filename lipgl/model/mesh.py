@@ -174,6 +174,37 @@ def build_mesh(
         the hull (the message lists them).
     """
 
+    mean = _mean_shape(points)
+    width, height = float(size[0]), float(size[1])
+    if not (width > 0 and height > 0):
+        raise MeshError(f"frame size must be positive, got {size}")
+    eps = 1e-9 * max(width, height)
+    _check_placed(mean, width, height, eps)
+    anchors = border_anchors((width, height))
+    try:
+        hull = ConvexHull(mean)
+    except QhullError as e:
+        raise MeshError(
+            f"the mean shape's points are collinear or repeated; cannot mesh ({e})"
+        ) from None
+    hull_area = float(hull.volume)
+    area_tol = 1e-9 * width * height
+    inner = _inner_triangles(mean, triangles, hull_area, area_tol)
+    anchors, ring = _border_ring(mean, inner, anchors, hull_area, (width, height), area_tol)
+    verts = np.concatenate([mean, anchors], axis=0)
+    all_tri = np.concatenate([inner, ring], axis=0)
+    areas = screen_areas(verts, all_tri)
+    if (areas <= 0).any() or not np.isclose(areas.sum(), width * height, rtol=1e-9):
+        raise MeshError(
+            "could not tie the mean shape to the frame border: the triangles cover "
+            f"{areas.sum():.6g} px^2 instead of {width * height:.6g}; please report this "
+            "with the base set's points"
+        )
+    return Mesh(triangles=all_tri.astype(np.int32), anchors=anchors, n_points=mean.shape[0])
+
+
+def _mean_shape(points: np.ndarray) -> np.ndarray:
+    """The (n, 2) shape to triangulate: the mean of the base shapes, or the one shape."""
     pts = np.asarray(points, dtype=np.float64)
     if pts.ndim == 3:
         mean = pts.mean(axis=0)
@@ -185,11 +216,11 @@ def build_mesh(
         raise MeshError(f"points have shape {pts.shape}; need at least 3 points (x, y)")
     if not np.isfinite(mean).all():
         raise MeshError("points contain NaN or inf; check the base set")
-    n = mean.shape[0]
-    width, height = float(size[0]), float(size[1])
-    if not (width > 0 and height > 0):
-        raise MeshError(f"frame size must be positive, got {size}")
-    eps = 1e-9 * max(width, height)
+    return mean
+
+
+def _check_placed(mean: np.ndarray, width: float, height: float, eps: float) -> None:
+    """Every point strictly inside the frame, and each in a place of its own."""
     inside = (mean[:, 0] > eps) & (mean[:, 0] < width - eps)
     inside &= (mean[:, 1] > eps) & (mean[:, 1] < height - eps)
     if not inside.all():
@@ -199,7 +230,6 @@ def build_mesh(
             f"{width:g}x{height:g} frame; the border belongs to the fixed anchors"
         )
     # Coincident points would be dropped by Delaunay and never be drawn.
-
     pairs = sorted(cKDTree(mean).query_pairs(r=eps))
     if pairs:
         i, j = pairs[0]
@@ -207,16 +237,12 @@ def build_mesh(
             f"mean points {i} and {j} coincide at ({mean[i, 0]:g}, {mean[i, 1]:g}); every "
             "point needs its own place in the mean shape to be a mesh vertex"
         )
-    anchors = border_anchors((width, height))
-    try:
-        hull = ConvexHull(mean)
-    except QhullError as e:
-        raise MeshError(
-            f"the mean shape's points are collinear or repeated; cannot mesh ({e})"
-        ) from None
-    hull_area = float(hull.volume)
-    area_tol = 1e-9 * width * height
 
+
+def _inner_triangles(
+    mean: np.ndarray, triangles: np.ndarray | None, hull_area: float, area_tol: float
+) -> np.ndarray:
+    """The triangles over the points, counter-clockwise: Delaunay's, or the user's checked."""
     if triangles is None:
         inner = Delaunay(mean).simplices.astype(np.int64)
         inner = inner[np.abs(screen_areas(mean, inner)) > area_tol]
@@ -228,31 +254,33 @@ def build_mesh(
             )
     else:
         inner = _check_user_triangles(mean, np.asarray(triangles), hull_area, area_tol)
-    inner = _orient(mean, inner)
+    return _orient(mean, inner)
 
+
+def _border_ring(
+    mean: np.ndarray,
+    inner: np.ndarray,
+    anchors: np.ndarray,
+    hull_area: float,
+    size: tuple[float, float],
+    area_tol: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The anchors and the ring of triangles between the points' hull and the border."""
+    width, height = size
     # The ring uses the boundary vertices of the inner triangulation, which include
     # points lying on a hull edge, so ring and interior share every boundary edge.
     loop = _boundary_loop(inner, mean)
     ring = _delaunay_ring(mean, loop, anchors, area_tol)
     ring_area = width * height - hull_area
     verts = np.concatenate([mean, anchors], axis=0)
-    if not np.isclose(screen_areas(verts, ring).sum(), ring_area, rtol=1e-9, atol=area_tol):
-        # Delaunay did not keep every hull edge (an anchor sits inside the circle
-        # through a hull edge, as happens when points come near the border): its
-        # triangles would reach into the face. Build the ring sector by sector
-        # instead, with extra anchors where rays from the hull's centre through
-        # the hull vertices meet the border. Always valid for a convex hull.
-        anchors, ring = _radial_ring(mean, loop, (width, height))
-        verts = np.concatenate([mean, anchors], axis=0)
-    all_tri = np.concatenate([inner, ring], axis=0)
-    areas = screen_areas(verts, all_tri)
-    if (areas <= 0).any() or not np.isclose(areas.sum(), width * height, rtol=1e-9):
-        raise MeshError(
-            "could not tie the mean shape to the frame border: the triangles cover "
-            f"{areas.sum():.6g} px^2 instead of {width * height:.6g}; please report this "
-            "with the base set's points"
-        )
-    return Mesh(triangles=all_tri.astype(np.int32), anchors=anchors, n_points=n)
+    if np.isclose(screen_areas(verts, ring).sum(), ring_area, rtol=1e-9, atol=area_tol):
+        return anchors, ring
+    # Delaunay did not keep every hull edge (an anchor sits inside the circle through
+    # a hull edge, as happens when points come near the border): its triangles would
+    # reach into the face. Build the ring sector by sector instead, with extra anchors
+    # where rays from the hull's centre through the hull vertices meet the border.
+    # Always valid for a convex hull.
+    return _radial_ring(mean, loop, (width, height))
 
 
 def _boundary_loop(triangles: np.ndarray, points: np.ndarray) -> np.ndarray:
