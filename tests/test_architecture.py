@@ -2,7 +2,7 @@
 
 - Every public name in the doc's module table is importable where the doc says.
 - Every module of lipgl has ``__all__``, and every name in it exists.
-- No module passes ~600 lines.
+- No module passes ~600 lines, and no function (methods and nested ones too) 100.
 - Imports sit at the top of a module, except the optional or GL start-up ones.
 - A layer imports only from itself and the layers listed before it; the package root
   ``lipgl`` (the API layer over all of them) is imported by no module of the package,
@@ -27,6 +27,8 @@ PACKAGE = ROOT / "lipgl"
 DOC = ROOT / "docs" / "architecture.md"
 
 MAX_LINES = 600
+#: no function (method, nested function) of lipgl is longer than this
+MAX_FUNCTION_LINES = 100
 #: imported inside functions on purpose: GL start-up and the optional tracking, Ray, speech
 #: and app extras
 LAZY_IMPORTS = {"moderngl", "mediapipe", "ray", "pocketsphinx", "pykakasi", "gradio"}
@@ -136,6 +138,31 @@ def test_every_module_declares_its_public_names(module):
 def test_modules_stay_small(module):
     lines = _path(module).read_text(encoding="utf-8").count("\n")
     assert lines <= MAX_LINES, f"{module} has {lines} lines (limit {MAX_LINES}): split it"
+
+
+def _long_functions(path: Path) -> list[str]:
+    """``file:line name (N lines)`` for each function of ``path`` over the limit.
+
+    Every ``def`` and ``async def`` counts, methods and nested functions too, from its
+    ``def`` line to its last (decorators left out, its docstring in).
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            length = node.end_lineno - node.lineno + 1
+            if length > MAX_FUNCTION_LINES:
+                where = f"{path.relative_to(ROOT)}:{node.lineno}"
+                found.append(f"{where} {node.name} ({length} lines)")
+    return found
+
+
+def test_functions_stay_short():
+    long = [found for path in sorted(PACKAGE.rglob("*.py")) for found in _long_functions(path)]
+    assert not long, (
+        f"functions over {MAX_FUNCTION_LINES} lines (split each into steps that read as "
+        "one idea): " + "; ".join(long)
+    )
 
 
 def _imports(tree: ast.Module):
