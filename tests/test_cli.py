@@ -628,12 +628,12 @@ def test_bases_refuses_a_folder_without_a_name_of_its_own(output, tmp_path, monk
     # '-o .' failed with "ValueError: PosixPath('.') has an empty name" after the whole
     # clip was tracked; the current folder by its name would be swapped from under the
     # shell. Refused before any tracking.
-    from lipgl.cli import commands
+    from lipgl.cli import bases
 
     here = tmp_path / "here"
     here.mkdir()
     monkeypatch.chdir(here)
-    monkeypatch.setattr(commands, "bases_from_video", _no_tracking)
+    monkeypatch.setattr(bases, "bases_from_video", _no_tracking)
     (here / "clip.mpg").write_bytes(b"")
     shown = str(here) if output == "here" else output
     assert main(["bases", "clip.mpg", "-o", shown]) == 1
@@ -644,9 +644,9 @@ def test_bases_refuses_a_folder_without_a_name_of_its_own(output, tmp_path, monk
 
 
 def test_bases_names_a_video_that_is_a_link_loop(tmp_path, monkeypatch, capsys):
-    from lipgl.cli import commands
+    from lipgl.cli import bases
 
-    monkeypatch.setattr(commands, "bases_from_video", _no_tracking)
+    monkeypatch.setattr(bases, "bases_from_video", _no_tracking)
     loop = tmp_path / "loop.mpg"
     loop.symlink_to(loop)
     assert main(["bases", str(loop), "-o", str(tmp_path / "set")]) == 1

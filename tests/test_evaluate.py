@@ -266,13 +266,14 @@ def test_eval_on_a_full_disk_writes_both_reports_or_neither(
     # of two, and a message naming a hidden temporary file.
     from dataclasses import replace
 
-    from lipgl.cli import commands, main
+    from lipgl.cli import eval as cli_eval
+    from lipgl.cli import main
     from lipgl.demo import demo_dir
 
     noise = np.random.default_rng(0).integers(0, 256, (48, 64, 3), dtype=np.uint8)
     fake = _fake_result()
     result = replace(fake, sheet=((0, dict.fromkeys(fake.sheet[0][1], noise)),))
-    monkeypatch.setattr(commands, "evaluate", lambda *args, **kwargs: result)
+    monkeypatch.setattr(cli_eval, "evaluate", lambda *args, **kwargs: result)
     video = tmp_path / "clip.mp4"
     video.write_bytes(b"not read: evaluate is a stand-in")
 

@@ -256,7 +256,7 @@ def test_render_draws_still_brows_with_region_auto():
     the brows: render's MouthDriver draws them as tracked only for whole frames."""
     import argparse
 
-    from lipgl.cli.commands import _render_driver
+    from lipgl.cli.render import _render_driver
     from lipgl.settings import DEFAULTS
 
     bases = _bases()

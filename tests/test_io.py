@@ -486,13 +486,13 @@ def test_an_interruption_before_the_temp_folder_exists(tmp_path, monkeypatch):
 def test_an_interrupted_command_removes_its_unheld_temps(tmp_path, monkeypatch, capsys):
     # The signal between the temporary file's making and the writer holding it:
     # main() removes what is left, and says "interrupted" as always.
-    import lipgl.cli.commands as commands
+    import lipgl.cli.render as render
 
     def interrupted_write(path, frames, **kwargs):
         _io._new_temp(Path(path))
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(commands, "write_video", interrupted_write)
+    monkeypatch.setattr(render, "write_video", interrupted_write)
     out = tmp_path / "out.mp4"
     args = ["render", str(DEMO / "face_a"), str(DEMO / "konnichiwa.track.json"), "-o", str(out)]
     assert main(args + ["-q"]) == 130

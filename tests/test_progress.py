@@ -145,7 +145,7 @@ def test_a_subclass_counts_its_own_items_with_a_note():
 
 def test_lipgl_bases_passes_a_tracking_bar_and_closes_it(tmp_path, monkeypatch):
     # The old cmd_bases tracked the clip with no bar at all.
-    from lipgl.cli import commands
+    from lipgl.cli import bases
 
     made = []
 
@@ -163,10 +163,10 @@ def test_lipgl_bases_passes_a_tracking_bar_and_closes_it(tmp_path, monkeypatch):
     def tracking(video, progress=None, **kwargs):
         progress(1, 2)
         progress(2, 2)
-        raise commands.InputError("stop after the tracking")
+        raise bases.InputError("stop after the tracking")
 
-    monkeypatch.setattr(commands, "_progress", Recorder)
-    monkeypatch.setattr(commands, "bases_from_video", tracking)
+    monkeypatch.setattr(bases, "progress_bar", Recorder)
+    monkeypatch.setattr(bases, "bases_from_video", tracking)
     clip = tmp_path / "clip.mpg"
     clip.write_bytes(b"")
     assert main(["bases", str(clip), "-o", str(tmp_path / "set")]) == 1

@@ -16,13 +16,11 @@ from lipgl.batch.folder import folder_manifest
 from lipgl.batch.jobs import JobResult
 from lipgl.batch.manifest import ManifestError
 from lipgl.batch.run import ENGINES, BatchSummary, run
-from lipgl.cli.parse import fps_value, k_value, positive_float, size_value
+from lipgl.cli.options import add_options
 from lipgl.cli.progress import Progress
 from lipgl.cli.report import add_json_option, json_output, write_report
 from lipgl.errors import InputError, LipglError
 from lipgl.realface.retarget import TRANSFER_MODES
-from lipgl.settings import DEFAULTS, X264_PRESET
-from lipgl.video import X264_PRESETS
 
 __all__ = ["EXAMPLE", "add_batch_command", "cmd_batch"]
 
@@ -92,31 +90,13 @@ def add_batch_command(
     )
     p.add_argument("--results", help="results file to append to (default OUTDIR/results.jsonl)")
     p.add_argument("--overwrite", action="store_true", help="render finished clips again")
-    p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
+    add_options(p, "--backend")
     g = p.add_argument_group("render options for every line that does not set its own")
-    g.add_argument("--k", type=k_value, help="principal components, count or fraction")
-    g.add_argument(
-        "--method", choices=("paper", "joint"), help=f"shape model (default {DEFAULTS.method})"
-    )
-    g.add_argument("--fps", type=fps_value, help="frame rate (default: the track's)")
-    g.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
+    add_options(g, "--k", "--method", "--fps", "--size")
     g.add_argument("--audio", help="sound file to mux into every clip")
     g.add_argument("--transfer-from", metavar="BASESET", help="experiment B: the tracks' person")
     g.add_argument("--transfer", choices=TRANSFER_MODES, help="as lipgl render's --transfer")
-    g.add_argument(
-        "--power",
-        type=positive_float,
-        help=f"texture weight 1/d^power (default {DEFAULTS.power:g})",
-    )
-    g.add_argument("--smooth", type=float, help="temporal smoothing, sigma in frames")
-    g.add_argument(
-        "--align",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="fit a similarity of each frame onto the bases (default on)",
-    )
-    g.add_argument("--crf", type=float, help="x264 quality, 0-51 (default 18)")
-    g.add_argument("--preset", choices=X264_PRESETS, help=f"x264 preset (default {X264_PRESET})")
+    add_options(g, "--power", "--smooth", "--align", "--crf", "--preset")
     add_json_option(p, "the summary (done, failed, skipped, rate, failures)")
     p.set_defaults(func=cmd_batch)
     return p

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from lipgl._io import check_output
 from lipgl._temps import work_folder
+from lipgl.cli.options import add_options, settings_of
 from lipgl.cli.parse import input_file, whole_number
 from lipgl.cli.progress import Progress
 from lipgl.cli.report import add_json_option, json_output, write_report
@@ -17,7 +18,6 @@ from lipgl.dub.run import DubResult, check_scheme, dub, mouth_driver
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
-from lipgl.settings import X264_PRESET
 from lipgl.speech.learn import visemes_for
 from lipgl.speech.visemes import load_map
 from lipgl.video import check_video_output, probe
@@ -87,7 +87,7 @@ def add_dub_command(
     )
     p.add_argument("-o", "--output", required=True, help="MP4 to write")
     p.add_argument("--loop", choices=LOOPS, default="pingpong", help="default pingpong")
-    p.add_argument("--power", type=float, default=3.0, help="texture weight 1/d^power (default 3)")
+    add_options(p, "--power")
     p.add_argument(
         "--track-every",
         type=whole_number,
@@ -99,9 +99,7 @@ def add_dub_command(
     # Refused with the reason (the rate is the footage's), rather than argparse's
     # "unrecognized arguments" for a flag that speak and render take.
     p.add_argument("--fps", help=argparse.SUPPRESS)
-    p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
-    p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
-    p.add_argument("--backend", help="moderngl backend (default egl, or $LIPGL_GL_BACKEND)")
+    add_options(p, "--crf", "--preset", "--backend")
     p.add_argument(
         "--force",
         action="store_true",
@@ -188,7 +186,7 @@ def _run(args: argparse.Namespace, baseset, driver, output, audio) -> DubResult:
             output,
             audio=audio,
             loop=args.loop,
-            power=args.power,
+            power=settings_of(args).power,  # the tool's (settings.DEFAULTS) unless --power
             crf=args.crf,
             preset=args.preset,
             backend=args.backend,

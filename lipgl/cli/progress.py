@@ -10,6 +10,7 @@ from the work, then ``bar.close()``.
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from collections.abc import Callable
@@ -17,7 +18,7 @@ from typing import TextIO
 
 from tqdm import tqdm
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "progress_bar"]
 
 #: a known total: a bar, the count, elapsed<remaining (the ETA), the rate
 _KNOWN = (
@@ -185,3 +186,8 @@ class Progress:
         """End the bar's line (with the final count), if one was drawn."""
         if self._bar is not None:
             self._bar.close()
+
+
+def progress_bar(args: argparse.Namespace, total: int, label: str = "rendering") -> Progress:
+    """A command's bar over ``total`` items (0: unknown), off with ``--quiet``."""
+    return Progress(total, label=label, enabled=not args.quiet)

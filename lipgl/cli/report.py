@@ -4,6 +4,9 @@ Every command that reports figures takes ``--json FILE`` (eval and transfer
 their scores; pca its table; track, bases, speak, dub and batch what they made).
 The file is checked before any work, like every output, and written atomically
 once the command has succeeded.
+
+Also what every command reports besides: its lines of what it did, unless
+``--quiet`` (:func:`say`), and two outputs that are one file (:func:`same_path`).
 """
 
 from __future__ import annotations
@@ -18,7 +21,15 @@ from typing import Any
 from lipgl._io import atomic_write_text, check_output
 from lipgl.errors import InputError
 
-__all__ = ["add_json_option", "default_output", "json_output", "writable_output", "write_report"]
+__all__ = [
+    "add_json_option",
+    "default_output",
+    "json_output",
+    "same_path",
+    "say",
+    "writable_output",
+    "write_report",
+]
 
 
 def writable_output(
@@ -92,3 +103,14 @@ def default_output(given: str | None, default: str) -> str:
             "remove it first"
         )
     return default
+
+
+def say(args: argparse.Namespace, text: str) -> None:
+    """Print a line of what a command did, unless ``--quiet``."""
+    if not args.quiet:
+        print(text)
+
+
+def same_path(a: str | Path, b: str | Path) -> bool:
+    """True when two outputs name one file (symbolic links followed)."""
+    return Path(a).resolve() == Path(b).resolve()

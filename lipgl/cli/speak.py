@@ -13,13 +13,13 @@ from pathlib import Path
 
 from lipgl._io import check_output
 from lipgl._temps import work_folder
-from lipgl.cli.parse import fps_value, size_value
+from lipgl.cli.options import add_command, add_options
+from lipgl.cli.parse import fps_value
 from lipgl.cli.progress import Progress
 from lipgl.cli.report import add_json_option, default_output, json_output, write_report
 from lipgl.demo import attribution, grid_face_dir
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
-from lipgl.settings import X264_PRESET
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import read_audio
 from lipgl.speech.cues import (
@@ -53,14 +53,7 @@ def add_speech_commands(sub, parents) -> None:
     """Add ``speak``, ``cues`` and ``visemes`` to the ``lipgl`` subparsers."""
 
     def command(name: str, summary: str, api: str) -> argparse.ArgumentParser:
-        return sub.add_parser(
-            name,
-            parents=parents,
-            help=summary,
-            description=f"{summary}\n\nPython: {api}",
-            epilog=f"example:\n  {EXAMPLES[name]}",
-            formatter_class=argparse.RawDescriptionHelpFormatter,
-        )
+        return add_command(sub, parents, name, summary, api, EXAMPLES[name])
 
     p = command(
         "speak",
@@ -93,9 +86,7 @@ def add_speech_commands(sub, parents) -> None:
     )
     p.add_argument("--fps", type=fps_value, default=25.0, help="frame rate (default 25)")
     p.add_argument("--map", help="JSON phone -> viseme map (default: onto A I U E O N)")
-    p.add_argument("--size", type=size_value, help="output size WxH (default: the bases')")
-    p.add_argument("--crf", type=int, default=18, help="x264 quality, 0-51 (default 18)")
-    p.add_argument("--preset", default=X264_PRESET, help=f"x264 preset (default {X264_PRESET})")
+    add_options(p, "--size", "--crf", "--preset")
     add_json_option(p, "the frames, rate and length written")
     p.set_defaults(func=cmd_speak)
 
