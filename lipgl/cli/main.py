@@ -13,7 +13,7 @@ each command checks its outputs before any work (:func:`lipgl._io.check_output`)
 
 The library's messages name Python parameters ("pass overwrite=True"); the
 one-line error names the command's flags instead ("pass --overwrite"), through
-the table :data:`_PARAMETER_FLAGS`.
+the table :data:`_PARAMETER_FLAGS`, read off the commands' parsers.
 
 Each command is a module of :mod:`lipgl.cli` that adds its own subparser
 (``add_<name>_command``); :func:`build_parser` only calls them in turn.
@@ -225,42 +225,45 @@ def _main(argv: Sequence[str] | None) -> int:
     return 0
 
 
-# Python parameter named in a library message -> the CLI flag that sets it, for
-# the commands that have that flag: (parameter, flag, is a boolean flag, commands).
-# A boolean reads "overwrite=True" -> "--overwrite"; a valued one reads
-# "method='joint'" -> "--method joint" and a bare "k=" -> "--k".
-_PARAMETER_FLAGS: tuple[tuple[str, str, bool, frozenset[str]], ...] = (
-    ("overwrite", "--overwrite", True, frozenset({"bases", "batch"})),
-    ("allow_blink", "--allow-blink", True, frozenset({"bases"})),
-    ("force", "--force", True, frozenset({"dub", "eval", "visemes"})),
-    ("jobs", "--jobs", False, frozenset({"batch"})),
-    ("engine", "--engine", False, frozenset({"batch"})),
-    ("address", "--address", False, frozenset({"batch"})),
-    ("threads", "--threads", False, frozenset({"batch"})),
-    ("results", "--results", False, frozenset({"batch"})),
-    ("outdir", "--outdir", False, frozenset({"batch"})),
-    ("align", "--align", True, frozenset({"render"})),
-    ("align", "--align", False, frozenset({"eval"})),
-    ("transfer_from", "--transfer-from", False, frozenset({"render", "transfer"})),
-    ("method", "--method", False, frozenset({"render", "pca", "eval", "transfer"})),
-    ("k", "--k", False, frozenset({"render", "pca", "eval", "transfer"})),
-    ("origin", "--origin", False, frozenset({"pca"})),
-    ("power", "--power", False, frozenset({"render", "eval", "transfer"})),
-    ("transfer", "--transfer", False, frozenset({"render", "transfer"})),
-    ("smooth", "--smooth", False, frozenset({"render", "transfer"})),
-    ("at", "--at", False, frozenset({"bases"})),
-    ("images", "--images", False, frozenset({"bases"})),
-    ("labels", "--labels", False, frozenset({"bases"})),
-    ("max_gap", "--max-gap", False, frozenset({"track", "bases"})),
-    ("max_frames", "--max-frames", False, frozenset({"track", "eval"})),
-    ("step", "--step", False, frozenset({"track"})),
-    ("mapping", "--map", False, frozenset({"speak", "dub"})),
-    ("dat_fps", "--dat-fps", False, frozenset({"speak", "dub", "cues"})),
-    ("fmt", "--format", False, frozenset({"cues"})),
-    ("fit_indices", "--fit-points", False, frozenset({"eval"})),
-    ("exclude_frames", "--exclude-frames", False, frozenset({"eval"})),
-    ("mouth_pad", "--mouth-pad", False, frozenset({"eval"})),
-)
+#: library parameter -> the dest of the flag that sets it, where the two names differ
+_PARAMETER_ALIASES = {"mapping": "map", "fmt": "format", "fit_indices": "fit_points"}
+
+#: the flags whose values are true or false: "x=True" reads "--x", "x=False" "without --x"
+_SWITCHES = (argparse._StoreTrueAction, argparse.BooleanOptionalAction)
+
+
+def _parameter_flags(
+    parser: argparse.ArgumentParser,
+) -> tuple[tuple[str, str, bool, frozenset[str]], ...]:
+    """The table that names library parameters as flags, read off ``parser``'s commands.
+
+    Returns
+    -------
+    tuple of (parameter, flag, boolean, commands)
+        The Python parameter named in a library message (a flag's dest, or its
+        ``_PARAMETER_ALIASES`` name), the command's long flag that sets it, whether
+        the flag is a switch (store_true, ``--x/--no-x``), and the commands whose
+        flag it is. Hidden flags (help SUPPRESS, such as dub's refused --fps) are
+        left out; so are store_false flags (none today), for which ``x=False``
+        would be the flag given and the translation the other way round.
+    """
+    names = {dest: name for name, dest in _PARAMETER_ALIASES.items()}
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    rows: dict[tuple[str, str, bool], set[str]] = {}
+    for command, command_parser in sub.choices.items():
+        for action in command_parser._actions:
+            long_flags = [o for o in action.option_strings if o.startswith("--")]
+            if (
+                not long_flags
+                or action.help == argparse.SUPPRESS
+                or isinstance(action, (argparse._HelpAction, argparse._StoreFalseAction))
+            ):
+                continue
+            name = names.get(action.dest, action.dest)
+            row = (name, long_flags[0], isinstance(action, _SWITCHES))
+            rows.setdefault(row, set()).add(command)
+    return tuple((*row, frozenset(commands)) for row, commands in rows.items())
+
 
 # A parameter's value as a message shows it: quoted, or up to the next space/punctuation.
 _VALUE = r"""(?:'([^']*)'|"([^"]*)"|([^\s,;:()'"]+))?"""
@@ -283,6 +286,13 @@ def _cli_terms(text: str, command: str) -> str:
 
             text = re.sub(rf"\b{name}={_VALUE}", valued, text)
     return text
+
+
+# Python parameter named in a library message -> the CLI flag that sets it, for the
+# commands that have that flag (see _parameter_flags). A boolean reads "overwrite=True"
+# -> "--overwrite"; a valued one reads "method='joint'" -> "--method joint" and a bare
+# "k=" -> "--k".
+_PARAMETER_FLAGS = _parameter_flags(build_parser())
 
 
 def _one_line(exc: BaseException, command: str = "") -> str:
