@@ -222,8 +222,8 @@ def measure_size(name: str, size, bases, track, folder: Path, frames: int) -> di
     rates = {}
     synth_motion = repeat(motion, frames)
     for region_mode in (None, "auto"):
-        with Synthesizer(bases, size=size, power=3.0, region=region_mode) as synth:
-            steps = synth.render_motion(synth_motion)
+        with Synthesizer(bases, size=size, region=region_mode) as synth:
+            steps = synth.frames(synth_motion)
             next(steps), next(steps)
             t0 = time.perf_counter()
             count = sum(1 for _ in steps)

@@ -68,8 +68,8 @@ def measure(clip: Path):
     """(open, warped shut, closed) eye openness and the picture row, or None (no blink)."""
     from lipgl.gl.renderer import Renderer
     from lipgl.model.baseset import BaseSet
+    from lipgl.model.scheme import align_to_stable
     from lipgl.realface import landmarks as lm
-    from lipgl.realface.bases import align_to_stable
     from lipgl.video.read import read_frames
 
     frames = [np.asarray(getattr(f, "image", f)) for f in read_frames(clip)]

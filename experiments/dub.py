@@ -34,6 +34,7 @@ from lipgl.geometry import Similarity, warp_image
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import bases_from_video
 from lipgl.realface.landmarks import detect_landmarks, track_video
+from lipgl.settings import Settings
 from lipgl.synth import Synthesizer
 from lipgl.video import probe, read_frames
 
@@ -143,8 +144,8 @@ def same_person(bases, track) -> dict:
     # Where the option's points differ from tracking every frame: the stable points'
     # centre (the head) and the region's points (the mouth's placement and its ring).
     moved = {"head": [], "region": [], "found": []}
-    with Synthesizer(bases, method="joint", power=POWER) as synth:
-        whole = list(synth.render_motion(motion))
+    with Synthesizer(bases, settings=Settings(power=POWER)) as synth:
+        whole = list(synth.frames(motion))
     for d, d2 in zip(dubbed, sparse, strict=True):
         t = d.index
         head_gap = float(np.linalg.norm(_head(d2.face) - _head(d.face)))
@@ -449,7 +450,7 @@ def write_doc(same, other, speech, clips, seconds: float) -> None:
         "## Another person's motion",
         "",
         "s2 footage `pwij3p` driven by another GRID speaker's track (`bbaf2n`), its lip",
-        "displacements retargeted onto s2's closed mouth (`realface.bases.retarget_mouth`).",
+        "displacements retargeted onto s2's closed mouth (`model.scheme.retarget_mouth`).",
         "",
         "| opening correlation with the driver | head-centre difference output vs footage, px |",
         "|---|---|",

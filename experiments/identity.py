@@ -5,11 +5,11 @@ From the repository root:
     .venv/bin/python experiments/identity.py --data ../shared/data [--out docs]
 
 ``lipgl dub`` and ``lipgl eval`` refuse footage of another person than the bases
-(:mod:`lipgl.realface.identity`). For each shared clip, its automatic base set
+(:mod:`lipgl.drive.likeness`). For each shared clip, its automatic base set
 (``lipgl bases``) is compared with 8 evenly spaced frames of every clip by
-:func:`~lipgl.realface.identity.face_likeness`; the table marks the same person's
+:func:`~lipgl.drive.likeness.face_likeness`; the table marks the same person's
 pairs, and the lowest same-person and highest cross-person likeness bound the
-threshold :data:`~lipgl.realface.identity.SAME_FACE`. A clip against its own bases
+threshold :data:`~lipgl.drive.likeness.SAME_FACE`. A clip against its own bases
 is shown but not counted (its frames are the bases'). ``--out docs`` writes
 ``docs/identity.md``.
 
@@ -47,11 +47,12 @@ def main() -> int:
     if not clips:
         print(f"no shared clips under {args.data}: nothing to measure")
         return 0
+    from lipgl.drive.likeness import SAME_FACE, clip_faces, face_likeness
     from lipgl.realface.bases import bases_from_video
-    from lipgl.realface.identity import SAME_FACE, clip_faces, face_likeness
+    from lipgl.realface.landmarks import find_face
 
     bases = {c.name: bases_from_video(c) for c in clips}
-    faces = {c.name: clip_faces(c) for c in clips}
+    faces = {c.name: clip_faces(c, find=find_face) for c in clips}
     names = [c.name for c in clips]
     same, cross = [], []
     rows = ["| bases \\\\ frames | " + " | ".join(n.split(".")[0] for n in names) + " |"]
@@ -79,7 +80,7 @@ def main() -> int:
             "Written by `.venv/bin/python experiments/identity.py --data ../shared/data "
             "--out docs`.\n"
             "Each cell: the likeness (correlation of the upper-face bands, "
-            "`lipgl.realface.identity.face_likeness`) of a clip's automatic bases (row) and 8 "
+            "`lipgl.drive.likeness.face_likeness`) of a clip's automatic bases (row) and 8 "
             "frames of a clip (column). `lipgl dub` and `lipgl eval` refuse a pair under "
             "`SAME_FACE` (`--force` to go on).\n\n" + text
         )

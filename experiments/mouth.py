@@ -127,9 +127,9 @@ def parse_rule(text: str):
     lip contour), ``outer`` or ``lips`` (both contours), joined by ``+``;
     ``mouth_gaps=inner`` the inner lips' three gaps (as ``RETARGET_BLEND``).
     """
+    from lipgl.drive.mouth import RETARGET_BLEND
     from lipgl.model.blend import Blend
     from lipgl.realface import landmarks as lm
-    from lipgl.realface.retarget import RETARGET_BLEND
 
     groups = {"inner": lm.INNER_LIP, "outer": lm.OUTER_LIP, "lips": lm.MOUTH}
     fields = {}

@@ -23,10 +23,12 @@ from lipgl import video
 from lipgl._io import atomic_write, atomic_write_text
 from lipgl.drive.base import Motion
 from lipgl.drive.keyframe import KeyframeDriver
+from lipgl.drive.track import TrackDriver
 from lipgl.geometry import Similarity
 from lipgl.model.shape import ShapeModel
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import select_bases
+from lipgl.settings import Settings
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio, rms_envelope
 from lipgl.speech.driver import SpeechDriver
@@ -248,8 +250,11 @@ def run_drive(name, learn_clip, learn_text, clip, text):
     env = np.clip(env / np.percentile(env, 95), 0, 1)
     motions["loudness"] = Motion(model, closed + env[:, None] * (open_ - closed), fps)
     rows, sheets, lag = {}, {}, None
-    with Synthesizer(bases, method="joint", power=3.0, align=True) as synth:
-        motions["video-driven"] = synth.motion(real_track.track)  # the fit (upper bound)
+    # the fit of the real clip's tracked points, as they are (the upper bound)
+    motions["video-driven"] = TrackDriver(real_track.track, method="joint", align=True).motion(
+        bases
+    )
+    with Synthesizer(bases, settings=Settings(method="joint", power=3.0)) as synth:
         real_open, real_width = _measures(real)
         times = np.arange(count) / fps
         bilabial = [p for p in truth_phones if p.label in BILABIALS]
@@ -259,7 +264,7 @@ def run_drive(name, learn_clip, learn_text, clip, text):
             if len(coeffs) < count:
                 coeffs = np.vstack([coeffs, np.repeat(coeffs[-1:], count - len(coeffs), 0)])
             start = time.perf_counter()
-            frames = list(synth.render_motion(Motion(motion.model, coeffs, fps)))
+            frames = list(synth.frames(Motion(motion.model, coeffs, fps)))
             seconds = time.perf_counter() - start
             found = _detect(frames)
             opening, width = _measures(found)

@@ -31,8 +31,12 @@ _EXPORTS = {
     "TrackDriver": "lipgl.drive",
     "TransferDriver": "lipgl.drive",
     "KeyframeDriver": "lipgl.drive",
-    "MouthDriver": "lipgl.realface.retarget",
+    "MouthDriver": "lipgl.drive",
+    "track_driver": "lipgl.drive",
     "Synthesizer": "lipgl.synth",
+    "Settings": "lipgl.settings",
+    "DEFAULTS": "lipgl.settings",
+    "PAPER": "lipgl.settings",
     "VideoWriter": "lipgl.video",
     "write_video": "lipgl.video",
     "read_frames": "lipgl.video",
@@ -53,7 +57,14 @@ _EXPORTS = {
 __all__ = ["__version__", *_EXPORTS]
 
 if TYPE_CHECKING:  # what the lazy __getattr__ below returns, for IDEs and type checkers
-    from lipgl.drive import Driver, KeyframeDriver, TrackDriver, TransferDriver
+    from lipgl.drive import (
+        Driver,
+        KeyframeDriver,
+        MouthDriver,
+        TrackDriver,
+        TransferDriver,
+        track_driver,
+    )
     from lipgl.errors import (
         BaseSetError,
         FitError,
@@ -73,7 +84,7 @@ if TYPE_CHECKING:  # what the lazy __getattr__ below returns, for IDEs and type 
     from lipgl.model.mesh import Mesh, build_mesh
     from lipgl.model.shape import ShapeModel, format_variance_table
     from lipgl.model.track import Track
-    from lipgl.realface.retarget import MouthDriver
+    from lipgl.settings import DEFAULTS, PAPER, Settings
     from lipgl.synth import Synthesizer
     from lipgl.video import VideoWriter, probe, read_frames, write_video
 

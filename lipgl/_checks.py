@@ -14,6 +14,7 @@ __all__ = [
     "WEIGHT_SUM_TOL",
     "check_colour",
     "check_fps",
+    "check_power",
     "check_indices",
     "check_points",
     "check_rgb_image",
@@ -241,6 +242,21 @@ def check_fps(fps: object, what: str = "fps", error: type[Exception] = InputErro
             f"{what} must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, got "
             f"{_short(fps)}"
         )
+    return value
+
+
+def check_power(power: object, what: str = "power", error: type[Exception] = InputError) -> float:
+    """``power`` (the texture weights' exponent) as a finite float >= 0: the one rule of it.
+
+    0 weighs every base alike; the Synthesizer, the dub and every command's ``--power``
+    check it here.
+    """
+    try:
+        value = float(power)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        value = math.nan
+    if isinstance(power, bool) or not (math.isfinite(value) and value >= 0.0):
+        raise error(f"{what} must be a finite number >= 0, got {_short(power)}")
     return value
 
 

@@ -32,7 +32,7 @@ from lipgl.errors import InputError
 from lipgl.eval.metrics import landmark_rmse, psnr
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
-from lipgl.settings import X264_PRESET
+from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.speech.driver import SpeechDriver
 from lipgl.speech.phones import SILENCE, Phone
 from lipgl.speech.romaji import romaji_phones
@@ -175,7 +175,7 @@ def run_demo(
     crf: int = 18,
     preset: str = X264_PRESET,
     progress: Callable[[int], None] | None = None,
-    method: str = "joint",
+    method: str = DEFAULTS.method,
     k: int | float | None = None,
 ) -> DemoResult:
     """Render the demo to ``output`` (MP4) and score experiment A.
@@ -214,8 +214,8 @@ def run_demo(
     real_size = (2 * round(real.width * face_a.height / real.height / 2), face_a.height)
     speech = _spoken_like_truth(folder, track.T, track.fps)
     with (
-        Synthesizer(face_a, k=k, method=method) as synth_a,
-        Synthesizer(face_b, k=k, method=method) as synth_b,
+        Synthesizer(face_a) as synth_a,
+        Synthesizer(face_b) as synth_b,
         Synthesizer(real, size=real_size) as synth_real,
     ):
         caption = _caption_strip([face_a.width] * 3 + [real_size[0]])
@@ -223,8 +223,8 @@ def run_demo(
         def frames() -> Iterator[np.ndarray]:
             for truth_path, frame_a, frame_b, frame_real in zip(
                 truth_paths,
-                synth_a.render_motion(motion_a),
-                synth_b.render_motion(motion_b),
+                synth_a.frames(motion_a),
+                synth_b.frames(motion_b),
                 synth_real.frames(speech),
                 strict=True,
             ):

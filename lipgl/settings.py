@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Settings", "DEFAULTS", "PAPER", "X264_PRESET"]
+__all__ = ["Settings", "DEFAULTS", "PAPER", "X264_PRESET", "FIT_TRACK_SMOOTH"]
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,10 @@ class Settings:
         A texture-weight rule beside the paper's (None: the paper's). Typed as
         ``object`` here: this module is in the base layer, below the model, so
         that every layer (drivers included) can take its defaults from it.
+    k : int, float or None
+        Principal components of a track's fit (``ShapeModel`` semantics: a count,
+        or a share of the variance); None: as many as the tracked points determine
+        (:func:`lipgl.drive.track.choose_fit_k`).
     """
 
     method: str = "joint"
@@ -55,15 +59,21 @@ class Settings:
     align: bool = True
     smooth: float = 0.5
     blend: object | None = None
+    k: int | float | None = None
 
 
 DEFAULTS = Settings()
 """lipgl's defaults (see the module docstring)."""
 
-PAPER = Settings(method="paper", power=1.0, align=False, smooth=0.0, blend=None)
+PAPER = Settings(method="paper", power=1.0, align=False, smooth=0.0, blend=None, k=None)
 """The paper's settings read literally."""
 
 X264_PRESET = "medium"
 """The x264 preset of every command and of the library's writers (the video writer's
 own default): one default, whatever wrote the video. ``--preset ultrafast`` (or
 ``veryfast``) trades file size for encoding speed."""
+
+FIT_TRACK_SMOOTH = 1.0
+"""``ShapeModel.fit_track``'s own smoothing (sigma in frames) when it is given none: the
+model layer's, for a caller of the bare math. The tool's drivers pass ``smooth``
+(:data:`DEFAULTS`: 0.5; :data:`PAPER`: 0)."""

@@ -7,11 +7,12 @@ the texture weights, inverse to the distance to each base in PC space (Fig. 1),
 and draw one GL pass. Frames are yielded one at a time, never held together.
 The evaluation, experiment B and the demo render through the same loop.
 
-A :class:`~lipgl.model.track.Track` passed to :meth:`Synthesizer.frames` is
-wrapped in a :class:`~lipgl.drive.track.TrackDriver` (Sec. 3, least squares on
-the tracked points) with the Synthesizer's fit options; with ``transfer_from=A``
-(experiment B, another person) in a :class:`~lipgl.drive.transfer.TransferDriver`
-that fits it on base set A's model and carries the motion over by base label.
+The Synthesizer only draws. What moves is the drivers' business: a
+:class:`~lipgl.model.track.Track` passed to :meth:`Synthesizer.frames` is driven
+as ``lipgl render`` drives it (:func:`lipgl.drive.choose.track_driver`, the one
+decision: a scheme track's lips fitted with its head pose removed, another
+person's retargeted), and another person's base set (experiment B) is the
+business of that function or of a :class:`~lipgl.drive.transfer.TransferDriver`.
 """
 
 from __future__ import annotations
@@ -21,18 +22,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lipgl._checks import check_points, check_size
+from lipgl._checks import check_power, check_size
 from lipgl.drive.base import Driver, Motion, check_model_for
-from lipgl.drive.track import TrackDriver
-from lipgl.drive.transfer import TransferDriver, check_same_labels
+from lipgl.drive.choose import track_driver
 from lipgl.errors import InputError, RenderError, errors_at
 from lipgl.gl.renderer import Renderer
-from lipgl.model.blend import Blend, blend_weights
-from lipgl.model.shape import ShapeModel
+from lipgl.model.blend import Blend, frame_weights
 from lipgl.model.track import Track
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, Settings
 
-__all__ = ["RenderStep", "Synthesizer"]
+__all__ = ["RenderStep", "Synthesizer", "motion_steps"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,44 +64,26 @@ class RenderStep:
 
 
 class Synthesizer:
-    """Render any driver's motion of a base set: coefficients in, frames out.
+    """Draw any driver's motion of a base set: coefficients in, frames out.
 
-    The Synthesizer holds what rendering needs (the base set, output size,
-    texture-weight power, the renderer). The fit options below only configure
-    the :class:`~lipgl.drive.track.TrackDriver` that wraps a Track passed to
-    :meth:`frames` (and :meth:`coefficients`, :meth:`shapes`, :meth:`weights`).
+    The Synthesizer holds what drawing needs: the base set, the output size, the
+    texture rule, the region and the GL backend. How a track moves is decided by
+    the drivers (:mod:`lipgl.drive`); :meth:`frames` of a Track asks
+    :func:`lipgl.drive.choose.track_driver`, as ``lipgl render`` does.
 
     Parameters
     ----------
     baseset : BaseSet
         The base set whose images are rendered (m bases, n points, W x H).
-    k : int or float, optional
-        Principal components of the shape model (``ShapeModel`` semantics: an int
-        count, or a float in (0, 1] for a share of the variance). Default for a
-        track: the largest k that the track's points determine with a noise gain
-        of at most 2 (``ShapeModel.default_fit_components``); with ``ridge > 0``
-        all components (the prior determines what the points do not).
-    method : {"paper", "joint"}
-        Shape model variant, see :class:`lipgl.model.shape.ShapeModel`. ``method``
-        and ``power`` default to the tool's (:data:`lipgl.settings.DEFAULTS`: "joint",
-        3), the same as ``lipgl render``'s; the paper's literal settings are
-        :data:`lipgl.settings.PAPER` ("paper", 1). A Track given to :meth:`frames`
-        is fitted on its points as they are (:class:`TrackDriver`); to draw a
-        track of lipgl's landmark scheme as ``render`` and ``eval`` draw it (head
-        pose removed by the stable points, lips fitted, brows as tracked), pass
-        ``frames(MouthDriver(track))`` (:class:`lipgl.realface.retarget.MouthDriver`,
-        a layer above this one).
+    settings : Settings
+        The texture rule it draws with (``power``, the exponent of Fig. 1's
+        inverse-distance weights, and ``blend``, another rule beside the paper's:
+        :class:`lipgl.model.blend.Blend`), and the fit of a Track given to
+        :meth:`frames` (``method``, ``k``, ``smooth``, ``align``). Default the
+        tool's (:data:`lipgl.settings.DEFAULTS`, as ``lipgl render``); the paper's
+        literal settings are :data:`lipgl.settings.PAPER`.
     size : (W_out, H_out), optional
         Output frame size; default the base image size.
-    power : float
-        Exponent of the inverse-distance texture weights.
-    transfer_from : BaseSet, optional
-        Fit tracks on this base set's model and carry the motion onto ``baseset``
-        by label (experiment B). Tracks then index ``transfer_from``'s points.
-    smooth : float
-        Temporal smoothing of the coefficients passed to ``ShapeModel.fit_track``.
-    align, ridge, clamp :
-        Fit options passed to ``ShapeModel.fit_track``.
     backend : str, optional
         moderngl backend of the renderer (default ``LIPGL_GL_BACKEND`` or ``"egl"``).
     region : {None, "auto"}
@@ -115,10 +96,6 @@ class Synthesizer:
         the region's edge must stay still: draw a ``MouthDriver`` with
         ``brows=False`` (``lipgl render --region auto`` does), since the brows are
         its top edge.
-    blend : Blend, optional
-        Another texture-weight rule (:class:`lipgl.model.blend.Blend`: fewer,
-        nearer bases, or the mouth region's own weights); default None, the
-        paper's inverse distance at ``power``.
 
     Examples
     --------
@@ -131,7 +108,7 @@ class Synthesizer:
     >>> track = Track(baseset.points[:3, LIP_INDICES], LIP_INDICES, fps=25)
     >>> folder = tempfile.TemporaryDirectory()
     >>> out = pathlib.Path(folder.name) / "talk.mp4"
-    >>> with Synthesizer(baseset, method="joint") as synth, VideoWriter(out, fps=25) as writer:
+    >>> with Synthesizer(baseset) as synth, VideoWriter(out, fps=25) as writer:
     ...     for frame in synth.frames(track):  # (H, W, 3) uint8 each
     ...         writer.write(frame)
     >>> writer.frames_written
@@ -146,94 +123,37 @@ class Synthesizer:
     def __init__(
         self,
         baseset,
-        k: int | float | None = None,
-        method: str = DEFAULTS.method,
+        *,
+        settings: Settings = DEFAULTS,
         size: tuple[int, int] | None = None,
-        power: float = DEFAULTS.power,
-        transfer_from=None,
-        smooth: float = DEFAULTS.smooth,
-        align: bool = False,
-        ridge: float = 0.0,
-        clamp=None,
         backend: str | None = None,
         region: str | None = None,
-        blend: Blend | None = None,
     ) -> None:
+        if not isinstance(settings, Settings):
+            raise InputError(f"settings must be a lipgl.settings.Settings, got {settings!r}")
         if region not in (None, "auto"):
             raise InputError(f'region must be None or "auto", got {region!r}')
-        self.region = region
+        blend = settings.blend
         if blend is not None and not isinstance(blend, Blend):
             raise InputError(f"blend must be a lipgl.model.blend.Blend or None, got {blend!r}")
         if blend is not None:
             blend.check_points(baseset.n)
-        self.blend = None if blend is None or blend.is_paper else blend
-
+        power = check_power(settings.power)
         self.baseset = baseset
-        self.source = transfer_from
-        self.k = k
-        self.method = method
+        self.settings = settings
+        self.power = power
+        self.blend = None if blend is None or blend.is_paper else blend
         self.size = None if size is None else check_size(size, "size")
-        try:
-            self.power = float(power)
-        except (TypeError, ValueError):
-            self.power = float("nan")
-        if not (np.isfinite(self.power) and self.power >= 0.0):
-            raise InputError(f"power must be a finite number >= 0, got {power!r}")
-        self.smooth = smooth
-        self.align = align
-        self.ridge = ridge
-        self.clamp = clamp
         self.backend = backend
-        if self.source is not None:
-            check_same_labels(self.source, baseset, what="transfer_from")
+        self.region = region
         self._renderer = None
         self._closed = False
-        # Build the models now, so a bad k, method or base set fails here, not mid-video;
-        # the target model also gives render_shape its default weights.
-        self._target_model = ShapeModel.from_baseset(baseset, k=k, method=method)
-        if self.source is not None:
-            ShapeModel.from_baseset(self.source, k=k, method=method)
-
-    # ------------------------------------------------------------------ drivers
-
-    def driver(self, track) -> Driver:
-        """The driver of ``track`` with this Synthesizer's fit options.
-
-        A :class:`~lipgl.drive.track.TrackDriver` on this base set, or with
-        ``transfer_from`` a :class:`~lipgl.drive.transfer.TransferDriver` that fits
-        on the source and renders this base set's model (the user's k, or all
-        components: the carried-over shape is a combination of the target bases,
-        which all components represent exactly).
-        """
-        fit = TrackDriver(
-            track,
-            k=self.k,
-            method=self.method,
-            smooth=self.smooth,
-            align=self.align,
-            ridge=self.ridge,
-            clamp=self.clamp,
-        )
-        if self.source is None:
-            return fit
-        return TransferDriver(self.source, fit, k=self.k, method=self.method)
-
-    def models(self, track) -> tuple[ShapeModel, ShapeModel]:
-        """(fit model, render model) for ``track``; one object when not transferring.
-
-        See :meth:`lipgl.drive.track.TrackDriver.model` for the default k.
-        """
-        driver = self.driver(track)
-        if isinstance(driver, TransferDriver):
-            fit_model = driver.driver.model(self.source)
-            return fit_model, driver.target_model(self.baseset, self.method)
-        fit_model = driver.model(self.baseset)
-        return fit_model, fit_model
 
     def motion(self, source) -> Motion:
-        """The motion ``source`` gives this base set: a Track (fitted), a Driver or a Motion."""
+        """The motion ``source`` gives this base set: a Track (driven as render drives
+        it, :func:`~lipgl.drive.choose.track_driver`), a Driver or a Motion."""
         if isinstance(source, Track):
-            source = self.driver(source)
+            _, source, _ = track_driver(source, self.baseset, settings=self.settings)
         if not isinstance(source, Driver):
             raise InputError(
                 "expected a Track, a Motion or a driver with a motion(baseset) method, got "
@@ -252,32 +172,6 @@ class Synthesizer:
             )
         return self._renderer
 
-    # ------------------------------------------------------------------ math
-
-    def coefficients(self, track) -> np.ndarray:
-        """Shape coefficients of every frame, on this base set's model.
-
-        Returns
-        -------
-        (T, c) float64
-            With ``transfer_from``, the coefficients fitted on the source model and
-            transferred onto this base set's model.
-        """
-        return np.array(self.motion(track).coeffs)
-
-    def shapes(self, track) -> np.ndarray:
-        """The reconstructed n points of every frame, ``(T, n, 2)`` float64."""
-        return self.motion(track).shapes()
-
-    def weights(self, track) -> np.ndarray:
-        """The texture weights of every frame, ``(T, m)`` float64 (the face's under a blend)."""
-        motion = self.motion(track)
-        rule = self._rule(motion)
-        if rule is None:
-            return motion.texture_weights(self.power)
-        steps = zip(motion.coeffs, motion.shapes(), strict=True)
-        return np.stack([self._weights_of(motion.model, c, s, rule)[0] for c, s in steps])
-
     # ------------------------------------------------------------------ frames
 
     def frames(self, source) -> Iterator[np.ndarray]:
@@ -291,37 +185,24 @@ class Synthesizer:
         Parameters
         ----------
         source : Track, Driver or Motion
-            A Track is fitted by :meth:`driver`'s TrackDriver (this Synthesizer's
-            fit options); a Driver's ``motion(baseset)`` is rendered as it is.
+            A Track is driven as ``lipgl render`` drives it, with this
+            Synthesizer's settings (:meth:`motion`); a Driver's
+            ``motion(baseset)`` is rendered as it is.
 
         Returns
         -------
         iterator of (H_out, W_out, 3) uint8, one per frame of the motion
         """
         self._check_open()
-        return self.render_motion(self.motion(source))
-
-    def render_motion(self, motion: Motion) -> Iterator[np.ndarray]:
-        """Render given coefficients: the frames of :meth:`render_steps`.
-
-        Parameters
-        ----------
-        motion : Motion
-            ``(T, c)`` coefficients on a model of this base set.
-
-        Returns
-        -------
-        iterator of T (H_out, W_out, 3) uint8
-        """
-        steps = self.render_steps(motion)
+        steps = self.render_steps(self.motion(source))
         return (step.frame for step in steps)
 
     def render_steps(self, motion: Motion) -> Iterator[RenderStep]:
         """THE synthesis loop: per frame reconstruct, texture weights, one GL pass.
 
         Every rendering of coefficients in lipgl (tracks, drivers, the
-        evaluation, experiment B, the demo) goes through here, so they draw
-        identical frames for identical coefficients. The model is checked and
+        evaluation, experiment B, the demo, batch jobs) goes through here, so they
+        draw identical frames for identical coefficients. The model is checked and
         the renderer made at the call; frames are drawn as they are taken.
 
         Parameters
@@ -347,53 +228,21 @@ class Synthesizer:
         """
         self._check_open()
         check_model_for(motion.model, self.baseset)
-        model = motion.model
-        coeffs = motion.coeffs
         rule = self._rule(motion)
         renderer = self.renderer
         if renderer.mouth != (() if rule is None else rule.mouth):
             renderer.set_mouth(None if rule is None else rule.mouth)
-        source = getattr(self.baseset, "source", None)
-
         draw = renderer.render if self.region is None else _RegionDraw(renderer)
+        steps = motion_steps(motion, self.power, rule, getattr(self.baseset, "source", None))
 
         def generate() -> Iterator[RenderStep]:
-            for t, c in enumerate(coeffs):
-                # A failing frame of a long video names itself (and the base set's file).
-                with errors_at(f"frame {t}" if source is None else f"{source}, frame {t}"):
-                    # Frame by frame, not vectorised over T: only one frame is alive at a time.
-                    points = motion.shape(t)
-                    weights, mouth = self._weights_of(model, c, points, rule)
+            for t, coeffs, points, weights, mouth, where in steps:
+                with errors_at(where):  # a failing frame of a long video names itself
                     # the paper's rule draws as it always did: one weight vector
                     frame = draw(points, weights) if mouth is None else draw(points, weights, mouth)
-                yield RenderStep(t, c, points, weights, frame, mouth)
+                yield RenderStep(t, coeffs, points, weights, frame, mouth)
 
         return generate()
-
-    def render_shape(self, points, weights=None) -> np.ndarray:
-        """Render one shape of this base set.
-
-        Parameters
-        ----------
-        points : (n, 2) float
-            Target points in base-image pixels.
-        weights : (m,) float, optional
-            Texture weights (>= 0, sum 1). Default: from the shape's projection
-            on this base set's model (k as given, else the model's default).
-
-        Returns
-        -------
-        (H_out, W_out, 3) uint8
-        """
-        self._check_open()
-        mouth = None
-        if weights is None:
-            model = self._target_model
-            coeffs = model.project(check_points(points, self.baseset.n))
-            weights, mouth = self._weights_of(model, coeffs, points, self.blend)
-        if mouth is None:
-            return self.renderer.render(points, weights)
-        return self.renderer.render(points, weights, mouth)
 
     def _rule(self, motion: Motion) -> Blend | None:
         """The texture rule of a motion: this Synthesizer's blend, else the motion's own."""
@@ -401,12 +250,6 @@ class Synthesizer:
         if rule is not None:
             rule.check_points(self.baseset.n)
         return None if rule is None or rule.is_paper else rule
-
-    def _weights_of(self, model, coeffs, points, rule: Blend | None):
-        """(face weights, mouth weights or None) of one frame: the paper's, or the rule's."""
-        if rule is None:
-            return model.texture_weights(coeffs, power=self.power), None
-        return blend_weights(rule, model, coeffs, self.power, shape=points)
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -426,6 +269,36 @@ class Synthesizer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def motion_steps(motion: Motion, power: float, rule: Blend | None = None, source=None):
+    """The frames of a motion before they are drawn: shape and texture weights, one at a time.
+
+    The loop's non-drawing half: :meth:`Synthesizer.render_steps` draws what it
+    yields, and the dub places it in the footage before it draws it.
+
+    Parameters
+    ----------
+    motion : Motion
+    power : float
+        Exponent of the inverse-distance texture weights.
+    rule : Blend or None
+        The texture rule (:func:`lipgl.model.blend.frame_weights`).
+    source : str or None
+        The base set's file, for the name of a failing frame.
+
+    Yields
+    ------
+    (t, coeffs (c,), shape (n, 2), weights (m,), mouth weights (m,) or None, where)
+        ``where`` names the frame (``"frame 17"``, or ``"face/baseset.json, frame 17"``).
+    """
+    for t, coeffs in enumerate(motion.coeffs):
+        where = f"frame {t}" if source is None else f"{source}, frame {t}"
+        with errors_at(where):
+            # Frame by frame, not vectorised over T: only one frame is alive at a time.
+            points = motion.shape(t)
+            weights, mouth = frame_weights(motion.model, coeffs, power, rule, shape=points)
+        yield t, coeffs, points, weights, mouth, where
 
 
 class _RegionDraw:

@@ -225,8 +225,8 @@ def test_unexpected_errors_are_one_line_and_logged(capsys: pytest.CaptureFixture
 
 def test_refusals_name_no_python_keyword_the_page_has_no_control_for(monkeypatch) -> None:
     # the page has no --force or --allow-blink: the message tells the fix only
+    from lipgl.drive import likeness as identity
     from lipgl.errors import InputError, LandmarkError
-    from lipgl.realface import identity
     from lipgl.realface.bases import _refuse_blinks
 
     with pytest.raises(LandmarkError) as shut:

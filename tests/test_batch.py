@@ -28,8 +28,10 @@ from lipgl.batch import ManifestError, load_manifest
 from lipgl.batch.jobs import JobQueue, JobRunner
 from lipgl.batch.manifest import OPTIONS, Options
 from lipgl.demo import demo_dir
+from lipgl.drive.choose import track_driver
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
+from lipgl.settings import Settings
 from lipgl.synth import Synthesizer
 from lipgl.video import read_frames, write_video
 
@@ -163,9 +165,11 @@ def test_frames_equal_a_render_in_this_process(local_run, work):
     job = [j for j in load_manifest(work / "jobs.jsonl") if j.id == "job-03"][0]
     mine = work / "mine.mp4"
     source = BaseSet.load(job.options.transfer_from)
-    with Synthesizer(BaseSet.load(job.bases), method="joint", transfer_from=source) as synth:
-        track = Track.load(job.track)
-        write_video(mine, synth.frames(track), fps=track.fps, preset="ultrafast")
+    track = Track.load(job.track)
+    settings = Settings(method="joint")
+    bases, drive, _ = track_driver(track, BaseSet.load(job.bases), source, settings=settings)
+    with Synthesizer(bases, settings=settings) as synth:
+        write_video(mine, synth.frames(drive), fps=track.fps, preset="ultrafast")
     theirs = frames_of(local_run / job.output)
     assert len(theirs) == Track.load(job.track).T
     assert all(np.array_equal(a, b) for a, b in zip(frames_of(mine), theirs, strict=True))

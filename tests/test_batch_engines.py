@@ -40,11 +40,16 @@ from lipgl.batch import jobs as jobs_mod
 from lipgl.batch.jobs import JobResult, JobRunner, JobStopped, describe_error
 from lipgl.batch.manifest import Job, Options
 from lipgl.demo import demo_dir
-from lipgl.errors import InputError, LipglError
+from lipgl.drive.base import Resampled
+from lipgl.drive.choose import match_labels, track_driver, transfer_driver
+from lipgl.drive.mouth import MouthDriver
+from lipgl.drive.track import TrackDriver
+from lipgl.drive.transfer import TransferDriver
+from lipgl.errors import InputError, LipglError, LipglWarning
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
-from lipgl.realface.retarget import MouthDriver, match_labels, transfer_driver
+from lipgl.settings import Settings
 from lipgl.synth import Synthesizer
 from lipgl.testing import smooth_images
 from lipgl.video import probe
@@ -159,11 +164,24 @@ def job(bases, track, output="clip.mp4", number=1, **options) -> Job:
     return Job(f"job-{number}", number, Path(bases), Path(track), output, Options(**options))
 
 
-def render(bases, drive, **kwargs) -> list[np.ndarray]:
-    """The Synthesizer's own frames of ``drive``: what a job must write."""
+def render(bases, drive, transfer_from=None, transfer=None, size=None, align=None, **fit):
+    """The frames ``lipgl render`` draws of ``drive``: what a job must write.
+
+    A Track is driven by :func:`~lipgl.drive.choose.track_driver` (``align``: None the
+    tool's, True also the similarity fit of a hand-marked track, False neither).
+    """
     if not isinstance(bases, BaseSet):
         bases = BaseSet.load(bases)
-    with Synthesizer(bases, **kwargs) as synth:
+    settings = Settings(align=align is not False, **fit)
+    if isinstance(drive, Track):
+        source = transfer_from
+        if source is not None and not isinstance(source, BaseSet):
+            source = BaseSet.load(source)
+        fit_align = align is True
+        bases, drive, _ = track_driver(
+            drive, bases, source, transfer, settings, fit_align=fit_align
+        )
+    with Synthesizer(bases, settings=settings, size=size) as synth:
         return list(synth.frames(drive))
 
 
@@ -251,11 +269,12 @@ def test_a_job_renders_its_track_into_its_video(files, tmp_path, written, synths
         "done",
         "deep/er/clip.mp4",
     )
-    assert result.frames == 4 and result.error is None and result.warnings == ()
+    # 4 frames at the track's 25 fps are 0.16 s: at 10 fps, 2 frames of the same time
+    assert result.frames == 2 and result.error is None and result.warnings == ()
     assert 0 < result.seconds <= took
     video = tmp_path / "out" / "deep" / "er" / "clip.mp4"
     info = probe(video)
-    assert (info["width"], info["height"], info["frames"], info["fps"]) == (64, 48, 4, 10.0)
+    assert (info["width"], info["height"], info["frames"], info["fps"]) == (64, 48, 2, 10.0)
     assert info["has_audio"]
     (call,) = written.calls
     assert call["path"] == video
@@ -266,7 +285,8 @@ def test_a_job_renders_its_track_into_its_video(files, tmp_path, written, synths
         files["audio"],
     )
     track = Track.load(files["short"])
-    assert same(call["frames"], render(files["face_a"], track, size=SIZE))
+    _, drive, _ = track_driver(track, BaseSet.load(files["face_a"]))
+    assert same(call["frames"], render(files["face_a"], Resampled(drive, 10.0), size=SIZE))
     assert not partials(tmp_path)
     # the runner made one Synthesizer and closed it with itself
     (synth,) = synths
@@ -281,29 +301,29 @@ def test_the_tracks_frame_rate_is_the_default(files, runner, written):
     assert probe(runner.outdir / "clip.mp4")["fps"] == 25.0
 
 
-def test_every_option_reaches_the_synthesizer(files, tmp_path, synths):
+def test_every_option_reaches_the_driver_or_the_synthesizer(files, tmp_path, synths, written):
     runner = JobRunner(tmp_path / "out", backend="egl")
     options = dict(k=2, method="paper", power=2.0, smooth=1.5, preset="ultrafast")
+    aligns = (None, True, False)
     try:
-        for number, align in enumerate((None, True, False)):
+        for number, align in enumerate(aligns):
             j = job(files["face_a"], files["short"], f"{number}.mp4", number, size=(32, 24),
                     align=align, **options)  # fmt: skip
             assert runner.run(j).status == "done"
     finally:
         runner.close()
-    assert [s.kwargs["align"] for s in synths] == [False, True, False]
-    for synth in synths:
-        assert synth.baseset.labels == ("A", "I", "U", "E", "O", "N")
-        assert synth.kwargs == {
-            "k": 2,
-            "method": "paper",
-            "size": (32, 24),
-            "power": 2.0,
-            "smooth": 1.5,
-            "align": synth.kwargs["align"],
-            "transfer_from": None,
-            "backend": "egl",
-        }
+    (synth,) = synths  # one draws all three: the fit's options are the drivers'
+    assert synth.baseset.labels == ("A", "I", "U", "E", "O", "N")
+    assert set(synth.kwargs) == {"settings", "size", "backend"}
+    assert (synth.kwargs["size"], synth.kwargs["backend"]) == ((32, 24), "egl")
+    assert synth.settings.power == 2.0
+    track = Track.load(files["short"])
+    fit = dict(k=2, method="paper", power=2.0, smooth=1.5)
+    drawn = [call["frames"] for call in written.calls]
+    for frames, align in zip(drawn, aligns, strict=True):
+        assert same(frames, render(files["face_a"], track, size=(32, 24), align=align, **fit))
+    assert not same(drawn[0], drawn[1])  # the similarity fit asked for
+    assert not same(drawn[0], render(files["face_a"], track, size=(32, 24)))  # k, method, smooth
     assert probe(tmp_path / "out" / "1.mp4")["width"] == 32
 
 
@@ -322,11 +342,11 @@ def test_synthesizers_are_kept_per_base_set_and_options(files, tmp_path, synths)
     steps = [
         (job(a, files["short"], "1.mp4", 1, **FAST), 1),
         (job(a, files["short"], "2.mp4", 2, **FAST), 1),  # the same: reused
-        (job(a, files["short"], "3.mp4", 3, k=2, **FAST), 2),  # another k: another one
+        (job(a, files["short"], "3.mp4", 3, power=2.0, **FAST), 2),  # another power: another
         (job(a, files["short"], "4.mp4", 4, **FAST), 2),  # the first again, still kept
-        (job(b, files["short"], "5.mp4", 5, transfer_from=a, **FAST), 3),  # drops k=2's
+        (job(b, files["short"], "5.mp4", 5, transfer_from=a, **FAST), 3),  # drops power 2's
         (job(a, files["short"], "6.mp4", 6, **FAST), 3),
-        (job(a, files["short"], "7.mp4", 7, k=2, **FAST), 4),  # made again
+        (job(a, files["short"], "7.mp4", 7, power=2.0, **FAST), 4),  # made again
     ]
     try:
         for j, made in steps:
@@ -340,19 +360,20 @@ def test_synthesizers_are_kept_per_base_set_and_options(files, tmp_path, synths)
 
 
 @pytest.mark.parametrize(
-    "change",
+    "change, made",
     [
-        {"k": 3},
-        {"method": "paper"},
-        {"size": (32, 24)},
-        {"power": 1.0},
-        {"smooth": 0.0},
-        {"align": True},
-        {"transfer_from": "face_a"},
-        {"transfer": "retarget"},
+        ({"size": (32, 24)}, 2),
+        ({"power": 1.0}, 2),
+        ({"transfer_from": "face_a"}, 2),
+        ({"transfer": "retarget"}, 2),
+        # the fit's options are the drivers': the same Synthesizer draws them
+        ({"k": 3}, 1),
+        ({"method": "paper"}, 1),
+        ({"smooth": 0.0}, 1),
+        ({"align": True}, 1),
     ],
 )
-def test_each_render_option_gets_its_own_synthesizer(files, tmp_path, change):
+def test_each_drawing_option_gets_its_own_synthesizer(files, tmp_path, change, made):
     runner = JobRunner(tmp_path / "out")
     change = {k: files[v] if k == "transfer_from" else v for k, v in change.items()}
     # a track the other mode can read: retargeting needs the scheme's points
@@ -368,7 +389,7 @@ def test_each_render_option_gets_its_own_synthesizer(files, tmp_path, change):
     finally:
         runner.close()
     assert second.status == "done", second.error
-    assert runner.contexts_made == 2
+    assert runner.contexts_made == made
 
 
 def test_a_failed_job_is_a_result_and_its_base_sets_synthesizers_are_dropped(
@@ -380,7 +401,7 @@ def test_a_failed_job_is_a_result_and_its_base_sets_synthesizers_are_dropped(
         for n, j in enumerate(
             [
                 job(a, files["short"], **FAST),
-                job(a, files["short"], k=2, **FAST),
+                job(a, files["short"], power=2.0, **FAST),
                 job(b, files["short"], transfer_from=a, **FAST),
             ]  # fmt: skip
         ):
@@ -477,7 +498,7 @@ def test_a_scheme_track_drives_the_mouth_with_the_head_pose_removed(files, runne
     want = render(files["scheme"], MouthDriver(track, **OPTS), **OPTS)
     assert same(written.frames, want)
     # the test's power: the track itself, or another fit, draws other frames
-    assert not same(want, render(files["scheme"], track, **OPTS))
+    assert not same(want, render(files["scheme"], TrackDriver(track, **OPTS), **OPTS))
     for change in VARIANTS:
         other = MouthDriver(track, **{**OPTS, **change})
         assert not same(want, render(files["scheme"], other, **OPTS))
@@ -495,7 +516,9 @@ def test_align_false_fits_a_scheme_track_as_it_is_and_says_where_it_sits(files, 
     assert result.status == "done", result.error
     (note,) = result.warnings
     assert "does not sit on the bases' face" in note and "align=True" in note
-    assert same(written.frames, render(files["scheme"], Track.load(files["far"])))
+    with pytest.warns(LipglWarning, match="does not sit on the bases' face"):  # as the job said
+        drawn = render(files["scheme"], Track.load(files["far"]), align=False)
+    assert same(written.frames, drawn)
     # aligned (the default), the same track draws no such warning
     quiet = runner.run(job(files["scheme"], files["far"], "quiet.mp4", preset="ultrafast"))
     assert quiet.status == "done" and quiet.warnings == ()
@@ -507,12 +530,14 @@ def test_retargeting_carries_the_lip_motion_onto_the_bases(files, runner, writte
     assert result.status == "done", result.error
     track = Track.load(files["moving"])
     scheme = BaseSet.load(files["scheme"])
-    _, drive = transfer_driver("retarget", track, scheme, **OPTS)
+    _, drive = transfer_driver("retarget", track, scheme, settings=Settings(**OPTS))
     want = render(scheme, drive, **OPTS)
     assert same(written.frames, want)
     assert not same(want, render(scheme, MouthDriver(track, **OPTS), **OPTS))
     for change in VARIANTS:
-        _, drive = transfer_driver("retarget", track, scheme, **{**OPTS, **change})
+        _, drive = transfer_driver(
+            "retarget", track, scheme, settings=Settings(**{**OPTS, **change})
+        )
         assert not same(want, render(scheme, drive, **OPTS))
 
 
@@ -531,10 +556,13 @@ def test_named_bases_carry_the_motion_by_label(files, runner, written, synths):
     result = runner.run(j)
     assert result.status == "done", result.error
     (synth,) = synths
-    assert synth.kwargs["transfer_from"].labels == BaseSet.load(files["face_a"]).labels
     a, b = BaseSet.load(files["face_a"]), BaseSet.load(files["face_b"])
+    assert synth.baseset.labels == b.labels  # it draws b: the driver carries a's motion
     want = render(b, Track.load(files["short"]), size=SIZE, transfer_from=a)
     assert same(written.frames, want)
+    # and that is lipgl render's route: fitted on a (aligned, as render fits), carried
+    carried = TransferDriver(a, TrackDriver(Track.load(files["short"]), align=True))
+    assert same(want, render(b, carried, size=SIZE))
 
 
 @pytest.mark.parametrize("transfer", ["labels", None])

@@ -435,11 +435,12 @@ def test_a_track_job_keeps_the_sound_of_the_clip_it_records(root):
     muted = job(root, track="short.track.json", output="m.mp4", options={"mute": True})
     assert run(root, muted).status == "done"
     assert not probe(root / "out" / "m.mp4")["has_audio"]
-    # at another frame rate the clip's sound would drift: none, and the results say why
+    # at another frame rate the motion keeps its time (sampled at 50 fps): the sound fits
     fast = job(root, track="short.track.json", output="f.mp4", options={"fps": 50})
-    said = run(root, fast).warnings
-    assert not probe(root / "out" / "f.mp4")["has_audio"]
-    assert len(said) == 1 and "fps=50: its sound would drift; the video has no sound" in said[0]
+    result = run(root, fast)
+    assert (result.status, result.warnings, result.frames) == ("done", (), 16)
+    info = probe(root / "out" / "f.mp4")
+    assert info["has_audio"] and info["frames"] == 16 and info["fps"] == 50
 
 
 def test_a_track_whose_clip_is_gone_renders_silent_with_a_note(root):

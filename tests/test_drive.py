@@ -12,6 +12,7 @@ import lipgl
 from lipgl.demo import run_demo
 from lipgl.drive import Driver, KeyframeDriver, Motion, TrackDriver, TransferDriver
 from lipgl.drive.keyframe import frame_times, interpolate_keys
+from lipgl.drive.mouth import RETARGET_BLEND
 from lipgl.errors import InputError, LipglWarning
 from lipgl.eval import run as eval_run
 from lipgl.model.baseset import BaseSet
@@ -19,8 +20,7 @@ from lipgl.model.mesh import build_mesh
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
-from lipgl.realface.retarget import RETARGET_BLEND
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, Settings
 from lipgl.synth import Synthesizer
 from lipgl.testing import LIP_INDICES, smooth_images, tiny_baseset
 from lipgl.video import write_video
@@ -91,7 +91,7 @@ def test_motion_is_checked_and_read_only(face_a):
     assert motion.duration == pytest.approx(0.12)
     assert not motion.coeffs.flags.writeable
     assert motion.shapes().shape == (3, face_a.n, 2)
-    np.testing.assert_allclose(motion.texture_weights().sum(axis=1), 1.0)
+    np.testing.assert_allclose(motion.model.texture_weights(motion.coeffs).sum(axis=1), 1.0)
     with pytest.raises(InputError, match=r"\(T, 5\)"):
         Motion(model, np.zeros((3, 4)), 25)
     with pytest.raises(InputError, match="frame 1"):
@@ -119,10 +119,10 @@ def test_a_motion_of_another_base_set_is_refused(face_a, face_b):
     other = tiny_baseset(m=6, size=(64, 64), seed=5)  # same m, n and labels, other points
     with Synthesizer(face_a) as synth:
         with pytest.raises(InputError, match="ShapeModel.from_baseset"):
-            synth.render_motion(Motion(model_b, model_b.base_coeffs, 25))
+            synth.frames(Motion(model_b, model_b.base_coeffs, 25))
         model_o = ShapeModel.from_baseset(other)
         with pytest.raises(InputError, match="other base points"):
-            synth.render_motion(Motion(model_o, model_o.base_coeffs, 25))
+            synth.frames(Motion(model_o, model_o.base_coeffs, 25))
 
 
 # --------------------------------------------------------------------------- TrackDriver
@@ -133,18 +133,23 @@ def test_a_motion_of_another_base_set_is_refused(face_a, face_b):
     [{}, {"method": "joint"}, {"k": 3, "smooth": 2.0}, {"method": "joint", "ridge": 1.0}],
 )
 def test_track_driver_is_the_synthesizers_fit(face_a, noisy_track, options):
-    """Synthesizer(options).frames(track) renders TrackDriver(track, options)'s motion."""
+    """Synthesizer(settings).frames(track) renders TrackDriver(track, settings)'s motion."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LipglWarning)
         motion = TrackDriver(noisy_track, **options).motion(face_a)
-        with Synthesizer(face_a, power=2.0, **options) as synth:
-            coeffs = synth.coefficients(noisy_track)
-            frames = list(synth.frames(noisy_track))
+        settings = Settings(power=2.0, **{k: v for k, v in options.items() if k != "ridge"})
+        with Synthesizer(face_a, settings=settings) as synth:
+            # a hand-marked track is driven by a TrackDriver of the Synthesizer's settings
+            drive = TrackDriver(noisy_track, **options) if "ridge" in options else noisy_track
+            coeffs = synth.motion(drive).coeffs
+            frames = list(synth.frames(drive))
     np.testing.assert_array_equal(motion.coeffs, coeffs)
     assert motion.fps == noisy_track.fps and motion.T == noisy_track.T
     # and the loop draws what the paper says: reconstruct, Fig. 1's weights, warp + blend
     np.testing.assert_allclose(
-        motion.texture_weights(power=2.0), paper_weights(motion.model, coeffs, 2.0), rtol=1e-9
+        motion.model.texture_weights(motion.coeffs, power=2.0),
+        paper_weights(motion.model, coeffs, 2.0),
+        rtol=1e-9,
     )
     assert_drawn_like(frames, reference_frames(face_a, motion.model, motion.coeffs, power=2.0))
 
@@ -173,13 +178,9 @@ def test_transfer_driver_is_todays_transfer_from(face_a, face_b, noisy_track):
     motion = driver.motion(face_b)
     np.testing.assert_array_equal(motion.coeffs, expected)
     assert motion.model.n == face_b.n and motion.fps == noisy_track.fps
-    with Synthesizer(face_b, method="joint", power=1.0, transfer_from=face_a) as synth:
-        np.testing.assert_array_equal(synth.coefficients(noisy_track), expected)
-        via_option = list(synth.frames(noisy_track))
+    with Synthesizer(face_b, settings=Settings(power=1.0)) as synth:
         via_driver = list(synth.frames(driver))
-    for a, b in zip(via_option, via_driver, strict=True):
-        np.testing.assert_array_equal(a, b)
-    assert_drawn_like(via_option, reference_frames(face_b, target, expected, power=1.0))
+    assert_drawn_like(via_driver, reference_frames(face_b, target, expected, power=1.0))
 
 
 def test_transfer_driver_carries_any_driver(face_a, face_b):
@@ -301,7 +302,7 @@ def test_keyframe_driver_names_the_bad_key(face_a, shape, match):
 def test_a_driver_that_is_not_a_track_renders_through_the_synthesizer(face_a):
     """Keyframes (and any object with motion(baseset)) render like a track."""
     keys = KeyframeDriver([(0.0, "N"), (0.2, "A"), (0.4, "O")], fps=10, method="joint")
-    with Synthesizer(face_a, method="joint") as synth:
+    with Synthesizer(face_a, settings=Settings(method="joint")) as synth:
         frames = list(synth.frames(keys))
         assert len(frames) == 5
         for t, label in ((0, "N"), (2, "A"), (4, "O")):  # a base shape: its own image
@@ -388,8 +389,8 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
     spy = LoopSpy(monkeypatch)
 
     # 1. the Synthesizer, given the coefficients
-    with Synthesizer(bases, method="joint", power=3.0) as synth:
-        direct = list(synth.render_motion(Motion(model, fixed, 25)))
+    with Synthesizer(bases, settings=Settings(method="joint", power=3.0)) as synth:
+        direct = list(synth.frames(Motion(model, fixed, 25)))
     # 2. the evaluation (power 3, joint: its defaults), keeping every frame for its sheet
     result = eval_run.evaluate(bases, clip, align="none", sheet_frames=4)
     assert result.frames == (0, 1, 2, 3)
@@ -411,8 +412,8 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
             np.testing.assert_array_equal(got, want)
     retargeted = spy.calls[2]["motion"]
     assert retargeted.points is not None and retargeted.blend is RETARGET_BLEND
-    with Synthesizer(bases, method="joint", power=3.0) as synth:
-        drawn = list(synth.render_motion(retargeted))
+    with Synthesizer(bases, settings=Settings(method="joint", power=3.0)) as synth:
+        drawn = list(synth.frames(retargeted))
     for route in (spy.calls[2]["frames"], scored_b):
         assert len(route) == len(drawn)
         for got, want in zip(route, drawn, strict=True):
@@ -429,8 +430,8 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
     assert all(m.n == other.n and m.labels == other.labels for m in fits)
     carried = TransferDriver(other, Motion(src_model, fixed, 25)).motion(bases)
     np.testing.assert_allclose(call["motion"].coeffs, carried.coeffs, atol=1e-12)
-    with Synthesizer(bases, method="joint", power=3.0) as synth:
-        again = list(synth.render_motion(call["motion"]))
+    with Synthesizer(bases, settings=Settings(method="joint", power=3.0)) as synth:
+        again = list(synth.frames(call["motion"]))
     for got, want in zip(call["frames"], again, strict=True):
         np.testing.assert_array_equal(got, want)
 

@@ -29,6 +29,7 @@ from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
+from lipgl.settings import Settings
 from lipgl.testing import smooth_images, tiny_baseset
 from lipgl.video import read_frames, write_video
 
@@ -437,7 +438,7 @@ def test_lips_are_placed_by_the_bases_mean_head_not_the_fits_drifting_one(bases4
     shapes[:, list(lm.MOUTH), 0] += 1.5
     faces = np.stack([head(p) for p in shapes])
     track = Track(faces, np.arange(lm.SCHEME.n), 25.0, (200, 200), scheme=lm.SCHEME_ID)
-    motion = mouth_driver(track, bases, smooth=0.0).motion(bases)
+    motion = mouth_driver(track, bases, Settings(smooth=0.0)).motion(bases)
     anchor = points.mean(axis=0)[list(lm.STABLE)]
     mouth, stable = list(lm.MOUTH), list(lm.STABLE)
     placed, by_own = [], []
@@ -462,7 +463,7 @@ def test_dub_frames_map_each_motion_by_its_head(bases48, footage):
     lips = track.points.copy()
     lips[:, mouth, 0] += 1.5  # lips the bases' mean lacks: the fit's eyes drift
     track = Track(lips, track.indices, track.fps, track.image_size)
-    tracked = mouth_driver(track, bases, smooth=0.0).motion(bases)
+    tracked = mouth_driver(track, bases, Settings(smooth=0.0)).motion(bases)
     for motion, head in ((keys, "shape"), (tracked, "mean")):
         out = list(dub_frames(path, bases, motion, loop="none", faces=lambda i, f: faces[i]))
         assert motion.head == head and len(out) == 12

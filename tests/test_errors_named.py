@@ -78,7 +78,7 @@ def test_load_records_the_json_path_outside_equality_and_the_file(tiny, saved, t
 def test_a_frame_whose_shape_is_not_finite_names_the_frame_and_the_file(saved):
     baseset, path = saved
     with Synthesizer(baseset) as synth:
-        frames = synth.render_motion(_motion(baseset, bad_frame=2))
+        frames = synth.frames(_motion(baseset, bad_frame=2))
         next(frames), next(frames)  # frames 0 and 1 are fine
         with pytest.raises(InputError) as info:
             next(frames)
@@ -100,13 +100,13 @@ def test_a_shape_that_overflows_to_inf_names_the_frame_and_the_file(saved):
         assert not np.isfinite(model.reconstruct(coeffs[1])).all()
     with Synthesizer(baseset) as synth, np.errstate(over="ignore"):
         with pytest.raises(InputError, match=rf"^{re.escape(path)}, frame 1: point \d+ is not"):
-            list(synth.render_motion(motion))
+            list(synth.frames(motion))
 
 
 def test_a_frame_error_without_a_file_names_the_frame(tiny):
     with Synthesizer(tiny) as synth:
         with pytest.raises(InputError, match=r"^frame 3: point \d+ is not finite"):
-            list(synth.render_motion(_motion(tiny, bad_frame=3)))
+            list(synth.frames(_motion(tiny, bad_frame=3)))
 
 
 def test_invalid_weights_name_the_frame_and_the_file(saved, monkeypatch):
@@ -121,7 +121,7 @@ def test_invalid_weights_name_the_frame_and_the_file(saved, monkeypatch):
     monkeypatch.setattr(motion.model, "texture_weights", weights)
     with Synthesizer(baseset) as synth:
         with pytest.raises(InputError) as info:
-            list(synth.render_motion(motion))
+            list(synth.frames(motion))
     assert str(info.value).startswith(f"{path}, frame 1: weight 0 (base 'A')")
 
 
@@ -155,7 +155,7 @@ def test_valid_frames_are_unchanged_by_the_naming(saved, tiny):
     """The loaded base set (with a source) draws the same frames as the one in memory."""
     baseset, _ = saved
     with Synthesizer(baseset) as a, Synthesizer(tiny) as b:
-        ours, plain = a.render_motion(_motion(baseset)), b.render_motion(_motion(tiny))
+        ours, plain = a.frames(_motion(baseset)), b.frames(_motion(tiny))
         for x, y in zip(ours, plain, strict=True):
             np.testing.assert_array_equal(x, y)
 

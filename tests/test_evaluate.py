@@ -19,10 +19,9 @@ from lipgl.eval.run import EvalResult, evaluate, methods
 from lipgl.geometry import Similarity, warp_image
 from lipgl.gl.renderer import Renderer
 from lipgl.model.baseset import BaseSet
+from lipgl.model.scheme import lip_motion, retarget_mouth
 from lipgl.realface import landmarks as lm
 from lipgl.realface.bases import (
-    lip_motion,
-    retarget_mouth,
     select_base_frames,
     select_bases,
     select_open_eyed,

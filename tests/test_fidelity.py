@@ -8,25 +8,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lipgl.errors import InputError, LipglWarning, TrackError
-from lipgl.eval.run import base_frames_of, evaluate
-from lipgl.model.baseset import BaseSet
-from lipgl.model.blend import blend_weights
-from lipgl.model.fit import smooth_frames
-from lipgl.model.provenance import Clip, FrameSource, Scheme
-from lipgl.model.shape import ShapeModel
-from lipgl.model.track import Track
-from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import align_to_stable
-from lipgl.realface.retarget import (
-    RETARGET_BLEND,
-    MouthDriver,
+from lipgl.drive.choose import (
     check_track,
     default_transfer,
     face_difference,
     match_labels,
     transfer_driver,
 )
+from lipgl.drive.mouth import RETARGET_BLEND, MouthDriver
+from lipgl.errors import InputError, LipglWarning, TrackError
+from lipgl.eval.run import base_frames_of, evaluate
+from lipgl.model.baseset import BaseSet
+from lipgl.model.blend import blend_weights
+from lipgl.model.fit import smooth_frames
+from lipgl.model.provenance import Clip, FrameSource, Scheme
+from lipgl.model.scheme import align_to_stable
+from lipgl.model.shape import ShapeModel
+from lipgl.model.track import Track
+from lipgl.realface import landmarks as lm
 from lipgl.video import write_video
 
 REPO = Path(__file__).resolve().parents[1]
@@ -83,7 +82,7 @@ def _textured(bases: BaseSet, seed: int) -> BaseSet:
 
 def test_evaluate_refuses_another_face_unless_forced(tmp_path, monkeypatch):
     """A clip whose face looks unlike the bases' is another person: experiment A is the
-    same person's re-synthesis (lipgl.realface.identity); force=True scores it anyway."""
+    same person's re-synthesis (lipgl.drive.likeness); force=True scores it anyway."""
     bases = _textured(_bases(), seed=1)
     _fake_tracker(monkeypatch, bases.points.mean(axis=0))
     stranger = _clip(tmp_path, _textured(_bases(), seed=2), "stranger.mp4")
@@ -251,23 +250,32 @@ def test_face_difference_tells_the_clear_cases_apart():
     assert same < 0.05 < other
 
 
-def test_render_draws_still_brows_with_region_auto():
+def test_render_draws_still_brows_with_region_auto(tmp_path, monkeypatch):
     """--region auto keeps the first frame outside the face region, whose top edge is
     the brows: render's MouthDriver draws them as tracked only for whole frames."""
-    import argparse
-
-    from lipgl.cli.render import _render_driver
-    from lipgl.settings import DEFAULTS
+    from lipgl.cli import render as render_cli
+    from lipgl.cli.main import main
 
     bases = _bases()
+    bases.save(tmp_path / "bases")
     track = _track_of(np.repeat(bases.points.mean(axis=0)[None], 4, axis=0))  # their face
-    for region, transfer in (
-        (None, None),
-        ("auto", None),
-        (None, "retarget"),
-        ("auto", "retarget"),
+    track.save(tmp_path / "t.track.json")
+    chosen = []
+
+    def spy(*args, **kwargs):  # what render's one decision gave
+        chosen.append(render_cli_track_driver(*args, **kwargs))
+        return chosen[-1]
+
+    render_cli_track_driver = render_cli.track_driver
+    monkeypatch.setattr(render_cli, "track_driver", spy)
+    for n, (region, transfer) in enumerate(
+        [(None, None), ("auto", None), (None, "retarget"), ("auto", "retarget")]
     ):
-        args = argparse.Namespace(k=None, transfer=transfer, region=region)
-        target, drive = _render_driver(args, track, bases, None, DEFAULTS)
-        assert isinstance(drive, MouthDriver) and target is bases
+        argv = ["render", str(tmp_path / "bases"), str(tmp_path / "t.track.json"), "-q"]
+        argv += ["-o", str(tmp_path / f"{n}.mp4"), "--preset", "ultrafast"]
+        argv += ["--region", region] if region else []
+        argv += ["--transfer", transfer] if transfer else []
+        assert main(argv) == 0
+        target, drive, _ = chosen[-1]
+        assert isinstance(drive, MouthDriver) and target.labels == bases.labels
         assert drive.brows is (region is None) and drive.retarget is (transfer == "retarget")

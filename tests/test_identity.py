@@ -2,7 +2,7 @@
 
 ``lipgl dub cremad/1001_DFA_NEU_XX.flv --bases <a GRID speaker's bases>`` pasted the
 GRID speaker's mouth and cheeks onto the CREMA-D actor, exit 0. The check compares
-the look of the upper face (lipgl.realface.identity); docs/identity.md has the
+the look of the upper face (lipgl.drive.likeness); docs/identity.md has the
 whole table of the shared clips (experiments/identity.py).
 """
 
@@ -17,9 +17,10 @@ import pytest
 
 from lipgl.cli.main import main
 from lipgl.demo import grid_face_dir
+from lipgl.drive.likeness import SAME_FACE, check_same_person, clip_faces, face_likeness
 from lipgl.errors import InputError
 from lipgl.model.baseset import BaseSet
-from lipgl.realface.identity import SAME_FACE, check_same_person, clip_faces, face_likeness
+from lipgl.realface.landmarks import find_face
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("LIPGL_DATA") or REPO.parent / "shared" / "data")
@@ -41,7 +42,7 @@ def test_the_shipped_face_is_its_own_speaker_and_nobody_else():
     face = BaseSet.load(grid_face_dir())
     seen = {}
     for clip in CLIPS:
-        images, points = clip_faces(clip)
+        images, points = clip_faces(clip, find=find_face)
         assert len(images) == 8, clip
         seen[clip.name] = face_likeness(face.images, face.points, images, points)
     others = {name: v for name, v in seen.items() if name != "swiz3n.mpg"}
@@ -56,14 +57,14 @@ def test_the_same_person_in_another_clip_and_emotion_passes(tmp_path):
     for a, b in (("grid/id2_vcd_swwp2s.mpg", "grid/pwij3p.mpg"), ("cremad/1001_DFA_NEU_XX.flv",
                  "cremad/1001_DFA_HAP_XX.flv")):  # fmt: skip
         bases = bases_from_video(DATA / a)
-        images, points = clip_faces(DATA / b)
+        images, points = clip_faces(DATA / b, find=find_face)
         likeness = check_same_person(bases, images, points, "the clip", "fix")
         assert likeness is not None and likeness >= SAME_FACE + 0.05, (a, b, likeness)
 
 
 def test_check_same_person_names_the_clip_and_the_fix():
     face = BaseSet.load(grid_face_dir())
-    images, points = clip_faces(DATA / "cremad" / "1001_DFA_NEU_XX.flv")
+    images, points = clip_faces(DATA / "cremad" / "1001_DFA_NEU_XX.flv", find=find_face)
     with pytest.raises(InputError) as caught:
         check_same_person(face, images, points, "the footage x.flv", "make bases from it")
     assert re.fullmatch(

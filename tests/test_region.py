@@ -9,6 +9,7 @@ from lipgl.drive import KeyframeDriver
 from lipgl.errors import InputError, RenderError
 from lipgl.gl.renderer import Renderer
 from lipgl.model.blend import Blend
+from lipgl.settings import Settings
 from lipgl.synth import Synthesizer
 from lipgl.testing import synthetic_baseset
 
@@ -121,9 +122,9 @@ def test_synthesizer_region_auto_keeps_a_mouth_blend(baseset):
     # A blend with mouth weights of their own draws the same region pixels either way.
     blend = Blend(mouth=tuple(range(8)), mouth_top=1)
     driver = KeyframeDriver([(0.0, baseset.labels[0]), (0.2, baseset.labels[2])], fps=25)
-    with Synthesizer(baseset, blend=blend) as full:
+    with Synthesizer(baseset, settings=Settings(blend=blend)) as full:
         steps = list(full.render_steps(full.motion(driver)))
-    with Synthesizer(baseset, blend=blend, region="auto") as auto:
+    with Synthesizer(baseset, settings=Settings(blend=blend), region="auto") as auto:
         frames = list(auto.frames(driver))
     assert steps[1].mouth_weights is not None and len(frames) == len(steps)
     with Renderer(baseset, mouth=blend.mouth) as r:

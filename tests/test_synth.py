@@ -10,6 +10,8 @@ import pytest
 from reference_raster import psnr, reference_render
 
 from lipgl.drive.base import Motion
+from lipgl.drive.track import TrackDriver
+from lipgl.drive.transfer import TransferDriver
 from lipgl.errors import FitError, InputError, LipglWarning, RenderError, TrackError
 from lipgl.gl import renderer as render_mod
 from lipgl.model.baseset import BaseSet
@@ -17,7 +19,8 @@ from lipgl.model.blend import Blend, blend_weights, gap_distances, inverse_dista
 from lipgl.model.mesh import build_mesh
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
-from lipgl.synth import Synthesizer
+from lipgl.settings import Settings
+from lipgl.synth import Synthesizer, motion_steps
 from lipgl.testing import LIP_INDICES, tiny_baseset
 from lipgl.video import probe
 
@@ -36,12 +39,19 @@ def max_diff(a: np.ndarray, b: np.ndarray) -> int:
     return int(np.abs(a.astype(int) - b.astype(int)).max())
 
 
+def weights_of(synth: Synthesizer, source) -> np.ndarray:
+    """(T, m) the face weights the Synthesizer draws ``source`` with, without drawing it."""
+    motion = synth.motion(source)
+    rule = synth.blend if synth.blend is not None else motion.blend
+    return np.stack([step[3] for step in motion_steps(motion, synth.power, rule)])
+
+
 def test_track_of_the_bases_reproduces_every_base_image(face_a):
     """10 tracked lip points, joint model, no smoothing: frame t is base t's image."""
     track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
-    with Synthesizer(face_a, method="joint", smooth=0.0) as synth:
+    with Synthesizer(face_a, settings=Settings(method="joint", smooth=0.0)) as synth:
         frames = list(synth.frames(track))
-        weights = synth.weights(track)
+        weights = weights_of(synth, track)
     assert len(frames) == face_a.m
     np.testing.assert_allclose(weights, np.eye(face_a.m), atol=1e-9)
     for j, frame in enumerate(frames):
@@ -51,8 +61,8 @@ def test_track_of_the_bases_reproduces_every_base_image(face_a):
 
 def test_paper_method_with_all_points_is_exact(face_a):
     track = Track.from_shapes(face_a.points, np.arange(face_a.n), fps=25.0)
-    with Synthesizer(face_a, smooth=0.0) as synth:
-        np.testing.assert_allclose(synth.shapes(track), face_a.points, atol=1e-8)
+    with Synthesizer(face_a, settings=Settings(smooth=0.0)) as synth:
+        np.testing.assert_allclose(synth.motion(track).shapes(), face_a.points, atol=1e-8)
         for j, frame in enumerate(synth.frames(track)):
             assert max_diff(frame, face_a.images[j]) <= 1
 
@@ -63,12 +73,14 @@ def test_k_none_is_the_largest_stable_k_the_track_supports(face_a):
     full = ShapeModel.from_baseset(face_a)
     expected = full.default_fit_components(LIP_INDICES)
     assert 0 < expected <= full.max_fit_components(LIP_INDICES) < full.rank
-    with Synthesizer(face_a, method="paper") as synth:
-        fit_model, render_model = synth.models(track)
-        assert fit_model is render_model and fit_model.k == expected
-        coeffs = synth.coefficients(track)
-        assert coeffs.shape == (track.T, fit_model.n_coeffs)
-        shapes = synth.shapes(track)
+    with (
+        Synthesizer(face_a, settings=Settings(method="paper")) as synth,
+        pytest.warns(LipglWarning, match=f"k={expected}"),  # fewer than the points determine
+    ):
+        motion = synth.motion(track)
+        assert motion.model.k == expected
+        assert motion.coeffs.shape == (track.T, motion.model.n_coeffs)
+        shapes = motion.shapes()
     assert shapes.shape == (track.T, face_a.n, 2)
     # the fitted shapes follow the tracked points (a smoothed, k-truncated fit)
     assert np.abs(shapes[:, LIP_INDICES] - track.points).mean() < 2.0
@@ -76,8 +88,8 @@ def test_k_none_is_the_largest_stable_k_the_track_supports(face_a):
 
 def test_explicit_k_is_used(face_a):
     track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
-    with Synthesizer(face_a, k=3, method="joint") as synth:
-        assert synth.coefficients(track).shape == (track.T, 3)
+    with Synthesizer(face_a, settings=Settings(k=3, method="joint")) as synth:
+        assert synth.motion(track).coeffs.shape == (track.T, 3)
 
 
 def test_frames_stream_one_render_per_frame(face_a, monkeypatch):
@@ -105,7 +117,7 @@ def test_frames_stream_one_render_per_frame(face_a, monkeypatch):
 def test_renderer_is_lazy_and_reused(face_a):
     track = Track.from_shapes(face_a.points[:2], LIP_INDICES, fps=25.0)
     with Synthesizer(face_a) as synth:
-        synth.shapes(track)
+        synth.motion(track)
         assert synth._renderer is None  # the math needs no GL
         list(synth.frames(track))
         renderer = synth.renderer
@@ -126,11 +138,13 @@ def test_transfer_carries_base_shapes_by_label(face_a, face_b):
     assert face_b.n != face_a.n  # the paper: 32 points on person A, 52 on person B
     order = [face_a.index(label) for label in ("U", "A", "N")]
     track = Track.from_shapes(face_a.points[order], np.arange(face_a.n), fps=25.0)
-    with Synthesizer(face_b, transfer_from=face_a, smooth=0.0) as synth:
-        fit_model, render_model = synth.models(track)
-        assert fit_model.n == face_a.n and render_model is not fit_model
-        shapes = synth.shapes(track)
-        frames = list(synth.frames(track))
+    drive = TransferDriver(face_a, TrackDriver(track, smooth=0.0))
+    assert drive.source_motion().model.n == face_a.n  # fitted on A's model, drawn on B's
+    with Synthesizer(face_b) as synth:
+        motion = synth.motion(drive)
+        assert motion.model.n == face_b.n
+        shapes = motion.shapes()
+        frames = list(synth.frames(drive))
     for t, label in enumerate(("U", "A", "N")):
         j = face_b.index(label)
         np.testing.assert_allclose(shapes[t], face_b.points[j], atol=1e-6)
@@ -140,36 +154,30 @@ def test_transfer_carries_base_shapes_by_label(face_a, face_b):
 
 def test_transfer_with_ten_points(face_a, face_b):
     track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
-    with Synthesizer(face_b, transfer_from=face_a, method="joint", smooth=0.0) as synth:
-        frames = list(synth.frames(track))
+    with Synthesizer(face_b) as synth:
+        frames = list(synth.frames(TransferDriver(face_a, TrackDriver(track, smooth=0.0))))
     for j, frame in enumerate(frames):
         assert max_diff(frame, face_b.images[j]) <= 1
 
 
 def test_transfer_needs_the_same_labels(face_a):
     other = BaseSet(face_a.images[:4], face_a.points[:4], ("A", "I", "U", "X"))
-    with pytest.raises(InputError, match="labels"):
-        Synthesizer(other, transfer_from=face_a)
+    drive = TransferDriver(face_a, TrackDriver(Track.from_shapes(face_a.points, LIP_INDICES, 25)))
+    with Synthesizer(other) as synth, pytest.raises(InputError, match="labels"):
+        synth.frames(drive)
 
 
-def test_render_shape_defaults_to_texture_weights(face_a):
-    with Synthesizer(face_a, method="paper", power=1.0) as synth:
+def test_a_motion_of_projected_shapes_draws_them_with_fig1_weights(face_a):
+    model = ShapeModel.from_baseset(face_a, method="paper")
+    mid = 0.5 * (face_a.points[0] + face_a.points[1])
+    shapes = np.concatenate([face_a.points, mid[None]])
+    motion = Motion(model, np.stack([model.project(p) for p in shapes]), 25.0)
+    with Synthesizer(face_a, settings=Settings(method="paper", power=1.0)) as synth:
+        frames = list(synth.frames(motion))
         for j in range(face_a.m):
-            assert max_diff(synth.render_shape(face_a.points[j]), face_a.images[j]) <= 1
-        mid = 0.5 * (face_a.points[0] + face_a.points[1])
-        explicit = synth.render_shape(mid, [0.5, 0.5, 0, 0, 0, 0])
-        model = ShapeModel.from_baseset(face_a)
-        w = model.texture_weights(model.project(mid))
-        np.testing.assert_array_equal(synth.render_shape(mid), synth.renderer.render(mid, w))
-        assert explicit.shape == (64, 64, 3)
-
-
-def test_render_shape_checks_its_input(face_a):
-    with Synthesizer(face_a) as synth:
-        with pytest.raises(InputError, match=r"expected \(32, 2\)"):
-            synth.render_shape(np.zeros((5, 2)))
-        with pytest.raises(InputError, match="sum to"):
-            synth.render_shape(face_a.points[0], np.ones(6))
+            assert max_diff(frames[j], face_a.images[j]) <= 1
+        w = model.texture_weights(model.project(mid), power=1.0)
+        np.testing.assert_array_equal(frames[-1], synth.renderer.render(mid, w))
 
 
 def test_track_for_another_base_set_is_refused(face_a):
@@ -182,7 +190,7 @@ def test_track_for_another_base_set_is_refused(face_a):
 def test_too_few_points_is_a_fit_error(face_a):
     """One tracked point cannot determine the explicit k = 5 of the joint model."""
     track = Track.from_shapes(face_a.points, [3], fps=25.0)
-    with Synthesizer(face_a, k=5, method="joint") as synth:
+    with Synthesizer(face_a, settings=Settings(k=5, method="joint")) as synth:
         with pytest.raises(FitError):
             synth.frames(track)
 
@@ -191,7 +199,7 @@ def test_fit_errors_surface_when_frames_is_called(face_a):
     """Not at the first next(): a caller that only builds the iterator sees it."""
     shapes = face_a.points.copy()
     track = Track.from_shapes(shapes, [3], fps=25.0)
-    with Synthesizer(face_a, k=5, method="joint") as synth:
+    with Synthesizer(face_a, settings=Settings(k=5, method="joint")) as synth:
         with pytest.raises(FitError):
             synth.frames(track)  # no next() needed
 
@@ -207,18 +215,20 @@ def test_close_is_idempotent_and_closed_synthesizer_refuses(face_a):
     with pytest.raises(RenderError, match="closed"):
         synth.frames(track)
     with pytest.raises(RenderError, match="closed"):
-        synth.render_shape(face_a.points[0])
+        model = ShapeModel.from_baseset(face_a)
+        synth.render_steps(Motion(model, np.zeros((1, model.n_coeffs)), 25.0))
 
 
 def test_two_synthesizers_interleaved(face_a, face_b):
     """As the demo does: experiments A and B streamed side by side."""
     track = Track.from_shapes(face_a.points, np.arange(face_a.n), fps=25.0)
     with (
-        Synthesizer(face_a, smooth=0.0) as synth_a,
-        Synthesizer(face_b, transfer_from=face_a, smooth=0.0) as synth_b,
+        Synthesizer(face_a, settings=Settings(smooth=0.0)) as synth_a,
+        Synthesizer(face_b) as synth_b,
     ):
+        carried = TransferDriver(face_a, TrackDriver(track, smooth=0.0))
         for j, (fa, fb) in enumerate(
-            zip(synth_a.frames(track), synth_b.frames(track), strict=True)
+            zip(synth_a.frames(track), synth_b.frames(carried), strict=True)
         ):
             assert max_diff(fa, face_a.images[j]) <= 1
             assert max_diff(fb, face_b.images[face_b.index(face_a.labels[j])]) <= 1
@@ -271,11 +281,11 @@ def test_readme_example_runs(tmp_path, monkeypatch, face_a):
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"k": 99}, "k=99 is out of range"),
-        ({"method": "magic"}, "method"),
-        ({"power": -1.0}, "power"),
-        ({"power": "strong"}, "power"),
+        ({"settings": Settings(power=-1.0)}, "power"),
+        ({"settings": Settings(power="strong")}, "power"),
+        ({"settings": {"power": 3.0}}, "settings must be"),
         ({"size": (0, 10)}, "size"),
+        ({"region": "face"}, "region"),
     ],
 )
 def test_bad_options_fail_at_construction(face_a, kwargs, match):
@@ -283,11 +293,21 @@ def test_bad_options_fail_at_construction(face_a, kwargs, match):
         Synthesizer(face_a, **kwargs)
 
 
-def test_shapes_checks_the_track_first(face_a):
+@pytest.mark.parametrize(
+    "settings, match",
+    [(Settings(k=99), "k=99 is out of range"), (Settings(method="magic"), "method")],
+)
+def test_bad_fit_settings_fail_when_the_track_is_driven(face_a, settings, match):
+    track = Track.from_shapes(face_a.points, LIP_INDICES, fps=25.0)
+    with Synthesizer(face_a, settings=settings) as synth, pytest.raises(InputError, match=match):
+        synth.frames(track)
+
+
+def test_the_track_is_checked_before_it_is_fitted(face_a):
     track = Track(np.zeros((2, 2, 2)) + 10.0, np.array([0, 40]), fps=25.0)
     with Synthesizer(face_a) as synth:
         with pytest.raises(TrackError, match="40"):
-            synth.shapes(track)
+            synth.motion(track)
 
 
 @pytest.mark.parametrize("ridge", [1.0, 4.0])
@@ -295,12 +315,12 @@ def test_ridge_lets_a_single_point_drive_all_components(face_a, ridge):
     """One tracked point, all components: the fit is the MAP estimate under the bases'
     Gaussian prior, and each frame draws that fit with Fig. 1's weights."""
     track = Track.from_shapes(face_a.points, [3], fps=25.0)
-    with Synthesizer(face_a, method="joint", power=3.0, ridge=ridge, smooth=0.0) as synth:
-        fit_model, render_model = synth.models(track)
-        assert fit_model.k == fit_model.rank and render_model is fit_model
-        coeffs = synth.coefficients(track)
-        shapes = synth.shapes(track)
-        frames = list(synth.frames(track))
+    drive = TrackDriver(track, method="joint", ridge=ridge, smooth=0.0)
+    with Synthesizer(face_a, settings=Settings(power=3.0)) as synth:
+        motion = synth.motion(drive)
+        fit_model, coeffs, shapes = motion.model, motion.coeffs, motion.shapes()
+        assert fit_model.k == fit_model.rank
+        frames = list(synth.frames(drive))
     assert coeffs.shape == (face_a.m, fit_model.k) and len(frames) == face_a.m
     # c minimises |A c - b|^2 + ridge * sum_i (c_i - mu_i)^2 / var_i: A the x and y rows
     # of point 3 in the components, b the tracked point minus the mean shape's, mu and
@@ -336,8 +356,11 @@ def test_ridge_lets_a_single_point_drive_all_components(face_a, ridge):
 def test_power_changes_the_weights(face_a):
     mid = 0.7 * face_a.points[0] + 0.3 * face_a.points[1]
     track = Track.from_shapes(mid[None], np.arange(face_a.n), fps=25.0)
-    with Synthesizer(face_a, power=1.0) as s1, Synthesizer(face_a, power=4.0) as s4:
-        w1, w4 = s1.weights(track)[0], s4.weights(track)[0]
+    with (
+        Synthesizer(face_a, settings=Settings(power=1.0)) as s1,
+        Synthesizer(face_a, settings=Settings(power=4.0)) as s4,
+    ):
+        w1, w4 = weights_of(s1, track)[0], weights_of(s4, track)[0]
     assert np.argmax(w1) == np.argmax(w4) == 0 and w4[0] > w1[0]
 
 
@@ -348,15 +371,15 @@ def test_lowered_default_k_is_warned_about():
     # the paper's model on 10 lip points: determined k is not the stable one
     assert model.default_fit_components(LIP_INDICES) < model.max_fit_components(LIP_INDICES)
     with (
-        Synthesizer(face, method="paper") as synth,
+        Synthesizer(face, settings=Settings(method="paper")) as synth,
         pytest.warns(LipglWarning, match="method='joint'"),
     ):
-        synth.coefficients(track)
+        synth.motion(track)
     joint = ShapeModel.from_baseset(face, method="joint")
     assert joint.default_fit_components(LIP_INDICES) == joint.max_fit_components(LIP_INDICES)
-    with Synthesizer(face, method="joint") as synth, warnings.catch_warnings():
+    with Synthesizer(face, settings=Settings(method="joint")) as synth, warnings.catch_warnings():
         warnings.simplefilter("error", LipglWarning)
-        synth.coefficients(track)  # nothing to say
+        synth.motion(track)  # nothing to say
 
 
 # ------------------------------------------------------------------ blend rules
@@ -447,19 +470,19 @@ def test_mouth_gaps_give_the_mouth_to_the_bases_open_as_far(face_a):
 
 def test_synthesizer_refuses_a_blend_for_other_points(face_a):
     with pytest.raises(InputError, match="out of range"):
-        Synthesizer(face_a, blend=Blend(mouth=(0, face_a.n)))
+        Synthesizer(face_a, settings=Settings(blend=Blend(mouth=(0, face_a.n))))
     with pytest.raises(InputError, match="mouth_gaps indices"):
-        Synthesizer(face_a, blend=Blend(mouth=(0,), mouth_gaps=((0, face_a.n),)))
+        Synthesizer(face_a, settings=Settings(blend=Blend(mouth=(0,), mouth_gaps=((0, face_a.n),))))
     with pytest.raises(InputError, match="blend must be"):
-        Synthesizer(face_a, blend={"top": 2})
+        Synthesizer(face_a, settings=Settings(blend={"top": 2}))
 
 
 def test_paper_blend_draws_the_paper_frames(face_a):
     model, coeffs = _drive(face_a)
     motion = Motion(model, coeffs, 25.0)
-    with Synthesizer(face_a, method="joint", power=3.0) as plain:
+    with Synthesizer(face_a, settings=Settings(method="joint", power=3.0)) as plain:
         want = [(s.weights, s.frame) for s in plain.render_steps(motion)]
-    with Synthesizer(face_a, method="joint", power=3.0, blend=Blend()) as synth:
+    with Synthesizer(face_a, settings=Settings(method="joint", power=3.0, blend=Blend())) as synth:
         got = list(synth.render_steps(motion))
     for (w, frame), step in zip(want, got, strict=True):
         assert np.array_equal(step.weights, w) and step.mouth_weights is None
@@ -471,7 +494,7 @@ def test_mouth_blend_frames_are_the_renderers_with_both_weight_vectors(face_a):
     model, coeffs = _drive(face_a)
     motion = Motion(model, coeffs, 25.0)
     rule = Blend(mouth=tuple(int(i) for i in LIP_INDICES), mouth_top=1)
-    with Synthesizer(face_a, method="joint", power=3.0, blend=rule) as synth:
+    with Synthesizer(face_a, settings=Settings(method="joint", power=3.0, blend=rule)) as synth:
         steps = list(synth.render_steps(motion))
     with render_mod.Renderer(face_a, mouth=rule.mouth) as r, render_mod.Renderer(face_a) as plain:
         for step, c in zip(steps, coeffs, strict=True):
@@ -485,8 +508,10 @@ def test_mouth_blend_frames_are_the_renderers_with_both_weight_vectors(face_a):
 
 def test_weights_are_the_drawn_face_weights_under_a_blend(face_a):
     track = Track.from_shapes(face_a.points * 0.5 + face_a.points[::-1] * 0.5, LIP_INDICES, 25.0)
-    with Synthesizer(face_a, method="joint", power=3.0, blend=Blend(top=2)) as synth:
-        weights = synth.weights(track)
+    with Synthesizer(
+        face_a, settings=Settings(method="joint", power=3.0, blend=Blend(top=2))
+    ) as synth:
+        weights = weights_of(synth, track)
         steps = list(synth.render_steps(synth.motion(track)))
     assert weights.shape == (face_a.m, face_a.m) and ((weights > 0).sum(axis=1) <= 2).all()
     assert np.array_equal(weights, np.stack([s.weights for s in steps]))
@@ -496,10 +521,12 @@ def test_region_auto_draws_the_mouth_blend_like_whole_frames(face_a):
     model, coeffs = _drive(face_a)
     motion = Motion(model, coeffs, 25.0)
     rule = Blend(mouth=tuple(int(i) for i in LIP_INDICES), mouth_power=12.0)
-    with Synthesizer(face_a, method="joint", blend=rule) as whole:
-        want = list(whole.render_motion(motion))
-    with Synthesizer(face_a, method="joint", blend=rule, region="auto") as region:
-        got = list(region.render_motion(motion))
+    with Synthesizer(face_a, settings=Settings(method="joint", blend=rule)) as whole:
+        want = list(whole.frames(motion))
+    with Synthesizer(
+        face_a, settings=Settings(method="joint", blend=rule), region="auto"
+    ) as region:
+        got = list(region.frames(motion))
     # frame 0 is drawn whole; a later frame redraws the face region (the mouth inside it)
     # with the same two weight vectors, and keeps frame 0's pixels elsewhere
     assert np.array_equal(got[0], want[0])
@@ -518,9 +545,9 @@ def test_a_motion_draws_its_own_points_with_its_own_mouth_rule(face_a):
     own = Motion(model, coeffs, 25.0, points=points, blend=rule)
     plain = Motion(model, coeffs, 25.0)
     assert np.array_equal(own.shapes(), points) and np.array_equal(own.shape(1), points[1])
-    with Synthesizer(face_a, method="joint", power=3.0) as synth:
+    with Synthesizer(face_a, settings=Settings(method="joint", power=3.0)) as synth:
         steps = list(synth.render_steps(own))
-        after = list(synth.render_motion(plain))  # the mouth rule does not stay behind
+        after = list(synth.frames(plain))  # the mouth rule does not stay behind
     with render_mod.Renderer(face_a, mouth=rule.mouth) as r, render_mod.Renderer(face_a) as bare:
         for step, c, p in zip(steps, coeffs, points, strict=True):
             w, mouth = blend_weights(rule, model, c, 3.0, shape=p)
@@ -529,7 +556,9 @@ def test_a_motion_draws_its_own_points_with_its_own_mouth_rule(face_a):
         for frame, shape, c in zip(after, model.reconstruct(coeffs), coeffs, strict=True):
             assert np.array_equal(frame, bare.render(shape, model.texture_weights(c, power=3.0)))
     # a Synthesizer's own blend wins over the motion's
-    with Synthesizer(face_a, method="joint", power=3.0, blend=Blend(top=1)) as synth:
+    with Synthesizer(
+        face_a, settings=Settings(method="joint", power=3.0, blend=Blend(top=1))
+    ) as synth:
         assert all(s.mouth_weights is None for s in synth.render_steps(own))
 
 

@@ -37,19 +37,16 @@ import numpy as np
 
 from lipgl._temps import work_folder
 from lipgl.batch.manifest import Job
+from lipgl.drive.base import Resampled
+from lipgl.drive.choose import (
+    track_driver,
+)
 from lipgl.dub.run import check_scheme, dub, mouth_driver
 from lipgl.errors import InputError, LipglError, LipglWarning, TrackError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
 from lipgl.overlay import recorded_clip
-from lipgl.realface.retarget import (
-    check_label_transfer,
-    default_transfer,
-    match_labels,
-    scheme_track,
-    track_driver,
-    transfer_driver,
-)
+from lipgl.settings import Settings
 from lipgl.speech.cues import DAT_FPS
 from lipgl.speech.driver import SpeechDriver
 from lipgl.speech.inputs import speech_driver
@@ -173,30 +170,24 @@ class JobRunner:
         self.cache_size = max(1, int(cache_size))
         self.backend = backend
         self._synths: OrderedDict[tuple, Synthesizer] = OrderedDict()
+        self._loaded: OrderedDict[Path, BaseSet] = OrderedDict()
         self.contexts_made = 0  # how many Synthesizers were built (for tests and stats)
 
-    def _synthesizer(self, job: Job) -> Synthesizer:
+    def _synthesizer(self, job: Job, baseset: BaseSet | None = None) -> Synthesizer:
+        """The Synthesizer that draws ``job``: one per base set drawn, size and power.
+
+        ``baseset``: the base set to draw, where the job's driver chose it
+        (relabelled for ``transfer: "match"``); default the job's own bases.
+        """
         o = job.options
-        key = (job.bases, o.transfer_from, o.transfer, o.size, o.method, o.k, o.power)
-        key += (o.smooth, o.align)
+        key = (job.bases, o.transfer_from, o.transfer, o.size, o.power)
         synth = self._synths.get(key)
         if synth is not None:
             self._synths.move_to_end(key)
             return synth
-        baseset = BaseSet.load(job.bases)
-        source = BaseSet.load(o.transfer_from) if o.transfer_from is not None else None
-        if o.transfer == "match":  # the target's labels paired with the source's by lip shape
-            baseset = match_labels(source, baseset) if source is not None else baseset
+        baseset = self._load(job.bases) if baseset is None else baseset
         synth = Synthesizer(
-            baseset,
-            k=o.k,
-            method=o.method,
-            size=o.size,
-            power=o.power,
-            smooth=o.smooth,
-            align=o.align is True,  # the similarity fit of a hand-marked track, asked for
-            transfer_from=source,
-            backend=self.backend,
+            baseset, settings=self._settings(job), size=o.size, backend=self.backend
         )
         self._synths[key] = synth
         self.contexts_made += 1
@@ -205,10 +196,21 @@ class JobRunner:
             old.close()
         return synth
 
+    @staticmethod
+    def _settings(job: Job) -> Settings:
+        """The job's synthesis settings; ``align`` unset is the tool's (stable points)."""
+        o = job.options
+        return Settings(
+            method=o.method, power=o.power, align=o.align is not False, smooth=o.smooth, k=o.k
+        )
+
     def _drop(self, job: Job) -> None:
         """Close the Synthesizers of ``job``'s base set: after a failure, start afresh."""
         for key in [k for k in self._synths if (k[0], k[1]) == job.group]:
             self._synths.pop(key).close()
+        for folder in job.group:  # read afresh too (a base set mended on disk, say)
+            if folder is not None:
+                self._loaded.pop(Path(folder), None)
 
     def run(self, job: Job) -> JobResult:
         """Render ``job`` to its output; any ``Exception`` becomes a failed result.
@@ -245,46 +247,43 @@ class JobRunner:
         if job.track is None:
             return self._speak(job)
         o = job.options
-        synth = self._synthesizer(job)
         track = Track.load(job.track)
-        source = synth.source
-        mode = o.transfer or (default_transfer(synth.baseset, source) if source else None)
-        stable = o.align is not False and scheme_track(track, source or synth.baseset)
-        try:
-            track.check_baseset(
-                source or synth.baseset,
-                allow_other_size=stable or o.align is True or mode == "retarget",
+        baseset, source = self._bases(job)
+        try:  # the same decision as lipgl render's: fitted, retargeted, or carried by label
+            target, drive, _ = track_driver(
+                track, baseset, source, o.transfer, self._settings(job), fit_align=o.align is True
             )
         except TrackError as exc:
             raise TrackError(f"{job.track}: {exc}") from None
+        synth = self._synthesizer(job, target)
         output = self.outdir / job.output
         output.parent.mkdir(parents=True, exist_ok=True)
-        # the same drivers as lipgl render's: retargeting, labels matched, or the track itself
-        if mode is None:  # lipgl render's own choice: fitted, or retargeted (another person)
-            _, drive, _ = track_driver(
-                track, synth.baseset, align=o.align is not False, k=o.k, method=o.method,
-                smooth=o.smooth,
-            )  # fmt: skip
-        elif mode == "retarget":
-            _, drive = transfer_driver(
-                mode, track, synth.baseset, k=o.k, method=o.method, smooth=o.smooth
-            )
-        else:  # the Synthesizer carries it by label (transfer_from; "match" relabelled it)
-            if source is None:  # as lipgl render (transfer_driver) refuses it
-                raise InputError(
-                    f"transfer={mode!r} carries the coefficients from the base set the track "
-                    "was made on: give it with transfer_from="
-                )
-            if mode == "labels":
-                check_label_transfer(synth.baseset, source)
-            drive = track
         fps = o.fps or track.fps
-        sound = self._sound(job, self._clip_sound(job, track, output, fps))
-        frames = synth.frames(drive)
+        if fps != track.fps:  # the same time, sampled at the job's fps (as lipgl render)
+            drive = Resampled(drive, fps)
+        sound = self._sound(job, self._clip_sound(job, track, output))
+        motion = synth.motion(drive)
+        frames = synth.frames(motion)
         if self._stop is not None:
             frames = self._stoppable(frames)
         write_video(output, frames, fps=fps, crf=o.crf, preset=o.preset, audio=sound)
-        return track.T
+        return motion.T
+
+    def _bases(self, job: Job) -> tuple[BaseSet, BaseSet | None]:
+        """The job's base set and the one its track was made on (None: none given)."""
+        source = job.options.transfer_from
+        return self._load(job.bases), None if source is None else self._load(source)
+
+    def _load(self, folder) -> BaseSet:
+        """A base set, read once while it is among the recently used (as the Synthesizers)."""
+        folder = Path(folder)
+        baseset = self._loaded.pop(folder, None)
+        if baseset is None:
+            baseset = BaseSet.load(folder)
+        self._loaded[folder] = baseset
+        while len(self._loaded) > 2 * self.cache_size:  # a job reads two: bases and source
+            self._loaded.popitem(last=False)
+        return baseset
 
     def _speak(self, job: Job) -> int:
         """A speech job, as ``lipgl speak`` renders it (its speech the sound)."""
@@ -317,7 +316,7 @@ class JobRunner:
             if job.track is not None:
                 track = Track.load(job.track)
                 driver = mouth_driver(track, baseset, retarget=o.retarget)
-                sound = self._sound(job, self._clip_sound(job, track, output, track.fps))
+                sound = self._sound(job, self._clip_sound(job, track, output))
             else:
                 # Bases made from this footage (B0..) have no visemes yet: the footage is
                 # the same person (dub checks), so they are learnt from its own sound.
@@ -375,12 +374,12 @@ class JobRunner:
         return None if o.mute else own
 
     @staticmethod
-    def _clip_sound(job: Job, track: Track, output: Path, fps: float) -> Path | None:
+    def _clip_sound(job: Job, track: Track, output: Path) -> Path | None:
         """The sound of the clip ``track`` records, where it can be kept; None (and why) if not.
 
         Not looked for when options.audio or mute decide the sound. The clip must be
-        the recorded one (name and size), have sound, and play at the track's rate;
-        the output may not replace it.
+        the recorded one (name and size) and have sound; the output may not replace it.
+        At another ``fps`` the motion keeps its time, so the sound still fits.
         """
         o = job.options
         if o.audio is not None or o.mute or track.clip is None:
@@ -396,8 +395,6 @@ class JobRunner:
             why = "is not there"
         elif not clip.matches(path):
             why = "is another file now (its size differs)"
-        elif abs(fps - track.fps) > 1e-9:
-            why = f"plays at the track's {track.fps:g} fps, not fps={fps:g}: its sound would drift"
         else:
             try:
                 return path if probe(path).get("has_audio") else None

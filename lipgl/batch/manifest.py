@@ -41,10 +41,10 @@ from typing import Any
 
 from lipgl._checks import check_fps, check_video_size
 from lipgl._io import read_text_file
+from lipgl.drive.choose import TRANSFER_MODES
 from lipgl.dub.footage import LOOPS
 from lipgl.errors import InputError
 from lipgl.model.fit import MAX_SMOOTH
-from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import DEFAULTS, X264_PRESET
 from lipgl.speech.inputs import speech_input_problems
 from lipgl.speech.phones import transcript_file

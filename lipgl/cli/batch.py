@@ -19,8 +19,8 @@ from lipgl.batch.run import ENGINES, BatchSummary, run
 from lipgl.cli.options import add_options
 from lipgl.cli.progress import Progress
 from lipgl.cli.report import add_json_option, json_output, write_report
+from lipgl.drive.choose import TRANSFER_MODES
 from lipgl.errors import InputError, LipglError
-from lipgl.realface.retarget import TRANSFER_MODES
 
 __all__ = ["EXAMPLE", "add_batch_command", "cmd_batch"]
 

@@ -51,6 +51,7 @@ def _evaluate(
             k=args.k,
             method=settings.method,
             power=settings.power,
+            smooth=settings.smooth,  # --paper's 0, else the tool's
             max_frames=args.max_frames,
             sheet_frames=args.sheet_frames,
             mouth_pad=args.mouth_pad,

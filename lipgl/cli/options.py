@@ -15,8 +15,10 @@ differences that are meant are declared here too, each under its own name:
 - :func:`add_fixed_method`: ``pca``'s ``--method``, whose default is the paper's
   model (Table 1 is the paper's), not the tool's.
 
-Commands with ``--fps`` that mean something else by it (``speak``: 25 by default,
-``dub``: refused) declare their own.
+``--fps`` means one thing in every command (:data:`FPS_MEANS`): the output's frame
+rate, the motion sampled at it over its own time. Its default differs: a track's
+own rate (render, batch), 25 for speech, which has none (speak), and the footage's
+for a dub (where it is refused: the footage decides).
 
 :func:`settings_of` turns the parsed options into the :class:`lipgl.settings.Settings`
 of a synthesis: the tool's defaults, or ``--paper``'s, as overridden.
@@ -28,10 +30,11 @@ import argparse
 from collections.abc import Sequence
 from typing import Any
 
-from lipgl.cli.parse import fps_value, k_value, positive_float, size_value
+from lipgl.cli.parse import fps_value, k_value, power_value, size_value
 from lipgl.settings import DEFAULTS, PAPER, X264_PRESET, Settings
 
 __all__ = [
+    "FPS_MEANS",
     "SHARED",
     "add_command",
     "add_align_choice",
@@ -41,6 +44,9 @@ __all__ = [
     "add_paper_option",
     "settings_of",
 ]
+
+#: What ``--fps`` means, in every command's help.
+FPS_MEANS = "frames per second of the video; the motion is sampled at it over its own time"
 
 
 def add_command(
@@ -92,7 +98,7 @@ _DECLARED: dict[str, dict[str, Any]] = {
         "help": f"{_METHODS} (default: {DEFAULTS.method})",
     },
     "--power": {
-        "type": positive_float,
+        "type": power_value,
         "default": None,
         "help": f"texture weight 1/d^power (default {DEFAULTS.power:g})",
     },
@@ -109,7 +115,10 @@ _DECLARED: dict[str, dict[str, Any]] = {
         "points for a track of lipgl's scheme (default on), fitted to the points for a "
         "hand-marked track (asked for with --align)",
     },
-    "--fps": {"type": fps_value, "help": "frame rate (default: the track's)"},
+    "--fps": {
+        "type": fps_value,
+        "help": f"{FPS_MEANS} (default: the track's own rate)",
+    },
     "--size": {"type": size_value, "help": "output size WxH (default: the bases')"},
     "--crf": {"type": int, "default": 18, "help": "x264 quality, 0-51 (default 18)"},
     "--preset": {"default": X264_PRESET, "help": f"x264 preset (default {X264_PRESET})"},
@@ -205,4 +214,5 @@ def settings_of(args: argparse.Namespace) -> Settings:
         align=base.align if align is None else align,
         smooth=base.smooth if smooth is None else smooth,
         blend=base.blend,
+        k=getattr(args, "k", None),
     )

@@ -7,7 +7,7 @@ import math
 import os
 import re
 
-from lipgl._checks import FPS_MAX, FPS_MIN, check_video_size
+from lipgl._checks import FPS_MAX, FPS_MIN, check_power, check_video_size
 from lipgl.errors import InputError
 from lipgl.realface import landmarks as lm
 
@@ -19,7 +19,7 @@ __all__ = [
     "origin_value",
     "parse_at",
     "parse_points",
-    "positive_float",
+    "power_value",
     "size_value",
     "whole_number",
 ]
@@ -148,15 +148,13 @@ def origin_value(text: str) -> str | tuple[float, float]:
     raise argparse.ArgumentTypeError(f"--origin must be centroid, corner or X,Y, not {text!r}")
 
 
-def positive_float(text: str) -> float:
-    """A finite number > 0 (``--power``); ``inf`` and ``nan`` are refused."""
+def power_value(text: str) -> float:
+    """``--power``: the library's one rule (a finite number >= 0, ``check_power``)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {text!r}")
-    return value
+    return check_power(value, "--power", argparse.ArgumentTypeError)
 
 
 def fps_value(text: str) -> float:

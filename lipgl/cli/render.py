@@ -1,8 +1,8 @@
 """``lipgl render``: a track on a base set, to an MP4 (over :class:`lipgl.synth.Synthesizer`).
 
-The library calls are :func:`_render_driver` (what drives the bases) and
-:func:`_render_video` (the frames, written with their sound); :func:`cmd_render`
-checks the inputs and outputs around them.
+The library calls are :func:`lipgl.drive.choose.track_driver` (what drives the
+bases: the one decision of it) and :func:`_render_video` (the frames, written with
+their sound); :func:`cmd_render` checks the inputs and outputs around them.
 """
 
 from __future__ import annotations
@@ -15,10 +15,11 @@ from lipgl.cli.options import add_command, add_options, add_paper_option, settin
 from lipgl.cli.parse import input_file
 from lipgl.cli.progress import progress_bar
 from lipgl.cli.report import say
+from lipgl.drive.base import Resampled
+from lipgl.drive.choose import TRANSFER_MODES, track_driver
 from lipgl.errors import TrackError
 from lipgl.model.baseset import BaseSet
 from lipgl.model.track import Track
-from lipgl.realface.retarget import TRANSFER_MODES, default_transfer, scheme_track, track_driver
 from lipgl.settings import Settings
 from lipgl.synth import Synthesizer
 from lipgl.video import check_video_output, write_video
@@ -31,46 +32,19 @@ _SUMMARY = "render a track on a base set to an MP4"
 _API = "lipgl.Synthesizer(baseset).frames(track) and lipgl.write_video(path, frames, fps)"
 
 
-def _render_driver(args, track: Track, baseset: BaseSet, source: BaseSet | None, settings):
-    """(base set to render, what drives it): track_driver with render's flags."""
-    target, drive, _ = track_driver(
-        track,
-        baseset,
-        source,
-        args.transfer,
-        align=settings.align,
-        k=args.k,
-        method=settings.method,
-        smooth=settings.smooth,
-        # --region auto keeps the first frame's pixels outside the face region, whose
-        # top edge is the brows: tracked brows moving there would tear the forehead.
-        brows=getattr(args, "region", None) is None,
-    )
-    return target, drive
-
-
 def _render_video(
     args: argparse.Namespace,
     output: Path,
     target: BaseSet,
     drive,
     settings: Settings,
-    fit_align: bool,
     fps: float,
     frames: int,
 ) -> Path:
-    """Render ``drive`` on ``target`` and write the MP4 (``frames``: the bar's total)."""
+    """Draw ``drive`` on ``target`` and write the MP4 (``frames``: the bar's total)."""
+    region = getattr(args, "region", None)
     with Synthesizer(
-        target,
-        k=args.k,
-        method=settings.method,
-        size=args.size,
-        power=settings.power,
-        smooth=settings.smooth,
-        align=fit_align,
-        transfer_from=None,  # the driver carries the motion over (transfer_driver)
-        backend=args.backend,
-        region=getattr(args, "region", None),
+        target, settings=settings, size=args.size, backend=args.backend, region=region
     ) as synth:
         bar = progress_bar(args, frames)
         try:
@@ -104,22 +78,27 @@ def cmd_render(args: argparse.Namespace) -> None:
     source = BaseSet.load(args.transfer_from) if args.transfer_from else None
     track = Track.load(args.track)
     settings = settings_of(args)
-    mode = args.transfer or (default_transfer(baseset, source) if source is not None else None)
-    # A scheme track is aligned on its stable points (the default, as eval and dub do);
-    # a hand-marked one only with an explicit --align (a similarity fitted to its points).
-    stable = settings.align and scheme_track(track, source or baseset)
-    fit_align = args.align is True and not stable
-    try:
-        # aligned or retargeted frames are mapped onto the bases whatever the frame size
-        track.check_baseset(
-            source or baseset, allow_other_size=stable or fit_align or mode == "retarget"
+    try:  # the one decision of how a track is driven (lipgl.drive.choose)
+        target, drive, _ = track_driver(
+            track,
+            baseset,
+            source,
+            args.transfer,
+            settings,
+            # a hand-marked track takes a similarity fit only when --align is given
+            fit_align=args.align is True,
+            # --region auto keeps the first frame's pixels outside the face region, whose
+            # top edge is the brows: tracked brows moving there would tear the forehead.
+            brows=getattr(args, "region", None) is None,
         )
     except TrackError as exc:
         raise TrackError(f"{args.track}: {exc}") from None
-    target, drive = _render_driver(args, track, baseset, source, settings)
-    fps = args.fps if args.fps else track.fps
-    path = _render_video(args, output, target, drive, settings, fit_align, fps, track.T)
-    say(args, f"wrote {path} ({track.T} frames at {fps:g} fps)")
+    fps, frames = track.fps, track.T
+    if args.fps and args.fps != track.fps:  # the same time, sampled at --fps
+        fps, drive = args.fps, Resampled(drive, args.fps)
+        frames = max(1, round(track.T * fps / track.fps))
+    path = _render_video(args, output, target, drive, settings, fps, frames)
+    say(args, f"wrote {path} ({frames} frames at {fps:g} fps)")
     width, height = args.size or baseset.size
     if width % 2 or height % 2:
         say(

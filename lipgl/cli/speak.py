@@ -13,7 +13,7 @@ from pathlib import Path
 
 from lipgl._io import check_output
 from lipgl._temps import work_folder
-from lipgl.cli.options import add_command, add_options
+from lipgl.cli.options import FPS_MEANS, add_command, add_options
 from lipgl.cli.parse import fps_value
 from lipgl.cli.progress import Progress
 from lipgl.cli.report import add_json_option, default_output, json_output, write_report
@@ -84,7 +84,7 @@ def add_speech_commands(sub, parents) -> None:
         "--output",
         help=f"MP4 to write (default {SPEAK_OUTPUT} here, never replacing one already there)",
     )
-    p.add_argument("--fps", type=fps_value, default=25.0, help="frame rate (default 25)")
+    p.add_argument("--fps", type=fps_value, default=25.0, help=f"{FPS_MEANS} (default 25)")
     p.add_argument("--map", help="JSON phone -> viseme map (default: onto A I U E O N)")
     add_options(p, "--size", "--crf", "--preset")
     add_json_option(p, "the frames, rate and length written")

@@ -17,10 +17,10 @@ from lipgl.cli.options import add_command, add_options, add_paper_option, settin
 from lipgl.cli.parse import input_file
 from lipgl.cli.progress import progress_bar
 from lipgl.cli.report import same_path, say, writable_output
+from lipgl.drive.choose import TRANSFER_MODES
 from lipgl.errors import InputError
 from lipgl.eval.run import TransferResult, transfer_motion
 from lipgl.model.baseset import BaseSet
-from lipgl.realface.retarget import TRANSFER_MODES
 from lipgl.settings import Settings
 from lipgl.video import check_video_output
 

@@ -9,17 +9,17 @@ of input is a new driver and never a new rendering loop.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from lipgl._checks import check_fps
 from lipgl.errors import InputError
 from lipgl.model.blend import Blend
 from lipgl.model.shape import ShapeModel
-from lipgl.settings import DEFAULTS
 
-__all__ = ["Driver", "HEADS", "Motion", "check_model_for"]
+__all__ = ["Driver", "HEADS", "Motion", "Resampled", "check_model_for"]
 
 #: Where a Motion's head is (:attr:`Motion.head`).
 HEADS = ("shape", "mean")
@@ -73,12 +73,12 @@ class Motion:
         STABLE points (base shapes and whole shapes projected on the model carry
         their head). ``"mean"``: on the bases' mean face's, because only the lips
         were fitted, in that face's frame, and the shape's other points are not a
-        head pose (:class:`lipgl.realface.retarget.MouthDriver`).
+        head pose (:class:`lipgl.drive.mouth.MouthDriver`).
     points : (T, model.n, 2) float or None
         The points drawn in each frame where they are not the model's
         reconstruction of ``coeffs`` (None: they are). Another person's lips are
         drawn as they are retargeted, since the bases' m - 1 components cannot
-        hold them (:class:`~lipgl.realface.retarget.MouthDriver`); the
+        hold them (:class:`~lipgl.drive.mouth.MouthDriver`); the
         coefficients still give the face's texture weights. Stored read-only.
     blend : lipgl.model.blend.Blend or None
         The texture rule such points need (a mouth of their own), used where the
@@ -158,10 +158,6 @@ class Motion:
             return self.points[t]
         return np.asarray(self.model.reconstruct(self.coeffs[t]), dtype=np.float64)
 
-    def texture_weights(self, power: float = DEFAULTS.power) -> np.ndarray:
-        """The texture weights of every frame, ``(T, m)`` float64 (Fig. 1)."""
-        return np.asarray(self.model.texture_weights(self.coeffs, power=power), dtype=np.float64)
-
     def transfer(self, target: ShapeModel) -> Motion:
         """The same motion on another person's model, matched by base label (experiment B).
 
@@ -192,13 +188,60 @@ class Motion:
         check_model_for(self.model, baseset)
         return self
 
+    def resampled(self, fps: float) -> Motion:
+        """The same motion over the same time, its frames at ``fps`` (linear between frames).
+
+        What ``--fps`` means in every command: the output's frame rate, the motion
+        sampled at it (a 2 s track at 25 fps is 2 s at 50 fps, 100 frames, not 1 s).
+        Frame i of the result is the motion at ``i / fps`` seconds (held after the last
+        frame); the count is ``round(T * fps / self.fps)``, at least 1.
+
+        Returns
+        -------
+        Motion
+            ``self`` where ``fps`` is its own rate.
+        """
+        fps = check_fps(fps)
+        if fps == self.fps:
+            return self
+        count = max(1, int(round(self.T * fps / self.fps)))
+        at = np.minimum(np.arange(count) * (self.fps / fps), self.T - 1)  # in input frames
+        low = np.floor(at).astype(int)
+        high = np.minimum(low + 1, self.T - 1)
+        mix = (at - low)[:, None]
+
+        def between(rows: np.ndarray) -> np.ndarray:
+            flat = rows.reshape(self.T, -1)
+            return ((1 - mix) * flat[low] + mix * flat[high]).reshape(count, *rows.shape[1:])
+
+        points = None if self.points is None else between(self.points)
+        return replace(self, coeffs=between(self.coeffs), fps=fps, points=points)
+
+
+@dataclass(frozen=True)
+class Resampled:
+    """A driver's motion at another frame rate, over the same time (:meth:`Motion.resampled`).
+
+    Attributes
+    ----------
+    driver : Driver
+    fps : float
+    """
+
+    driver: object
+    fps: float
+
+    def motion(self, baseset) -> Motion:
+        """The driver's motion on ``baseset``, sampled at ``fps``."""
+        return self.driver.motion(baseset).resampled(self.fps)
+
 
 @runtime_checkable
 class Driver(Protocol):
     """Anything that yields a :class:`Motion` for the base set to be rendered.
 
     ``motion(baseset)`` returns coefficients on a model built on ``baseset``
-    (``ShapeModel.from_baseset``), so that :meth:`lipgl.synth.Synthesizer.render_motion`
+    (``ShapeModel.from_baseset``), so that :meth:`lipgl.synth.Synthesizer.frames`
     can draw them with that base set's images. Drivers fit or interpolate; they
     never render.
     """

@@ -108,7 +108,7 @@ class TrackDriver:
         the tracked points jointly with the shape; it is off by default, since a
         track measured in the bases' frame is fitted best as it is (a track of
         lipgl's scheme is aligned on its stable points by
-        :class:`lipgl.realface.retarget.MouthDriver` instead).
+        :class:`lipgl.drive.mouth.MouthDriver` instead).
 
     Examples
     --------

@@ -31,7 +31,7 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from types import SimpleNamespace
@@ -39,8 +39,10 @@ from types import SimpleNamespace
 import numpy as np
 
 from lipgl import video
+from lipgl._checks import check_power
 from lipgl.drive.base import Driver
-from lipgl.drive.track import TrackDriver
+from lipgl.drive.choose import track_driver
+from lipgl.drive.likeness import check_same_person, clip_faces
 from lipgl.dub.composite import colour_offset, composite
 from lipgl.dub.footage import (
     LOOPS,
@@ -55,13 +57,11 @@ from lipgl.dub.region import mouth_region
 from lipgl.errors import InputError, VideoError
 from lipgl.geometry import Similarity
 from lipgl.gl.renderer import Renderer
-from lipgl.model.blend import blend_weights
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
-from lipgl.realface.identity import check_same_person, clip_faces
-from lipgl.realface.retarget import MouthDriver
-from lipgl.settings import DEFAULTS, X264_PRESET
+from lipgl.settings import DEFAULTS, X264_PRESET, Settings
 from lipgl.speech.driver import SpeechDriver
+from lipgl.synth import motion_steps
 
 __all__ = [
     "DubFrame",
@@ -165,20 +165,15 @@ def check_scheme(baseset) -> None:
 
 
 def mouth_driver(
-    track: Track,
-    baseset,
-    k=None,
-    method: str = "joint",
-    smooth: float = DEFAULTS.smooth,
-    retarget: bool = False,
-) -> MouthDriver:
+    track: Track, baseset, settings: Settings = DEFAULTS, retarget: bool = False
+) -> Driver:
     """The driver of a scheme track's lip motion, head pose removed, for dubbing.
 
-    The footage supplies the head pose, the track only the lips: every frame is
-    similarity-aligned on its STABLE points onto the bases' mean shape and only
-    the MOUTH points are fitted, as ``lipgl render`` and ``lipgl eval`` do
-    (:class:`~lipgl.realface.retarget.MouthDriver`), after the base set's
-    scheme is checked for dubbing.
+    The footage supplies the head pose, the track only the lips: the track is
+    driven as ``lipgl render`` drives it (:func:`lipgl.drive.choose.track_driver`:
+    every frame similarity-aligned on its STABLE points onto the bases' mean shape
+    and only the MOUTH points fitted, :class:`~lipgl.drive.mouth.MouthDriver`),
+    after the base set's scheme is checked for dubbing.
 
     Parameters
     ----------
@@ -186,15 +181,17 @@ def mouth_driver(
         Scheme points per frame, ``indices`` = 0..47 (``lipgl track``).
     baseset : BaseSet
         The bases to drive (48-point scheme).
-    k, method, smooth :
-        Fit options of :class:`~lipgl.drive.track.TrackDriver`.
+    settings : Settings
+        The fit's ``k``, ``method`` and ``smooth``.
     retarget : bool
         The track is another person's: carry its lip *displacements* from its most
-        closed mouth onto the bases' most closed mouth, not its lip shapes.
+        closed mouth onto the bases' most closed mouth, not its lip shapes (where
+        the track's own clip is at hand and shows another person, that is chosen
+        without asking, with a note, as ``lipgl render`` does).
 
     Returns
     -------
-    MouthDriver
+    Driver
     """
     check_scheme(baseset)
     indices = np.asarray(track.indices)
@@ -203,7 +200,9 @@ def mouth_driver(
             f"the track must hold all {lm.SCHEME.n} scheme points (`lipgl track`), it has "
             f"{track.points.shape[1]}"
         )
-    return MouthDriver(track, k=k, method=method, smooth=smooth, retarget=retarget)
+    settings = replace(settings, align=True)  # the footage's head, the track's lips
+    transfer = "retarget" if retarget else None
+    return track_driver(track, baseset, transfer=transfer, settings=settings)[1]
 
 
 def _at_footage_rate(driver, footage, fps: float, notes: list[str]):
@@ -241,12 +240,8 @@ def _at_footage_rate(driver, footage, fps: float, notes: list[str]):
 
 
 def _motion(driver, baseset):
-    if isinstance(driver, Track):
-        driver = (
-            mouth_driver(driver, baseset)
-            if driver.points.shape[1] == lm.SCHEME.n
-            else (TrackDriver(driver))
-        )
+    if isinstance(driver, Track):  # driven as lipgl render drives it
+        driver = track_driver(driver, baseset)[1]
     if not isinstance(driver, Driver):
         raise InputError(
             f"driver must be a lipgl Driver, a Motion or a Track, got {type(driver).__name__}"
@@ -260,7 +255,7 @@ def dub_frames(
     driver,
     *,
     loop: str = "pingpong",
-    power: float = 3.0,
+    power: float = DEFAULTS.power,
     pad: float = 0.15,
     backend: str | None = None,
     stats: DubStats | None = None,
@@ -308,7 +303,7 @@ def dub_frames(
     force : bool
         Dub footage of another person than the bases' (refused otherwise: the
         bases' mouth would be pasted onto another face;
-        :func:`lipgl.realface.identity.check_same_person`).
+        :func:`lipgl.drive.likeness.check_same_person`).
 
     Returns
     -------
@@ -323,6 +318,7 @@ def dub_frames(
         one, footage of another person than the bases' (unless ``force``).
     """
     stats = DubStats() if stats is None else stats
+    power = check_power(power)
     if loop not in LOOPS:
         raise InputError(f"loop must be one of {', '.join(LOOPS)}, got {loop!r}")
     whole = isinstance(track_every, (int, np.integer)) and not isinstance(track_every, bool)
@@ -333,7 +329,7 @@ def dub_frames(
     if not force:
         check_same_person(
             baseset,
-            *clip_faces(footage, find=faces),
+            *clip_faces(footage, find=faces if faces is not None else lm.find_face),
             f"the footage {footage}",
             "make bases from this footage (lipgl bases) to dub it",
         )
@@ -382,7 +378,7 @@ def head_similarity(anchor: np.ndarray, face: np.ndarray) -> Similarity:
     A shape that carries its head (a base's, or a whole shape projected on the
     model) is mapped by its own STABLE points (eye corners, nose bridge): the
     bases' heads may sit apart (up to 5 px on CREMA-D 1001's). A tracked mouth
-    (:class:`~lipgl.realface.retarget.MouthDriver`) has its lips fitted alone, in
+    (:class:`~lipgl.drive.mouth.MouthDriver`) has its lips fitted alone, in
     the frame of the bases' mean face; the fit leaves the reconstructed shape's
     own STABLE points free, and they drift with the lip coefficients (up to 2.4 px
     on GRID s2's bases), so it is mapped by the mean face's: mapped by the shape's
@@ -441,29 +437,27 @@ def _faces_ahead(footage, times, faces, every, region, motion, to_base, power, m
     and its work and this numpy work overlap the render and the composite of the
     frames before.
     """
-    model, coeffs, stable = motion.model, motion.coeffs, list(lm.STABLE)
+    stable = list(lm.STABLE)
     remember = len(np.unique(times)) < len(times)  # a looped footage: each frame found once
     tracker = FaceTracker(cache=False) if faces is None else None  # frame_faces remembers
+    # the shapes and weights of the synthesis loop (its non-drawing half), frame by frame
+    steps = motion_steps(motion, power, motion.blend)
     try:
         find = tracker.find if tracker is not None else faces
         found = frame_faces(footage_frames(footage, times), find, every, remember=remember)
         for t, (fi, frame, face) in enumerate(found):
+            _, _, shape, weights, mouth, _ = next(steps)
             job = None  # (vertices in base pixels, face and mouth weights, shape), or why not
             if face is None:
                 job = "no_face"
             else:
-                shape = motion.shape(t)
                 sim = head_similarity(mean if motion.head == "mean" else shape[stable], face)
                 if not (1.0 / _MAX_SCALE <= sim.scale <= _MAX_SCALE):
                     job = "bad_size"
                 else:
                     placed = sim(shape)
                     verts = region.vertices(placed, ring_from=face) * to_base
-                    if motion.blend is None:
-                        weights = (model.texture_weights(coeffs[t], power=power), None)
-                    else:  # the motion's points need a mouth of their own (MouthDriver)
-                        weights = blend_weights(motion.blend, model, coeffs[t], power, shape=shape)
-                    job = (verts, *weights, placed)
+                    job = (verts, weights, mouth, placed)
             yield t, fi, frame, face, job
     finally:
         if tracker is not None:
@@ -513,7 +507,7 @@ def dub(
     *,
     audio: str | Path | None = None,
     loop: str = "pingpong",
-    power: float = 3.0,
+    power: float = DEFAULTS.power,
     pad: float = 0.15,
     crf: float = 18,
     preset: str = X264_PRESET,

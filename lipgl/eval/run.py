@@ -12,6 +12,14 @@ the mouth region and the whole frame.
 
 :func:`transfer_motion` drives another person's base set with a clip (experiment
 B) and scores how the output's mouth opening follows the driver's.
+
+With the defaults (lip points, similarity alignment) :func:`evaluate`'s
+coefficients are those ``lipgl render`` fits to the clip's track
+(:func:`lipgl.drive.choose.track_driver`: a
+:class:`~lipgl.drive.mouth.MouthDriver`, the default k, smoothing over the whole
+clip), so that ``eval`` scores what ``render`` makes; other ``fit_indices``,
+``align="none"`` or another ``origin`` fit every frame on its own with all ``k``
+components.
 """
 
 from __future__ import annotations
@@ -27,6 +35,8 @@ from PIL import Image
 from lipgl import video as vid
 from lipgl._checks import check_count
 from lipgl.drive.base import Motion
+from lipgl.drive.choose import default_transfer, track_driver
+from lipgl.drive.likeness import check_same_person, clip_faces
 from lipgl.errors import FitError, InputError
 from lipgl.eval import baselines, metrics
 from lipgl.eval.baselines import BaselineInputs
@@ -35,13 +45,7 @@ from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import BaseSet
 from lipgl.model.shape import ShapeModel
 from lipgl.realface import landmarks as lm
-from lipgl.realface.identity import check_same_person, clip_faces
-from lipgl.realface.retarget import (
-    MouthDriver,
-    default_transfer,
-    transfer_driver,
-)
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, Settings
 from lipgl.synth import Synthesizer
 
 __all__ = [
@@ -195,20 +199,15 @@ def evaluate(
         Scheme points the coefficients are fitted to; default the lip points
         (``landmarks.MOUTH``).
     exclude_frames : sequence of int
-        Driver frames not to evaluate, besides the base frames: when the base set
-        records that its bases came from ``video`` (``BaseSet.sources``, written
-        by ``lipgl bases``), those frames are always left out, since scoring a
-        base frame against itself measures nothing.
+        Driver frames not to evaluate, besides the base frames (those the base set
+        records it was cut from, ``BaseSet.sources``: always left out, since a base
+        frame scored against itself measures nothing).
     align : {"similarity", "none"} or None
-        None: "similarity" (``lipgl.settings.DEFAULTS.align``).
-        ``"similarity"``: per frame, map the driver's points and image into the
-        base frame by the similarity transform that takes the driver's STABLE
-        points onto the base set's mean STABLE points; ``"none"``: use them as
-        they are (the clip must have the bases' frame size).
-    k, method : passed to ``ShapeModel.from_baseset``; the default is the
-        tool's (``lipgl.settings.DEFAULTS``), the same as ``render``'s.
-    power : float
-        Exponent of the inverse-distance texture weights (the tool's default).
+        None: "similarity" (``DEFAULTS.align``): per frame, the driver's points and
+        image mapped into the base frame by the similarity of its STABLE points onto
+        the bases' mean; ``"none"``: as they are (the clip in the bases' frame size).
+    k, method, power : the shape model (``ShapeModel.from_baseset``) and the
+        texture-weight exponent; the defaults are ``render``'s (``DEFAULTS``).
     max_frames : int or None
         Evaluate only the first frames of the clip.
     sheet_frames : int
@@ -224,18 +223,12 @@ def evaluate(
         lipgl's texture-weight rule (``Synthesizer(blend=)``; the baselines keep
         the face weights).
     brows : bool
-        Draw the tracked eyebrows, as ``render`` does (:class:`MouthDriver`; with
-        the defaults only). Every method is drawn on the same shape.
+        Draw the tracked eyebrows, as ``render`` does (with the defaults only).
+        Every method is drawn on the same shape.
     force : bool
         Score a clip of another person than the bases' (refused otherwise:
-        :func:`lipgl.realface.identity.check_same_person`; another person's
+        :func:`lipgl.drive.likeness.check_same_person`; another person's
         motion is :func:`transfer_motion`'s experiment).
-
-    With the defaults (lip points, similarity alignment) the coefficients are
-    those ``lipgl render`` fits to the clip's track (:class:`MouthDriver`: the
-    default k, smoothing over the whole clip), so that ``eval`` scores what
-    ``render`` makes; other ``fit_indices``, ``align="none"`` or another
-    ``origin`` fit every frame on its own with all ``k`` components.
 
     Returns
     -------
@@ -249,51 +242,32 @@ def evaluate(
     model = ShapeModel.from_baseset(bases, k=k, method=method, origin=origin)
     # The default (lip points, aligned): the frames lipgl render makes of this clip's track.
     as_render = fit_indices is None and align == "similarity" and origin == "centroid"
-    fit_each = not as_render  # else MouthDriver fits the whole track, as render does
-    own = base_frames_of(bases, video)
-    if not own and not force:
-        _refuse_another_person(tracked, bases, video)
-    todo, skipped = _frames_to_score(tracked, own, exclude_frames, video)
+    fit_each = not as_render  # else track_driver fits the whole track, as render does
+    todo, skipped = _frames_to_score(tracked, bases, exclude_frames, video, force)
     picks = {todo[i] for i in _sheet_picks(len(todo), sheet_frames)}
     # One snapshot of the registry for the whole run, so every frame has the same columns.
     baseline_fns = dict(baselines.BASELINES)
-    # Every evaluated frame is mapped into the base frame (and fitted: Sec. 3, tiny) before
-    # rendering, so that lipgl's frames come from the Synthesizer's one loop, exactly as a
-    # track's would.
+    # Every frame mapped into the base frame (and fitted) first: then drawn by the one loop.
     mapped, coeffs = _map_and_fit(tracked, todo, reference, align, model, fit_idx, video, fit_each)
     if fit_each:
         motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
     else:
-        motion = _render_motion(tracked.track, bases, todo, k, method, smooth, brows)
+        fit = Settings(method, smooth=smooth, k=k)
+        motion = _render_motion(tracked.track, bases, todo, fit, brows)
     tally = Tally(("lipgl", *baseline_fns), bases.size, mouth_pad)
-    with Synthesizer(bases, k=k, method=method, power=power, blend=blend) as synth:
+    with Synthesizer(bases, settings=Settings(power=power, blend=blend)) as synth:
         gl_renderer = str(synth.renderer.limits.get("GL_RENDERER", "?"))
         reals = _real_frames(video, mapped, bases.size, max_frames)
         sheet = _draw_and_score(synth, motion, reals, baseline_fns, tally, picks, progress)
-    settings = {
-        "k": k,
-        "method": method,
-        "power": power,
-        "align": align,
-        "fit_indices": fit_idx.tolist(),
-        "labels": list(bases.labels),
-        "n_coeffs": int(motion.model.n_coeffs),
-        "mouth_pad": mouth_pad,
-        "smooth": smooth if as_render else 0.0,
-        "origin": origin if method == "paper" else None,
-        "gl_renderer": gl_renderer,
-    }
+    settings = {"k": k, "method": method, "power": power, "align": align}
+    settings.update(fit_indices=fit_idx.tolist(), labels=list(bases.labels), mouth_pad=mouth_pad)
+    settings.update(n_coeffs=int(motion.model.n_coeffs), smooth=smooth if as_render else 0.0)
+    settings.update(origin=origin if method == "paper" else None, gl_renderer=gl_renderer)
     return EvalResult(
-        video=str(video),
-        frames=tuple(todo),
-        skipped=skipped,
-        scores=tally.scores(),
-        fitted=tally.fitted_means(),
-        per_frame=tally.per_frame,
-        opening=tally.opening,
-        settings=settings,
-        sheet=tuple(sheet),
-    )
+        video=str(video), frames=tuple(todo), skipped=skipped, scores=tally.scores(),
+        fitted=tally.fitted_means(), per_frame=tally.per_frame, opening=tally.opening,
+        settings=settings, sheet=tuple(sheet),
+    )  # fmt: skip
 
 
 def _check_counts(max_frames, mouth_pad) -> None:
@@ -349,8 +323,15 @@ def _refuse_another_person(tracked, bases: BaseSet, video) -> None:
     )
 
 
-def _frames_to_score(tracked, own, exclude_frames, video) -> tuple[list[int], dict]:
-    """The frames to evaluate, and those left out by reason (``EvalResult.skipped``)."""
+def _frames_to_score(tracked, bases, exclude_frames, video, force) -> tuple[list[int], dict]:
+    """The frames to evaluate, and those left out by reason (``EvalResult.skipped``).
+
+    A clip the bases were not cut from is first compared with them by look (another
+    person's is refused, unless ``force``).
+    """
+    own = base_frames_of(bases, video)
+    if not own and not force:
+        _refuse_another_person(tracked, bases, video)
     excluded = set(int(f) for f in exclude_frames) | set(own)
     no_face = set(tracked.missing)
     skipped = {
@@ -384,13 +365,15 @@ def _map_and_fit(tracked, todo, reference, align, model, fit_idx, video, fit: bo
     return mapped, coeffs
 
 
-def _render_motion(track, bases: BaseSet, todo, k, method, smooth, brows) -> Motion:
+def _render_motion(track, bases: BaseSet, todo, fit: Settings, brows: bool) -> Motion:
     """lipgl render's motion of the clip, at the evaluated frames.
 
     render's own driver of a scheme track (stable points aligned, lips fitted,
     default k, smoothed) on the whole clip; the evaluated frames picked from it.
     """
-    whole = MouthDriver(track, k=k, method=method, smooth=smooth, brows=brows).motion(bases)
+    # the clip was compared with the bases by look already (or --force): the same person's
+    _, drive, _ = track_driver(track, bases, settings=fit, brows=brows, same_person=True)
+    whole = drive.motion(bases)
     points = None if whole.points is None else whole.points[todo]  # the drawn brows
     return Motion(whole.model, np.stack(whole.coeffs[todo]), float(track.fps), points=points)
 
@@ -500,7 +483,7 @@ def transfer_motion(
     """Drive another person's base set with a clip; score how the mouth opening follows.
 
     The motion is carried over as ``lipgl render --transfer`` does
-    (:func:`lipgl.realface.retarget.transfer_driver`): ``"retarget"`` (the
+    (:func:`lipgl.drive.choose.transfer_driver`): ``"retarget"`` (the
     default) adds the driver's lip displacement from its most closed mouth to
     the target's closed mouth and fits the target's model to it; ``"match"``
     pairs the labels of ``source`` (the driver's own bases) and the target's by
@@ -525,7 +508,7 @@ def transfer_motion(
     blend : lipgl.model.blend.Blend or None
         The texture-weight rule of the render (``Synthesizer(blend=)``).
     transfer : {"retarget", "match", "labels"} or None
-        None: :func:`~lipgl.realface.retarget.default_transfer`'s choice ("labels"
+        None: :func:`~lipgl.drive.choose.default_transfer`'s choice ("labels"
         for bases named alike, else "retarget").
     progress : callable(done, total) or None
 
@@ -541,17 +524,16 @@ def transfer_motion(
         src = _load_baseset(source)
         _check_scheme_baseset(src, "the source base set")
     tracked = lm.track_video(video, max_frames=max_frames)
+    settings = Settings(method=method, power=power, smooth=smooth, blend=blend, k=k)
     mode = transfer or default_transfer(bases, src)
-    target, drive = transfer_driver(
-        mode, tracked.track, bases, src, k=k, method=method, smooth=smooth
-    )
+    target, drive, _ = track_driver(tracked.track, bases, src, mode, settings)
     count = tracked.track.T
     drv_open = lm.mouth_opening(tracked.points) / lm.inter_ocular(tracked.points)
     out_open = np.full(count, math.nan)
     fps = float(tracked.track.fps)
 
     def frames():
-        with Synthesizer(target, k=k, method=method, power=power, blend=blend) as synth:
+        with Synthesizer(target, settings=settings) as synth:
             rendered = synth.frames(drive)
             # zip stops at the shorter: the track's T frames, or a clip that decodes fewer
             for t, (frame, image) in enumerate(zip(vid.read_frames(video), rendered, strict=False)):

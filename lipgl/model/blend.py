@@ -32,6 +32,7 @@ from lipgl.errors import InputError
 __all__ = [
     "Blend",
     "blend_weights",
+    "frame_weights",
     "gap_distances",
     "inverse_distance",
     "keep_top",
@@ -67,7 +68,7 @@ class Blend:
         inner lips' gaps: how far the cavity is open) against each base's, instead:
         the cavity then comes from the bases that are open as far. For shapes that
         are no combination of the bases (another person's lips drawn as they are,
-        :class:`lipgl.realface.retarget.MouthDriver`), whose PC-space distances
+        :class:`lipgl.drive.mouth.MouthDriver`), whose PC-space distances
         say little about the mouth. One of ``mouth_points`` and ``mouth_gaps``.
     """
 
@@ -255,3 +256,31 @@ def blend_weights(rule: Blend, model, coeffs: np.ndarray, power: float, shape=No
     else:
         mouth = model.texture_weights(coeffs, power=mouth_power)
     return weights, keep_top(mouth, rule.mouth_top)
+
+
+def frame_weights(model, coeffs: np.ndarray, power: float, rule: Blend | None = None, shape=None):
+    """THE texture-weight rule of one frame: the paper's (Fig. 1), or ``rule``'s.
+
+    Every weight lipgl draws with comes from here (the Synthesizer's loop, which
+    the dub and the batch engines go through too).
+
+    Parameters
+    ----------
+    model : ShapeModel
+        The frame's model.
+    coeffs : (n_coeffs,) float
+    power : float
+        Exponent of the inverse-distance weights (where ``rule`` gives none).
+    rule : Blend or None
+        None, or a rule that is the paper's: one weight vector, inverse to the
+        PC-space distance at ``power``.
+    shape : (n, 2) float or None
+        The drawn points, for a rule that measures them (:func:`blend_weights`).
+
+    Returns
+    -------
+    (weights (m,), mouth_weights (m,) or None)
+    """
+    if rule is None or rule.is_paper:
+        return model.texture_weights(coeffs, power=power), None
+    return blend_weights(rule, model, coeffs, power, shape=shape)

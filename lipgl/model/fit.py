@@ -29,6 +29,7 @@ from scipy.ndimage import gaussian_filter1d
 
 from lipgl.errors import FitError, InputError, TrackError
 from lipgl.geometry import Similarity
+from lipgl.settings import FIT_TRACK_SMOOTH
 
 if TYPE_CHECKING:
     from lipgl.model.track import Track
@@ -416,7 +417,7 @@ def fit(
 def fit_track(
     model: FitModel,
     track: Track,
-    smooth: float = 1.0,
+    smooth: float = FIT_TRACK_SMOOTH,
     align: bool = False,
     ridge: float = 0.0,
     clamp: float | None = None,

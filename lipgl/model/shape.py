@@ -26,6 +26,7 @@ import numpy as np
 from lipgl.errors import InputError
 from lipgl.model import fit as _fit
 from lipgl.model.fit import to_points, to_vector
+from lipgl.settings import PAPER
 
 __all__ = [
     "METHODS",
@@ -191,7 +192,7 @@ class ShapeModel:
         self,
         points: np.ndarray,
         k: int | float | None = None,
-        method: str = "paper",
+        method: str = PAPER.method,
         labels: Sequence[str] | None = None,
         origin: str | Sequence[float] = "centroid",
     ) -> None:
@@ -289,7 +290,7 @@ class ShapeModel:
         cls,
         baseset,
         k: int | float | None = None,
-        method: str = "paper",
+        method: str = PAPER.method,
         origin: str | Sequence[float] = "centroid",
     ):
         """Model of a :class:`lipgl.BaseSet`'s points, carrying its labels."""
@@ -454,7 +455,7 @@ class ShapeModel:
     fit_track = _fit.fit_track
 
     # ------------------------------------------------------- texture weights
-    def texture_weights(self, coeffs: np.ndarray, power: float = 1.0) -> np.ndarray:
+    def texture_weights(self, coeffs: np.ndarray, power: float = PAPER.power) -> np.ndarray:
         """Blending weights of the base textures (Sec. 2.2, Fig. 1).
 
         ``d_j`` is the Euclidean distance in principal-component space between

@@ -1,4 +1,4 @@
-"""Base sets from real video: choosing base frames, and matching lip motion across people.
+"""Base sets from real video: choosing base frames.
 
 Base selection (the paper's second method in Sec. 4.1)
 ------------------------------------------------------
@@ -14,9 +14,9 @@ leaves out frames caught mid-blink (measured on the frames picked); frames named
 by time and photos are measured too, and one with its eyes shut is refused
 (``allow_blink=True`` keeps it, with a warning).
 
-Across people (experiment B), :func:`lip_motion` removes pose and face size from
-a clip's lip points, and :func:`retarget_mouth` carries a driver's lip
-displacement onto another face.
+Across people (experiment B), :func:`lipgl.model.scheme.lip_motion` removes pose
+and face size from a clip's lip points, and :func:`lipgl.model.scheme.retarget_mouth`
+carries a driver's lip displacement onto another face.
 """
 
 from __future__ import annotations
@@ -35,17 +35,15 @@ from lipgl.geometry import Similarity, warp_image
 from lipgl.model.baseset import VISEMES, BaseSet
 from lipgl.model.images import read_image
 from lipgl.model.provenance import Clip, FrameSource
+from lipgl.model.scheme import align_to_stable
 from lipgl.model.shape import components_for_variance
 from lipgl.realface import landmarks as lm
 
 __all__ = [
     "BaseSelection",
-    "align_to_stable",
     "bases_from_images",
     "check_scheme",
     "bases_from_video",
-    "lip_motion",
-    "retarget_mouth",
     "select_base_frames",
     "select_bases",
     "select_open_eyed",
@@ -127,29 +125,6 @@ def _default_indices(n: int) -> np.ndarray:
     if n == lm.SCHEME.n:
         return np.array(lm.MOUTH, dtype=np.int64)
     return np.arange(n, dtype=np.int64)
-
-
-def align_to_stable(points: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
-    """Similarity-align every frame's scheme points on the STABLE points.
-
-    Parameters
-    ----------
-    points : (T, N, 2) float
-        Scheme points per frame.
-    reference : (N, 2) float or None
-        Target shape; default: the mean over frames.
-
-    Returns
-    -------
-    (T, N, 2) float64 aligned points.
-    """
-    points = np.asarray(points, dtype=np.float64)
-    stable = list(lm.STABLE)
-    ref = points.mean(axis=0) if reference is None else np.asarray(reference, dtype=np.float64)
-    out = np.empty_like(points)
-    for t in range(points.shape[0]):
-        out[t] = Similarity.from_points(points[t, stable], ref[stable])(points[t])
-    return out
 
 
 def select_base_frames(
@@ -544,57 +519,3 @@ def check_scheme(baseset: BaseSet, what: str = "the tracked points") -> None:
             f"the base set has {baseset.n} points, {what} follow the {lm.SCHEME.n}-point "
             f"scheme {lm.SCHEME_NAME!r}: make the base set with lipgl bases"
         )
-
-
-def retarget_mouth(
-    driver: np.ndarray, target_reference: np.ndarray, target_neutral: np.ndarray
-) -> np.ndarray:
-    """Carry a driver's lip motion onto another face (displacement retargeting).
-
-    Every driver frame is similarity-aligned (STABLE points) onto the target's
-    mean face, so that head pose and face size are removed; the lip points'
-    displacement from the driver's most closed mouth is then added to the
-    target's most closed mouth.
-
-    Parameters
-    ----------
-    driver : (T, N, 2) float
-        Driver scheme points per frame.
-    target_reference : (N, 2) float
-        The target's mean shape (e.g. the mean of its bases).
-    target_neutral : (N, 2) float
-        The target's closed-mouth shape (its base with the smallest opening).
-
-    Returns
-    -------
-    (T, p, 2) float64: target lip points (``landmarks.MOUTH``) per frame.
-    """
-    aligned = align_to_stable(driver, reference=target_reference)
-    mouth = list(lm.MOUTH)
-    neutral = aligned[int(np.argmin(lm.mouth_opening(aligned)))]
-    return target_neutral[mouth] + (aligned[:, mouth] - neutral[mouth])
-
-
-def lip_motion(points: np.ndarray) -> np.ndarray:
-    """Lip displacement from the most closed mouth, head pose and face size removed.
-
-    Parameters
-    ----------
-    points : (T, N, 2) float
-        Scheme points per frame of one clip.
-
-    Returns
-    -------
-    (T, p, 2) float64: lip points (``MOUTH``), aligned on the STABLE points,
-    minus those of the clip's most closed mouth, in a canonical frame where the
-    mean face's outer eye corners are at (0, 0) and (1, 0) (so in units of the
-    inter-ocular distance, and the same for two clips whatever their head roll).
-    """
-    aligned = align_to_stable(points)
-    mean = aligned.mean(axis=0)
-    eyes = list(lm.EYE_OUTER)
-    canonical = Similarity.from_points(mean[eyes], np.array([[0.0, 0.0], [1.0, 0.0]]))
-    aligned = canonical(aligned)
-    mouth = aligned[:, list(lm.MOUTH)]
-    neutral = mouth[int(np.argmin(lm.mouth_opening(aligned)))]
-    return mouth - neutral

@@ -17,6 +17,7 @@ import numpy as np
 from lipgl.drive.base import Motion
 from lipgl.drive.keyframe import KeyframeDriver, frame_times
 from lipgl.model.shape import ShapeModel
+from lipgl.settings import PAPER
 from lipgl.speech.audio import rms_envelope
 from lipgl.speech.coarticulation import Segment, dominance_curve, step_curve
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, check_phones
@@ -177,7 +178,7 @@ class SpeechDriver:
         visemes: Mapping[str, np.ndarray] | None = None,
         model: str = "dominance",
         k: int | float | None = None,
-        method: str = "paper",
+        method: str = PAPER.method,
         audio=None,
         loudness: np.ndarray | None = None,
     ) -> None:

@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lipgl.drive.likeness import check_same_person, clip_faces
 from lipgl.errors import LipglWarning
-from lipgl.realface.bases import align_to_stable, check_scheme
-from lipgl.realface.identity import check_same_person, clip_faces
+from lipgl.model.scheme import align_to_stable
+from lipgl.realface.bases import check_scheme
 from lipgl.realface.landmarks import mouth_opening, track_video
 from lipgl.speech.align import align, recognise
 from lipgl.speech.audio import RATE, read_audio
@@ -164,7 +165,7 @@ def learn_visemes(
     force : bool
         Learn from a clip of another person than the bases' (refused otherwise:
         another person's lip shapes, stored with these bases, would drive every
-        ``speak`` of them; :func:`lipgl.realface.identity.check_same_person`).
+        ``speak`` of them; :func:`lipgl.drive.likeness.check_same_person`).
 
     Returns
     -------

@@ -25,7 +25,7 @@ import numpy as np
 from lipgl import video
 from lipgl.errors import InputError
 from lipgl.geometry import Similarity, warp_image
-from lipgl.realface import landmarks as lm
+from lipgl.model import scheme as lm
 
 __all__ = [
     "SAME_FACE",
@@ -123,7 +123,8 @@ def face_likeness(
 def clip_faces(
     path: str | Path,
     count: int = SAMPLE,
-    find: Callable[[int, np.ndarray], np.ndarray | None] | None = None,
+    *,
+    find: Callable[[int, np.ndarray], np.ndarray | None],
 ) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """``count`` evenly spaced frames of a clip where a face is found, and its points.
 
@@ -132,8 +133,9 @@ def clip_faces(
     path : path
         The clip (decoded twice: once to count its frames when the file does not say).
     count : int
-    find : callable(index, frame) -> (N, 2) or None, optional
-        Where the face is; default mediapipe FaceMesh on each frame.
+    find : callable(index, frame) -> (N, 2) or None
+        Where the face is: a track's own points, or a detector such as
+        ``lambda i, frame: lipgl.realface.landmarks.detect_landmarks(frame)``.
 
     Returns
     -------
@@ -148,7 +150,7 @@ def clip_faces(
     images, points = [], []
     for i, frame in enumerate(video.read_frames(path)):
         if i in spots:
-            found = find(i, frame) if find is not None else lm.detect_landmarks(frame)
+            found = find(i, frame)
             if found is not None:
                 images.append(frame)
                 points.append(np.asarray(found, dtype=np.float64))

@@ -1,17 +1,17 @@
-"""Another person's lip motion on a base set: retargeting, matched labels, checks.
+"""Which driver draws a track: the one decision of it, and the checks around it.
 
-Experiment B of the paper carries "the same coefficients" to another person's
-bases of the same label. Bases chosen automatically (B0..B5) from two clips do
-not hold the same lip shapes under the same label, so lipgl offers two ways:
+:func:`track_driver` is what ``lipgl render``, ``lipgl eval``, batch jobs, the dub
+and :meth:`lipgl.synth.Synthesizer.frames` draw a track with: the same person's
+track fitted (:class:`~lipgl.drive.mouth.MouthDriver` for lipgl's scheme), another
+person's carried over. Experiment B of the paper carries "the same coefficients"
+to another person's bases of the same label. Bases chosen automatically (B0..B5)
+from two clips do not hold the same lip shapes under the same label, so lipgl
+offers two more ways (:data:`TRANSFER_MODES`):
 
-- ``"retarget"`` (:class:`MouthDriver` with ``retarget=True``, the default for
-  automatic bases, measured in docs/results.md): the lip points' displacement
-  from the driver's most closed mouth, pose and face size removed, is added to
-  the target's most closed base mouth. Those lips are drawn as they are (the
-  target's m - 1 components cannot hold another person's lip motion), the
-  rest of the face and its texture weights come from the target's model fitted
-  to them, and the mouth's cavity from the bases open as far
-  (:data:`RETARGET_BLEND`);
+- ``"retarget"`` (:class:`~lipgl.drive.mouth.MouthDriver` with ``retarget=True``,
+  the default for automatic bases, measured in docs/results.md): the lip points'
+  displacement from the driver's most closed mouth, pose and face size removed,
+  is added to the target's most closed base mouth;
 - ``"match"`` (:func:`match_labels`): the target's bases are relabelled after
   the driver's bases of the nearest lip shape, then the paper's label transfer.
 
@@ -22,39 +22,34 @@ from __future__ import annotations
 
 import re
 import warnings
-from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from lipgl.drive.base import Motion
+from lipgl.drive.base import Driver
+from lipgl.drive.likeness import SAME_FACE, track_likeness
+from lipgl.drive.mouth import MouthDriver, need_scheme, scheme_track
 from lipgl.drive.track import TrackDriver, user_stacklevel
 from lipgl.drive.transfer import TransferDriver
 from lipgl.errors import InputError, LipglWarning
 from lipgl.geometry import Similarity
+from lipgl.model import scheme as lm
 from lipgl.model.baseset import BaseSet
-from lipgl.model.blend import Blend
-from lipgl.model.fit import smooth_frames
+from lipgl.model.scheme import lip_motion
 from lipgl.model.track import Track
-from lipgl.realface import landmarks as lm
-from lipgl.realface.bases import align_to_stable, lip_motion, retarget_mouth
-from lipgl.realface.identity import SAME_FACE, track_likeness
-from lipgl.settings import DEFAULTS
+from lipgl.settings import DEFAULTS, Settings
 
 __all__ = [
-    "MouthDriver",
-    "RETARGET_BLEND",
-    "scheme_track",
-    "match_labels",
-    "automatic_labels",
-    "check_track",
-    "face_difference",
-    "TRANSFER_MODES",
-    "FAR_FACE",
     "track_driver",
     "transfer_driver",
     "default_transfer",
+    "TRANSFER_MODES",
+    "match_labels",
+    "automatic_labels",
+    "check_track",
     "check_label_transfer",
+    "face_difference",
+    "FAR_FACE",
 ]
 
 TRANSFER_MODES = ("retarget", "match", "labels")
@@ -62,17 +57,6 @@ TRANSFER_MODES = ("retarget", "match", "labels")
 is the paper's transfer by the labels as they are (A I U E O N marked alike)."""
 
 _AUTOMATIC = re.compile(r"^B\d+$")
-
-_GAPS = tuple(
-    (lm.SCHEME.index(f"lip_inner_{upper}"), lm.SCHEME.index(f"lip_inner_{lower}"))
-    for upper, lower in (("upper_1", "lower_1"), ("upper_mid", "lower_mid"), ("upper_3", "lower_3"))
-)
-RETARGET_BLEND = Blend(mouth=lm.INNER_LIP, mouth_gaps=_GAPS)
-"""The texture rule of retargeted lips: the face's weights from the fit, the mouth's
-(the inner lip contour's triangles) from the bases whose inner lips are as far apart.
-The fit's weights follow the target's own lip shapes, not another person's: a driver
-whose lips rest parted was drawn parted with a closed base's cavity, which reads as
-closed (experiment B's lowest pairs, docs/results.md)."""
 
 # Non-mouth points of a face after similarity alignment: the same person's two
 # clips differ by 0.03-0.04 of the inter-ocular distance on the shared clips,
@@ -83,125 +67,6 @@ FAR_FACE = 0.05
 another person's (:func:`face_difference`)."""
 # Frame and face size beyond which an unaligned fit is wrong.
 _FAR_SIZE = 0.15
-
-
-def _need_scheme(points: np.ndarray, what: str) -> None:
-    if points.shape[-2] != lm.SCHEME.n:
-        raise InputError(
-            f"{what} has {points.shape[-2]} points; retargeting needs all {lm.SCHEME.n} points "
-            f"of the scheme {lm.SCHEME_ID} (a track from lipgl track, bases from lipgl bases)"
-        )
-
-
-def _full_points(track: Track) -> np.ndarray:
-    """(T, N, 2) scheme points of a track that holds every scheme point, in order."""
-    if track.p != lm.SCHEME.n or not np.array_equal(track.indices, np.arange(lm.SCHEME.n)):
-        raise InputError(
-            f"the track follows {track.p} points; retargeting needs all {lm.SCHEME.n} points "
-            f"of the scheme {lm.SCHEME_ID} (track the clip with lipgl track)"
-        )
-    return np.asarray(track.points, dtype=np.float64)
-
-
-class MouthDriver:
-    """A scheme track's lip motion, head pose removed, fitted on the driven base set.
-
-    Every frame is similarity-aligned on its STABLE points (eye corners, nose
-    bridge) onto the bases' mean face, and only the MOUTH points are fitted
-    (:class:`TrackDriver`), as ``lipgl eval`` and ``lipgl dub`` do: the pose and
-    size of the tracked face do not leak into the mouth. With ``retarget`` the
-    track is another person's: the lip points' displacement from the track's most
-    closed mouth is added to the most closed base's lips (:func:`retarget_mouth`)
-    instead of fitting its lip shapes.
-
-    The eyebrows (``landmarks.BROWS``) are drawn where the track has them, aligned
-    like the lips and smoothed like the coefficients (retargeted: their
-    displacement from the track's median brows, added to the bases' mean brows).
-    Fitted with the lips, they would follow the lips, not the face: on experiment
-    A's drives the re-detected brow error is 0.64-4.65 px with the fit's brows and
-    0.36-1.31 px with the tracked ones (docs/results.md, "Eyebrows").
-
-    Parameters
-    ----------
-    track : Track
-        All scheme points per frame (``lipgl track``), any frame size.
-    k, method, smooth :
-        As for :class:`TrackDriver`.
-    retarget : bool
-        Carry lip displacements (another person), not lip shapes (the same person).
-    brows : bool
-        Draw the tracked eyebrows (False: the fit's, as the paper's lip-only fit).
-    """
-
-    def __init__(
-        self,
-        track: Track,
-        k: int | float | None = None,
-        method: str = DEFAULTS.method,
-        smooth: float = DEFAULTS.smooth,
-        retarget: bool = False,
-        brows: bool = True,
-    ) -> None:
-        self.track = track
-        self.k = k
-        self.method = method
-        self.smooth = smooth
-        self.retarget = retarget
-        self.brows = brows
-
-    def __repr__(self) -> str:
-        return (
-            f"MouthDriver(T={self.track.T}, k={self.k!r}, method={self.method!r}, "
-            f"retarget={self.retarget}, brows={self.brows})"
-        )
-
-    def lip_points(self, baseset: BaseSet) -> np.ndarray:
-        """(T, 20, 2) the lip points to fit, in ``baseset``'s frame."""
-        driver = _full_points(self.track)
-        bases = np.asarray(baseset.points, dtype=np.float64)
-        _need_scheme(bases, "the base set")
-        if not self.retarget:
-            return align_to_stable(driver, reference=bases.mean(axis=0))[:, list(lm.MOUTH)]
-        # The most closed base's lips, in the mean face's frame like the driver's.
-        mean = bases.mean(axis=0)
-        closed = bases[[int(np.argmin(lm.mouth_opening(bases)))]]
-        return retarget_mouth(driver, mean, align_to_stable(closed, reference=mean)[0])
-
-    def motion(self, baseset: BaseSet) -> Motion:
-        """Fit ``baseset``'s model to the lip points of every frame."""
-        lips = Track(
-            self.lip_points(baseset),
-            np.array(lm.MOUTH, dtype=np.int64),
-            self.track.fps,
-            baseset.size,
-            scheme=baseset.scheme,
-        )
-        fit = TrackDriver(lips, k=self.k, method=self.method, smooth=self.smooth, align=False)
-        # Only the lips were fitted, in the mean face's frame: that is where the head is.
-        motion = replace(fit.motion(baseset), head="mean")
-        if not (self.retarget or self.brows):
-            return motion
-        points = motion.shapes().copy()
-        if self.brows:
-            points[:, list(lm.BROWS)] = smooth_frames(self.brow_points(baseset), self.smooth)
-        if not self.retarget:
-            return replace(motion, points=points)
-        points[:, list(lm.MOUTH)] = smooth_frames(lips.points, self.smooth)
-        return replace(motion, points=points, blend=RETARGET_BLEND)
-
-    def brow_points(self, baseset: BaseSet) -> np.ndarray:
-        """(T, 4, 2) the eyebrow points to draw, in ``baseset``'s frame."""
-        mean = np.asarray(baseset.points, dtype=np.float64).mean(axis=0)
-        brows = align_to_stable(_full_points(self.track), reference=mean)[:, list(lm.BROWS)]
-        if not self.retarget:
-            return brows
-        return mean[list(lm.BROWS)] + (brows - np.median(brows, axis=0))
-
-
-def scheme_track(track: Track, baseset: BaseSet) -> bool:
-    """Whether ``track`` and ``baseset`` both hold every point of lipgl's scheme, in order."""
-    full = track.p == lm.SCHEME.n and np.array_equal(track.indices, np.arange(lm.SCHEME.n))
-    return bool(full and baseset.n == lm.SCHEME.n)
 
 
 def automatic_labels(baseset: BaseSet) -> bool:
@@ -231,8 +96,8 @@ def match_labels(source: BaseSet, target: BaseSet) -> BaseSet:
             f"the driver's base set has {source.m} bases and the target's {target.m}: "
             "labels can be matched only one to one"
         )
-    _need_scheme(np.asarray(source.points), "the driver's base set")
-    _need_scheme(np.asarray(target.points), "the target base set")
+    need_scheme(np.asarray(source.points), "the driver's base set")
+    need_scheme(np.asarray(target.points), "the target base set")
     a = lip_motion(np.asarray(source.points, dtype=np.float64)).reshape(source.m, -1)
     b = lip_motion(np.asarray(target.points, dtype=np.float64)).reshape(target.m, -1)
     cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=-1)  # (source, target)
@@ -373,26 +238,24 @@ def transfer_driver(
     mode: str,
     track: Track,
     target: BaseSet,
-    source: BaseSet | None = None,
-    k: int | float | None = None,
-    method: str = DEFAULTS.method,
-    smooth: float = DEFAULTS.smooth,
+    transfer_from: BaseSet | None = None,
+    settings: Settings = DEFAULTS,
     brows: bool = True,
-) -> tuple[BaseSet, object]:
+) -> tuple[BaseSet, Driver]:
     """The base set to render and the driver that carries another person's ``track`` onto it.
 
     Parameters
     ----------
     mode : {"retarget", "match", "labels"}
-        See :data:`TRANSFER_MODES`; ``"match"`` and ``"labels"`` need ``source``.
+        See :data:`TRANSFER_MODES`; ``"match"`` and ``"labels"`` need ``transfer_from``.
     track : Track
-        The driver's scheme points (for "match"/"labels": indexing ``source``'s points).
+        The driver's scheme points (for "match"/"labels": indexing ``transfer_from``'s points).
     target : BaseSet
         The base set that is rendered.
-    source : BaseSet or None
+    transfer_from : BaseSet or None
         The driver's own base set.
-    k, method, smooth :
-        As for :class:`TrackDriver`.
+    settings : Settings
+        The fit's ``k``, ``method`` and ``smooth``.
     brows : bool
         For "retarget": draw the driver's brow motion (:class:`MouthDriver`).
 
@@ -404,61 +267,104 @@ def transfer_driver(
     """
     if mode not in TRANSFER_MODES:
         raise InputError(f"transfer must be one of {', '.join(TRANSFER_MODES)}, got {mode!r}")
+    k, method, smooth = settings.k, settings.method, settings.smooth
     if mode == "retarget":
         drive = MouthDriver(track, k=k, method=method, smooth=smooth, retarget=True, brows=brows)
         return target, drive
-    if source is None:
+    if transfer_from is None:
         raise InputError(
             f"transfer={mode!r} carries the coefficients from the base set the track was made "
             "on: give it with transfer_from="
         )
     if mode == "labels":
-        check_label_transfer(target, source)
+        check_label_transfer(target, transfer_from)
     if mode == "match":
-        target = match_labels(source, target)
+        target = match_labels(transfer_from, target)
     # the driver's frames are mapped onto its own bases' frame first, as evaluate() does
     fit = TrackDriver(track, k=k, method=method, smooth=smooth, align=True)
-    return target, TransferDriver(source, fit, k=k, method=method)
+    return target, TransferDriver(transfer_from, fit, k=k, method=method)
 
 
 def track_driver(
     track: Track,
     baseset: BaseSet,
-    source: BaseSet | None = None,
+    transfer_from: BaseSet | None = None,
     transfer: str | None = None,
+    settings: Settings = DEFAULTS,
     *,
-    align: bool = DEFAULTS.align,
-    k: int | float | None = None,
-    method: str = DEFAULTS.method,
-    smooth: float = DEFAULTS.smooth,
+    fit_align: bool = False,
     brows: bool = True,
-) -> tuple[BaseSet, object, str | None]:
-    """What ``lipgl render`` (and a batch job) draws for a track: the one decision of it.
+    same_person: bool | None = None,
+) -> tuple[BaseSet, Driver, str | None]:
+    """How a track is driven: THE decision, for render, batch, eval, dub and the Synthesizer.
 
-    - ``transfer`` or ``source`` given: another person's motion, carried by
+    - ``transfer`` or ``transfer_from`` given: another person's motion, carried by
       :func:`transfer_driver` (mode ``transfer``, else :func:`default_transfer`'s).
-    - Otherwise the track is fitted on ``baseset`` (aligned on its stable points,
-      :class:`MouthDriver`, for a scheme track with ``align``) — unless its own
-      clip is at hand and shows another person than the bases
-      (:func:`lipgl.realface.identity.track_likeness` under ``SAME_FACE``): then
-      its lip motion is retargeted, with one warning that says so.
+    - Otherwise the track is fitted on ``baseset``: a scheme track with
+      ``settings.align`` by :class:`MouthDriver` (aligned on its stable points, the
+      lips fitted, the brows as tracked), any other by a
+      :class:`~lipgl.drive.track.TrackDriver` — unless its own clip is at hand and
+      shows another person than the bases
+      (:func:`lipgl.drive.likeness.track_likeness` under ``SAME_FACE``): then its
+      lip motion is retargeted, with one warning that says so.
+
+    Parameters
+    ----------
+    track : Track
+    baseset : BaseSet
+        The base set to render.
+    transfer_from : BaseSet, optional
+        The base set the track was made on (another person's: experiment B).
+    transfer : {"retarget", "match", "labels"}, optional
+        How another person's motion is carried (:data:`TRANSFER_MODES`).
+    settings : Settings
+        The fit's ``k``, ``method``, ``smooth`` and ``align``.
+    fit_align : bool
+        A track outside lipgl's scheme (hand-marked): fit a similarity of its points
+        with the shape (``ShapeModel.fit_track(align=True)``), asked for explicitly
+        since such a track has no known stable points.
+    brows : bool
+        Draw a scheme track's eyebrows as tracked (False: as fitted; ``--region auto``
+        keeps the first frame's forehead, so its brows must not move).
+    same_person : bool or None
+        None: where the track's own clip is at hand, compare it with the bases by
+        look. True: the caller did (``evaluate`` refuses another person's clip, or
+        was told to go on): the track is fitted as the same person's.
 
     Returns
     -------
-    (BaseSet, driver, mode)
-        The base set to render (relabelled for "match"), what drives it (a Track,
-        MouthDriver or TransferDriver), and the transfer mode used (None: none).
+    (BaseSet, Driver, mode)
+        The base set to render (relabelled for "match"), what drives it (a
+        TrackDriver, MouthDriver or TransferDriver), and the transfer mode used
+        (None: none).
+
+    Raises
+    ------
+    TrackError
+        The track does not fit the base set (its points, or its frame size where
+        nothing maps it onto the bases).
     """
-    mode = transfer or (default_transfer(baseset, source) if source is not None else None)
-    opts = {"k": k, "method": method, "smooth": smooth, "brows": brows}
+    mode = transfer
+    if mode is None and transfer_from is not None:
+        mode = default_transfer(baseset, transfer_from)
+    stable = settings.align and scheme_track(track, transfer_from or baseset)
+    fit_align = fit_align and not stable
+    # aligned or retargeted frames are mapped onto the bases whatever the frame size
+    track.check_baseset(
+        transfer_from or baseset, allow_other_size=stable or fit_align or mode == "retarget"
+    )
     if mode is None:
         scheme = scheme_track(track, baseset)
-        likeness = track_likeness(track, baseset) if scheme else None
+        known = same_person is not None
+        likeness = track_likeness(track, baseset) if scheme and not known else None
         if likeness is None or likeness >= SAME_FACE:
-            check_track(track, baseset, align=align, person_known=likeness is not None)
-            if align and scheme:  # head pose off by the stable points: what eval scores
-                return baseset, MouthDriver(track, **opts), None
-            return baseset, track, None
+            known = known or likeness is not None
+            check_track(track, baseset, align=settings.align, person_known=known)
+            if settings.align and scheme:  # head pose off by the stable points: what eval scores
+                k, method, smooth = settings.k, settings.method, settings.smooth
+                return baseset, MouthDriver(track, k, method, smooth, brows=brows), None
+            fit = TrackDriver(track, settings.k, settings.method, settings.smooth, align=fit_align)
+            return baseset, fit, None
         warnings.warn(
             f"the track's clip {track.clip.name} shows another person than the bases (their "
             f"upper faces look alike at {likeness:.2f}; one person's clips measure 0.86 or "
@@ -469,5 +375,5 @@ def track_driver(
             stacklevel=user_stacklevel(),
         )
         mode = "retarget"
-    target, drive = transfer_driver(mode, track, baseset, source, **opts)
+    target, drive = transfer_driver(mode, track, baseset, transfer_from, settings, brows=brows)
     return target, drive, mode
