@@ -420,6 +420,7 @@ def run(
 ) -> dict:
     from lipgl.eval.run import evaluate
     from lipgl.realface.bases import select_bases
+    from lipgl.settings import Settings
 
     register(names, power)
     names = [*names, *bounds]
@@ -438,9 +439,7 @@ def run(
             sel.baseset,
             data / clip,
             exclude_frames=exclude,
-            method="joint",
-            power=power,
-            align="similarity",
+            settings=Settings(method="joint", power=power, align=True),
             max_frames=max_frames,
             sheet_frames=0,
         )

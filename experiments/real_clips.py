@@ -168,6 +168,7 @@ def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets) -
     from lipgl.eval.report import write_sheet
     from lipgl.eval.run import base_frames_of, evaluate
     from lipgl.model.baseset import BaseSet
+    from lipgl.settings import Settings
 
     results = []
     for speaker, base, clip in drives:
@@ -175,8 +176,8 @@ def experiment_a(data: Path, work: Path, drives, max_frames, settings, sheets) -
         result = evaluate(
             bases,
             data / clip,
-            method=settings.method,
-            power=settings.power,
+            # the fit and alignment as they always were here: the tool's
+            settings=Settings(method=settings.method, power=settings.power),
             max_frames=max_frames,
             sheet_frames=4,
         )
@@ -579,13 +580,13 @@ def _brows_section(runs, fitted) -> list[str]:
 def _paper_eval(evaluate, bases, clip, origin):
     """Experiment A with the paper's model, its coordinates measured from ``origin``."""
     from lipgl.realface import landmarks as lm
+    from lipgl.settings import Settings
 
     # the lip points named, so both origins take the same path (every frame fitted alone)
     return evaluate(
         bases,
         clip,
-        method="paper",
-        power=1.0,
+        settings=Settings(method="paper", power=1.0),
         origin=origin,
         fit_indices=list(lm.MOUTH),
         sheet_frames=0,

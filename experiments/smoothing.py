@@ -33,13 +33,14 @@ def main(argv=None) -> int:
         return 0
     from lipgl.eval.run import evaluate
     from lipgl.realface.bases import bases_from_video
+    from lipgl.settings import Settings
 
     warnings.simplefilter("ignore")
     bases = bases_from_video(data / CLIPS[0])
     print("clip | sigma | lipgl mouth px | lipgl PSNR mouth | nearest_warped mouth px | PSNR")
     for clip in CLIPS:
         for sigma in SIGMAS:
-            s = evaluate(bases, data / clip, smooth=sigma, sheet_frames=0).scores
+            s = evaluate(bases, data / clip, settings=Settings(smooth=sigma), sheet_frames=0).scores
             lip, nw = s["lipgl"], s["nearest_warped"]
             print(
                 f"{Path(clip).stem} | {sigma:g} | {lip['mouth_px']:.3f} | "

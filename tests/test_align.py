@@ -309,7 +309,7 @@ def test_a_long_sentence_aligns():
 
     if shutil.which("espeak-ng") is None:
         pytest.skip("espeak-ng missing")
-    from lipgl.speech.tts import synthesize
+    from lipgl.speech.tts import synthesize_timed
 
     text = (
         "the quick brown fox jumps over the lazy dog and then it runs far away into "
@@ -318,7 +318,7 @@ def test_a_long_sentence_aligns():
     import tempfile
 
     with tempfile.TemporaryDirectory() as folder:
-        samples = read_audio(synthesize(text, Path(folder) / "long.wav"))
+        samples = read_audio(synthesize_timed(text, Path(folder) / "long.wav")[0])
     assert len(samples) / RATE > 6.5
     phones, words = align(samples, text)
     assert [w for w, _, _ in words] == text.split()

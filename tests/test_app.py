@@ -484,9 +484,7 @@ def _wav_seconds(text: str, folder: Path) -> float:
     import sys
 
     path = folder / "expected.wav"
-    code = (
-        "import sys; from lipgl.speech.tts import synthesize; synthesize(sys.argv[1], sys.argv[2])"
-    )
+    code = "import sys; from lipgl.speech.tts import synthesize_timed as s; s(*sys.argv[1:])"
     subprocess.run([sys.executable, "-c", code, text, str(path)], check=True, timeout=60)
     with wave.open(str(path)) as w:
         return w.getnframes() / w.getframerate()

@@ -392,14 +392,14 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
     with Synthesizer(bases, settings=Settings(method="joint", power=3.0)) as synth:
         direct = list(synth.frames(Motion(model, fixed, 25)))
     # 2. the evaluation (power 3, joint: its defaults), keeping every frame for its sheet
-    result = eval_run.evaluate(bases, clip, align="none", sheet_frames=4)
+    result = eval_run.evaluate(bases, clip, settings=Settings(align=False), sheet_frames=4)
     assert result.frames == (0, 1, 2, 3)
     sheet = [images["lipgl"] for _, images in result.sheet]
     # 3. experiment B, retargeted (the target's model fitted: the same coefficients, but
     # the retargeted lips drawn as they are: checked against that motion drawn directly)
     fits.clear()
     seen.clear()
-    eval_run.transfer_motion(bases, clip, method="joint", power=3.0)
+    eval_run.transfer_motion(bases, clip, Settings(method="joint", power=3.0))
     scored_b = [im for im in seen if im.shape == direct[0].shape][-4:]
 
     assert len(spy.calls) == 3  # each route rendered through render_steps, once
@@ -424,7 +424,7 @@ def test_synthesizer_evaluation_and_experiment_b_draw_identical_frames(tmp_path,
     # experiment B with a source person: fitted on the source, carried over by label,
     # then drawn by the same loop -- exactly as the Synthesizer draws that motion
     fits.clear()
-    eval_run.transfer_motion(bases, clip, method="joint", power=3.0, source=other)
+    eval_run.transfer_motion(bases, clip, Settings(method="joint", power=3.0), source=other)
     call = spy.calls[-1]
     src_model = ShapeModel.from_baseset(other, method="joint")
     assert all(m.n == other.n and m.labels == other.labels for m in fits)

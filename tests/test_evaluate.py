@@ -26,6 +26,7 @@ from lipgl.realface.bases import (
     select_bases,
     select_open_eyed,
 )
+from lipgl.settings import Settings
 from lipgl.video import write_video
 
 
@@ -329,8 +330,7 @@ def test_evaluate_end_to_end_on_grid(tmp_path):
         selection.baseset,
         data / "grid" / "pwij3p.mpg",
         max_frames=20,
-        method="joint",
-        power=4.0,
+        settings=Settings(method="joint", power=4.0),
         sheet_frames=2,
     )
     assert result.frames == tuple(range(20))
@@ -360,7 +360,7 @@ def test_evaluate_reports_driver_frames_without_a_face(tmp_path, monkeypatch):
 
     monkeypatch.setattr(lm, "_face_mesh", lambda: None)
     monkeypatch.setattr(lm, "detect_landmarks", fake_detect)
-    result = evaluate(bases, clip, method="joint", align="none", exclude_frames=[4])
+    result = evaluate(bases, clip, settings=Settings(align=False), exclude_frames=[4])
     assert result.skipped == {"excluded": (4,), "base_frames": (), "no_face": (2,)}
     assert result.frames == (0, 1, 3)
     for name in methods():
@@ -381,7 +381,7 @@ def test_a_registered_baseline_is_evaluated_tabulated_and_drawn(tmp_path, monkey
     monkeypatch.setattr(lm, "detect_landmarks", lambda image: mean.copy())
 
     def run(tag):
-        result = evaluate(bases, clip, method="joint", align="none", sheet_frames=2)
+        result = evaluate(bases, clip, settings=Settings(align=False), sheet_frames=2)
         with Image.open(write_sheet(result, tmp_path / f"{tag}.png", cell_height=40)) as im:
             return result, im.size
 
@@ -447,7 +447,7 @@ def test_evaluate_draws_the_tracked_brows_for_every_method(tmp_path, monkeypatch
     brows = list(lm.BROWS)
     for drawn in (True, False):
         seen.clear()
-        result = evaluate(bases, clip, method="joint", smooth=0.0, sheet_frames=0, brows=drawn)
+        result = evaluate(bases, clip, settings=Settings(smooth=0.0), sheet_frames=0, brows=drawn)
         assert result.frames == (0, 1, 2, 3) and len(seen) == 4
         gap = np.abs(seen[2][brows] - lifted[brows]).max()
         assert gap < 1e-6 if drawn else gap > 1.0  # the lip fit does not lift the brows

@@ -26,7 +26,10 @@ from lipgl.model.scheme import align_to_stable
 from lipgl.model.shape import ShapeModel
 from lipgl.model.track import Track
 from lipgl.realface import landmarks as lm
+from lipgl.settings import Settings
 from lipgl.video import write_video
+
+UNALIGNED = Settings(align=False)  # the clip as it is, in the bases' frame
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("LIPGL_DATA", REPO.parent / "shared" / "data"))
@@ -56,18 +59,18 @@ def test_evaluate_leaves_out_the_base_frames_of_its_own_clip(tmp_path, monkeypat
     bases = _bases(sources=[FrameSource(Clip.of(clip), f, f / 25) for f in (1, 3, 4)])
     _fake_tracker(monkeypatch, bases.points.mean(axis=0))
     assert base_frames_of(bases, clip) == (1, 3, 4)
-    result = evaluate(bases, clip, align="none")
+    result = evaluate(bases, clip, settings=UNALIGNED)
     assert result.frames == (0, 2, 5)
     assert result.skipped["base_frames"] == (1, 3, 4)
     # the same file elsewhere (same name and size) is the same clip
     (tmp_path / "copy").mkdir()
     moved = Path(shutil.copy(clip, tmp_path / "copy" / clip.name))
-    assert evaluate(bases, moved, align="none").frames == (0, 2, 5)
+    assert evaluate(bases, moved, settings=UNALIGNED).frames == (0, 2, 5)
     # another clip: nothing is left out
     other = _clip(tmp_path, _bases(), "other.mp4")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", LipglWarning)
-        assert evaluate(bases, other, align="none").frames == tuple(range(6))
+        assert evaluate(bases, other, settings=UNALIGNED).frames == tuple(range(6))
     assert base_frames_of(_bases(), clip) == ()  # no provenance, nothing known
 
 
@@ -87,12 +90,12 @@ def test_evaluate_refuses_another_face_unless_forced(tmp_path, monkeypatch):
     _fake_tracker(monkeypatch, bases.points.mean(axis=0))
     stranger = _clip(tmp_path, _textured(_bases(), seed=2), "stranger.mp4")
     with pytest.raises(InputError, match=r"stranger\.mp4 shows another person than the bases"):
-        evaluate(bases, stranger, align="none")
-    assert evaluate(bases, stranger, align="none", force=True).frames == tuple(range(6))
+        evaluate(bases, stranger, settings=UNALIGNED)
+    assert evaluate(bases, stranger, settings=UNALIGNED, force=True).frames == tuple(range(6))
     own = _clip(tmp_path, bases, "own.mp4")
     with warnings.catch_warnings():
         warnings.simplefilter("error", LipglWarning)
-        evaluate(bases, own, align="none")  # the bases' own look: no error, no warning
+        evaluate(bases, own, settings=UNALIGNED)  # the bases' own look: no error, no warning
 
 
 def _track_of(points: np.ndarray, clip=None, size=(64, 48)) -> Track:

@@ -47,11 +47,7 @@ def _evaluate(
             video,
             fit_indices=parse_points(args.fit_points) if args.fit_points else None,
             exclude_frames=int_list(args.exclude_frames) if args.exclude_frames else (),
-            align="similarity" if settings.align else "none",
-            k=args.k,
-            method=settings.method,
-            power=settings.power,
-            smooth=settings.smooth,  # --paper's 0, else the tool's
+            settings=settings,  # --paper's smoothing 0 included
             max_frames=args.max_frames,
             sheet_frames=args.sheet_frames,
             mouth_pad=args.mouth_pad,

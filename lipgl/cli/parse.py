@@ -7,7 +7,7 @@ import math
 import os
 import re
 
-from lipgl._checks import FPS_MAX, FPS_MIN, check_power, check_video_size
+from lipgl._checks import check_fps, check_power, check_video_size
 from lipgl.errors import InputError
 from lipgl.realface import landmarks as lm
 
@@ -165,11 +165,7 @@ def fps_value(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"--fps must be a number of frames per second, not {text!r}"
         ) from None
-    if not FPS_MIN <= value <= FPS_MAX:  # NaN fails too
-        raise argparse.ArgumentTypeError(
-            f"--fps must be between {FPS_MIN:g} and {FPS_MAX:g} frames per second, not {text!r}"
-        )
-    return value
+    return check_fps(value, "--fps", argparse.ArgumentTypeError)  # the library's one rule
 
 
 def int_list(text: str) -> tuple[int, ...]:

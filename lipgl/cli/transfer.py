@@ -49,14 +49,11 @@ def _transfer(
         result = transfer_motion(
             baseset,
             video,
-            k=args.k,
-            method=settings.method,
-            power=settings.power,
+            settings,
             max_frames=args.max_frames,
             out_video=output,
             source=source,
             transfer=args.transfer,
-            smooth=settings.smooth,
             progress=bar,
         )
     finally:

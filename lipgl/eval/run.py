@@ -18,7 +18,7 @@ coefficients are those ``lipgl render`` fits to the clip's track
 (:func:`lipgl.drive.choose.track_driver`: a
 :class:`~lipgl.drive.mouth.MouthDriver`, the default k, smoothing over the whole
 clip), so that ``eval`` scores what ``render`` makes; other ``fit_indices``,
-``align="none"`` or another ``origin`` fit every frame on its own with all ``k``
+an unaligned clip or another ``origin`` fit every frame on its own with all ``k``
 components.
 """
 
@@ -173,17 +173,12 @@ def evaluate(
     video: str | Path,
     fit_indices: Sequence[int] | None = None,
     exclude_frames: Sequence[int] = (),
-    align: str | None = None,
-    k: int | float | None = None,
-    method: str = DEFAULTS.method,
-    power: float = DEFAULTS.power,
+    settings: Settings = DEFAULTS,
     max_frames: int | None = None,
     sheet_frames: int = 4,
     mouth_pad: float = 0.25,
     progress: Callable[[int, int], None] | None = None,
     origin: str | Sequence[float] = "centroid",
-    smooth: float = DEFAULTS.smooth,
-    blend=None,
     brows: bool = True,
     force: bool = False,
 ) -> EvalResult:
@@ -202,12 +197,12 @@ def evaluate(
         Driver frames not to evaluate, besides the base frames (those the base set
         records it was cut from, ``BaseSet.sources``: always left out, since a base
         frame scored against itself measures nothing).
-    align : {"similarity", "none"} or None
-        None: "similarity" (``DEFAULTS.align``): per frame, the driver's points and
-        image mapped into the base frame by the similarity of its STABLE points onto
-        the bases' mean; ``"none"``: as they are (the clip in the bases' frame size).
-    k, method, power : the shape model (``ShapeModel.from_baseset``) and the
-        texture-weight exponent; the defaults are ``render``'s (``DEFAULTS``).
+    settings : Settings
+        ``render``'s by default (``DEFAULTS``): the shape model (``k``, ``method``),
+        the texture rule (``power``, ``blend``: the baselines keep the face weights),
+        the smoothing, and ``align``: per frame, the driver's points and image mapped
+        into the base frame by the similarity of its STABLE points onto the bases'
+        mean (False: as they are, the clip in the bases' frame size).
     max_frames : int or None
         Evaluate only the first frames of the clip.
     sheet_frames : int
@@ -217,11 +212,6 @@ def evaluate(
     progress : callable(done, total) or None
     origin : "centroid", "corner" or (x, y)
         Where the "paper" model measures coordinates from (``ShapeModel``).
-    smooth : float
-        Temporal smoothing of the coefficients (sigma in frames), as ``render``'s.
-    blend : lipgl.model.blend.Blend or None
-        lipgl's texture-weight rule (``Synthesizer(blend=)``; the baselines keep
-        the face weights).
     brows : bool
         Draw the tracked eyebrows, as ``render`` does (with the defaults only).
         Every method is drawn on the same shape.
@@ -235,7 +225,8 @@ def evaluate(
     EvalResult
     """
 
-    align, bases, fit_idx = _checked_inputs(baseset, fit_indices, align)
+    align, bases, fit_idx = _checked_inputs(baseset, fit_indices, settings)
+    k, method, power, smooth = settings.k, settings.method, settings.power, settings.smooth
     _check_counts(max_frames, mouth_pad)
     tracked = _tracked_clip(video, bases, align, max_frames)
     reference = np.asarray(bases.points, dtype=np.float64).mean(axis=0)
@@ -252,21 +243,20 @@ def evaluate(
     if fit_each:
         motion = Motion(model, np.stack(coeffs), float(tracked.track.fps))
     else:
-        fit = Settings(method, smooth=smooth, k=k)
-        motion = _render_motion(tracked.track, bases, todo, fit, brows)
+        motion = _render_motion(tracked.track, bases, todo, settings, brows)
     tally = Tally(("lipgl", *baseline_fns), bases.size, mouth_pad)
-    with Synthesizer(bases, settings=Settings(power=power, blend=blend)) as synth:
+    with Synthesizer(bases, settings=settings) as synth:
         gl_renderer = str(synth.renderer.limits.get("GL_RENDERER", "?"))
         reals = _real_frames(video, mapped, bases.size, max_frames)
         sheet = _draw_and_score(synth, motion, reals, baseline_fns, tally, picks, progress)
-    settings = {"k": k, "method": method, "power": power, "align": align}
-    settings.update(fit_indices=fit_idx.tolist(), labels=list(bases.labels), mouth_pad=mouth_pad)
-    settings.update(n_coeffs=int(motion.model.n_coeffs), smooth=smooth if as_render else 0.0)
-    settings.update(origin=origin if method == "paper" else None, gl_renderer=gl_renderer)
+    used = {"k": k, "method": method, "power": power, "align": align}
+    used.update(fit_indices=fit_idx.tolist(), labels=list(bases.labels), mouth_pad=mouth_pad)
+    used.update(n_coeffs=int(motion.model.n_coeffs), smooth=smooth if as_render else 0.0)
+    used.update(origin=origin if method == "paper" else None, gl_renderer=gl_renderer)
     return EvalResult(
         video=str(video), frames=tuple(todo), skipped=skipped, scores=tally.scores(),
         fitted=tally.fitted_means(), per_frame=tally.per_frame, opening=tally.opening,
-        settings=settings, sheet=tuple(sheet),
+        settings=used, sheet=tuple(sheet),
     )  # fmt: skip
 
 
@@ -281,12 +271,12 @@ def _check_counts(max_frames, mouth_pad) -> None:
         )
 
 
-def _checked_inputs(baseset, fit_indices, align) -> tuple[str, BaseSet, np.ndarray]:
-    """evaluate's alignment (None: the tool's), base set and fit indices, checked."""
-    if align is None:
-        align = "similarity" if DEFAULTS.align else "none"
-    if align not in ("similarity", "none"):
-        raise InputError(f"align must be 'similarity' or 'none', got {align!r}")
+def _checked_inputs(baseset, fit_indices, settings) -> tuple[str, BaseSet, np.ndarray]:
+    """evaluate's alignment ("similarity" or "none", as results name it), base set and fit
+    indices, checked."""
+    if not isinstance(settings, Settings):
+        raise InputError(f"settings must be a lipgl.settings.Settings, got {settings!r}")
+    align = "similarity" if settings.align else "none"
     bases = _load_baseset(baseset)
     _check_scheme_baseset(bases, "the base set")
     fit_idx = np.array(lm.MOUTH if fit_indices is None else fit_indices, dtype=np.int64)
@@ -469,16 +459,12 @@ def _side_by_side(left: np.ndarray, right: np.ndarray) -> np.ndarray:
 def transfer_motion(
     baseset,
     video: str | Path,
-    k: int | float | None = None,
-    method: str = DEFAULTS.method,
-    power: float = DEFAULTS.power,
+    settings: Settings = DEFAULTS,
     max_frames: int | None = None,
     out_video: str | Path | None = None,
     source=None,
     transfer: str | None = None,
-    smooth: float = DEFAULTS.smooth,
     progress: Callable[[int, int], None] | None = None,
-    blend=None,
 ) -> TransferResult:
     """Drive another person's base set with a clip; score how the mouth opening follows.
 
@@ -499,14 +485,13 @@ def transfer_motion(
         The target person's bases (lipgl landmark scheme).
     video : str or Path
         The driving clip (another person).
-    k, method, power, smooth : shape model, texture-weight and fit settings.
+    settings : Settings
+        The shape model, fit and texture rule (``render``'s by default).
     max_frames : int or None
     out_video : str, Path or None
         Where to write a side-by-side MP4 (driver | output), or None.
     source : BaseSet, folder or None
         The driver's own base set (needed by "match" and "labels").
-    blend : lipgl.model.blend.Blend or None
-        The texture-weight rule of the render (``Synthesizer(blend=)``).
     transfer : {"retarget", "match", "labels"} or None
         None: :func:`~lipgl.drive.choose.default_transfer`'s choice ("labels"
         for bases named alike, else "retarget").
@@ -524,7 +509,6 @@ def transfer_motion(
         src = _load_baseset(source)
         _check_scheme_baseset(src, "the source base set")
     tracked = lm.track_video(video, max_frames=max_frames)
-    settings = Settings(method=method, power=power, smooth=smooth, blend=blend, k=k)
     mode = transfer or default_transfer(bases, src)
     target, drive, _ = track_driver(tracked.track, bases, src, mode, settings)
     count = tracked.track.T

@@ -24,7 +24,7 @@ from lipgl._io import atomic_write
 from lipgl.speech.phones import SILENCE, Phone, SpeechError, normalise_text
 from lipgl.speech.romaji import japanese_kana
 
-__all__ = ["LANGUAGES", "ESPEAK_TO_ARPABET", "espeak_phone", "synthesize", "synthesize_timed"]
+__all__ = ["LANGUAGES", "ESPEAK_TO_ARPABET", "espeak_phone", "synthesize_timed"]
 
 #: Languages of ``speak --text``: espeak-ng voice per lipgl language.
 LANGUAGES = {"en": "en-us", "ja": "ja"}
@@ -207,10 +207,3 @@ def synthesize_timed(
         else:
             phones.append(Phone(label, start, end))
     return written, phones
-
-
-def synthesize(
-    text: str, path: str | os.PathLike[str], lang: str = "en", words_per_minute: int = 150
-) -> Path:
-    """Speak ``text`` into the WAV file ``path`` (see :func:`synthesize_timed`)."""
-    return synthesize_timed(text, path, lang, words_per_minute)[0]
