@@ -161,7 +161,11 @@ LIMITS = """What holds the scores back, as far as measured:
 - *The loudness gain* of audio-only drives was nearly flat on the learning clips where
   it was chosen; here it helps the two drives above a little and costs the reversed
   checks a little (rows *speech, audio only* against *... no loudness*): within the
-  noise of these few clips. It is kept as chosen, not re-chosen on these rows."""
+  noise of these few clips. It is kept as chosen, not re-chosen on these rows.
+- *Other voices*: this page is one speaker's face driven by the same speaker's
+  sound. Driven by other speakers' sound (leave-one-out over the shared clips) the
+  openings follow less well; measured, with what was tried: [other_voices.md](other_voices.md)
+  (`experiments/other_voices.py`)."""
 
 
 CHECK_INTRO = """## Checks: the other direction

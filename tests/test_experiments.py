@@ -84,3 +84,27 @@ def test_interrupt_commands_quick_mode(tmp_path):
     text = page.read_text()
     assert "All commands: 2 of 2 runs passed." in text
     assert "| render | 1 | 1 |" in text and "| batch | 1 | 1 |" in text
+
+
+def test_other_voices_experiment_skips_cleanly_without_data(tmp_path, capsys):
+    out = tmp_path / "docs"
+    argv = ["--data", str(tmp_path / "absent"), "--out", str(out)]
+    assert _script("other_voices").main(argv) == 0
+    assert "no data folder at" in capsys.readouterr().out
+    assert not out.exists()
+
+
+def test_other_voices_trims_phones_to_the_voiced_span():
+    """The aligner's last vowel held over the silence after the speech is cut back."""
+    from lipgl.speech.audio import RATE
+    from lipgl.speech.phones import Phone
+
+    samples = np.zeros(RATE, np.int16)  # 1 s: loud from 0.2 s to 0.6 s only
+    samples[int(0.2 * RATE) : int(0.6 * RATE)] = 8000
+    phones = [Phone("SIL", 0.0, 0.1), Phone("AA", 0.1, 0.9), Phone("SIL", 0.9, 1.0)]
+    got = _script("other_voices").trimmed(phones, samples)
+    assert [(p.label, round(p.start, 2), round(p.end, 2)) for p in got] == [
+        ("SIL", 0.0, 0.2),
+        ("AA", 0.2, 0.6),
+        ("SIL", 0.6, 1.0),
+    ]
