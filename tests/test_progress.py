@@ -160,6 +160,12 @@ def test_lipgl_bases_passes_a_tracking_bar_and_closes_it(tmp_path, monkeypatch):
         def close(self):
             self.closed = True
 
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.close()
+
     def tracking(video, progress=None, **kwargs):
         progress(1, 2)
         progress(2, 2)

@@ -104,8 +104,7 @@ def cmd_bases(args: argparse.Namespace) -> None:
     # not inside the base set: the folder is replaced whole
     report = json_output(args, [video], [args.output])
     replacing = (Path(args.output) / JSON_NAME).is_file()
-    bar = progress_bar(args, 0, label="tracking")
-    try:
+    with progress_bar(args, 0, label="tracking") as bar:
         baseset = bases_from_video(
             video,
             m=args.m,
@@ -115,8 +114,6 @@ def cmd_bases(args: argparse.Namespace) -> None:
             allow_blink=args.allow_blink,
             progress=bar,
         )
-    finally:
-        bar.close()
     path = baseset.save(args.output, overwrite=args.overwrite)
     how = "replaced the base set in" if replacing else "wrote"
     say(args, f"{how} {path} ({baseset.m} bases: {' '.join(baseset.labels)})")

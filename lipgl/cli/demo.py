@@ -24,11 +24,8 @@ def cmd_demo(args: argparse.Namespace) -> None:
     output = check_video_output(args.output)
     check_output(output, input_folders=[demo_dir()])
     total = Track.load(demo_dir() / "konnichiwa.track.json").T
-    bar = progress_bar(args, total)
-    try:
+    with progress_bar(args, total) as bar:
         result = run_demo(output, crf=args.crf, preset=args.preset, progress=bar)
-    finally:
-        bar.close()
     panels = "ground truth | experiment A | B | real face"
     print(f"wrote {result.path} ({result.frames} frames: {panels})")
     print(f"experiment A landmark RMS error: {result.landmark_rmse:.3f} px (all points)")

@@ -10,7 +10,7 @@ from lipgl._io import check_output
 from lipgl._temps import work_folder
 from lipgl.cli.options import add_options, settings_of
 from lipgl.cli.parse import input_file, whole_number
-from lipgl.cli.progress import Progress
+from lipgl.cli.progress import progress_bar
 from lipgl.cli.report import add_json_option, json_output, write_report
 from lipgl.cli.speak import CUES_HELP, add_dat_fps_argument, check_text_alone, speech_driver
 from lipgl.dub.footage import LOOPS, footage_rate
@@ -152,11 +152,8 @@ def cmd_dub(args: argparse.Namespace) -> None:
             # Bases made from this footage (B0..) have no visemes yet: the footage is
             # the same person (dub checks), so they are learnt from its own sound.
             mapping = load_map(args.map) if args.map else None
-            bar = Progress(0, label="learning visemes", enabled=not args.quiet)
-            try:
+            with progress_bar(args, 0, label="learning visemes") as bar:
                 visemes = visemes_for(baseset, args.footage, mapping, progress=bar)
-            finally:
-                bar.close()
             driver = speech_driver(args, work, **({} if visemes is None else {"visemes": visemes}))
             audio = getattr(driver, "audio", None)
         result = _run(args, baseset, driver, output, audio)
@@ -177,8 +174,7 @@ def cmd_dub(args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace, baseset, driver, output, audio) -> DubResult:
-    bar = Progress(0, label="dubbing", enabled=not args.quiet)
-    try:
+    with progress_bar(args, 0, label="dubbing") as bar:
         result = dub(
             args.footage,
             baseset,
@@ -194,8 +190,6 @@ def _run(args: argparse.Namespace, baseset, driver, output, audio) -> DubResult:
             track_every=args.track_every,
             force=args.force,
         )
-    finally:
-        bar.close()
     if not args.quiet:
         rate = result.frames / result.seconds if result.seconds > 0 else 0.0
         print(

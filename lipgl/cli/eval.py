@@ -40,8 +40,7 @@ def _evaluate(
     args: argparse.Namespace, baseset: BaseSet, video: str, settings: Settings
 ) -> EvalResult:
     """The evaluation of ``video`` on ``baseset`` with eval's flags, under a progress bar."""
-    bar = progress_bar(args, 0, label="evaluating")
-    try:
+    with progress_bar(args, 0, label="evaluating") as bar:
         result = evaluate(
             baseset,
             video,
@@ -54,8 +53,6 @@ def _evaluate(
             force=args.force,
             progress=bar,
         )
-    finally:
-        bar.close()
     return result
 
 

@@ -4,8 +4,8 @@ The bar only appears when the stream is a terminal and the work has already
 taken longer than ``delay`` seconds, so short commands and piped output stay
 clean. tqdm does the rate, the ETA, the redraw throttling and the terminal width;
 this module keeps the CLI's one small calling convention on top of it:
-``bar = Progress(total, label=...)``, then ``bar(done)`` or ``bar(done, total)``
-from the work, then ``bar.close()``.
+``with progress_bar(args, total, label=...) as bar:``, then ``bar(done)`` or
+``bar(done, total)`` from the work; the bar closes with the block.
 """
 
 from __future__ import annotations
@@ -186,6 +186,12 @@ class Progress:
         """End the bar's line (with the final count), if one was drawn."""
         if self._bar is not None:
             self._bar.close()
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()  # the bar's line ends however the work ended
 
 
 def progress_bar(args: argparse.Namespace, total: int, label: str = "rendering") -> Progress:

@@ -46,8 +46,7 @@ def _render_video(
     with Synthesizer(
         target, settings=settings, size=args.size, backend=args.backend, region=region
     ) as synth:
-        bar = progress_bar(args, frames)
-        try:
+        with progress_bar(args, frames) as bar:
             path = write_video(
                 output,
                 synth.frames(drive),
@@ -57,8 +56,6 @@ def _render_video(
                 audio=args.audio,
                 progress=bar,
             )
-        finally:
-            bar.close()
     return path
 
 

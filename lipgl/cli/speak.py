@@ -15,7 +15,7 @@ from lipgl._io import check_output
 from lipgl._temps import work_folder
 from lipgl.cli.options import FPS_MEANS, add_command, add_options
 from lipgl.cli.parse import fps_value
-from lipgl.cli.progress import Progress
+from lipgl.cli.progress import progress_bar
 from lipgl.cli.report import add_json_option, default_output, json_output, write_report
 from lipgl.demo import attribution, grid_face_dir
 from lipgl.errors import InputError
@@ -191,8 +191,7 @@ def cmd_speak(args: argparse.Namespace) -> None:
         driver = speech_driver(args, work, fps=args.fps)
         with Synthesizer(baseset, size=args.size) as synth:
             frames = synth.frames(driver)
-            bar = Progress(driver.frame_count, label="rendering", enabled=not args.quiet)
-            try:
+            with progress_bar(args, driver.frame_count, label="rendering") as bar:
                 path = write_video(
                     output,
                     frames,
@@ -202,8 +201,6 @@ def cmd_speak(args: argparse.Namespace) -> None:
                     audio=driver.audio,
                     progress=bar,
                 )
-            finally:
-                bar.close()
     doc = {"output": str(path), "frames": driver.frame_count, "fps": args.fps}
     write_report(report, {**doc, "seconds": driver.duration}, args)
     if not args.quiet:
@@ -244,11 +241,8 @@ def cmd_visemes(args: argparse.Namespace) -> None:
     )
     baseset = BaseSet.load(args.bases)
     transcript = read_transcript(args.transcript) if args.transcript is not None else None
-    bar = Progress(0, label="tracking", enabled=not args.quiet)
-    try:
+    with progress_bar(args, 0, label="tracking") as bar:
         shapes = learn_visemes(args.clip, baseset, transcript, progress=bar, force=args.force)
-    finally:
-        bar.close()
     scheme = None if baseset.scheme is None else baseset.scheme.name
     path = save_visemes(args.bases, shapes, scheme=scheme, source=str(args.clip))
     if not args.quiet:

@@ -34,8 +34,7 @@ def cmd_track(args: argparse.Namespace) -> None:
     video = input_file(args.video[0], "video")
     output = writable_output(args.output, inputs=[video])
     report = json_output(args, [video], outputs=[output])
-    bar = progress_bar(args, 0, label="tracking")
-    try:
+    with progress_bar(args, 0, label="tracking") as bar:
         result = track_video(
             video,
             max_gap=args.max_gap,
@@ -43,8 +42,6 @@ def cmd_track(args: argparse.Namespace) -> None:
             max_frames=args.max_frames,
             progress=bar,
         )
-    finally:
-        bar.close()
     result.track.save(output)
     if result.missing:
         frames = ", ".join(str(i) for i in result.missing)
@@ -61,7 +58,7 @@ def track_many(args: argparse.Namespace) -> None:
     bars: list[Progress] = []
 
     def progress(clip: Path) -> Progress:
-        bars.append(Progress(0, label=f"tracking {clip.name}", enabled=not args.quiet))
+        bars.append(progress_bar(args, 0, label=f"tracking {clip.name}"))
         return bars[-1]
 
     def ended(result: TrackedClip) -> None:

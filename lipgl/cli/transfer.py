@@ -44,8 +44,7 @@ def _transfer(
     settings: Settings,
 ) -> TransferResult:
     """The transfer run of ``video`` onto ``baseset`` with transfer's flags, under a bar."""
-    bar = progress_bar(args, 0, label="transferring")
-    try:
+    with progress_bar(args, 0, label="transferring") as bar:
         result = transfer_motion(
             baseset,
             video,
@@ -56,8 +55,6 @@ def _transfer(
             transfer=args.transfer,
             progress=bar,
         )
-    finally:
-        bar.close()
     return result
 
 
