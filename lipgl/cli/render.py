@@ -39,24 +39,24 @@ def _render_video(
     drive,
     settings: Settings,
     fps: float,
-    frames: int,
-) -> Path:
-    """Draw ``drive`` on ``target`` and write the MP4 (``frames``: the bar's total)."""
+) -> tuple[Path, int]:
+    """Draw ``drive`` on ``target`` and write the MP4; (the path, the frames written)."""
     region = getattr(args, "region", None)
     with Synthesizer(
         target, settings=settings, size=args.size, backend=args.backend, region=region
     ) as synth:
-        with progress_bar(args, frames) as bar:
+        motion = synth.motion(drive)  # fitted now: its frame count is the bar's total
+        with progress_bar(args, motion.T) as bar:
             path = write_video(
                 output,
-                synth.frames(drive),
+                synth.frames(motion),
                 fps=fps,
                 crf=args.crf,
                 preset=args.preset,
                 audio=args.audio,
                 progress=bar,
             )
-    return path
+    return path, motion.T
 
 
 def cmd_render(args: argparse.Namespace) -> None:
@@ -90,11 +90,10 @@ def cmd_render(args: argparse.Namespace) -> None:
         )
     except TrackError as exc:
         raise TrackError(f"{args.track}: {exc}") from None
-    fps, frames = track.fps, track.T
+    fps = track.fps
     if args.fps and args.fps != track.fps:  # the same time, sampled at --fps
         fps, drive = args.fps, Resampled(drive, args.fps)
-        frames = max(1, round(track.T * fps / track.fps))
-    path = _render_video(args, output, target, drive, settings, fps, frames)
+    path, frames = _render_video(args, output, target, drive, settings, fps)
     say(args, f"wrote {path} ({frames} frames at {fps:g} fps)")
     width, height = args.size or baseset.size
     if width % 2 or height % 2:
