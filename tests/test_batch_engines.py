@@ -1764,3 +1764,21 @@ def test_a_transfer_by_label_without_its_source_is_refused(files, runner, transf
         "track was made on: give it with transfer_from="
     )
     assert not (runner.outdir / "clip.mp4").exists()
+
+
+def test_the_ray_watcher_notes_the_children_of_what_it_noted():
+    """An agent whose mark is gone from its environment is still found by its parent."""
+    import os
+    import subprocess
+    import sys
+
+    me = {os.getpid(): ray_engine._started(os.getpid())}
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        found = ray_engine._children(me)
+        assert found.get(child.pid) == ray_engine._started(child.pid)
+        assert os.getpid() not in found
+    finally:
+        child.kill()
+        child.wait()
+    assert child.pid not in ray_engine._children(me)  # ended: not a live child

@@ -145,25 +145,54 @@ def _marked(mark: str) -> dict[int, int]:
     return found
 
 
+def _children(known: dict[int, int]) -> dict[int, int]:
+    """The live processes whose parent is one of ``known``: pid -> start.
+
+    An agent a raylet starts may overwrite its environment (its mark) before a scan
+    sees it, under load; its parent still names it, while the parent lives.
+    """
+    found = {}
+    try:
+        names = os.listdir("/proc")
+    except OSError:
+        return found
+    for name in names:
+        if not name.isdigit() or int(name) == os.getpid() or int(name) in known:
+            continue
+        try:
+            with open(f"/proc/{name}/stat", "rb") as f:
+                fields = f.read().rsplit(b")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[1]) in known:  # fields[1]: the parent's pid
+            started = _started(int(name))
+            if started is not None:
+                found[int(name)] = started
+    return found
+
+
 def _watch(mark: str, grace: float) -> None:
     """The watcher's program (see :class:`_LocalRay`).
 
     Until its stdin ends (the driver closed it, or died), it notes every process
-    marked ``mark`` twice a second. Then it gives those ``grace`` seconds to exit
-    and SIGKILLs the rest. Noted, because a process's environment as /proc shows
-    it does not last: Ray's agents overwrite theirs once the raylet is gone.
+    marked ``mark``, and every child of a noted one, twice a second. Then it gives
+    those ``grace`` seconds to exit and SIGKILLs the rest. Noted, because a
+    process's environment as /proc shows it does not last: Ray's agents overwrite
+    theirs once the raylet is gone.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the driver's to handle
     seen: dict[int, int] = {}
     stdin = sys.stdin.fileno()
     while True:
         seen.update(_marked(mark))
+        seen.update(_children(seen))
         ready, _, _ = select.select([stdin], [], [], 0.5)
         if ready and not os.read(stdin, 4096):
             break
     deadline = time.monotonic() + grace
     while True:
         seen.update(_marked(mark))
+        seen.update(_children(seen))
         seen = {pid: t for pid, t in seen.items() if _started(pid) == t}
         if not seen or time.monotonic() >= deadline:
             break
@@ -192,7 +221,7 @@ class _LocalRay:
         self.mark = f"{_MARK}={os.getpid()}-{os.urandom(8).hex()}"  # a tag, no file name
         self._watcher = None
         try:
-            code = "".join(inspect.getsource(f) for f in (_started, _marked, _watch))
+            code = "".join(inspect.getsource(f) for f in (_started, _marked, _children, _watch))
         except (OSError, TypeError):  # no source to run (bytecode only): no watcher
             return
         code = (
